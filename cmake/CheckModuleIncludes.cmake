@@ -1,0 +1,58 @@
+# cmake -DSOURCE_DIR=... -P CheckModuleIncludes.cmake
+cmake_minimum_required(VERSION 3.25)
+# Fails when a module includes a header of a module it must not depend on, or
+# when estimation includes an I/O, driver or database header. The allowed
+# graph is the one in RatebenchTargets.cmake (docs/architecture.md).
+include(${CMAKE_CURRENT_LIST_DIR}/RatebenchTargets.cmake)
+
+set(dirs_core core)
+set(dirs_log log)
+set(dirs_estimation estimation)
+set(dirs_drivers drivers)
+set(dirs_drivers_sim drivers/sim)
+set(dirs_db db)
+set(dirs_procedures procedures)
+set(dirs_ratebench_cli bench)
+# Headers estimation must never include: it does no I/O.
+set(estimation_forbidden "fstream" "iostream" "cstdio" "stdio.h" "filesystem" "sqlite3.h" "modbus"
+    "libserialport" "yaml-cpp" "nlohmann" "sys/" "unistd.h" "fcntl.h")
+
+set(violations "")
+foreach(module IN LISTS RATEBENCH_MODULES)
+  set(files "")
+  foreach(dir IN LISTS dirs_${module})
+    file(GLOB_RECURSE found ${SOURCE_DIR}/${dir}/*.h ${SOURCE_DIR}/${dir}/*.cc)
+    list(APPEND files ${found})
+  endforeach()
+  if(module STREQUAL "drivers")
+    list(FILTER files EXCLUDE REGEX "/drivers/sim/")
+  endif()
+  foreach(f IN LISTS files)
+    file(STRINGS ${f} lines REGEX "^[ \t]*#[ \t]*include")
+    foreach(line IN LISTS lines)
+      if(line MATCHES "ratebench/([a-z_]+)/")
+        set(dep ${CMAKE_MATCH_1})
+        if(dep STREQUAL "drivers_sim")
+          set(dep drivers_sim)
+        endif()
+        if(NOT dep STREQUAL module AND NOT dep IN_LIST RATEBENCH_ALLOWED_${module}
+           AND NOT (module STREQUAL "ratebench_cli"))
+          list(APPEND violations "${f}: ${module} includes ${dep}: ${line}")
+        endif()
+      endif()
+      if(module STREQUAL "estimation")
+        foreach(bad IN LISTS estimation_forbidden)
+          if(line MATCHES "[<\"/]${bad}")
+            list(APPEND violations "${f}: estimation does no I/O, but includes ${line}")
+          endif()
+        endforeach()
+      endif()
+    endforeach()
+  endforeach()
+endforeach()
+
+if(violations)
+  list(JOIN violations "\n" text)
+  message(FATAL_ERROR "module graph violations:\n${text}")
+endif()
+message(STATUS "module includes: ok")

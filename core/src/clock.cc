@@ -1,0 +1,41 @@
+#include "ratebench/core/clock.h"
+
+#include <cassert>
+#include <thread>
+
+namespace ratebench {
+
+int64_t MonotonicClock::now_ns() const {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+
+void MonotonicClock::sleep_until_ns(int64_t t_ns) {
+  const int64_t dt = t_ns - now_ns();
+  if (dt > 0) std::this_thread::sleep_for(std::chrono::nanoseconds(dt));
+}
+
+ScaledClock::ScaledClock(double speed) : wall_start_(std::chrono::steady_clock::now()), speed_(speed) {
+  assert(speed > 0.0);
+}
+
+int64_t ScaledClock::now_ns() const {
+  const auto wall = std::chrono::steady_clock::now() - wall_start_;
+  const double wall_ns = static_cast<double>(std::chrono::duration_cast<std::chrono::nanoseconds>(wall).count());
+  return static_cast<int64_t>(wall_ns * speed_);
+}
+
+void ScaledClock::sleep_until_ns(int64_t t_ns) {
+  // Sleep towards the target in wall time; loop because the OS may wake early.
+  for (int64_t dt = t_ns - now_ns(); dt > 0; dt = t_ns - now_ns()) {
+    std::this_thread::sleep_for(std::chrono::nanoseconds(static_cast<int64_t>(static_cast<double>(dt) / speed_) + 1));
+  }
+}
+
+void ManualClock::sleep_until_ns(int64_t t_ns) {
+  int64_t now = now_ns_.load();
+  while (now < t_ns && !now_ns_.compare_exchange_weak(now, t_ns)) {
+  }
+}
+
+}  // namespace ratebench

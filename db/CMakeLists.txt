@@ -1,0 +1,3 @@
+# db: the SQLite trial store (see docs/schema.md once it lands).
+ratebench_module(db)
+target_link_libraries(ratebench_db INTERFACE ratebench::core ratebench::log)

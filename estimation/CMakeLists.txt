@@ -1,0 +1,7 @@
+# estimation: pure numerics on samples. No I/O, no driver or database
+# headers; links Eigen, Ceres and the pure ratebench::core only (checked by
+# ratebench_check_module_graph and the module_includes test).
+ratebench_module(estimation
+  src/coarse_alignment.cc
+)
+target_link_libraries(ratebench_estimation PUBLIC ratebench::core Eigen3::Eigen Ceres::ceres)

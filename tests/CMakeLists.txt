@@ -1,0 +1,43 @@
+include(GoogleTest)
+
+add_library(ratebench_testutil STATIC util/src/testutil.cc)
+add_library(ratebench::testutil ALIAS ratebench_testutil)
+target_include_directories(ratebench_testutil PUBLIC util/include)
+target_compile_definitions(ratebench_testutil PRIVATE RATEBENCH_FIXTURES_DEFAULT="${PROJECT_SOURCE_DIR}/fixtures")
+target_link_libraries(ratebench_testutil PUBLIC GTest::gtest Eigen3::Eigen)
+
+ratebench_test(core_test SOURCES core_test.cc LIBS ratebench::core)
+ratebench_test(csv_log_test SOURCES csv_log_test.cc LIBS ratebench::log)
+ratebench_test(sim_truth_test SOURCES sim_truth_test.cc LIBS ratebench::drivers_sim)
+ratebench_test(coarse_alignment_test SOURCES coarse_alignment_test.cc LIBS ratebench::estimation ratebench::drivers_sim)
+
+# The command-line contract: --help, --version, exit codes, log check.
+add_test(NAME cli_test COMMAND ${CMAKE_COMMAND}
+  -DRATEBENCH=$<TARGET_FILE:ratebench_cli> -DFIXTURES=${PROJECT_SOURCE_DIR}/fixtures
+  -DWORK=${CMAKE_CURRENT_BINARY_DIR}/cli_test -P ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.cmake)
+
+# Estimation includes no I/O, driver or database header; no module includes
+# a module above it. The link graph is checked at configure time.
+add_test(NAME module_includes COMMAND ${CMAKE_COMMAND}
+  -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -P ${PROJECT_SOURCE_DIR}/cmake/CheckModuleIncludes.cmake)
+
+# Formatting is part of the build's contract.
+find_program(CLANG_FORMAT NAMES clang-format-14 clang-format)
+if(CLANG_FORMAT)
+  add_test(NAME format_check COMMAND ${CMAKE_COMMAND}
+    -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DCLANG_FORMAT=${CLANG_FORMAT} -P ${PROJECT_SOURCE_DIR}/cmake/CheckFormat.cmake)
+endif()
+add_test(NAME module_includes_rejects_violation COMMAND ${CMAKE_COMMAND}
+  -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/data/bad_tree -P ${PROJECT_SOURCE_DIR}/cmake/CheckModuleIncludes.cmake)
+set_tests_properties(module_includes_rejects_violation PROPERTIES
+  PASS_REGULAR_EXPRESSION "module graph violations:.*bad.cc: estimation")
+
+# Regenerates fixtures/logs (see the comments in the program).
+add_executable(make_fixtures tools/make_fixtures.cc)
+target_link_libraries(make_fixtures PRIVATE ratebench::drivers_sim ratebench::log)
+ratebench_warnings(make_fixtures)
+add_test(NAME module_graph_rejects_violation COMMAND ${CMAKE_COMMAND}
+  -S ${CMAKE_CURRENT_SOURCE_DIR}/data/bad_graph -B ${CMAKE_CURRENT_BINARY_DIR}/bad_graph
+  -DRATEBENCH_CMAKE_DIR=${PROJECT_SOURCE_DIR}/cmake)
+set_tests_properties(module_graph_rejects_violation PROPERTIES
+  PASS_REGULAR_EXPRESSION "module graph: estimation must not depend on db")
