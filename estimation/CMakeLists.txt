@@ -2,6 +2,11 @@
 # headers; links Eigen, Ceres and the pure ratebench::core only (checked by
 # ratebench_check_module_graph and the module_includes test).
 ratebench_module(estimation
+  src/allan.cc
+  src/chebyshev.cc
   src/coarse_alignment.cc
+  src/gauss_markov.cc
+  src/static_detection.cc
+  src/statistics.cc
 )
 target_link_libraries(ratebench_estimation PUBLIC ratebench::core Eigen3::Eigen Ceres::ceres)

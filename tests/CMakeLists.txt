@@ -41,3 +41,8 @@ add_test(NAME module_graph_rejects_violation COMMAND ${CMAKE_COMMAND}
   -DRATEBENCH_CMAKE_DIR=${PROJECT_SOURCE_DIR}/cmake)
 set_tests_properties(module_graph_rejects_violation PROPERTIES
   PASS_REGULAR_EXPRESSION "module graph: estimation must not depend on db")
+
+ratebench_test(allan_test SOURCES allan_test.cc LIBS ratebench::estimation)
+ratebench_test(chebyshev_test SOURCES chebyshev_test.cc LIBS ratebench::estimation)
+ratebench_test(gauss_markov_test SOURCES gauss_markov_test.cc LIBS ratebench::estimation)
+ratebench_test(static_detection_test SOURCES static_detection_test.cc LIBS ratebench::estimation ratebench::drivers_sim)

@@ -1,0 +1,47 @@
+#pragma once
+// Gauss-Markov identification (the paper's Section 3): low-pass the signal to
+// remove white noise (Chebyshev II, zero-phase), take the autocorrelation of
+// what is left, and fit R(tau) = sigma^2 exp(-beta |tau|) (Eq. 12); the time
+// constant is 1 / beta.
+//
+// The low-passed signal is decimated to about 10 samples per stopband period
+// before the (direct) autocorrelation, which then costs O(n L) on a few
+// thousand samples. Lags shorter than one stopband period carry the residual
+// white noise and are left out of the fit; lags beyond max_lag_fraction of
+// the record are too noisy to use. The fit is a Ceres least-squares on
+// (sigma^2, beta), started from a log-linear fit.
+//
+// Uncertainty: from a record of length T no estimator does better than about
+// sqrt(2 tau / T) relative (estimation-notes.md); that limit is reported as
+// tau_sigma_limit_s. The autocorrelation fit itself scatters more: Monte
+// Carlo at T = 200 tau shows a median error near 10 % and an rms near 4 to 5
+// times the limit, from occasional records whose autocorrelation wanders
+// (tests/gauss_markov_test.cc). A record shorter than 5 tau is refused.
+
+#include <span>
+#include <string>
+#include <vector>
+
+#include "ratebench/core/result.h"
+
+namespace ratebench::estimation {
+
+struct GaussMarkovOptions {
+  double lowpass_stopband_hz = 0.05;  // the paper's filter design frequency
+  int lowpass_order = 6;
+  double lowpass_stopband_db = 40.0;
+  double max_lag_fraction = 0.2;  // fit lags up to this part of the record
+  bool IsValid(std::string* why) const;
+};
+
+struct GaussMarkovFit {
+  double tau_s = 0.0;
+  double sigma = 0.0;                   // in the channel's unit
+  double tau_sigma_limit_s = 0.0;       // the record-length limit on tau's 1-sigma
+  std::vector<double> lag_s;            // autocorrelation used (for plots)
+  std::vector<double> autocorrelation;  // unit^2
+};
+
+Result<GaussMarkovFit> fit_gauss_markov(std::span<const double> x, double sample_hz, const GaussMarkovOptions& options);
+
+}  // namespace ratebench::estimation

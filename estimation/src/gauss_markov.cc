@@ -1,0 +1,124 @@
+#include "ratebench/estimation/gauss_markov.h"
+
+#include <ceres/ceres.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "ratebench/estimation/chebyshev.h"
+
+namespace ratebench::estimation {
+
+bool GaussMarkovOptions::IsValid(std::string* why) const {
+  if (!(lowpass_stopband_hz > 0.0 && max_lag_fraction > 0.0 && max_lag_fraction <= 0.5)) {
+    if (why) *why = "Gauss-Markov options: stopband > 0 Hz, max lag fraction in (0, 0.5]";
+    return false;
+  }
+  return true;
+}
+
+namespace {
+
+struct ExpResidual {
+  double lag, r, w;
+  template <typename T>
+  bool operator()(const T* const p, T* res) const {
+    // p[0] = log sigma^2, p[1] = log beta: both stay positive.
+    res[0] = T(w) * (exp(p[0]) * exp(-exp(p[1]) * T(lag)) - T(r));
+    return true;
+  }
+};
+
+}  // namespace
+
+Result<GaussMarkovFit> fit_gauss_markov(std::span<const double> x, double fs, const GaussMarkovOptions& o) {
+  std::string why;
+  if (!o.IsValid(&why)) return Error::bad_input(why);
+  ChebyshevOptions lp{o.lowpass_order, o.lowpass_stopband_db, o.lowpass_stopband_hz, fs};
+  if (!lp.IsValid(&why)) return Error::bad_input("Gauss-Markov low-pass: " + why);
+  const double T = static_cast<double>(x.size()) / fs;
+  const double period = 1.0 / o.lowpass_stopband_hz;
+  if (T < 20.0 * period) {
+    return Error::bad_input("record too short for a Gauss-Markov fit: " + std::to_string(T) + " s; record at least " +
+                            std::to_string(20.0 * period) + " s (and 5 to 10 time constants)");
+  }
+  double mean = 0.0;
+  for (double v : x) mean += v;
+  mean /= static_cast<double>(x.size());
+  std::vector<double> c(x.size());
+  for (size_t i = 0; i < x.size(); ++i) c[i] = x[i] - mean;
+  const std::vector<double> y = SosFilter::chebyshev2(lp).filtfilt(c);
+
+  const size_t dec = std::max<size_t>(1, static_cast<size_t>(fs * period / 10.0));
+  std::vector<double> d;
+  for (size_t i = 0; i < y.size(); i += dec) d.push_back(y[i]);
+  const double dt = static_cast<double>(dec) / fs;
+  const size_t n = d.size();
+  const size_t max_lag = std::max<size_t>(3, static_cast<size_t>(o.max_lag_fraction * static_cast<double>(n)));
+  GaussMarkovFit out;
+  for (size_t L = 0; L <= max_lag && L < n; ++L) {
+    double s = 0.0;
+    for (size_t i = 0; i + L < n; ++i) s += d[i] * d[i + L];
+    out.lag_s.push_back(static_cast<double>(L) * dt);
+    out.autocorrelation.push_back(s / static_cast<double>(n));  // biased estimator: lower variance at long lags
+  }
+  // The white noise inside the passband survives the low-pass, and its
+  // autocorrelation rings (negative lobes) for a few filter periods; where
+  // the white noise is much stronger than the drift that swamps the fit.
+  // Its contribution is known: sigma_w^2 times the autocorrelation of the
+  // zero-phase filter's impulse response. sigma_w^2 comes from first
+  // differences of the raw signal (var(diff) = 2 sigma_w^2 for white noise;
+  // the drift adds nothing measurable at one sample).
+  double var_diff = 0.0;
+  for (size_t i = 1; i < c.size(); ++i) var_diff += (c[i] - c[i - 1]) * (c[i] - c[i - 1]);
+  const double var_white = 0.5 * var_diff / static_cast<double>(c.size() - 1);
+  const size_t half = static_cast<size_t>(10.0 * period * fs);
+  std::vector<double> impulse(2 * half + 1, 0.0);
+  impulse[half] = 1.0;
+  const std::vector<double> h = SosFilter::chebyshev2(lp).filtfilt(impulse);
+  for (size_t L = 0; L < out.lag_s.size() && L * dec < h.size(); ++L) {
+    double s = 0.0;
+    for (size_t i = 0; i + L * dec < h.size(); ++i) s += h[i] * h[i + L * dec];
+    out.autocorrelation[L] -= var_white * s;
+  }
+  // Fit over lags from one stopband period to about 2.5 time constants, the
+  // first guess of tau being where R first falls to 1/e of its start. Past
+  // that the estimate is mostly noise, and a wandering tail would drag the fit.
+  const size_t first = std::min(out.lag_s.size() - 1, static_cast<size_t>(std::ceil(period / dt)));
+  const double r0 = out.autocorrelation[first];
+  if (!(r0 > 0.0)) return Error::bad_input("no correlated noise left after the low-pass: nothing to fit");
+  size_t e_fold = first + 1;
+  while (e_fold < out.lag_s.size() && out.autocorrelation[e_fold] > r0 / std::exp(1.0)) ++e_fold;
+  if (e_fold >= out.lag_s.size()) {
+    return Error::bad_input("the correlation does not decay within the record: record longer (5 to 10 time constants)");
+  }
+  const size_t last =
+      std::min(out.lag_s.size(), first + static_cast<size_t>(2.5 * static_cast<double>(e_fold - first)) + 1);
+  if (last - first < 3) {
+    return Error::bad_input("the correlation dies out within one low-pass period: lower lowpass_stopband_hz");
+  }
+  // Start from the e-folding lag.
+  const double beta0 = 1.0 / std::max(dt, out.lag_s[e_fold] - out.lag_s[first]);
+  double p[2] = {std::log(r0) + beta0 * out.lag_s[first], std::log(beta0)};
+  ceres::Problem problem;
+  for (size_t i = first; i < last; ++i) {
+    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<ExpResidual, 1, 2>(
+                                 new ExpResidual{out.lag_s[i], out.autocorrelation[i], 1.0 / r0}),
+                             nullptr, p);
+  }
+  ceres::Solver::Options so;
+  so.max_num_iterations = 100;
+  ceres::Solver::Summary summary;
+  ceres::Solve(so, &problem, &summary);
+  if (!summary.IsSolutionUsable()) return Error::bad_input("Gauss-Markov fit did not converge: " + summary.message);
+  out.tau_s = 1.0 / std::exp(p[1]);
+  out.sigma = std::sqrt(std::exp(p[0]));
+  out.tau_sigma_limit_s = out.tau_s * std::sqrt(2.0 * out.tau_s / T);
+  if (T < 5.0 * out.tau_s) {
+    return Error::bad_input("record of " + std::to_string(T) + " s is shorter than 5 time constants (tau ~ " +
+                            std::to_string(out.tau_s) + " s): record longer to identify the Gauss-Markov process");
+  }
+  return out;
+}
+
+}  // namespace ratebench::estimation
