@@ -6,6 +6,7 @@ ratebench_module(estimation
   src/chebyshev.cc
   src/coarse_alignment.cc
   src/gauss_markov.cc
+  src/rotation_method.cc
   src/static_detection.cc
   src/statistics.cc
 )
