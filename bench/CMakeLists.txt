@@ -10,6 +10,8 @@ add_custom_target(ratebench_version
 
 add_executable(ratebench_cli
   src/main.cc
+  src/analysis_input.cc
+  src/cmd_analyze.cc
   src/cmd_log.cc
   ${CMAKE_CURRENT_BINARY_DIR}/version.cc)
 add_dependencies(ratebench_cli ratebench_version)

@@ -22,6 +22,7 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", std::string("ratebench ") + version());
   app.require_subcommand(1);
   Action action;
+  add_analyze_command(app, action);
   add_log_command(app, action);
   try {
     app.parse(argc, argv);

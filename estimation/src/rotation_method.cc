@@ -73,13 +73,6 @@ double integrate_turn(std::span<const ImuSample> s, size_t begin, size_t end, Ei
 // Of the angles x + 2 pi k, the one nearest to target.
 double nearest_turn(double x, double target) { return x + 2.0 * kPi * std::round((target - x) / (2.0 * kPi)); }
 
-// asin(v) or pi - asin(v), whichever is nearer to the half-angle target.
-double half_angle_branch(double v, double target) {
-  const double h = std::asin(std::clamp(v, -1.0, 1.0));
-  const double a = nearest_turn(h, target), b = nearest_turn(kPi - h, target);
-  return std::abs(a - target) <= std::abs(b - target) ? a : b;
-}
-
 struct StaticMeanResidual {
   Eigen::Vector3d omega_b, sigma;
   Eigen::Matrix3d C_b_l;
@@ -140,7 +133,7 @@ Result<RotationResult> rotation_method(std::span<const ImuSample> s, const Rotat
   // Closed form, iterated for the tilt compensation.
   const Eigen::Matrix3d C_b_l1 = p1.C_l_b.transpose(), C_b_l2 = p2.C_l_b.transpose();
   const Eigen::Matrix3d I = Eigen::Matrix3d::Identity();
-  double psi = 0.0, alpha = B, psi_C = 0.0, psi_D = 0.0;
+  double psi = 0.0, alpha = B, psi_C = 0.0, psi_D = 0.0, z_change = 0.0;
   Eigen::Vector3d bias = Eigen::Vector3d::Zero();
   for (int it = 0; it < 4; ++it) {
     const Eigen::Vector3d u1 = level_earth_rate(psi, lat), u2 = level_earth_rate(psi + alpha, lat);
@@ -163,16 +156,34 @@ Result<RotationResult> rotation_method(std::span<const ImuSample> s, const Rotat
     }
     const double c = std::atan2(-a / sh, -b / sh);
     psi = c - 0.5 * alpha;
-    psi_C = c - half_angle_branch(a / (-2.0 * std::sin(c)), 0.5 * alpha);
-    psi_D = c - half_angle_branch(b / (-2.0 * std::cos(c)), 0.5 * alpha);
+    // Check 2: with the integrated turn B, the x equation alone gives
+    // sin(psi + B/2) = -a / (2 sin(B/2)) (C) and the y equation alone
+    // cos(psi + B/2) = -b / (2 sin(B/2)) (D); of their two branches each, the
+    // pair that agrees best.
+    const double sB = 2.0 * std::sin(0.5 * B);
+    const double cx = std::asin(std::clamp(-a / sB, -1.0, 1.0)), cy = std::acos(std::clamp(-b / sB, -1.0, 1.0));
+    double gap = INFINITY;
+    for (double px : {cx, kPi - cx}) {
+      for (double py : {cy, -cy}) {
+        if (std::abs(wrap_pi(px - py)) < gap) gap = std::abs(wrap_pi(px - py)), psi_C = px - 0.5 * B, psi_D = py - 0.5 * B;
+      }
+    }
+    z_change = w2.z() - w1.z();
     bias = 0.5 * ((w1 - level_earth_rate(psi, lat)) + (w2 - level_earth_rate(psi + alpha, lat)));
   }
   out.closed_form.azimuth_rad = wrap_two_pi(psi);
   out.closed_form.rotation_rad = alpha;
   out.closed_form.gyro_bias_radps = bias;
-  out.checks = {alpha, B, wrap_two_pi(psi_C), wrap_two_pi(psi_D), o.check_threshold_rad, false, false};
+  out.checks.A_rad = alpha;
+  out.checks.B_rad = B;
+  out.checks.C_rad = wrap_two_pi(psi_C);
+  out.checks.D_rad = wrap_two_pi(psi_D);
+  out.checks.threshold_rad = o.check_threshold_rad;
   out.checks.rotation_ok = std::abs(alpha - B) < o.check_threshold_rad;
   out.checks.azimuth_ok = std::abs(wrap_pi(psi_C - psi_D)) < o.check_threshold_rad;
+  out.checks.z_change_radps = z_change;
+  out.checks.sigma_z_change_radps = std::hypot(p1.gyro.sigma_mean.z(), p2.gyro.sigma_mean.z());
+  out.checks.z_ok = std::abs(z_change) < 3.0 * out.checks.sigma_z_change_radps;
   out.roll_before_rad = p1.level.roll_rad;
   out.pitch_before_rad = p1.level.pitch_rad;
   out.roll_after_rad = p2.level.roll_rad;

@@ -18,8 +18,11 @@
 // |sin(alpha/2)| = sqrt(a^2 + b^2) / 2 fixes |alpha| up to the branch, which
 // the integrated turn angle decides. The paper's checks (Eq. 22):
 //   A  turn angle from the closed form,   B  turn angle from integrating the gyros
-//   C  azimuth via the x equation,         D  azimuth via the y equation
-// usable when |A - B| < threshold and |C - D| < threshold (5 deg in the paper).
+//   C  azimuth from the x equation alone, D  from the y equation alone, both
+//      with the turn B (with c from both equations, as Eq. 20 takes it, C and
+//      D would agree identically and the check would test nothing)
+// usable when |A - B| < threshold and |C - D| < threshold (5 deg in the paper);
+// condition 3, the z gyro unchanged by the turn, is checked against 3 sigma.
 // Biases then follow from Eq. 15 (x, y) and Eq. 14 (z), averaged over both periods.
 //
 // B integrates the gyros over the turn relative to NED (bias and earth rate
@@ -57,6 +60,9 @@ struct RotationChecks {
   double threshold_rad = 0.0;
   bool rotation_ok = false;  // |A - B| < threshold
   bool azimuth_ok = false;   // |C - D| < threshold
+  double z_change_radps = 0.0;        // z gyro after minus before (tilt-compensated)
+  double sigma_z_change_radps = 0.0;
+  bool z_ok = false;                  // |z change| < 3 sigma
 };
 
 struct RotationEstimate {

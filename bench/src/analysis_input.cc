@@ -1,0 +1,110 @@
+#include "analysis_input.h"
+
+#include "commands.h"
+
+#include <cmath>
+#include <iostream>
+
+#include "ratebench/core/earth.h"
+#include "ratebench/core/units.h"
+
+namespace ratebench::cli {
+
+void add_analysis_args(CLI::App& cmd, AnalysisArgs& a) {
+  cmd.add_option("--csv", a.csv, "Canonical CSV log (t, gx gy gz rad/s, ax ay az m/s^2, ...)")->required();
+  cmd.add_option("--lat", a.lat_deg, "Latitude, deg (default: the log's lat_deg metadata)")->check(CLI::Range(-90.0, 90.0));
+  cmd.add_option("--g", a.g_mps2, "Local gravity, m/s^2 (default: WGS-84 normal gravity at the latitude)")
+      ->check(CLI::Range(9.7, 9.9));
+  cmd.add_flag("--json", a.json, "One JSON object on stdout (SI units unless a key says otherwise)");
+}
+
+namespace {
+
+std::optional<double> meta_number(const log::LogHeader& h, std::initializer_list<const char*> keys,
+                                  std::string* bad_key) {
+  for (const char* k : keys) {
+    if (const auto v = h.meta(k)) {
+      try {
+        size_t used = 0;
+        const double x = std::stod(*v, &used);
+        if (used == v->size() && std::isfinite(x)) return x;
+      } catch (const std::exception&) {
+      }
+      *bad_key = k;
+      return std::nullopt;
+    }
+  }
+  return std::nullopt;
+}
+
+}  // namespace
+
+Result<double> AnalysisInput::require_lat(const std::string& method) const {
+  if (lat_rad) return *lat_rad;
+  return Error::bad_input(log.header.source + ": " + method +
+                          " needs the latitude: pass --lat DEG, or record '# lat_deg=DEG' in the log's header");
+}
+
+Result<AnalysisInput> load_analysis_input(const AnalysisArgs& args, uint32_t needs, const std::string& method) {
+  Result<log::Log> log = log::read_log(args.csv);
+  if (!log) return log.error();
+  for (const auto& w : log->header.warnings) std::cerr << "ratebench: warning: " << w << "\n";
+  AnalysisInput in;
+  in.log = std::move(*log);
+  const log::LogHeader& h = in.log.header;
+  for (int c = 0; c < log::kNumColumns; ++c) {
+    const auto col = static_cast<log::Column>(c);
+    if ((needs & log::bit(col)) && !h.has(col)) {
+      return Error::bad_input(args.csv + ": " + method + " needs column " + std::string(log::column_name(col)) +
+                              ", which the log does not have");
+    }
+  }
+  const size_t n = in.log.data.rows();
+  if (n < 2) return Error::bad_input(args.csv + ": " + std::to_string(n) + " samples: too short for " + method);
+  in.samples = log::imu_samples(in.log);
+  in.rate_hz = static_cast<double>(n - 1) / (in.samples.back().t_s - in.samples.front().t_s);
+
+  std::string bad;
+  std::optional<double> lat_deg = args.lat_deg;
+  if (!lat_deg) lat_deg = meta_number(h, {"lat_deg", "lat"}, &bad);
+  if (!bad.empty()) return Error::bad_input(args.csv + ": metadata " + bad + " is not a number");
+  if (lat_deg) {
+    if (std::abs(*lat_deg) > 90.0) return Error::bad_input(args.csv + ": latitude " + std::to_string(*lat_deg) + " deg is outside -90..90");
+    in.lat_rad = units::deg_to_rad(*lat_deg);
+  }
+  in.height_m = meta_number(h, {"height_m"}, &bad).value_or(0.0);
+  if (!bad.empty()) return Error::bad_input(args.csv + ": metadata " + bad + " is not a number");
+  if (args.g_mps2) {
+    in.g_mps2 = *args.g_mps2;
+  } else if (const auto g = meta_number(h, {"g_mps2"}, &bad)) {
+    in.g_mps2 = *g;
+  } else {
+    in.g_mps2 = earth::normal_gravity_mps2(in.lat_rad.value_or(units::deg_to_rad(45.0)), in.height_m);
+  }
+  if (!bad.empty()) return Error::bad_input(args.csv + ": metadata " + bad + " is not a number");
+  return in;
+}
+
+Status check_finite(const nlohmann::json& j, const std::string& path) {
+  if (j.is_number_float() && !std::isfinite(j.get<double>())) {
+    return Error::bad_input("the result " + path + " is not finite: the data do not determine it (record longer or more positions)");
+  }
+  if (j.is_object()) {
+    for (const auto& [k, v] : j.items()) {
+      if (Status s = check_finite(v, path + "." + k); !s) return s;
+    }
+  } else if (j.is_array()) {
+    for (size_t i = 0; i < j.size(); ++i) {
+      if (Status s = check_finite(j[i], path + "[" + std::to_string(i) + "]"); !s) return s;
+    }
+  }
+  return Status::success();
+}
+
+int emit_json(const nlohmann::json& j) {
+  if (Status s = check_finite(j); !s) return report(s.error());
+  std::cout << j.dump(2) << "\n";
+  return 0;
+}
+
+}  // namespace ratebench::cli

@@ -1,0 +1,53 @@
+#pragma once
+// What every `ratebench analyze` method reads: the samples of a canonical CSV
+// log and the site (latitude, gravity) from the command line or the log's
+// metadata.
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "ratebench/core/result.h"
+#include "ratebench/core/samples.h"
+#include "ratebench/log/csv_log.h"
+
+namespace ratebench::cli {
+
+struct AnalysisArgs {
+  std::string csv;
+  std::optional<double> lat_deg;
+  std::optional<double> g_mps2;
+  bool json = false;
+};
+
+// Adds --csv, --lat, --g and --json to a method's subcommand.
+void add_analysis_args(CLI::App& cmd, AnalysisArgs& args);
+
+struct AnalysisInput {
+  log::Log log;
+  std::vector<ImuSample> samples;
+  double rate_hz = 0.0;
+  // Latitude and gravity: the command line wins, then the log's metadata
+  // (lat_deg or lat, height_m, g_mps2); gravity defaults to WGS-84 normal
+  // gravity at the latitude.
+  std::optional<double> lat_rad;
+  double height_m = 0.0;
+  double g_mps2 = 0.0;
+
+  // The latitude, or a bad-input error that says how to supply it.
+  Result<double> require_lat(const std::string& method) const;
+};
+
+// Reads and checks the log; `needs` is a bitmask of log::bit(column)s that the
+// method cannot do without.
+Result<AnalysisInput> load_analysis_input(const AnalysisArgs& args, uint32_t needs, const std::string& method);
+
+// Fails if any number in the JSON is not finite (the output never holds a NaN).
+Status check_finite(const nlohmann::json& j, const std::string& path = "");
+
+// Prints a JSON object, or the error that it would have held a NaN.
+int emit_json(const nlohmann::json& j);
+
+}  // namespace ratebench::cli
