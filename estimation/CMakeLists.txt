@@ -5,6 +5,7 @@ ratebench_module(estimation
   src/allan.cc
   src/chebyshev.cc
   src/coarse_alignment.cc
+  src/fine_alignment.cc
   src/gauss_markov.cc
   src/rotation_method.cc
   src/static_detection.cc

@@ -12,7 +12,8 @@ namespace ratebench::cli {
 
 void add_analysis_args(CLI::App& cmd, AnalysisArgs& a) {
   cmd.add_option("--csv", a.csv, "Canonical CSV log (t, gx gy gz rad/s, ax ay az m/s^2, ...)")->required();
-  cmd.add_option("--lat", a.lat_deg, "Latitude, deg (default: the log's lat_deg metadata)")->check(CLI::Range(-90.0, 90.0));
+  cmd.add_option("--lat", a.lat_deg, "Latitude, deg (default: the log's lat_deg metadata)")
+      ->check(CLI::Range(-90.0, 90.0));
   cmd.add_option("--g", a.g_mps2, "Local gravity, m/s^2 (default: WGS-84 normal gravity at the latitude)")
       ->check(CLI::Range(9.7, 9.9));
   cmd.add_flag("--json", a.json, "One JSON object on stdout (SI units unless a key says otherwise)");
@@ -69,7 +70,8 @@ Result<AnalysisInput> load_analysis_input(const AnalysisArgs& args, uint32_t nee
   if (!lat_deg) lat_deg = meta_number(h, {"lat_deg", "lat"}, &bad);
   if (!bad.empty()) return Error::bad_input(args.csv + ": metadata " + bad + " is not a number");
   if (lat_deg) {
-    if (std::abs(*lat_deg) > 90.0) return Error::bad_input(args.csv + ": latitude " + std::to_string(*lat_deg) + " deg is outside -90..90");
+    if (std::abs(*lat_deg) > 90.0)
+      return Error::bad_input(args.csv + ": latitude " + std::to_string(*lat_deg) + " deg is outside -90..90");
     in.lat_rad = units::deg_to_rad(*lat_deg);
   }
   in.height_m = meta_number(h, {"height_m"}, &bad).value_or(0.0);
@@ -87,7 +89,8 @@ Result<AnalysisInput> load_analysis_input(const AnalysisArgs& args, uint32_t nee
 
 Status check_finite(const nlohmann::json& j, const std::string& path) {
   if (j.is_number_float() && !std::isfinite(j.get<double>())) {
-    return Error::bad_input("the result " + path + " is not finite: the data do not determine it (record longer or more positions)");
+    return Error::bad_input("the result " + path +
+                            " is not finite: the data do not determine it (record longer or more positions)");
   }
   if (j.is_object()) {
     for (const auto& [k, v] : j.items()) {

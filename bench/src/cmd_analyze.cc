@@ -12,6 +12,7 @@
 #include "ratebench/core/attitude.h"
 #include "ratebench/core/units.h"
 #include "ratebench/estimation/allan.h"
+#include "ratebench/estimation/fine_alignment.h"
 #include "ratebench/estimation/gauss_markov.h"
 #include "ratebench/estimation/rotation_method.h"
 
@@ -48,14 +49,105 @@ Status check_uniform(const AnalysisInput& in, const std::string& method) {
   const double dt = 1.0 / in.rate_hz;
   for (size_t i = 1; i < t.size(); ++i) {
     if (std::abs(t[i] - t[i - 1] - dt) > 0.1 * dt) {
-      return Error::bad_input(in.log.header.source + ":" + std::to_string(i + 2 + in.log.header.comments.size() +
-                                                                            in.log.header.metadata.size()) +
+      return Error::bad_input(in.log.header.source + ":" +
+                              std::to_string(i + 2 + in.log.header.comments.size() + in.log.header.metadata.size()) +
                               ": " + method + " needs uniform sampling, but the interval here is " +
                               std::to_string(t[i] - t[i - 1]) + " s against " + std::to_string(dt) +
                               " s on average (a gap or dropped samples: record without gaps or cut the log)");
     }
   }
   return Status::success();
+}
+
+// --------------------------------------------------------------------- align
+
+struct AlignArgs {
+  double gyro_bias_sigma_degph = 1.0;
+  double accel_bias_sigma_ug = 300.0;
+  double gyro_gm_tau_s = 750.0;
+  double accel_gm_tau_s = 300.0;
+  double step_s = 1.0;
+  double leveling_s = 30.0;
+  double arw_degpsqrth = 0.0;
+  double vrw_ug_psqrthz = 0.0;
+  bool no_adaptive = false;
+  std::string history_csv;
+};
+
+int run_align(const AnalysisArgs& args, const AlignArgs& a) {
+  Result<AnalysisInput> in = load_analysis_input(args, kGyro | kAccel, "align");
+  if (!in) return report(in.error());
+  Result<double> lat = in->require_lat("align");
+  if (!lat) return report(lat.error());
+  estimation::FineAlignmentOptions o;
+  o.lat_rad = *lat;
+  o.g_mps2 = in->g_mps2;
+  o.step_s = a.step_s;
+  o.leveling_s = a.leveling_s;
+  o.gyro_bias_sigma_radps = degph_to_radps(a.gyro_bias_sigma_degph);
+  o.accel_bias_sigma_mps2 = ug_to_mps2(a.accel_bias_sigma_ug);
+  o.gyro_gm_tau_s = a.gyro_gm_tau_s;
+  o.accel_gm_tau_s = a.accel_gm_tau_s;
+  o.gyro_arw_radpsqrts = deg_to_rad(a.arw_degpsqrth) / 60.0;
+  o.accel_vrw_mpspsqrts = ug_to_mps2(a.vrw_ug_psqrthz);
+  o.adaptive = !a.no_adaptive;
+  Result<estimation::FineAlignmentResult> r = estimation::fine_align(in->samples, o);
+  if (!r) return report(Error::bad_input(args.csv + ": " + r.error().message));
+  if (!a.history_csv.empty()) {
+    std::FILE* f = std::fopen(a.history_csv.c_str(), "w");
+    if (!f) return report(Error::fault(a.history_csv + ": cannot create"));
+    std::fprintf(f,
+                 "t,roll_deg,pitch_deg,yaw_deg,sigma_roll_deg,sigma_pitch_deg,sigma_yaw_deg,"
+                 "smoothed_roll_deg,smoothed_pitch_deg,smoothed_yaw_deg,sigma_smoothed_roll_deg,"
+                 "sigma_smoothed_pitch_deg,sigma_smoothed_yaw_deg\n");
+    for (const auto& p : r->history) {
+      std::fprintf(f, "%.6f,%.9f,%.9f,%.9f,%.9g,%.9g,%.9g,%.9f,%.9f,%.9f,%.9g,%.9g,%.9g\n", p.t_s,
+                   rad_to_deg(p.filtered.roll_rad), rad_to_deg(p.filtered.pitch_rad),
+                   rad_to_deg(wrap_two_pi(p.filtered.yaw_rad)), rad_to_deg(p.sigma_filtered_rad.x()),
+                   rad_to_deg(p.sigma_filtered_rad.y()), rad_to_deg(p.sigma_filtered_rad.z()),
+                   rad_to_deg(p.smoothed.roll_rad), rad_to_deg(p.smoothed.pitch_rad),
+                   rad_to_deg(wrap_two_pi(p.smoothed.yaw_rad)), rad_to_deg(p.sigma_smoothed_rad.x()),
+                   rad_to_deg(p.sigma_smoothed_rad.y()), rad_to_deg(p.sigma_smoothed_rad.z()));
+    }
+    if (std::fclose(f) != 0) return report(Error::fault(a.history_csv + ": write error"));
+  }
+  const Eigen::Vector3d sig = r->sigma_rad * rad_to_deg(1.0);
+  if (args.json) {
+    json j;
+    j["roll_deg"] = rad_to_deg(r->euler.roll_rad);
+    j["pitch_deg"] = rad_to_deg(r->euler.pitch_rad);
+    j["yaw_deg"] = rad_to_deg(wrap_two_pi(r->euler.yaw_rad));
+    j["sigma_deg"] = vec(sig);
+    j["t_s"] = in->samples.back().t_s;
+    j["gyrocompass_feasible"] = r->gyrocompass_feasible;
+    j["gyro_bias_radps"] = vec(r->gyro_bias_radps);
+    j["sigma_gyro_bias_radps"] = vec(r->sigma_gyro_bias_radps);
+    j["initial_smoothed"] = {{"roll_deg", rad_to_deg(r->initial_smoothed.roll_rad)},
+                             {"pitch_deg", rad_to_deg(r->initial_smoothed.pitch_rad)},
+                             {"yaw_deg", rad_to_deg(wrap_two_pi(r->initial_smoothed.yaw_rad))},
+                             {"sigma_deg", vec(r->sigma_initial_smoothed_rad * rad_to_deg(1.0))}};
+    j["noise"] = {{"gyro_arw_radpsqrts", r->gyro_arw_radpsqrts}, {"accel_vrw_mpspsqrts", r->accel_vrw_mpspsqrts}};
+    return emit_json(j);
+  }
+  std::printf("fine alignment of %s (latitude %.4f deg, g %.5f m/s^2, %zu filter steps)\n", args.csv.c_str(),
+              rad_to_deg(*lat), in->g_mps2, r->history.size());
+  std::printf("  attitude at t = %.3f s (the last sample):\n", in->samples.back().t_s);
+  std::printf("    roll  %11.5f deg  +- %.5f deg (%.1f arcsec)\n", rad_to_deg(r->euler.roll_rad), sig.x(),
+              sig.x() * 3600);
+  std::printf("    pitch %11.5f deg  +- %.5f deg (%.1f arcsec)\n", rad_to_deg(r->euler.pitch_rad), sig.y(),
+              sig.y() * 3600);
+  std::printf("    yaw   %11.4f deg  +- %.4f deg\n", rad_to_deg(wrap_two_pi(r->euler.yaw_rad)), sig.z());
+  if (!r->gyrocompass_feasible) {
+    std::printf(
+        "  warning: the gyros are too poor to gyrocompass (coarse azimuth sigma > 20 deg); yaw is not meaningful\n");
+  }
+  std::printf("  gyro bias (deg/h): %.4f %.4f %.4f (+- %.4f %.4f %.4f)\n", radps_to_degph(r->gyro_bias_radps.x()),
+              radps_to_degph(r->gyro_bias_radps.y()), radps_to_degph(r->gyro_bias_radps.z()),
+              radps_to_degph(r->sigma_gyro_bias_radps.x()), radps_to_degph(r->sigma_gyro_bias_radps.y()),
+              radps_to_degph(r->sigma_gyro_bias_radps.z()));
+  std::printf("  noise used: ARW %.4f deg/rt-h, VRW %.1f ug/rt-Hz\n", radpsqrts_to_degpsqrth(r->gyro_arw_radpsqrts),
+              mps2_to_ug(r->accel_vrw_mpspsqrts));
+  return 0;
 }
 
 // ------------------------------------------------------------------ rotation
@@ -158,14 +250,14 @@ int run_allan(const AnalysisArgs& args, int per_octave) {
     return emit_json(j);
   }
   std::printf("Allan deviation of %s: %zu samples at %.2f Hz, %zu cluster sizes from %.4g to %.4g s\n",
-              args.csv.c_str(), in->samples.size(), in->rate_hz, j["tau_s"].size(),
-              j["tau_s"].front().get<double>(), j["tau_s"].back().get<double>());
+              args.csv.c_str(), in->samples.size(), in->rate_hz, j["tau_s"].size(), j["tau_s"].front().get<double>(),
+              j["tau_s"].back().get<double>());
   std::printf("  %-8s %18s %18s %18s\n", "channel", "N (random walk)", "B (instability)", "K (rate RW)");
   for (const auto& [ch, t] : terms) {
     const std::string name(log::column_name(ch.column));
     if (ch.gyro) {
-      std::printf("  %-8s %12.5f deg/rt-h %12.5f deg/h %12.5f deg/h/rt-h\n", name.c_str(),
-                  radpsqrts_to_degpsqrth(t.N), radps_to_degph(t.B), radps_to_degph(t.K) * 60.0);
+      std::printf("  %-8s %12.5f deg/rt-h %12.5f deg/h %12.5f deg/h/rt-h\n", name.c_str(), radpsqrts_to_degpsqrth(t.N),
+                  radps_to_degph(t.B), radps_to_degph(t.K) * 60.0);
     } else {
       std::printf("  %-8s %12.5f m/s/rt-h %12.3f ug %15.3f ug/rt-h\n", name.c_str(), mpspsqrts_to_mpspsqrth(t.N),
                   mps2_to_ug(t.B), mps2_to_ug(t.K) * 60.0);
@@ -209,9 +301,36 @@ int run_gm(const AnalysisArgs& args, double stopband_hz) {
 }  // namespace
 
 void add_analyze_command(CLI::App& app, Action& action) {
-  CLI::App* analyze = app.add_subcommand(
-      "analyze", "Run an estimation method on a recorded log (offline; moves nothing)");
+  CLI::App* analyze =
+      app.add_subcommand("analyze", "Run an estimation method on a recorded log (offline; moves nothing)");
   analyze->require_subcommand(1);
+
+  {
+    auto args = std::make_shared<AnalysisArgs>();
+    auto a = std::make_shared<AlignArgs>();
+    CLI::App* cmd = analyze->add_subcommand(
+        "align",
+        "Stationary alignment: coarse leveling and gyrocompassing, then the 15-state Kalman filter\n"
+        "(leveling, then gyrocompassing; adaptive measurement covariance; RTS smoother). Prints the\n"
+        "attitude at the last sample with its 1-sigma.");
+    add_analysis_args(*cmd, *args);
+    cmd->add_option("--gyro-bias-sigma", a->gyro_bias_sigma_degph, "Prior 1-sigma of the gyro turn-on bias, deg/h");
+    cmd->add_option("--accel-bias-sigma", a->accel_bias_sigma_ug, "Prior 1-sigma of the accelerometer bias, micro-g");
+    cmd->add_option("--gm-tau-gyro", a->gyro_gm_tau_s, "Gauss-Markov time constant of the gyros, s")
+        ->check(CLI::PositiveNumber);
+    cmd->add_option("--gm-tau-accel", a->accel_gm_tau_s, "Gauss-Markov time constant of the accelerometers, s")
+        ->check(CLI::PositiveNumber);
+    cmd->add_option("--step", a->step_s, "Filter update interval, s")->check(CLI::Range(0.01, 60.0));
+    cmd->add_option("--leveling", a->leveling_s, "Length of the leveling phase, s")->check(CLI::NonNegativeNumber);
+    cmd->add_option("--arw", a->arw_degpsqrth, "Gyro angle random walk, deg/rt-h (default: from the data)")
+        ->check(CLI::NonNegativeNumber);
+    cmd->add_option("--vrw", a->vrw_ug_psqrthz, "Accelerometer white noise, micro-g/rt-Hz (default: from the data)")
+        ->check(CLI::NonNegativeNumber);
+    cmd->add_flag("--no-adaptive", a->no_adaptive, "Keep the measurement covariance fixed");
+    cmd->add_option("--history", a->history_csv,
+                    "Write the estimates and 1-sigma bounds per filter step to a CSV file");
+    cmd->callback([&action, args, a] { action = [args, a] { return run_align(*args, *a); }; });
+  }
 
   {
     auto args = std::make_shared<AnalysisArgs>();
@@ -232,19 +351,22 @@ void add_analyze_command(CLI::App& app, Action& action) {
   {
     auto args = std::make_shared<AnalysisArgs>();
     auto per_octave = std::make_shared<int>(4);
-    CLI::App* cmd = analyze->add_subcommand(
-        "allan", "Overlapping Allan deviation of every channel with 68 % confidence intervals, and the\n"
-                 "IEEE 952 noise terms N (random walk), B (bias instability), K (rate random walk).");
+    CLI::App* cmd =
+        analyze->add_subcommand("allan",
+                                "Overlapping Allan deviation of every channel with 68 % confidence intervals, and the\n"
+                                "IEEE 952 noise terms N (random walk), B (bias instability), K (rate random walk).");
     add_analysis_args(*cmd, *args);
     cmd->add_option("--per-octave", *per_octave, "Cluster sizes per octave")->check(CLI::Range(1, 64));
-    cmd->callback([&action, args, per_octave] { action = [args, per_octave] { return run_allan(*args, *per_octave); }; });
+    cmd->callback(
+        [&action, args, per_octave] { action = [args, per_octave] { return run_allan(*args, *per_octave); }; });
   }
   {
     auto args = std::make_shared<AnalysisArgs>();
     auto stopband = std::make_shared<double>(0.05);
     CLI::App* cmd = analyze->add_subcommand(
-        "gm", "Gauss-Markov time constant and sigma per channel: 6-pole Chebyshev II low-pass, autocorrelation,\n"
-              "fit of sigma^2 exp(-|tau|/T) (the paper's Section 3).");
+        "gm",
+        "Gauss-Markov time constant and sigma per channel: 6-pole Chebyshev II low-pass, autocorrelation,\n"
+        "fit of sigma^2 exp(-|tau|/T) (the paper's Section 3).");
     add_analysis_args(*cmd, *args);
     cmd->add_option("--stopband", *stopband, "Low-pass stopband edge, Hz (well above 1/(2 pi tau))")
         ->check(CLI::PositiveNumber);

@@ -165,7 +165,8 @@ Result<RotationResult> rotation_method(std::span<const ImuSample> s, const Rotat
     double gap = INFINITY;
     for (double px : {cx, kPi - cx}) {
       for (double py : {cy, -cy}) {
-        if (std::abs(wrap_pi(px - py)) < gap) gap = std::abs(wrap_pi(px - py)), psi_C = px - 0.5 * B, psi_D = py - 0.5 * B;
+        if (std::abs(wrap_pi(px - py)) < gap)
+          gap = std::abs(wrap_pi(px - py)), psi_C = px - 0.5 * B, psi_D = py - 0.5 * B;
       }
     }
     z_change = w2.z() - w1.z();

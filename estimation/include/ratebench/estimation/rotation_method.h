@@ -58,11 +58,11 @@ struct RotationOptions {
 struct RotationChecks {
   double A_rad = 0.0, B_rad = 0.0, C_rad = 0.0, D_rad = 0.0;
   double threshold_rad = 0.0;
-  bool rotation_ok = false;  // |A - B| < threshold
-  bool azimuth_ok = false;   // |C - D| < threshold
-  double z_change_radps = 0.0;        // z gyro after minus before (tilt-compensated)
+  bool rotation_ok = false;     // |A - B| < threshold
+  bool azimuth_ok = false;      // |C - D| < threshold
+  double z_change_radps = 0.0;  // z gyro after minus before (tilt-compensated)
   double sigma_z_change_radps = 0.0;
-  bool z_ok = false;                  // |z change| < 3 sigma
+  bool z_ok = false;  // |z change| < 3 sigma
 };
 
 struct RotationEstimate {
