@@ -7,6 +7,7 @@ ratebench_module(estimation
   src/coarse_alignment.cc
   src/fine_alignment.cc
   src/gauss_markov.cc
+  src/multiposition.cc
   src/rotation_method.cc
   src/static_detection.cc
   src/statistics.cc

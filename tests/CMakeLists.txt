@@ -48,3 +48,4 @@ ratebench_test(gauss_markov_test SOURCES gauss_markov_test.cc LIBS ratebench::es
 ratebench_test(static_detection_test SOURCES static_detection_test.cc LIBS ratebench::estimation ratebench::drivers_sim)
 ratebench_test(rotation_method_test SOURCES rotation_method_test.cc LIBS ratebench::estimation ratebench::drivers_sim)
 ratebench_test(fine_alignment_test SOURCES fine_alignment_test.cc LIBS ratebench::estimation ratebench::drivers_sim)
+ratebench_test(multiposition_test SOURCES multiposition_test.cc LIBS ratebench::estimation ratebench::drivers_sim)

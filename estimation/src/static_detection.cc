@@ -7,7 +7,7 @@ namespace ratebench::estimation {
 
 bool StaticDetectionOptions::IsValid(std::string* why) const {
   if (!(window_s > 0.0 && init_rest_s >= window_s && variance_factor > 1.0 && rate_threshold_radps > 0.0 &&
-        min_static_s >= 0.0 && guard_s >= 0.0 && (use_accel || use_gyro))) {
+        min_static_s >= 0.0 && guard_s >= 0.0 && gyro_raw_per_radps > 0.0 && (use_accel || use_gyro))) {
     if (why) *why = "static detection needs window > 0, initial rest >= window, factor > 1, a rate threshold > 0";
     return false;
   }
@@ -69,7 +69,8 @@ Result<std::vector<Interval>> detect_static(std::span<const ImuSample> s, const 
   // A floor keeps quantised (or simulated noise-free) data workable.
   const double thr_g = o.variance_factor * std::max(median(rest_vg), 1e-18);
   const double thr_a = o.variance_factor * std::max(median(rest_va), 1e-14);
-  const double thr_rate = std::max(o.rate_threshold_radps, 6.0 * std::sqrt(median(rest_vg) / static_cast<double>(win)));
+  const double thr_rate = std::max(o.rate_threshold_radps * o.gyro_raw_per_radps,
+                                   6.0 * std::sqrt(median(rest_vg) / static_cast<double>(win)));
 
   std::vector<uint8_t> moving(s.size(), 0);
   const size_t step = std::max<size_t>(1, win / 2);

@@ -29,6 +29,7 @@ struct StaticDetectionOptions {
   double init_rest_s = 10.0;
   double variance_factor = 8.0;          // k
   double rate_threshold_radps = 3.5e-4;  // 0.02 deg/s (72 deg/h): far above earth rate changes
+  double gyro_raw_per_radps = 1.0;       // nominal gyro unit of raw logs (57.3 for deg/s), for the threshold
   double min_static_s = 5.0;
   double guard_s = 0.5;   // trimmed from each inner edge: the slow start and end of a move
   bool use_accel = true;  // false: logs without accelerometers

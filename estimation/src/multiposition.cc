@@ -1,0 +1,556 @@
+#include "ratebench/estimation/multiposition.h"
+
+#include <ceres/ceres.h>
+
+#include <Eigen/Dense>
+#include <cmath>
+#include <map>
+
+#include "ratebench/core/earth.h"
+#include "ratebench/core/units.h"
+#include "ratebench/estimation/statistics.h"
+
+namespace ratebench::estimation {
+
+bool MultiposOptions::IsValid(std::string* why) const {
+  if (!(g_mps2 > 9.0 && g_mps2 < 10.5)) {
+    if (why) *why = "gravity must be about 9.8 m/s^2";
+    return false;
+  }
+  return detection.IsValid(why);
+}
+
+bool PositionsOptions::IsValid(std::string* why) const {
+  if (!(g_mps2 > 9.0 && g_mps2 < 10.5)) {
+    if (why) *why = "gravity must be about 9.8 m/s^2";
+    return false;
+  }
+  return true;
+}
+
+namespace {
+
+// Lower-triangular accelerometer matrix from its 6 parameters.
+template <typename T>
+Eigen::Matrix<T, 3, 3> lower(const T* t) {
+  Eigen::Matrix<T, 3, 3> m;
+  m << t[0], T(0), T(0), t[1], t[2], T(0), t[3], t[4], t[5];
+  return m;
+}
+
+struct NormResidual {
+  Eigen::Vector3d y;
+  double g;
+  template <typename T>
+  bool operator()(const T* const b, const T* const t, T* r) const {
+    const Eigen::Matrix<T, 3, 1> c = lower(t) * (y.cast<T>() - Eigen::Map<const Eigen::Matrix<T, 3, 1>>(b));
+    r[0] = c.norm() - T(g);
+    return true;
+  }
+};
+
+// The corrected gyro, integrated over a motion, carries the start's gravity
+// direction onto the end's.
+struct MotionResidual {
+  std::vector<Eigen::Vector3d> w;  // raw gyro
+  std::vector<double> dt;
+  Eigen::Vector3d up_start, up_end;
+  double weight;
+  template <typename T>
+  bool operator()(const T* const Tg, const T* const bg, T* r) const {
+    const Eigen::Map<const Eigen::Matrix<T, 3, 3, Eigen::RowMajor>> M(Tg);
+    const Eigen::Map<const Eigen::Matrix<T, 3, 1>> b(bg);
+    Eigen::Quaternion<T> q(T(1), T(0), T(0), T(0));  // body(start) <- body(now)
+    for (size_t k = 0; k < w.size(); ++k) {
+      const Eigen::Matrix<T, 3, 1> half = T(0.5 * dt[k]) * (M * (w[k].cast<T>() - b));
+      const T n2 = half.squaredNorm();
+      const T c = T(1) - n2 / T(2) + n2 * n2 / T(24);
+      const T s = T(1) - n2 / T(6) + n2 * n2 / T(120);  // sin(n) / n
+      q = q * Eigen::Quaternion<T>(c, s * half.x(), s * half.y(), s * half.z());
+    }
+    q.normalize();
+    // Directions fixed in NED: up_end = R^T up_start, R = rotation(start <- end).
+    const Eigen::Matrix<T, 3, 1> pred = q.conjugate() * up_start.cast<T>();
+    for (int i = 0; i < 3; ++i) r[i] = T(weight) * (pred[i] - T(up_end[i]));
+    return true;
+  }
+};
+
+struct EarthRateResidual {
+  Eigen::Vector3d w, up;
+  double omega, up_rate, weight;  // |omega_ie| and its component along up
+  template <typename T>
+  bool operator()(const T* const Tg, const T* const bg, T* r) const {
+    const Eigen::Map<const Eigen::Matrix<T, 3, 3, Eigen::RowMajor>> M(Tg);
+    const Eigen::Map<const Eigen::Matrix<T, 3, 1>> b(bg);
+    const Eigen::Matrix<T, 3, 1> c = M * (w.cast<T>() - b);
+    r[0] = T(weight) * (c.norm() - T(omega));
+    r[1] = T(weight) * (c.dot(up.cast<T>()) - T(up_rate));
+    return true;
+  }
+};
+
+// Sphere fit |y - c|^2 = rho^2, linear in (c, rho^2 - |c|^2).
+void sphere_fit(const std::vector<Eigen::Vector3d>& y, Eigen::Vector3d& center, double& radius) {
+  Eigen::MatrixXd A(static_cast<Eigen::Index>(y.size()), 4);
+  Eigen::VectorXd rhs(static_cast<Eigen::Index>(y.size()));
+  for (size_t i = 0; i < y.size(); ++i) {
+    const auto r = static_cast<Eigen::Index>(i);
+    A.row(r) << 2 * y[i].x(), 2 * y[i].y(), 2 * y[i].z(), 1.0;
+    rhs[r] = y[i].squaredNorm();
+  }
+  const Eigen::Vector4d x = A.colPivHouseholderQr().solve(rhs);
+  center = x.head<3>();
+  radius = std::sqrt(std::max(1e-300, x[3] + center.squaredNorm()));
+}
+
+// Residual variance factor s^2 = sum r^2 / (m - p), at least 1e-300.
+double residual_variance(const std::vector<double>& r, size_t params) {
+  double ss = 0.0;
+  for (double v : r) ss += v * v;
+  return std::max(1e-300, ss / static_cast<double>(std::max<size_t>(1, r.size() - params)));
+}
+
+void finish_rms(TriadCalibration& c) {
+  double ss = 0.0;
+  for (double v : c.residuals) ss += v * v;
+  c.rms_residual = c.residuals.empty() ? 0.0 : std::sqrt(ss / static_cast<double>(c.residuals.size()));
+}
+
+}  // namespace
+
+Result<MultiposResult> multipos_orientation_free(std::span<const ImuSample> s, const MultiposOptions& o) {
+  std::string why;
+  if (!o.IsValid(&why)) return Error::bad_input(why);
+  Result<std::vector<Interval>> statics = detect_static(s, o.detection);
+  if (!statics) return statics.error();
+  MultiposResult out;
+  out.statics = *statics;
+  const size_t n = statics->size();
+  if (n < 10) {
+    return Error::bad_input("too few static intervals for the gravity-norm calibration: found " + std::to_string(n) +
+                            ", need at least 10 (12 or more recommended); hold the IMU still for 5 s or more in each "
+                            "of 12+ different orientations, with a rest of 10 s at the start");
+  }
+  std::vector<Eigen::Vector3d> ya, yg;
+  std::vector<TriadMean> gm;
+  for (const Interval& iv : *statics) {
+    ya.push_back(triad_mean(s.subspan(iv.begin, iv.size()), false).mean);
+    gm.push_back(triad_mean(s.subspan(iv.begin, iv.size()), true));
+    yg.push_back(gm.back().mean);
+  }
+
+  // Accelerometers: sphere-fit start, then the norm least squares.
+  Eigen::Vector3d c0;
+  double radius = 0.0;
+  sphere_fit(ya, c0, radius);
+  if (!(radius > 0.0) || !std::isfinite(radius)) return Error::bad_input("accelerometer readings do not span a sphere");
+  double b[3] = {c0.x(), c0.y(), c0.z()};
+  const double k0 = o.g_mps2 / radius;
+  double t[6] = {k0, 0.0, k0, 0.0, 0.0, k0};
+  ceres::Problem pa;
+  for (const auto& y : ya) {
+    pa.AddResidualBlock(new ceres::AutoDiffCostFunction<NormResidual, 1, 3, 6>(new NormResidual{y, o.g_mps2}), nullptr,
+                        b, t);
+  }
+  ceres::Solver::Options so;
+  so.linear_solver_type = ceres::DENSE_QR;
+  so.max_num_iterations = 200;
+  so.function_tolerance = 1e-15;
+  so.parameter_tolerance = 1e-15;
+  so.gradient_tolerance = 1e-15;
+  ceres::Solver::Summary sum;
+  ceres::Solve(so, &pa, &sum);
+  if (!sum.IsSolutionUsable()) return Error::bad_input("accelerometer fit failed: " + sum.message);
+  TriadCalibration& A = out.accel;
+  A.bias = Eigen::Vector3d(b[0], b[1], b[2]);
+  A.matrix = lower(t);
+  for (const auto& y : ya) A.residuals.push_back(A.apply(y).norm() - o.g_mps2);
+  {
+    ceres::Covariance::Options co;
+    ceres::Covariance cov(co);
+    std::vector<std::pair<const double*, const double*>> blocks = {{b, b}, {t, t}};
+    if (!cov.Compute(blocks, &pa)) {
+      return Error::bad_input(
+          "the static orientations do not determine the accelerometer calibration (covariance is "
+          "singular): record more varied orientations, each axis up and down");
+    }
+    const double s2 = residual_variance(A.residuals, 9);
+    double cb[9], ct[36];
+    cov.GetCovarianceBlock(b, b, cb);
+    cov.GetCovarianceBlock(t, t, ct);
+    for (int i = 0; i < 3; ++i) A.sigma_bias[i] = std::sqrt(s2 * cb[4 * i]);
+    const int idx[6][2] = {{0, 0}, {1, 0}, {1, 1}, {2, 0}, {2, 1}, {2, 2}};
+    for (int k = 0; k < 6; ++k) A.sigma_matrix(idx[k][0], idx[k][1]) = std::sqrt(s2 * ct[7 * k]);
+  }
+  A.fitted = true;
+  finish_rms(A);
+
+  if (!o.fit_gyro) return out;
+  // Gyros: gravity directions carried across the motions.
+  std::vector<Eigen::Vector3d> up;
+  for (const auto& y : ya) up.push_back(A.apply(y).normalized());
+  const double dt_mean = (s.back().t_s - s.front().t_s) / static_cast<double>(s.size() - 1);
+  const double k_nominal = 1.0 / o.detection.gyro_raw_per_radps;
+  double N = 0.0;  // white noise of the gyro, rad/sqrt(s) (nominal unit), from the statics
+  for (const auto& m : gm) N += k_nominal * m.std.mean() * std::sqrt(dt_mean);
+  N /= static_cast<double>(gm.size());
+  // Start from the nominal unit (raw logs in deg/s or counts would otherwise
+  // start tens of times off, and turn angles wrap).
+  double Tg[9] = {k_nominal, 0, 0, 0, k_nominal, 0, 0, 0, k_nominal};
+  Eigen::Vector3d bg0 = Eigen::Vector3d::Zero();
+  for (const auto& y : yg) bg0 += y;
+  bg0 /= static_cast<double>(yg.size());
+  double bg[3] = {bg0.x(), bg0.y(), bg0.z()};
+  ceres::Problem pg;
+  std::vector<const MotionResidual*> motions;  // owned by pg
+  for (size_t i = 0; i + 1 < n; ++i) {
+    const size_t b0 = (*statics)[i].end, e0 = (*statics)[i + 1].begin;
+    if (e0 <= b0) continue;
+    auto* r = new MotionResidual{{}, {}, up[i], up[i + 1], 1.0};
+    for (size_t k = b0; k < e0; ++k) {
+      r->w.push_back(s[k].omega_b_radps);
+      r->dt.push_back(s[k].t_s - s[k - 1].t_s);
+    }
+    const double T_motion = s[e0 - 1].t_s - s[b0 - 1].t_s;
+    // Error budget of one motion: the gyro noise integrated over it, plus the
+    // earth's rotation during it, which the orientation-free model leaves out.
+    r->weight = 1.0 / std::max(1e-7, N * std::sqrt(T_motion) + earth::kRate_radps * T_motion);
+    pg.AddResidualBlock(new ceres::AutoDiffCostFunction<MotionResidual, 3, 9, 3>(r), nullptr, Tg, bg);
+    motions.push_back(r);
+    ++out.motions_used;
+  }
+  if (out.motions_used < 3) {
+    out.notes.push_back("gyro not fitted: fewer than 3 motions between static intervals");
+    return out;
+  }
+  if (o.lat_rad) {
+    for (size_t i = 0; i < n; ++i) {
+      const double w = 1.0 / std::max(1e-12, N / std::sqrt((*statics)[i].duration_s()));
+      pg.AddResidualBlock(new ceres::AutoDiffCostFunction<EarthRateResidual, 2, 9, 3>(new EarthRateResidual{
+                              yg[i], up[i], earth::kRate_radps, earth::kRate_radps * std::sin(*o.lat_rad), w}),
+                          nullptr, Tg, bg);
+    }
+  } else {
+    pg.SetParameterBlockConstant(bg);
+    out.notes.push_back("gyro bias is the mean of the static intervals (no latitude given: the earth rate, up to " +
+                        std::to_string(units::radps_to_degph(earth::kRate_radps)) + " deg/h, is not separated)");
+  }
+  ceres::Solve(so, &pg, &sum);
+  if (!sum.IsSolutionUsable()) return Error::bad_input("gyro fit failed: " + sum.message);
+  TriadCalibration& G = out.gyro;
+  G.bias = Eigen::Vector3d(bg[0], bg[1], bg[2]);
+  G.matrix = Eigen::Map<Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(Tg);
+  {
+    ceres::Problem::EvaluateOptions eo;
+    double cost = 0.0;
+    std::vector<double> res;
+    pg.Evaluate(eo, &cost, &res, nullptr, nullptr);
+    G.residuals = res;
+    ceres::Covariance::Options co;
+    ceres::Covariance cov(co);
+    std::vector<std::pair<const double*, const double*>> blocks = {{Tg, Tg}, {bg, bg}};
+    if (cov.Compute(blocks, &pg)) {
+      const double s2 = std::max(1.0, residual_variance(res, o.lat_rad ? 12 : 9));
+      double cT[81], cb[9];
+      cov.GetCovarianceBlock(Tg, Tg, cT);
+      for (int k = 0; k < 9; ++k) G.sigma_matrix(k / 3, k % 3) = std::sqrt(s2 * cT[10 * k]);
+      if (o.lat_rad) {
+        cov.GetCovarianceBlock(bg, bg, cb);
+        for (int i = 0; i < 3; ++i) G.sigma_bias[i] = std::sqrt(s2 * cb[4 * i]);
+      }
+    } else {
+      out.notes.push_back("gyro covariance is singular: the motions do not turn about all three axes");
+    }
+  }
+  // Residuals in physical units (rad), not weighted.
+  G.residuals.clear();
+  for (const MotionResidual* m : motions) {
+    double r[3];
+    (*m)(Tg, bg, r);
+    for (double v : r) G.residuals.push_back(v / m->weight);
+  }
+  G.fitted = true;
+  finish_rms(G);
+  return out;
+}
+
+std::optional<PositionSegment> parse_position_label(const std::string& label) {
+  PositionSegment seg;
+  seg.label = label;
+  const auto axis_of = [](char c) -> std::optional<Eigen::Vector3d> {
+    switch (c) {
+      case 'x':
+        return Eigen::Vector3d::UnitX();
+      case 'y':
+        return Eigen::Vector3d::UnitY();
+      case 'z':
+        return Eigen::Vector3d::UnitZ();
+      default:
+        return std::nullopt;
+    }
+  };
+  if (label.rfind("rot:", 0) == 0) {
+    // rot:AXIS:ANGLE_DEG
+    if (label.size() < 7 || label[5] != ':') return std::nullopt;
+    const auto axis = axis_of(label[4]);
+    if (!axis) return std::nullopt;
+    try {
+      size_t used = 0;
+      const std::string num = label.substr(6);
+      const double deg = std::stod(num, &used);
+      if (used != num.size() || !std::isfinite(deg) || deg == 0.0) return std::nullopt;
+      seg.kind = PositionSegment::Kind::kTurn;
+      seg.turn_axis_b = *axis;
+      seg.turn_rad = units::deg_to_rad(deg);
+      return seg;
+    } catch (const std::exception&) {
+      return std::nullopt;
+    }
+  }
+  if (label.size() < 2 || (label[0] != '+' && label[0] != '-')) return std::nullopt;
+  const auto axis = axis_of(label[1]);
+  if (!axis) return std::nullopt;
+  seg.up_b = (label[0] == '+' ? 1.0 : -1.0) * *axis;
+  if (label.size() > 2) {
+    if (label[2] != '@') return std::nullopt;
+    try {
+      size_t used = 0;
+      const std::string num = label.substr(3);
+      seg.table_deg = std::stod(num, &used);
+      if (used != num.size() || !std::isfinite(seg.table_deg)) return std::nullopt;
+    } catch (const std::exception&) {
+      return std::nullopt;
+    }
+  }
+  return seg;
+}
+
+namespace {
+
+// Row-wise linear least squares y_k = K_k . x + b_k for k = 0..2: returns
+// K (3x3), b, covariances of [K_k b_k] per row and the residuals.
+struct LinearTriadFit {
+  Eigen::Matrix3d K;
+  Eigen::Vector3d b;
+  std::array<Eigen::Matrix4d, 3> cov;
+  bool ok = false;
+};
+
+LinearTriadFit fit_linear(const std::vector<Eigen::Vector3d>& x, const std::vector<Eigen::Vector3d>& y,
+                          const std::vector<double>& bias_factor) {
+  LinearTriadFit f;
+  const auto m = static_cast<Eigen::Index>(x.size());
+  Eigen::MatrixXd A(m, 4);
+  for (Eigen::Index i = 0; i < m; ++i) A.row(i) << x[i].transpose(), bias_factor[i];
+  Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(A);
+  if (qr.rank() < 4 || m < 5) return f;
+  const Eigen::Matrix4d AtA_inv = (A.transpose() * A).inverse();
+  for (int k = 0; k < 3; ++k) {
+    Eigen::VectorXd yk(m);
+    for (Eigen::Index i = 0; i < m; ++i) yk[i] = y[i][k];
+    const Eigen::Vector4d p = qr.solve(yk);
+    f.K.row(k) = p.head<3>().transpose();
+    f.b[k] = p[3];
+    const double s2 = std::max(1e-300, (A * p - yk).squaredNorm() / static_cast<double>(m - 4));
+    f.cov[static_cast<size_t>(k)] = s2 * AtA_inv;
+  }
+  f.ok = true;
+  return f;
+}
+
+// T = K^-1 with first-order sigmas: dT = -T dK T.
+void invert_into(const LinearTriadFit& f, TriadCalibration& c) {
+  c.matrix = f.K.inverse();
+  c.bias = f.b;
+  const Eigen::Matrix3d& T = c.matrix;
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) {
+      double var = 0.0;
+      for (int k = 0; k < 3; ++k) {
+        const Eigen::Matrix4d& C = f.cov[static_cast<size_t>(k)];
+        for (int l = 0; l < 3; ++l) {
+          for (int l2 = 0; l2 < 3; ++l2) var += T(i, k) * T(i, k) * T(l, j) * T(l2, j) * C(l, l2);
+        }
+      }
+      c.sigma_matrix(i, j) = std::sqrt(std::max(0.0, var));
+    }
+  }
+  for (int k = 0; k < 3; ++k) c.sigma_bias[k] = std::sqrt(f.cov[static_cast<size_t>(k)](3, 3));
+  c.fitted = true;
+}
+
+}  // namespace
+
+Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s, std::span<const PositionSegment> segs,
+                                                    const PositionsOptions& o) {
+  std::string why;
+  if (!o.IsValid(&why)) return Error::bad_input(why);
+  PositionsResult out;
+  const double g = o.g_mps2;
+  const double up_rate = o.lat_rad ? earth::kRate_radps * std::sin(*o.lat_rad) : 0.0;
+  if (!o.lat_rad) out.notes.push_back("no latitude: the earth rate is not removed from the gyro equations");
+
+  std::vector<Eigen::Vector3d> fa_true, fa_raw, wg_true, wg_raw;
+  std::vector<double> ones, gyro_bias_factor;
+  std::map<std::string, std::vector<Eigen::Vector3d>> by_face;  // for the six-position closed form
+  Eigen::Vector3d last_up = Eigen::Vector3d::Zero();
+  for (size_t i = 0; i < segs.size(); ++i) {
+    const PositionSegment& seg = segs[i];
+    if (seg.end <= seg.begin + 1) continue;
+    if (seg.kind == PositionSegment::Kind::kStatic) {
+      const TriadMean a = triad_mean(s.subspan(seg.begin, seg.end - seg.begin), false);
+      const TriadMean w = triad_mean(s.subspan(seg.begin, seg.end - seg.begin), true);
+      fa_true.push_back(g * seg.up_b);
+      fa_raw.push_back(a.mean);
+      ones.push_back(1.0);
+      by_face[seg.label.substr(0, 2)].push_back(a.mean);
+      // Gyro: the up axis sees +-Omega sin L; only that component is used.
+      wg_true.push_back(up_rate * seg.up_b);
+      wg_raw.push_back(w.mean);
+      gyro_bias_factor.push_back(1.0);
+      last_up = seg.up_b;
+    } else {
+      Eigen::Vector3d theta = Eigen::Vector3d::Zero();
+      for (size_t k = std::max<size_t>(seg.begin, 1); k < seg.end; ++k)
+        theta += s[k].omega_b_radps * (s[k].t_s - s[k - 1].t_s);
+      const double T = s[seg.end - 1].t_s - s[std::max<size_t>(seg.begin, 1) - 1].t_s;
+      // A vertical turn axis also sees Omega sin L along it for the whole turn.
+      const double along_up = seg.turn_axis_b.dot(last_up);
+      const double earth = std::abs(along_up) > 0.99 ? along_up * up_rate * T : 0.0;
+      wg_true.push_back((seg.turn_rad + earth) * seg.turn_axis_b);
+      wg_raw.push_back(theta);
+      gyro_bias_factor.push_back(T);
+    }
+  }
+  if (fa_raw.size() < 5) {
+    return Error::bad_input("too few labelled static positions: found " + std::to_string(fa_raw.size()) +
+                            ", need at least 6 (each axis up and down: +x -x +y -y +z -z)");
+  }
+  const LinearTriadFit fa = fit_linear(fa_true, fa_raw, ones);
+  if (!fa.ok) {
+    return Error::bad_input(
+        "the labelled positions do not determine the accelerometer calibration: record each axis "
+        "up and down (+x -x +y -y +z -z)");
+  }
+  invert_into(fa, out.accel);
+  for (size_t i = 0; i < fa_raw.size(); ++i) {
+    const Eigen::Vector3d r = out.accel.apply(fa_raw[i]) - fa_true[i];
+    for (int k = 0; k < 3; ++k) out.accel.residuals.push_back(r[k]);
+  }
+  finish_rms(out.accel);
+
+  // The classic six-position closed form, as a cross-check.
+  bool six = true;
+  for (const char* f : {"+x", "-x", "+y", "-y", "+z", "-z"}) six = six && by_face.count(f);
+  if (six) {
+    const auto mean_of = [&](const char* f) {
+      Eigen::Vector3d m = Eigen::Vector3d::Zero();
+      for (const auto& v : by_face[f]) m += v;
+      return Eigen::Vector3d(m / static_cast<double>(by_face[f].size()));
+    };
+    Eigen::Matrix3d K;
+    Eigen::Vector3d b = Eigen::Vector3d::Zero();
+    const char* up_faces[3] = {"+x", "+y", "+z"};
+    const char* down_faces[3] = {"-x", "-y", "-z"};
+    for (int k = 0; k < 3; ++k) {
+      const Eigen::Vector3d yu = mean_of(up_faces[k]), yd = mean_of(down_faces[k]);
+      K.col(k) = (yu - yd) / (2.0 * g);
+      b += (yu + yd) / 6.0;
+    }
+    TriadCalibration c6;
+    c6.matrix = K.inverse();
+    c6.bias = b;
+    c6.fitted = true;
+    out.accel_six_position = c6;
+  } else {
+    out.notes.push_back("six-position closed form skipped: not every face (+x -x +y -y +z -z) is labelled");
+  }
+
+  // Gyros: turns give the matrix, static up-axis readings the bias.
+  size_t turns = 0;
+  for (const auto& seg : segs) turns += seg.kind == PositionSegment::Kind::kTurn;
+  if (turns < 3) {
+    out.notes.push_back("gyro not fitted: label turns about x, y and z (rot:AXIS:ANGLE_DEG) for the gyro matrix");
+  } else {
+    // Row k of the static equations uses only the up-axis component: keep it
+    // by zeroing the truth and reading of the other components (their
+    // horizontal earth rate is unknown).
+    LinearTriadFit fg;
+    fg.ok = false;
+    std::array<std::vector<Eigen::Vector3d>, 3> xr;
+    std::array<std::vector<double>, 3> yr, br;
+    size_t gi = 0;
+    for (const auto& seg : segs) {
+      if (seg.end <= seg.begin + 1) continue;
+      const Eigen::Vector3d& xt = wg_true[gi];
+      const Eigen::Vector3d& yw = wg_raw[gi];
+      for (int k = 0; k < 3; ++k) {
+        if (seg.kind == PositionSegment::Kind::kStatic && std::abs(seg.up_b[k]) < 0.5) continue;
+        xr[static_cast<size_t>(k)].push_back(xt);
+        yr[static_cast<size_t>(k)].push_back(yw[k]);
+        br[static_cast<size_t>(k)].push_back(gyro_bias_factor[gi]);
+      }
+      ++gi;
+    }
+    bool ok = true;
+    for (int k = 0; k < 3 && ok; ++k) {
+      const auto& X = xr[static_cast<size_t>(k)];
+      const auto m = static_cast<Eigen::Index>(X.size());
+      Eigen::MatrixXd A(m, 4);
+      Eigen::VectorXd y(m);
+      for (Eigen::Index i = 0; i < m; ++i) {
+        A.row(i) << X[static_cast<size_t>(i)].transpose(), br[static_cast<size_t>(k)][static_cast<size_t>(i)];
+        y[i] = yr[static_cast<size_t>(k)][static_cast<size_t>(i)];
+      }
+      Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(A);
+      if (m < 5 || qr.rank() < 4) {
+        ok = false;
+        break;
+      }
+      const Eigen::Vector4d p = qr.solve(y);
+      fg.K.row(k) = p.head<3>().transpose();
+      fg.b[k] = p[3];
+      const double s2 =
+          std::max(1e-300, (A * p - y).squaredNorm() / static_cast<double>(std::max<Eigen::Index>(1, m - 4)));
+      fg.cov[static_cast<size_t>(k)] = s2 * (A.transpose() * A).inverse();
+    }
+    if (!ok) {
+      out.notes.push_back("gyro not fitted: the turns and positions do not determine it (turn about x, y and z)");
+    } else {
+      fg.ok = true;
+      invert_into(fg, out.gyro);
+      gi = 0;
+      for (const auto& seg : segs) {
+        if (seg.end <= seg.begin + 1) continue;
+        if (seg.kind == PositionSegment::Kind::kTurn) {
+          const Eigen::Vector3d r = out.gyro.matrix * (wg_raw[gi] - out.gyro.bias * gyro_bias_factor[gi]) - wg_true[gi];
+          for (int k = 0; k < 3; ++k) out.gyro.residuals.push_back(r[k]);
+        }
+        ++gi;
+      }
+      finish_rms(out.gyro);
+    }
+  }
+
+  // Per-segment residuals.
+  size_t gi = 0, ai = 0;
+  for (const auto& seg : segs) {
+    if (seg.end <= seg.begin + 1) continue;
+    SegmentResidual r;
+    r.label = seg.label;
+    r.t_begin_s = s[seg.begin].t_s;
+    r.t_end_s = s[seg.end - 1].t_s;
+    if (seg.kind == PositionSegment::Kind::kStatic) {
+      r.residual = out.accel.apply(fa_raw[ai]) - fa_true[ai];
+      ++ai;
+    } else if (out.gyro.fitted) {
+      r.residual = out.gyro.matrix * (wg_raw[gi] - out.gyro.bias * gyro_bias_factor[gi]) - wg_true[gi];
+    }
+    ++gi;
+    out.segments.push_back(r);
+  }
+  return out;
+}
+
+}  // namespace ratebench::estimation
