@@ -10,6 +10,7 @@
 
 #include "ratebench/core/attitude.h"
 #include "ratebench/core/units.h"
+#include "ratebench/drivers_sim/scenarios.h"
 #include "ratebench/drivers_sim/truth.h"
 #include "ratebench/estimation/multiposition.h"
 
@@ -18,33 +19,6 @@ namespace {
 
 using sim::Segment;
 using units::deg_to_rad;
-
-// A sequence of holds and turns that visits many orientations; statics are
-// labelled with the body axis that points up, turns with rot:AXIS:DEG.
-sim::Scenario tumble(int positions, double hold_s, uint64_t seed, bool axis_faces) {
-  std::mt19937_64 rng(seed);
-  std::vector<Segment> segs;
-  Eigen::Matrix3d C = Eigen::Matrix3d::Identity();
-  const auto label_of = [](const Eigen::Matrix3d& C_n_b) {
-    const Eigen::Vector3d up_b = C_n_b.transpose() * Eigen::Vector3d(0, 0, -1);
-    Eigen::Index k = 0;
-    up_b.cwiseAbs().maxCoeff(&k);
-    return std::string(up_b[k] > 0 ? "+" : "-") + "xyz"[k];
-  };
-  segs.push_back(Segment::hold(20.0, label_of(C)));
-  const char axes[] = "xyz";
-  for (int i = 1; i < positions; ++i) {
-    const int a = static_cast<int>(rng() % 3);
-    double deg = axis_faces ? (rng() % 2 ? 90.0 : -90.0) : std::uniform_real_distribution<double>(40.0, 140.0)(rng);
-    if (!axis_faces && rng() % 2) deg = -deg;
-    const Eigen::Vector3d axis = Eigen::Vector3d::Unit(a);
-    segs.push_back(Segment::turn(3.0, axis, deg_to_rad(deg),
-                                 std::string("rot:") + axes[a] + ":" + std::to_string(static_cast<int>(deg))));
-    C = C * Eigen::AngleAxisd(deg_to_rad(deg), axis).toRotationMatrix();
-    segs.push_back(Segment::hold(hold_s, label_of(C)));
-  }
-  return sim::Scenario(Eigen::Matrix3d::Identity(), segs);
-}
 
 // Labelled segments of a simulated scenario, as the CSV pos column gives them.
 std::vector<PositionSegment> segments_of(const sim::Scenario& sc, double rate_hz) {
@@ -106,7 +80,7 @@ TEST_P(OrientationFree, RecoversBiasAndMetricOfBothTriads) {
   m.gyro.M << 1e-3, -2e-3, 1e-3, 1e-3, 2e-3, -1e-3, 0.5e-3, 1e-3, -1e-3;
   m.gyro.gm_sigma.setZero();
   m.accel.gm_sigma.setZero();
-  const sim::Scenario sc = tumble(24, 8.0, 3, false);
+  const sim::Scenario sc = sim::tumble(24, 8.0, 3.0, 3, false);
   sim::ImuSimulator imu(site, sc, m, 100.0, 9);
   const Eigen::Vector3d ba = imu.accel_turn_on_bias(), bg = imu.gyro_turn_on_bias();
   auto s = imu.all();
@@ -143,7 +117,7 @@ INSTANTIATE_TEST_SUITE_P(Units, OrientationFree, ::testing::Values(false, true),
                          [](const auto& p) { return p.param ? std::string("raw") : std::string("si"); });
 
 TEST(OrientationFreeErrors, TooFewIntervalsSaysWhatToRecord) {
-  const sim::Scenario sc = tumble(5, 8.0, 3, false);
+  const sim::Scenario sc = sim::tumble(5, 8.0, 3.0, 3, false);
   sim::ImuSimulator imu(sim::Site{0.7}, sc, sim::ImuErrorModel::tactical(), 100.0, 9);
   const auto s = imu.all();
   const auto r = multipos_orientation_free(s, {});
@@ -161,7 +135,7 @@ TEST_P(KnownOrientations, RecoversCalibrationWithResiduals) {
   sim::ImuErrorModel m = sim::ImuErrorModel::mems();
   m.gyro.gm_sigma.setZero();
   m.accel.gm_sigma.setZero();
-  const sim::Scenario sc = tumble(positions, 10.0, 11, true);
+  const sim::Scenario sc = sim::tumble(positions, 10.0, 3.0, 11, true);
   sim::ImuSimulator imu(site, sc, m, 100.0, 5);
   const Eigen::Vector3d ba = imu.accel_turn_on_bias(), bg = imu.gyro_turn_on_bias();
   const auto s = to_raw(imu.all());
@@ -210,10 +184,7 @@ TEST(SixPosition, ClosedFormIsExactOnPerfectData) {
       Ck = Ck * Eigen::AngleAxisd(seg.angle_rad, seg.axis_b).toRotationMatrix();
       continue;
     }
-    const Eigen::Vector3d up_b = Ck.transpose() * Eigen::Vector3d(0, 0, -1);
-    Eigen::Index k = 0;
-    up_b.cwiseAbs().maxCoeff(&k);
-    seg.label = std::string(up_b[k] > 0 ? "+" : "-") + "xyz"[k];
+    seg.label = sim::up_label(Ck);
     faces.insert(seg.label);
   }
   ASSERT_EQ(faces.size(), 6u);

@@ -14,6 +14,7 @@
 #include "ratebench/estimation/allan.h"
 #include "ratebench/estimation/fine_alignment.h"
 #include "ratebench/estimation/gauss_markov.h"
+#include "ratebench/estimation/multiposition.h"
 #include "ratebench/estimation/rotation_method.h"
 
 namespace ratebench::cli {
@@ -147,6 +148,143 @@ int run_align(const AnalysisArgs& args, const AlignArgs& a) {
               radps_to_degph(r->sigma_gyro_bias_radps.z()));
   std::printf("  noise used: ARW %.4f deg/rt-h, VRW %.1f ug/rt-Hz\n", radpsqrts_to_degpsqrth(r->gyro_arw_radpsqrts),
               mps2_to_ug(r->accel_vrw_mpspsqrts));
+  return 0;
+}
+
+// ------------------------------------------------------- multipos, positions
+
+json calibration_json(const estimation::TriadCalibration& c) {
+  json m = json::array();
+  json sm = json::array();
+  for (int i = 0; i < 3; ++i) {
+    m.push_back({c.matrix(i, 0), c.matrix(i, 1), c.matrix(i, 2)});
+    sm.push_back({c.sigma_matrix(i, 0), c.sigma_matrix(i, 1), c.sigma_matrix(i, 2)});
+  }
+  return {{"bias", vec(c.bias)},
+          {"matrix", m},
+          {"sigma_bias", vec(c.sigma_bias)},
+          {"sigma_matrix", sm},
+          {"rms_residual", c.rms_residual}};
+}
+
+// Scale factor error (ppm) and misalignment (micro-rad) as a technician reads
+// a calibration: matrix = (I + S + M)^-1 for a unit-scaled raw input.
+void print_calibration(const char* name, const estimation::TriadCalibration& c, bool gyro, double raw_per_si) {
+  if (!c.fitted) {
+    std::printf("  %s: not fitted\n", name);
+    return;
+  }
+  const Eigen::Matrix3d K = (c.matrix * raw_per_si).inverse() - Eigen::Matrix3d::Identity();  // raw = (I + K) si
+  std::printf("  %s bias:", name);
+  for (int i = 0; i < 3; ++i) {
+    const double b = c.bias[i] / raw_per_si, sb = c.sigma_bias[i] / raw_per_si;
+    if (gyro) {
+      std::printf("  %s %.4f +- %.4f deg/h", i == 0 ? "x" : i == 1 ? "y" : "z", radps_to_degph(b), radps_to_degph(sb));
+    } else {
+      std::printf("  %s %.1f +- %.1f ug", i == 0 ? "x" : i == 1 ? "y" : "z", mps2_to_ug(b), mps2_to_ug(sb));
+    }
+  }
+  std::printf("\n  %s scale factor error (ppm): %.1f %.1f %.1f\n", name, ratio_to_ppm(K(0, 0)), ratio_to_ppm(K(1, 1)),
+              ratio_to_ppm(K(2, 2)));
+  std::printf("  %s misalignment (urad): xy %.1f xz %.1f yx %.1f yz %.1f zx %.1f zy %.1f\n", name, 1e6 * K(0, 1),
+              1e6 * K(0, 2), 1e6 * K(1, 0), 1e6 * K(1, 2), 1e6 * K(2, 0), 1e6 * K(2, 1));
+  std::printf("  %s rms residual: %.3g %s\n", name, gyro ? c.rms_residual : mps2_to_ug(c.rms_residual),
+              gyro ? "rad" : "ug");
+}
+
+int run_multipos(const AnalysisArgs& args, double gyro_raw_per_radps) {
+  Result<AnalysisInput> in = load_analysis_input(args, kGyro | kAccel, "multipos");
+  if (!in) return report(in.error());
+  estimation::MultiposOptions o;
+  o.g_mps2 = in->g_mps2;
+  o.lat_rad = in->lat_rad;
+  o.detection.gyro_raw_per_radps = gyro_raw_per_radps;
+  Result<estimation::MultiposResult> r = estimation::multipos_orientation_free(in->samples, o);
+  if (!r) return report(Error::bad_input(args.csv + ": " + r.error().message));
+  if (args.json) {
+    json j;
+    j["accel"] = calibration_json(r->accel);
+    if (r->gyro.fitted) j["gyro"] = calibration_json(r->gyro);
+    j["static_intervals"] = r->statics.size();
+    j["motions"] = r->motions_used;
+    j["notes"] = r->notes;
+    return emit_json(j);
+  }
+  std::printf("orientation-free multi-position calibration of %s: %zu static intervals, %zu motions\n",
+              args.csv.c_str(), r->statics.size(), r->motions_used);
+  print_calibration("accel", r->accel, false, 1.0);
+  print_calibration("gyro", r->gyro, true, 1.0);
+  for (const auto& n : r->notes) std::printf("  note: %s\n", n.c_str());
+  return 0;
+}
+
+int run_positions(const AnalysisArgs& args) {
+  Result<AnalysisInput> in = load_analysis_input(args, kGyro | kAccel | log::bit(log::Column::pos), "positions");
+  if (!in) return report(in.error());
+  // Segments: runs of one label; unlabelled samples are transitions.
+  const log::LogData& d = in->log.data;
+  const size_t first_data_line = in->log.header.comments.size() + in->log.header.metadata.size() + 2;
+  std::vector<estimation::PositionSegment> segs;
+  for (size_t i = 0; i < d.rows();) {
+    if (d.pos[i] < 0) {
+      ++i;
+      continue;
+    }
+    size_t j = i;
+    while (j < d.rows() && d.pos[j] == d.pos[i]) ++j;
+    const std::string label(d.pos_label(i));
+    auto seg = estimation::parse_position_label(label);
+    if (!seg) {
+      return report(Error::bad_input(args.csv + ":" + std::to_string(first_data_line + i) + " (pos): label \"" + label +
+                                     "\" is neither a position (+x, -z, +z@90) nor a turn (rot:z:-360)"));
+    }
+    seg->begin = i;
+    seg->end = j;
+    segs.push_back(*seg);
+    i = j;
+  }
+  estimation::PositionsOptions o;
+  o.g_mps2 = in->g_mps2;
+  o.lat_rad = in->lat_rad;
+  Result<estimation::PositionsResult> r = estimation::multipos_known_orientations(in->samples, segs, o);
+  if (!r) return report(Error::bad_input(args.csv + ": " + r.error().message));
+  if (args.json) {
+    json j;
+    j["accel"] = calibration_json(r->accel);
+    if (r->gyro.fitted) j["gyro"] = calibration_json(r->gyro);
+    if (r->accel_six_position) {
+      j["accel_six_position"] = {{"bias", vec(r->accel_six_position->bias)}, {"matrix", json::array()}};
+      for (int i = 0; i < 3; ++i) {
+        const auto& m = r->accel_six_position->matrix;
+        j["accel_six_position"]["matrix"].push_back({m(i, 0), m(i, 1), m(i, 2)});
+      }
+    }
+    json res = json::array();
+    for (const auto& sr : r->segments) {
+      res.push_back(
+          {{"label", sr.label}, {"t_begin_s", sr.t_begin_s}, {"t_end_s", sr.t_end_s}, {"residual", vec(sr.residual)}});
+    }
+    j["residuals"] = res;
+    j["notes"] = r->notes;
+    return emit_json(j);
+  }
+  std::printf("known-orientation calibration of %s: %zu labelled segments\n", args.csv.c_str(), segs.size());
+  print_calibration("accel", r->accel, false, 1.0);
+  print_calibration("gyro", r->gyro, true, 1.0);
+  if (r->accel_six_position) {
+    const auto& c = r->accel_six_position->bias;
+    std::printf("  six-position closed form accel bias (ug): %.1f %.1f %.1f\n", mps2_to_ug(c.x()), mps2_to_ug(c.y()),
+                mps2_to_ug(c.z()));
+  }
+  std::printf("  %-12s %10s %10s %12s %12s %12s\n", "segment", "from s", "to s", "res x", "res y", "res z");
+  for (const auto& sr : r->segments) {
+    const bool turn = sr.label.rfind("rot:", 0) == 0;
+    const Eigen::Vector3d v =
+        turn ? Eigen::Vector3d(sr.residual * rad_to_deg(1.0) * 3600.0) : Eigen::Vector3d(sr.residual * mps2_to_ug(1.0));
+    std::printf("  %-12s %10.2f %10.2f %12.2f %12.2f %12.2f %s\n", sr.label.c_str(), sr.t_begin_s, sr.t_end_s, v.x(),
+                v.y(), v.z(), turn ? "arcsec" : "ug");
+  }
+  for (const auto& n : r->notes) std::printf("  note: %s\n", n.c_str());
   return 0;
 }
 
@@ -347,6 +485,29 @@ void add_analyze_command(CLI::App& app, Action& action) {
     cmd->callback([&action, args, threshold, min_turn] {
       action = [args, threshold, min_turn] { return run_rotation(*args, *threshold, *min_turn); };
     });
+  }
+  {
+    auto args = std::make_shared<AnalysisArgs>();
+    auto raw = std::make_shared<double>(1.0);
+    CLI::App* cmd = analyze->add_subcommand(
+        "multipos",
+        "Orientation-free multi-position calibration: static intervals found automatically (10 or more,\n"
+        "12+ recommended, 10 s rest at the start); accelerometers by the gravity norm, gyros by integrating\n"
+        "between static intervals. Bias, matrix (corrected = matrix * (raw - bias)) and 1-sigma.");
+    add_analysis_args(*cmd, *args);
+    cmd->add_option("--gyro-raw-per-radps", *raw, "Nominal gyro unit of the log (57.2958 for deg/s)")
+        ->check(CLI::PositiveNumber);
+    cmd->callback([&action, args, raw] { action = [args, raw] { return run_multipos(*args, *raw); }; });
+  }
+  {
+    auto args = std::make_shared<AnalysisArgs>();
+    CLI::App* cmd = analyze->add_subcommand(
+        "positions",
+        "Known-orientation calibration (6, 12, 24 positions; rate tests): the pos column labels static\n"
+        "segments with the body axis pointing up (+x, -z, +z@90) and turns with axis and angle\n"
+        "(rot:z:-360). Least squares with residuals per segment; six-position closed form beside it.");
+    add_analysis_args(*cmd, *args);
+    cmd->callback([&action, args] { action = [args] { return run_positions(*args); }; });
   }
   {
     auto args = std::make_shared<AnalysisArgs>();

@@ -105,8 +105,14 @@ Result<FineAlignmentResult> fine_align(std::span<const ImuSample> s, const FineA
   // Coarse start from the first coarse_s.
   size_t n_coarse = 0;
   while (n_coarse < s.size() && s[n_coarse].t_s - s.front().t_s < o.coarse_s) ++n_coarse;
-  const double N = o.gyro_arw_radpsqrts > 0.0 ? o.gyro_arw_radpsqrts : white_density(s.subspan(0, n_coarse), true);
-  const double VRW = o.accel_vrw_mpspsqrts > 0.0 ? o.accel_vrw_mpspsqrts : white_density(s.subspan(0, n_coarse), false);
+  // Noise from the data, floored (0.0001 deg/rt-h, 0.1 ug/rt-Hz) so that
+  // quantised or noise-free records keep R positive definite.
+  const double N =
+      std::max(1e-4 * 1.7453292519943295e-2 / 60.0,
+               o.gyro_arw_radpsqrts > 0.0 ? o.gyro_arw_radpsqrts : white_density(s.subspan(0, n_coarse), true));
+  const double VRW =
+      std::max(1e-7 * 9.80665,
+               o.accel_vrw_mpspsqrts > 0.0 ? o.accel_vrw_mpspsqrts : white_density(s.subspan(0, n_coarse), false));
   const CoarseAlignment coarse = coarse_align(s.subspan(0, n_coarse), {lat, 0.0, 0.0});
   Eigen::Matrix3d C = coarse.C_n_b;
   const double T_coarse = s[n_coarse - 1].t_s - s.front().t_s + (s[1].t_s - s[0].t_s);

@@ -19,12 +19,21 @@ bool GaussMarkovOptions::IsValid(std::string* why) const {
 
 namespace {
 
+// What the estimator returns on average for a Gauss-Markov process over a
+// record of length T: the sample mean removed takes its variance off every
+// lag, and dividing by n rather than n - L scales lag L by (1 - L/T):
+//   E[R^(L)] = (1 - L/T) (sigma^2 exp(-beta L) - var(mean)),
+//   var(mean) = 2 sigma^2 / (beta T) (1 - (1 - exp(-beta T)) / (beta T)).
+// Without this the fit shortens tau by tens of percent at T = 10 tau.
 struct ExpResidual {
-  double lag, r, w;
+  double lag, r, w, T_s;
   template <typename T>
   bool operator()(const T* const p, T* res) const {
     // p[0] = log sigma^2, p[1] = log beta: both stay positive.
-    res[0] = T(w) * (exp(p[0]) * exp(-exp(p[1]) * T(lag)) - T(r));
+    const T s2 = exp(p[0]), beta = exp(p[1]);
+    const T bT = beta * T(T_s);
+    const T var_mean = T(2.0) * s2 / bT * (T(1.0) - (T(1.0) - exp(-bT)) / bT);
+    res[0] = T(w) * ((T(1.0) - T(lag / T_s)) * (s2 * exp(-beta * T(lag)) - var_mean) - T(r));
     return true;
   }
 };
@@ -86,7 +95,10 @@ Result<GaussMarkovFit> fit_gauss_markov(std::span<const double> x, double fs, co
   // that the estimate is mostly noise, and a wandering tail would drag the fit.
   const size_t first = std::min(out.lag_s.size() - 1, static_cast<size_t>(std::ceil(period / dt)));
   const double r0 = out.autocorrelation[first];
-  if (!(r0 > 0.0)) return Error::bad_input("no correlated noise left after the low-pass: nothing to fit");
+  if (!(r0 > 0.0))
+    return Error::bad_input(
+        "no correlated noise stands above the white noise left in the low-pass band: the drift is too weak to "
+        "identify from this record (record longer, or lower the stopband)");
   size_t e_fold = first + 1;
   while (e_fold < out.lag_s.size() && out.autocorrelation[e_fold] > r0 / std::exp(1.0)) ++e_fold;
   if (e_fold >= out.lag_s.size()) {
@@ -103,7 +115,7 @@ Result<GaussMarkovFit> fit_gauss_markov(std::span<const double> x, double fs, co
   ceres::Problem problem;
   for (size_t i = first; i < last; ++i) {
     problem.AddResidualBlock(new ceres::AutoDiffCostFunction<ExpResidual, 1, 2>(
-                                 new ExpResidual{out.lag_s[i], out.autocorrelation[i], 1.0 / r0}),
+                                 new ExpResidual{out.lag_s[i], out.autocorrelation[i], 1.0 / r0, T}),
                              nullptr, p);
   }
   ceres::Solver::Options so;

@@ -8,6 +8,7 @@
 
 #include "ratebench/core/attitude.h"
 #include "ratebench/core/units.h"
+#include "ratebench/drivers_sim/scenarios.h"
 #include "ratebench/drivers_sim/truth.h"
 #include "ratebench/log/csv_log.h"
 
@@ -84,6 +85,32 @@ int main(int argc, char** argv) {
     sim::ImuSimulator imu(site, sc, sim::ImuErrorModel::tactical(), 50.0, 2027);
     rc |=
         write(dir + "/rotation-tactical.csv", imu, sc, "rotation method: hold, 90 deg turn about z, hold", site, false);
+  }
+  {
+    // Orientation-free multi-position: 24 orientations, 8 s each.
+    const sim::Scenario sc = sim::tumble(24, 8.0, 3.0, 3, false);
+    sim::ImuSimulator imu(site, sc, sim::ImuErrorModel::tactical(), 50.0, 2028);
+    rc |=
+        write(dir + "/multipos-tactical.csv", imu, sc, "orientation-free multi-position: 24 orientations", site, false);
+  }
+  {
+    // Known orientations: 24 axis-up faces reached by labelled 90 deg turns.
+    const sim::Scenario sc = sim::tumble(24, 10.0, 3.0, 11, true);
+    sim::ImuSimulator imu(site, sc, sim::ImuErrorModel::tactical(), 50.0, 2029);
+    rc |= write(dir + "/positions-tactical.csv", imu, sc, "known-orientation test: 24 labelled faces and turns", site,
+                true);
+  }
+  {
+    // Two hours at rest at 5 Hz: Allan deviation and Gauss-Markov fits, for a
+    // unit whose drift (1 deg/h, 50 ug; tau 750 s and 300 s) stands above
+    // its white noise inside the low-pass band.
+    sim::Scenario sc(dcm_from_euler({deg_to_rad(0.1), deg_to_rad(0.2), deg_to_rad(75.0)}),
+                     {sim::Segment::hold(7200.0)});
+    sim::ImuErrorModel m = sim::ImuErrorModel::tactical();
+    m.gyro.gm_sigma.setConstant(units::degph_to_radps(1.0));
+    m.accel.gm_sigma.setConstant(units::ug_to_mps2(50.0));
+    sim::ImuSimulator imu(site, sc, m, 5.0, 2030);
+    rc |= write(dir + "/static-long-tactical.csv", imu, sc, "stationary tactical-grade IMU, 2 h at 5 Hz", site, false);
   }
   return rc;
 }
