@@ -40,6 +40,34 @@ double normal_quantile(double p) {
          (((((b[0] * r + b[1]) * r + b[2]) * r + b[3]) * r + b[4]) * r + 1);
 }
 
+// Sum over j in [b0, b1), j a multiple of stride, of
+// (th[j+2m] - 2 th[j+m] + th[j])^2; adds the number of terms to *count. Four
+// independent accumulators let the adds pipeline and vectorise (the order of
+// a floating-point sum is fixed, so the compiler will not do this itself).
+double second_difference_sum(const double* th, size_t m, size_t stride, size_t b0, size_t b1, size_t* count) {
+  size_t j = (b0 + stride - 1) / stride * stride;
+  if (j >= b1) return 0.0;
+  *count += (b1 - j + stride - 1) / stride;
+  double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+  if (stride == 1) {
+    for (; j + 4 <= b1; j += 4) {
+      const double d0 = th[j + 2 * m] - 2.0 * th[j + m] + th[j];
+      const double d1 = th[j + 1 + 2 * m] - 2.0 * th[j + 1 + m] + th[j + 1];
+      const double d2 = th[j + 2 + 2 * m] - 2.0 * th[j + 2 + m] + th[j + 2];
+      const double d3 = th[j + 3 + 2 * m] - 2.0 * th[j + 3 + m] + th[j + 3];
+      s0 += d0 * d0;
+      s1 += d1 * d1;
+      s2 += d2 * d2;
+      s3 += d3 * d3;
+    }
+  }
+  for (; j < b1; j += stride) {
+    const double d = th[j + 2 * m] - 2.0 * th[j + m] + th[j];
+    s0 += d * d;
+  }
+  return (s0 + s1) + (s2 + s3);
+}
+
 // NIST SP 1065 Table 5, overlapping Allan variance, white FM; N phase points.
 double edf_white_fm(double N, double m) {
   const double e = (3.0 * (N - 1.0) / (2.0 * m) - 2.0 * (N - 2.0) / N) * 4.0 * m * m / (4.0 * m * m + 5.0);
@@ -77,27 +105,42 @@ Result<AllanCurve> allan_deviation(std::span<const double> rate, double tau0, co
   }
   AllanCurve out;
   const size_t m_max = n / o.min_clusters;  // at least min_clusters spans of tau... 2m <= n - (M-1)
-  size_t last_m = 0;
+  // The cluster sizes, and their start-point strides.
+  std::vector<size_t> ms, strides;
   for (int k = 0;; ++k) {
     const size_t m = static_cast<size_t>(std::floor(std::pow(2.0, static_cast<double>(k) / o.per_octave)));
     if (m > m_max || 2 * m > n) break;
-    if (m == last_m) continue;
-    last_m = m;
-    const size_t stride = std::max<size_t>(1, static_cast<size_t>(static_cast<double>(m) * o.stride_fraction));
-    const size_t last = n - 2 * m;  // start points k = 0 .. last (theta has n + 1 points)
-    double sum = 0.0;
-    size_t count = 0;
-    const double* th = theta.data();
-    for (size_t j = 0; j <= last; j += stride) {
-      const double d = th[j + 2 * m] - 2.0 * th[j + m] + th[j];
-      sum += d * d;
-      ++count;
+    if (!ms.empty() && m == ms.back()) continue;
+    ms.push_back(m);
+    strides.push_back(std::max<size_t>(1, static_cast<size_t>(static_cast<double>(m) * o.stride_fraction)));
+  }
+  std::vector<double> sums(ms.size(), 0.0);
+  std::vector<size_t> counts(ms.size(), 0);
+  const double* th = theta.data();
+  // Each cluster size reads all of theta. Up to kBlockedM, run them block by
+  // block so that each block (and the 2m after it) is read from cache rather
+  // than from memory once per cluster size; beyond, strides are long and the
+  // passes short.
+  constexpr size_t kBlock = 16384;
+  constexpr size_t kBlockedM = 4096;
+  size_t n_blocked = 0;
+  while (n_blocked < ms.size() && ms[n_blocked] <= kBlockedM) ++n_blocked;
+  for (size_t b0 = 0; b0 < n; b0 += kBlock) {
+    for (size_t i = 0; i < n_blocked; ++i) {
+      const size_t last = n - 2 * ms[i];  // start points 0 .. last (theta has n + 1 points)
+      if (b0 > last) continue;
+      sums[i] += second_difference_sum(th, ms[i], strides[i], b0, std::min(last + 1, b0 + kBlock), &counts[i]);
     }
-    const double tau = static_cast<double>(m) * tau0;
-    const double avar = sum / (2.0 * tau * tau * static_cast<double>(count));
-    const double edf = edf_white_fm(static_cast<double>(n + 1), static_cast<double>(m));
+  }
+  for (size_t i = n_blocked; i < ms.size(); ++i) {
+    sums[i] = second_difference_sum(th, ms[i], strides[i], 0, n - 2 * ms[i] + 1, &counts[i]);
+  }
+  for (size_t i = 0; i < ms.size(); ++i) {
+    const double tau = static_cast<double>(ms[i]) * tau0;
+    const double avar = sums[i] / (2.0 * tau * tau * static_cast<double>(counts[i]));
+    const double edf = edf_white_fm(static_cast<double>(n + 1), static_cast<double>(ms[i]));
     out.tau_s.push_back(tau);
-    out.m.push_back(m);
+    out.m.push_back(ms[i]);
     out.adev.push_back(std::sqrt(avar));
     out.edf.push_back(edf);
     out.adev_lo.push_back(std::sqrt(avar * edf / chi_square_quantile(0.8415, edf)));
