@@ -80,7 +80,13 @@ TEST_P(FineAlignmentRecovery, RecoversAttitudeWithinItsSigma) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Cases, FineAlignmentRecovery,
-                         ::testing::Values(Case{47.92, 30.0}, Case{-33.0, 200.0}, Case{10.0, 300.0}, Case{60.0, 95.0}));
+                         ::testing::Values(Case{47.92, 30.0}, Case{-33.0, 200.0}, Case{10.0, 300.0}, Case{60.0, 95.0}),
+                         [](const ::testing::TestParamInfo<Case>& p) {
+                           const auto n = [](double v) {
+                             return (v < 0 ? "m" : "") + std::to_string(static_cast<int>(std::abs(v)));
+                           };
+                           return "lat" + n(p.param.lat_deg) + "_yaw" + n(p.param.yaw_deg);
+                         });
 
 struct McStats {
   double rms_roll = 0, rms_yaw = 0, sig_roll = 0, sig_yaw = 0;

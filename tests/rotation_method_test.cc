@@ -59,6 +59,7 @@ TEST_P(RotationRecovery, PerfectDataGivesTheTruthDespiteTilt) {
   }
   EXPECT_TRUE(r->checks.rotation_ok);
   EXPECT_TRUE(r->checks.azimuth_ok);
+  EXPECT_TRUE(r->checks.z_ok);
   EXPECT_NEAR(r->checks.A_rad, r->checks.B_rad, deg_to_rad(0.01));
 }
 
@@ -90,6 +91,32 @@ TEST(RotationMethod, ChecksFailWhenTheBiasJumpsDuringTheTurn) {
   const auto r = rotation_method(s, o);
   ASSERT_TRUE(r) << r.error().message;
   EXPECT_FALSE(r->checks.rotation_ok && r->checks.azimuth_ok);
+}
+
+TEST(RotationMethod, MemsBiasesAreFoundWithinTheirSigma) {
+  // A MEMS unit's large biases are separated by the rotation; its noise
+  // limits the azimuth to degrees, and the least squares says how well.
+  const double lat = deg_to_rad(35.0);
+  sim::ImuErrorModel m = sim::ImuErrorModel::mems();
+  m.gyro.gm_sigma.setZero();
+  m.gyro.M.setZero();
+  const auto sc = rotation_scenario(deg_to_rad(0.5), deg_to_rad(-0.4), deg_to_rad(250.0), deg_to_rad(180.0));
+  sim::ImuSimulator imu(sim::Site{lat}, sc, m, 100.0, 77);
+  const Eigen::Vector3d bias = imu.gyro_turn_on_bias();
+  const auto s = imu.all();
+  RotationOptions o;
+  o.lat_rad = lat;
+  const auto r = rotation_method(s, o);
+  ASSERT_TRUE(r) << r.error().message;
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_NEAR(r->least_squares.gyro_bias_radps[i], bias[i], 4 * r->least_squares.sigma_gyro_bias_radps[i]) << i;
+    EXPECT_LT(r->least_squares.sigma_gyro_bias_radps[i], degph_to_radps(5.0));
+  }
+  // The azimuth is only as good as the MEMS noise allows, and says so.
+  const double yaw0 = euler_from_dcm(sc.C_n_b(0.0)).yaw_rad;
+  EXPECT_NEAR(wrap_pi(r->least_squares.azimuth_rad - yaw0), 0.0, 4 * r->least_squares.sigma_azimuth_rad);
+  EXPECT_GT(r->least_squares.sigma_azimuth_rad, 0.9 * r->azimuth_floor_rad);
+  EXPECT_GT(r->least_squares.sigma_azimuth_rad, deg_to_rad(1.0));
 }
 
 TEST(RotationMethod, NoTurnIsBadInputThatSaysWhatToRecord) {

@@ -184,7 +184,9 @@ Result<RotationResult> rotation_method(std::span<const ImuSample> s, const Rotat
   out.checks.azimuth_ok = std::abs(wrap_pi(psi_C - psi_D)) < o.check_threshold_rad;
   out.checks.z_change_radps = z_change;
   out.checks.sigma_z_change_radps = std::hypot(p1.gyro.sigma_mean.z(), p2.gyro.sigma_mean.z());
-  out.checks.z_ok = std::abs(z_change) < 3.0 * out.checks.sigma_z_change_radps;
+  // 3 sigma, and never tighter than 0.001 deg/h (the second-order tilt terms
+  // the compensation leaves).
+  out.checks.z_ok = std::abs(z_change) < std::max(3.0 * out.checks.sigma_z_change_radps, 4.8e-9);
   out.roll_before_rad = p1.level.roll_rad;
   out.pitch_before_rad = p1.level.pitch_rad;
   out.roll_after_rad = p2.level.roll_rad;
