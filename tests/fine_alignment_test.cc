@@ -12,6 +12,7 @@
 #include "ratebench/core/units.h"
 #include "ratebench/drivers_sim/truth.h"
 #include "ratebench/estimation/fine_alignment.h"
+#include "ratebench/testutil/testutil.h"
 
 namespace ratebench::estimation {
 namespace {
@@ -79,14 +80,14 @@ TEST_P(FineAlignmentRecovery, RecoversAttitudeWithinItsSigma) {
   EXPECT_LE(r->history[100].sigma_smoothed_rad.z(), r->history[100].sigma_filtered_rad.z() * (1 + 1e-9));
 }
 
-INSTANTIATE_TEST_SUITE_P(Cases, FineAlignmentRecovery,
-                         ::testing::Values(Case{47.92, 30.0}, Case{-33.0, 200.0}, Case{10.0, 300.0}, Case{60.0, 95.0}),
-                         [](const ::testing::TestParamInfo<Case>& p) {
-                           const auto n = [](double v) {
-                             return (v < 0 ? "m" : "") + std::to_string(static_cast<int>(std::abs(v)));
-                           };
-                           return "lat" + n(p.param.lat_deg) + "_yaw" + n(p.param.yaw_deg);
-                         });
+INSTANTIATE_TEST_SUITE_P(
+    Cases, FineAlignmentRecovery,
+    ::testing::Values(Case{47.92, 30.0}, Case{-33.0, 200.0}, Case{10.0, 300.0}, Case{60.0, 95.0}),
+    [](const ::testing::TestParamInfo<Case>& p) {
+      using testutil::param_name;
+      std::string n = "lat";
+      return n.append(param_name(p.param.lat_deg)).append("_yaw").append(param_name(p.param.yaw_deg));
+    });
 
 struct McStats {
   double rms_roll = 0, rms_yaw = 0, sig_roll = 0, sig_yaw = 0;

@@ -12,6 +12,7 @@
 #include "ratebench/core/units.h"
 #include "ratebench/drivers_sim/truth.h"
 #include "ratebench/estimation/rotation_method.h"
+#include "ratebench/testutil/testutil.h"
 
 namespace ratebench::estimation {
 namespace {

@@ -39,6 +39,12 @@ std::string fixture_path(const std::string& relative) {
   return (std::filesystem::path(root ? root : RATEBENCH_FIXTURES_DEFAULT) / relative).string();
 }
 
+std::string param_name(double v) {
+  std::string out = v < 0 ? "m" : "";
+  out.append(std::to_string(static_cast<long>(std::abs(v))));
+  return out;
+}
+
 void write_file(const std::string& path, const std::string& text) {
   std::ofstream f(path, std::ios::binary);
   f << text;

@@ -30,6 +30,9 @@ class TempDir {
 // Path of a file under fixtures/ (RATEBENCH_FIXTURES, set by ctest).
 std::string fixture_path(const std::string& relative);
 
+// A number as a gtest parameter name: 47.92 -> "47", -33 -> "m33".
+std::string param_name(double v);
+
 // Writes text to a file, for tests that feed bad input.
 void write_file(const std::string& path, const std::string& text);
 
