@@ -7,11 +7,15 @@
 
 #include "ratebench/core/earth.h"
 #include "ratebench/core/units.h"
+#include "ratebench/db/store.h"
 
 namespace ratebench::cli {
 
 void add_analysis_args(CLI::App& cmd, AnalysisArgs& a) {
-  cmd.add_option("--csv", a.csv, "Canonical CSV log (t, gx gy gz rad/s, ax ay az m/s^2, ...)")->required();
+  cmd.add_option("--csv", a.csv, "Canonical CSV log (t, gx gy gz rad/s, ax ay az m/s^2, ...)");
+  cmd.add_option("--db", a.db, "Trial store (with --trial): analyse a stored trial exactly as a CSV log");
+  cmd.add_option("--trial", a.trial, "Trial id in the store (see ratebench db list trials)");
+  cmd.add_flag("--save", a.save, "Store the result as measurements of the trial (with --db, --trial)");
   cmd.add_option("--lat", a.lat_deg, "Latitude, deg (default: the log's lat_deg metadata)")
       ->check(CLI::Range(-90.0, 90.0));
   cmd.add_option("--g", a.g_mps2, "Local gravity, m/s^2 (default: WGS-84 normal gravity at the latitude)")
@@ -47,7 +51,19 @@ Result<double> AnalysisInput::require_lat(const std::string& method) const {
 }
 
 Result<AnalysisInput> load_analysis_input(const AnalysisArgs& args, uint32_t needs, const std::string& method) {
-  Result<log::Log> log = log::read_log(args.csv);
+  if (args.csv.empty() == args.db.empty()) {
+    return Error::bad_input(method + ": give either --csv FILE or --db FILE --trial ID");
+  }
+  if (args.save && args.db.empty())
+    return Error::bad_input(method + ": --save stores into a trial: use --db FILE --trial ID");
+  Result<log::Log> log = Error::bad_input("");
+  if (!args.db.empty()) {
+    Result<db::Store> store = db::Store::open(args.db);
+    if (!store) return store.error();
+    log = store->read_trial(args.trial);
+  } else {
+    log = log::read_log(args.csv);
+  }
   if (!log) return log.error();
   for (const auto& w : log->header.warnings) std::cerr << "ratebench: warning: " << w << "\n";
   AnalysisInput in;
@@ -102,6 +118,69 @@ Status check_finite(const nlohmann::json& j, const std::string& path) {
     }
   }
   return Status::success();
+}
+
+namespace {
+
+std::string unit_of(const std::string& key) {
+  static const std::pair<const char*, const char*> kSuffix[] = {
+      {"_deg", "deg"}, {"_degph", "deg/h"}, {"_radps", "rad/s"}, {"_mps2", "m/s^2"}, {"_ug", "ug"}, {"_s", "s"}};
+  for (const auto& [suffix, unit] : kSuffix) {
+    const std::string sfx = suffix;
+    if (key.size() > sfx.size() && key.compare(key.size() - sfx.size(), sfx.size(), sfx) == 0) return unit;
+  }
+  return "";
+}
+
+// Scalars, and vectors of three, become measurements; curves do not.
+void collect(const nlohmann::json& j, const std::string& name, const std::string& unit,
+             std::vector<db::Measurement>& out) {
+  if (j.is_number()) {
+    db::Measurement m;
+    m.name = name;
+    m.value = j.get<double>();
+    m.unit = unit;
+    out.push_back(m);
+  } else if (j.is_boolean()) {
+    db::Measurement m;
+    m.name = name;
+    m.value = j.get<bool>() ? 1.0 : 0.0;
+    out.push_back(m);
+  } else if (j.is_array() && j.size() <= 3) {
+    for (size_t i = 0; i < j.size(); ++i) collect(j[i], name + "[" + std::to_string(i) + "]", unit, out);
+  } else if (j.is_object()) {
+    for (const auto& [k, v] : j.items()) {
+      const std::string u = unit_of(k);
+      collect(v, name + "." + k, u.empty() ? unit : u, out);
+    }
+  }
+}
+
+}  // namespace
+
+int finish(const AnalysisArgs& args, const AnalysisInput&, const nlohmann::json& j, const std::string& method) {
+  if (Status s = check_finite(j); !s) return report(s.error());
+  if (args.save) {
+    Result<db::Store> store = db::Store::open(args.db);
+    if (!store) return report(store.error());
+    std::vector<db::Measurement> ms;
+    collect(j, method, "", ms);
+    if (Status s = store->exec("BEGIN IMMEDIATE"); !s) return report(s.error());
+    for (auto& m : ms) {
+      m.trial_id = args.trial;
+      m.estimator = "analyze " + method;
+      m.estimator_version = version();
+      if (Result<int64_t> id = store->add_measurement(m); !id) return report(id.error());
+    }
+    if (Status s = store->exec("COMMIT"); !s) return report(s.error());
+    std::cerr << "ratebench: stored " << ms.size() << " measurements in trial " << args.trial << " of " << args.db
+              << "\n";
+  }
+  if (args.json) {
+    std::cout << j.dump(2) << "\n";
+    return 0;
+  }
+  return -1;
 }
 
 int emit_json(const nlohmann::json& j) {

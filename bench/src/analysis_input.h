@@ -17,12 +17,15 @@ namespace ratebench::cli {
 
 struct AnalysisArgs {
   std::string csv;
+  std::string db;  // or a stored trial: --db FILE --trial ID
+  int64_t trial = 0;
+  bool save = false;  // store the result as measurements of the trial
   std::optional<double> lat_deg;
   std::optional<double> g_mps2;
   bool json = false;
 };
 
-// Adds --csv, --lat, --g and --json to a method's subcommand.
+// Adds --csv | --db/--trial, --lat, --g, --json and --save to a method's subcommand.
 void add_analysis_args(CLI::App& cmd, AnalysisArgs& args);
 
 struct AnalysisInput {
@@ -49,5 +52,11 @@ Status check_finite(const nlohmann::json& j, const std::string& path = "");
 
 // Prints a JSON object, or the error that it would have held a NaN.
 int emit_json(const nlohmann::json& j);
+
+// Every method ends here: refuses a non-finite result, stores the result's
+// scalars as measurements of the trial (--save, marked with the estimator
+// and ratebench's version) and prints the JSON (--json). Returns the exit
+// code when it is done, -1 when the method should print its human output.
+int finish(const AnalysisArgs& args, const AnalysisInput& in, const nlohmann::json& j, const std::string& method);
 
 }  // namespace ratebench::cli

@@ -93,7 +93,7 @@ int run_align(const AnalysisArgs& args, const AlignArgs& a) {
   o.accel_vrw_mpspsqrts = ug_to_mps2(a.vrw_ug_psqrthz);
   o.adaptive = !a.no_adaptive;
   Result<estimation::FineAlignmentResult> r = estimation::fine_align(in->samples, o);
-  if (!r) return report(Error::bad_input(args.csv + ": " + r.error().message));
+  if (!r) return report(Error::bad_input(in->log.header.source + ": " + r.error().message));
   if (!a.history_csv.empty()) {
     std::FILE* f = std::fopen(a.history_csv.c_str(), "w");
     if (!f) return report(Error::fault(a.history_csv + ": cannot create"));
@@ -113,7 +113,7 @@ int run_align(const AnalysisArgs& args, const AlignArgs& a) {
     if (std::fclose(f) != 0) return report(Error::fault(a.history_csv + ": write error"));
   }
   const Eigen::Vector3d sig = r->sigma_rad * rad_to_deg(1.0);
-  if (args.json) {
+  {
     json j;
     j["roll_deg"] = rad_to_deg(r->euler.roll_rad);
     j["pitch_deg"] = rad_to_deg(r->euler.pitch_rad);
@@ -128,10 +128,10 @@ int run_align(const AnalysisArgs& args, const AlignArgs& a) {
                              {"yaw_deg", rad_to_deg(wrap_two_pi(r->initial_smoothed.yaw_rad))},
                              {"sigma_deg", vec(r->sigma_initial_smoothed_rad * rad_to_deg(1.0))}};
     j["noise"] = {{"gyro_arw_radpsqrts", r->gyro_arw_radpsqrts}, {"accel_vrw_mpspsqrts", r->accel_vrw_mpspsqrts}};
-    return emit_json(j);
+    if (int rc = finish(args, *in, j, "align"); rc >= 0) return rc;
   }
-  std::printf("fine alignment of %s (latitude %.4f deg, g %.5f m/s^2, %zu filter steps)\n", args.csv.c_str(),
-              rad_to_deg(*lat), in->g_mps2, r->history.size());
+  std::printf("fine alignment of %s (latitude %.4f deg, g %.5f m/s^2, %zu filter steps)\n",
+              in->log.header.source.c_str(), rad_to_deg(*lat), in->g_mps2, r->history.size());
   std::printf("  attitude at t = %.3f s (the last sample):\n", in->samples.back().t_s);
   std::printf("    roll  %11.5f deg  +- %.5f deg (%.1f arcsec)\n", rad_to_deg(r->euler.roll_rad), sig.x(),
               sig.x() * 3600);
@@ -200,18 +200,18 @@ int run_multipos(const AnalysisArgs& args, double gyro_raw_per_radps) {
   o.lat_rad = in->lat_rad;
   o.detection.gyro_raw_per_radps = gyro_raw_per_radps;
   Result<estimation::MultiposResult> r = estimation::multipos_orientation_free(in->samples, o);
-  if (!r) return report(Error::bad_input(args.csv + ": " + r.error().message));
-  if (args.json) {
+  if (!r) return report(Error::bad_input(in->log.header.source + ": " + r.error().message));
+  {
     json j;
     j["accel"] = calibration_json(r->accel);
     if (r->gyro.fitted) j["gyro"] = calibration_json(r->gyro);
     j["static_intervals"] = r->statics.size();
     j["motions"] = r->motions_used;
     j["notes"] = r->notes;
-    return emit_json(j);
+    if (int rc = finish(args, *in, j, "rotation"); rc >= 0) return rc;
   }
   std::printf("orientation-free multi-position calibration of %s: %zu static intervals, %zu motions\n",
-              args.csv.c_str(), r->statics.size(), r->motions_used);
+              in->log.header.source.c_str(), r->statics.size(), r->motions_used);
   print_calibration("accel", r->accel, false, 1.0);
   print_calibration("gyro", r->gyro, true, 1.0);
   for (const auto& n : r->notes) std::printf("  note: %s\n", n.c_str());
@@ -235,7 +235,8 @@ int run_positions(const AnalysisArgs& args) {
     const std::string label(d.pos_label(i));
     auto seg = estimation::parse_position_label(label);
     if (!seg) {
-      return report(Error::bad_input(args.csv + ":" + std::to_string(first_data_line + i) + " (pos): label \"" + label +
+      return report(Error::bad_input(in->log.header.source + ":" + std::to_string(first_data_line + i) +
+                                     " (pos): label \"" + label +
                                      "\" is neither a position (+x, -z, +z@90) nor a turn (rot:z:-360)"));
     }
     seg->begin = i;
@@ -247,8 +248,8 @@ int run_positions(const AnalysisArgs& args) {
   o.g_mps2 = in->g_mps2;
   o.lat_rad = in->lat_rad;
   Result<estimation::PositionsResult> r = estimation::multipos_known_orientations(in->samples, segs, o);
-  if (!r) return report(Error::bad_input(args.csv + ": " + r.error().message));
-  if (args.json) {
+  if (!r) return report(Error::bad_input(in->log.header.source + ": " + r.error().message));
+  {
     json j;
     j["accel"] = calibration_json(r->accel);
     if (r->gyro.fitted) j["gyro"] = calibration_json(r->gyro);
@@ -266,9 +267,10 @@ int run_positions(const AnalysisArgs& args) {
     }
     j["residuals"] = res;
     j["notes"] = r->notes;
-    return emit_json(j);
+    if (int rc = finish(args, *in, j, "multipos"); rc >= 0) return rc;
   }
-  std::printf("known-orientation calibration of %s: %zu labelled segments\n", args.csv.c_str(), segs.size());
+  std::printf("known-orientation calibration of %s: %zu labelled segments\n", in->log.header.source.c_str(),
+              segs.size());
   print_calibration("accel", r->accel, false, 1.0);
   print_calibration("gyro", r->gyro, true, 1.0);
   if (r->accel_six_position) {
@@ -300,11 +302,11 @@ int run_rotation(const AnalysisArgs& args, double threshold_deg, double min_turn
   o.check_threshold_rad = deg_to_rad(threshold_deg);
   o.min_turn_rad = deg_to_rad(min_turn_deg);
   Result<estimation::RotationResult> r = estimation::rotation_method(in->samples, o);
-  if (!r) return report(Error::bad_input(args.csv + ": " + r.error().message));
+  if (!r) return report(Error::bad_input(in->log.header.source + ": " + r.error().message));
   const auto& ls = r->least_squares;
   const auto& cf = r->closed_form;
   const auto& ck = r->checks;
-  if (args.json) {
+  {
     json j;
     j["method"] = "least_squares";
     j["azimuth_deg"] = rad_to_deg(ls.azimuth_rad);
@@ -331,9 +333,9 @@ int run_rotation(const AnalysisArgs& args, double threshold_deg, double min_turn
     j["tilt_after_deg"] = {rad_to_deg(r->roll_after_rad), rad_to_deg(r->pitch_after_rad)};
     j["before_s"] = {r->before.t_begin_s, r->before.t_end_s};
     j["after_s"] = {r->after.t_begin_s, r->after.t_end_s};
-    return emit_json(j);
+    if (int rc = finish(args, *in, j, "positions"); rc >= 0) return rc;
   }
-  std::printf("rotation method on %s (latitude %.4f deg)\n", args.csv.c_str(), rad_to_deg(*lat));
+  std::printf("rotation method on %s (latitude %.4f deg)\n", in->log.header.source.c_str(), rad_to_deg(*lat));
   std::printf("  static before %.1f..%.1f s, after %.1f..%.1f s\n", r->before.t_begin_s, r->before.t_end_s,
               r->after.t_begin_s, r->after.t_end_s);
   std::printf("  %-22s %12s %12s %12s\n", "", "least sq.", "1-sigma", "closed form");
@@ -373,7 +375,7 @@ int run_allan(const AnalysisArgs& args, int per_octave) {
   for (const Channel& ch : channels_of(in->log.header)) {
     const auto& x = in->log.data[ch.column];
     Result<estimation::AllanCurve> c = estimation::allan_deviation(x, 1.0 / in->rate_hz, o);
-    if (!c) return report(Error::bad_input(args.csv + ": " + c.error().message));
+    if (!c) return report(Error::bad_input(in->log.header.source + ": " + c.error().message));
     const std::string name(log::column_name(ch.column));
     j["tau_s"] = c->tau_s;
     adev[name] = c->adev;
@@ -383,13 +385,13 @@ int run_allan(const AnalysisArgs& args, int per_octave) {
     noise[name] = {{"N", t.N}, {"B", t.B}, {"K", t.K}};
     terms.emplace_back(ch, t);
   }
-  if (args.json) {
+  {
     j["confidence"] = "68.3 % (white FM edf, NIST SP 1065)";
-    return emit_json(j);
+    if (int rc = finish(args, *in, j, "allan"); rc >= 0) return rc;
   }
   std::printf("Allan deviation of %s: %zu samples at %.2f Hz, %zu cluster sizes from %.4g to %.4g s\n",
-              args.csv.c_str(), in->samples.size(), in->rate_hz, j["tau_s"].size(), j["tau_s"].front().get<double>(),
-              j["tau_s"].back().get<double>());
+              in->log.header.source.c_str(), in->samples.size(), in->rate_hz, j["tau_s"].size(),
+              j["tau_s"].front().get<double>(), j["tau_s"].back().get<double>());
   std::printf("  %-8s %18s %18s %18s\n", "channel", "N (random walk)", "B (instability)", "K (rate RW)");
   for (const auto& [ch, t] : terms) {
     const std::string name(log::column_name(ch.column));
@@ -421,8 +423,9 @@ int run_gm(const AnalysisArgs& args, double stopband_hz) {
     j[name] = {{"tau_s", f->tau_s}, {"sigma", f->sigma}, {"tau_sigma_limit_s", f->tau_sigma_limit_s}};
     fits.emplace_back(ch, *f);
   }
-  if (args.json) return emit_json(j);
-  std::printf("Gauss-Markov fit of %s (Chebyshev II low-pass, stopband %.4g Hz)\n", args.csv.c_str(), stopband_hz);
+  if (int rc = finish(args, *in, j, "gm"); rc >= 0) return rc;
+  std::printf("Gauss-Markov fit of %s (Chebyshev II low-pass, stopband %.4g Hz)\n", in->log.header.source.c_str(),
+              stopband_hz);
   for (const auto& [ch, f] : fits) {
     const std::string name(log::column_name(ch.column));
     if (ch.gyro) {

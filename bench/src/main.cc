@@ -23,6 +23,7 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   Action action;
   add_analyze_command(app, action);
+  add_db_command(app, action);
   add_log_command(app, action);
   try {
     app.parse(argc, argv);

@@ -1,0 +1,162 @@
+// `ratebench db import|export|list`: canonical CSV logs in and out of the
+// trial store, and what it holds.
+
+#include <nlohmann/json.hpp>
+
+#include <cstdio>
+#include <iostream>
+#include <memory>
+
+#include "commands.h"
+#include "ratebench/db/store.h"
+#include "ratebench/db/transfer.h"
+
+namespace ratebench::cli {
+
+namespace {
+
+int run_import(const std::string& db_path, const std::string& imu, const std::vector<std::string>& csvs, bool json) {
+  Result<db::Store> store = db::Store::open(db_path);
+  if (!store) return report(store.error());
+  nlohmann::json out = nlohmann::json::array();
+  for (const auto& csv : csvs) {
+    Result<db::ImportResult> r = db::import_log(*store, csv, imu, version());
+    if (!r) return report(r.error());
+    for (const auto& w : r->warnings) std::cerr << "ratebench: warning: " << w << "\n";
+    if (json) {
+      out.push_back({{"csv", csv}, {"trial", r->trial_id}, {"run", r->run_id}, {"samples", r->samples}});
+    } else {
+      std::printf("%s -> trial %lld of %s (%lld samples)\n", csv.c_str(), static_cast<long long>(r->trial_id),
+                  imu.c_str(), static_cast<long long>(r->samples));
+    }
+  }
+  if (json) std::cout << out.dump(2) << "\n";
+  return 0;
+}
+
+int run_export(const std::string& db_path, int64_t trial, const std::string& csv) {
+  Result<db::Store> store = db::Store::open(db_path);
+  if (!store) return report(store.error());
+  if (Status s = db::export_trial(*store, trial, csv); !s) return report(s.error());
+  return 0;
+}
+
+int run_list(const std::string& db_path, const std::string& what, const std::string& imu, bool json) {
+  Result<db::Store> store = db::Store::open(db_path);
+  if (!store) return report(store.error());
+  nlohmann::json j;
+  if (what == "benches") {
+    auto r = store->benches();
+    if (!r) return report(r.error());
+    for (const auto& [id, name] : *r) {
+      if (json)
+        j.push_back({{"id", id}, {"name", name}});
+      else
+        std::printf("%6lld  %s\n", static_cast<long long>(id), name.c_str());
+    }
+  } else if (what == "imus") {
+    auto r = store->imus();
+    if (!r) return report(r.error());
+    for (const auto& [serial, model] : *r) {
+      if (json)
+        j.push_back({{"serial", serial}, {"model", model}});
+      else
+        std::printf("%-20s %s\n", serial.c_str(), model.c_str());
+    }
+  } else if (what == "runs") {
+    auto r = store->runs();
+    if (!r) return report(r.error());
+    if (!json)
+      std::printf("%6s  %-24s %-20s %-21s %-9s %6s  %s\n", "run", "procedure", "imu", "started", "outcome", "trials",
+                  "reason");
+    for (const auto& x : *r) {
+      if (json) {
+        j.push_back({{"id", x.id},
+                     {"procedure", x.procedure_name},
+                     {"imu", x.imu_serial},
+                     {"started_utc", x.started_utc},
+                     {"ended_utc", x.ended_utc},
+                     {"outcome", x.outcome},
+                     {"abort_reason", x.abort_reason},
+                     {"trials", x.trials}});
+      } else {
+        std::printf("%6lld  %-24s %-20s %-21s %-9s %6lld  %s\n", static_cast<long long>(x.id), x.procedure_name.c_str(),
+                    x.imu_serial.c_str(), x.started_utc.c_str(), x.outcome.c_str(), static_cast<long long>(x.trials),
+                    x.abort_reason.c_str());
+      }
+    }
+  } else {
+    auto r = store->trials(imu);
+    if (!r) return report(r.error());
+    if (!json)
+      std::printf("%6s %6s  %-20s %-21s %-9s %10s %10s  %s\n", "trial", "run", "imu", "power on", "state", "samples",
+                  "seconds", "source");
+    for (const auto& x : *r) {
+      if (json) {
+        j.push_back({{"id", x.id},
+                     {"run", x.run_id},
+                     {"imu", x.imu_serial},
+                     {"seq", x.seq},
+                     {"power_on_utc", x.power_on_utc},
+                     {"state", x.state},
+                     {"samples", x.samples},
+                     {"duration_s", x.duration_s},
+                     {"source", x.source}});
+      } else {
+        std::printf("%6lld %6lld  %-20s %-21s %-9s %10lld %10.1f  %s\n", static_cast<long long>(x.id),
+                    static_cast<long long>(x.run_id), x.imu_serial.c_str(), x.power_on_utc.c_str(), x.state.c_str(),
+                    static_cast<long long>(x.samples), x.duration_s, x.source.c_str());
+      }
+    }
+  }
+  if (json) std::cout << (j.is_null() ? nlohmann::json::array() : j).dump(2) << "\n";
+  return 0;
+}
+
+}  // namespace
+
+void add_db_command(CLI::App& app, Action& action) {
+  CLI::App* dbc = app.add_subcommand("db", "The trial store (SQLite): import, export and list trials");
+  dbc->require_subcommand(1);
+  {
+    auto db = std::make_shared<std::string>();
+    auto imu = std::make_shared<std::string>();
+    auto csvs = std::make_shared<std::vector<std::string>>();
+    auto json = std::make_shared<bool>(false);
+    CLI::App* c = dbc->add_subcommand("import", "Import canonical CSV logs, each as one trial (one turn-on) of an IMU");
+    c->add_option("--db", *db, "Store file (created if missing)")->required();
+    c->add_option("--imu", *imu, "IMU serial number")->required();
+    c->add_option("--csv", *csvs, "Canonical CSV log(s)")->required()->expected(1, -1);
+    c->add_flag("--json", *json, "JSON on stdout");
+    c->callback([&action, db, imu, csvs, json] {
+      action = [db, imu, csvs, json] { return run_import(*db, *imu, *csvs, *json); };
+    });
+  }
+  {
+    auto db = std::make_shared<std::string>();
+    auto trial = std::make_shared<int64_t>(0);
+    auto csv = std::make_shared<std::string>();
+    CLI::App* c = dbc->add_subcommand("export", "Export a trial as a canonical CSV log (every sample, exactly)");
+    c->add_option("--db", *db, "Store file")->required()->check(CLI::ExistingFile);
+    c->add_option("--trial", *trial, "Trial id (see db list trials)")->required();
+    c->add_option("--csv", *csv, "Output CSV file")->required();
+    c->callback([&action, db, trial, csv] { action = [db, trial, csv] { return run_export(*db, *trial, *csv); }; });
+  }
+  {
+    auto db = std::make_shared<std::string>();
+    auto what = std::make_shared<std::string>("trials");
+    auto imu = std::make_shared<std::string>();
+    auto json = std::make_shared<bool>(false);
+    CLI::App* c = dbc->add_subcommand("list", "List benches, IMUs, runs or trials");
+    c->add_option("what", *what, "benches, imus, runs or trials")
+        ->check(CLI::IsMember({"benches", "imus", "runs", "trials"}));
+    c->add_option("--db", *db, "Store file")->required()->check(CLI::ExistingFile);
+    c->add_option("--imu", *imu, "Only this IMU's trials");
+    c->add_flag("--json", *json, "JSON on stdout");
+    c->callback([&action, db, what, imu, json] {
+      action = [db, what, imu, json] { return run_list(*db, *what, *imu, *json); };
+    });
+  }
+}
+
+}  // namespace ratebench::cli

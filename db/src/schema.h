@@ -1,0 +1,125 @@
+#pragma once
+// Forward migrations: kMigrations[i] takes user_version i to i + 1. Never
+// edit a released step; add a new one. docs/schema.md mirrors the result.
+
+#include <array>
+
+namespace ratebench::db {
+
+inline constexpr std::array<const char*, 1> kMigrations = {
+    R"sql(
+CREATE TABLE benches (
+  id INTEGER PRIMARY KEY,
+  name TEXT NOT NULL UNIQUE,
+  bench_file TEXT NOT NULL DEFAULT '',
+  created_utc TEXT NOT NULL
+);
+CREATE TABLE instruments (
+  id INTEGER PRIMARY KEY,
+  bench_id INTEGER NOT NULL REFERENCES benches(id),
+  role TEXT NOT NULL,
+  model TEXT NOT NULL DEFAULT '',
+  serial TEXT NOT NULL DEFAULT '',
+  firmware TEXT NOT NULL DEFAULT ''
+);
+CREATE TABLE imus (
+  id INTEGER PRIMARY KEY,
+  serial TEXT NOT NULL UNIQUE,
+  model TEXT NOT NULL DEFAULT ''
+);
+CREATE TABLE runs (
+  id INTEGER PRIMARY KEY,
+  bench_id INTEGER REFERENCES benches(id),
+  imu_id INTEGER REFERENCES imus(id),
+  procedure_name TEXT NOT NULL,
+  procedure_text TEXT NOT NULL DEFAULT '',
+  procedure_sha256 TEXT NOT NULL DEFAULT '',
+  bench_file TEXT NOT NULL DEFAULT '',
+  software_version TEXT NOT NULL DEFAULT '',
+  operator TEXT NOT NULL DEFAULT '',
+  started_utc TEXT NOT NULL,
+  ended_utc TEXT,
+  outcome TEXT NOT NULL DEFAULT 'running'
+    CHECK (outcome IN ('running', 'pass', 'fail', 'aborted', 'error', 'complete')),
+  abort_reason TEXT NOT NULL DEFAULT '',
+  writer_pid INTEGER NOT NULL,
+  writer_host TEXT NOT NULL
+);
+CREATE TABLE trials (
+  id INTEGER PRIMARY KEY,
+  run_id INTEGER NOT NULL REFERENCES runs(id),
+  imu_id INTEGER NOT NULL REFERENCES imus(id),
+  seq INTEGER NOT NULL,
+  power_on_utc TEXT NOT NULL,
+  off_before_s REAL,
+  warmup_s REAL,
+  temp_c REAL,
+  state TEXT NOT NULL DEFAULT 'recording' CHECK (state IN ('recording', 'complete', 'aborted')),
+  source TEXT NOT NULL DEFAULT '',
+  header_json TEXT NOT NULL DEFAULT '{}'
+);
+CREATE INDEX trials_imu ON trials(imu_id, power_on_utc);
+CREATE TABLE steps (
+  id INTEGER PRIMARY KEY,
+  run_id INTEGER NOT NULL REFERENCES runs(id),
+  trial_id INTEGER REFERENCES trials(id),
+  seq INTEGER NOT NULL,
+  name TEXT NOT NULL,
+  kind TEXT NOT NULL,
+  started_utc TEXT NOT NULL,
+  ended_utc TEXT,
+  outcome TEXT NOT NULL DEFAULT 'running',
+  detail_json TEXT NOT NULL DEFAULT ''
+);
+CREATE TABLE streams (
+  id INTEGER PRIMARY KEY,
+  trial_id INTEGER NOT NULL REFERENCES trials(id),
+  kind TEXT NOT NULL CHECK (kind IN ('imu', 'level', 'table', 'log')),
+  columns TEXT NOT NULL,
+  rate_hz REAL NOT NULL
+);
+CREATE TABLE stream_labels (
+  stream_id INTEGER NOT NULL REFERENCES streams(id),
+  idx INTEGER NOT NULL,
+  label TEXT NOT NULL,
+  PRIMARY KEY (stream_id, idx)
+);
+CREATE TABLE chunks (
+  id INTEGER PRIMARY KEY,
+  stream_id INTEGER NOT NULL REFERENCES streams(id),
+  seq INTEGER NOT NULL,
+  t0_s REAL NOT NULL,
+  t1_s REAL NOT NULL,
+  n INTEGER NOT NULL,
+  data BLOB NOT NULL,
+  sums BLOB NOT NULL,
+  UNIQUE (stream_id, seq)
+);
+CREATE TABLE measurements (
+  id INTEGER PRIMARY KEY,
+  trial_id INTEGER NOT NULL REFERENCES trials(id),
+  step_id INTEGER REFERENCES steps(id),
+  name TEXT NOT NULL,
+  value REAL NOT NULL,
+  unit TEXT NOT NULL DEFAULT '',
+  sigma REAL,
+  lo REAL,
+  hi REAL,
+  verdict TEXT NOT NULL DEFAULT 'INFO' CHECK (verdict IN ('PASS', 'MARGINAL', 'FAIL', 'INFO')),
+  estimator TEXT NOT NULL DEFAULT '',
+  estimator_version TEXT NOT NULL DEFAULT '',
+  created_utc TEXT NOT NULL
+);
+CREATE INDEX measurements_trial ON measurements(trial_id, name);
+CREATE TABLE events (
+  id INTEGER PRIMARY KEY,
+  run_id INTEGER REFERENCES runs(id),
+  trial_id INTEGER REFERENCES trials(id),
+  t_utc TEXT NOT NULL,
+  kind TEXT NOT NULL,
+  message TEXT NOT NULL
+);
+)sql",
+};
+
+}  // namespace ratebench::db
