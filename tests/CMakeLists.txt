@@ -49,3 +49,10 @@ ratebench_test(static_detection_test SOURCES static_detection_test.cc LIBS rateb
 ratebench_test(rotation_method_test SOURCES rotation_method_test.cc LIBS ratebench::estimation ratebench::drivers_sim)
 ratebench_test(fine_alignment_test SOURCES fine_alignment_test.cc LIBS ratebench::estimation ratebench::drivers_sim)
 ratebench_test(multiposition_test SOURCES multiposition_test.cc LIBS ratebench::estimation ratebench::drivers_sim)
+
+add_executable(store_writer tools/store_writer.cc)
+target_link_libraries(store_writer PRIVATE ratebench::db)
+ratebench_warnings(store_writer)
+ratebench_test(store_test SOURCES store_test.cc LIBS ratebench::db SQLite::SQLite3)
+target_compile_definitions(store_test PRIVATE RATEBENCH_STORE_WRITER="$<TARGET_FILE:store_writer>")
+add_dependencies(store_test store_writer)

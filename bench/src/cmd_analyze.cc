@@ -419,7 +419,7 @@ int run_gm(const AnalysisArgs& args, double stopband_hz) {
   for (const Channel& ch : channels_of(in->log.header)) {
     Result<estimation::GaussMarkovFit> f = estimation::fit_gauss_markov(in->log.data[ch.column], in->rate_hz, o);
     const std::string name(log::column_name(ch.column));
-    if (!f) return report(Error::bad_input(args.csv + ": channel " + name + ": " + f.error().message));
+    if (!f) return report(Error::bad_input(in->log.header.source + ": channel " + name + ": " + f.error().message));
     j[name] = {{"tau_s", f->tau_s}, {"sigma", f->sigma}, {"tau_sigma_limit_s", f->tau_sigma_limit_s}};
     fits.emplace_back(ch, *f);
   }

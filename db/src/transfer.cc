@@ -50,7 +50,10 @@ Result<ImportResult> import_log(Store& store, const std::string& csv_path, const
   for (;;) {
     block.clear();
     Result<size_t> n = reader->read(block, 1 << 15);
-    if (!n) return fail(n.error());
+    if (!n) {
+      (void)w->append(block);  // the rows before the bad line
+      return fail(n.error());
+    }
     if (*n == 0) break;
     if (Status s = w->append(block); !s) return fail(s.error());
     out.samples += static_cast<int64_t>(*n);

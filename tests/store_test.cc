@@ -1,0 +1,243 @@
+// The trial store: schema and migrations, exact round trips, bad input,
+// durability against a writer killed with SIGKILL mid-trial.
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sqlite3.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstring>
+#include <random>
+
+#include "ratebench/db/store.h"
+#include "ratebench/db/transfer.h"
+#include "ratebench/testutil/testutil.h"
+
+namespace ratebench::db {
+namespace {
+
+using log::Column;
+using ::testing::HasSubstr;
+
+TEST(Store, CreatesTheSchemaAndReopens) {
+  testutil::TempDir dir;
+  const std::string path = dir.file("s.sqlite");
+  {
+    auto s = Store::open(path);
+    ASSERT_TRUE(s) << s.error().message;
+    EXPECT_EQ(s->schema_version(), kSchemaVersion);
+    EXPECT_EQ(*s->integrity_check(), "ok");
+  }
+  auto s = Store::open(path);
+  ASSERT_TRUE(s);
+  EXPECT_EQ(s->schema_version(), kSchemaVersion);
+  // WAL mode, readable by the sqlite3 tool.
+  sqlite3_stmt* st = nullptr;
+  sqlite3_prepare_v2(s->handle(), "PRAGMA journal_mode", -1, &st, nullptr);
+  ASSERT_EQ(sqlite3_step(st), SQLITE_ROW);
+  EXPECT_STREQ(reinterpret_cast<const char*>(sqlite3_column_text(st, 0)), "wal");
+  sqlite3_finalize(st);
+}
+
+TEST(Store, RefusesANewerSchemaAndNonDatabases) {
+  testutil::TempDir dir;
+  {
+    auto s = Store::open(dir.file("new.sqlite"));
+    ASSERT_TRUE(s);
+    ASSERT_TRUE(s->exec("PRAGMA user_version=99"));
+  }
+  auto s = Store::open(dir.file("new.sqlite"));
+  ASSERT_FALSE(s);
+  EXPECT_EQ(s.error().kind, ErrorKind::kBadInput);
+  EXPECT_THAT(s.error().message, HasSubstr("newer than this ratebench"));
+  testutil::write_file(dir.file("junk.sqlite"),
+                       "this is not a database, just text that is long enough to matter......");
+  auto j = Store::open(dir.file("junk.sqlite"));
+  ASSERT_FALSE(j);
+  EXPECT_EQ(j.error().kind, ErrorKind::kBadInput);
+}
+
+log::Log random_log(size_t rows, uint64_t seed) {
+  log::Log g;
+  g.header.comments = {"round trip"};
+  g.header.set_meta("lat_deg", "47.92");
+  for (int c = 0; c < log::kNumColumns; ++c) g.header.present |= log::bit(static_cast<Column>(c));
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> n(0.0, 1.0);
+  const char* labels[] = {"+x", "", "rot:z:-360", "-y@90"};
+  double t = 0.0;
+  for (size_t i = 0; i < rows; ++i) {
+    t += 0.0005 * (1.0 + 1e-3 * std::abs(n(rng)));  // about 2 kHz, uneven on purpose
+    g.data[Column::t].push_back(t);
+    for (int c = 1; c < log::kNumNumericColumns; ++c)
+      g.data.values[static_cast<size_t>(c)].push_back(n(rng) * std::pow(10.0, -c));
+    g.data.pos.push_back(g.data.intern_label(labels[(i / 3000) % 4]));
+  }
+  return g;
+}
+
+TEST(Store, ExportThenImportRoundTripsEverySampleExactly) {
+  testutil::TempDir dir;
+  const log::Log g = random_log(50000, 3);
+  ASSERT_TRUE(log::write_log(dir.file("in.csv"), g));
+  auto s = Store::open(dir.file("s.sqlite"));
+  ASSERT_TRUE(s);
+  auto imp = import_log(*s, dir.file("in.csv"), "SN1", "test");
+  ASSERT_TRUE(imp) << imp.error().message;
+  EXPECT_EQ(imp->samples, 50000);
+  ASSERT_TRUE(export_trial(*s, imp->trial_id, dir.file("out.csv")));
+  auto back = log::read_log(dir.file("out.csv"));
+  ASSERT_TRUE(back) << back.error().message;
+  EXPECT_EQ(back->header.metadata, g.header.metadata);
+  EXPECT_EQ(back->header.comments, g.header.comments);
+  ASSERT_EQ(back->data.rows(), g.data.rows());
+  for (int c = 0; c < log::kNumNumericColumns; ++c) {
+    ASSERT_EQ(std::memcmp(back->data.values[static_cast<size_t>(c)].data(),
+                          g.data.values[static_cast<size_t>(c)].data(), g.data.rows() * sizeof(double)),
+              0)
+        << log::column_name(static_cast<Column>(c));
+  }
+  for (size_t i = 0; i < g.data.rows(); i += 997) ASSERT_EQ(back->data.pos_label(i), g.data.pos_label(i));
+  // And import of the export gives the same samples again.
+  auto imp2 = import_log(*s, dir.file("out.csv"), "SN1", "test");
+  ASSERT_TRUE(imp2);
+  auto again = s->read_trial(imp2->trial_id);
+  ASSERT_TRUE(again);
+  EXPECT_EQ(again->data[Column::gz], g.data[Column::gz]);
+}
+
+TEST(Store, ChunksHoldAboutOneSecondAndTheirSums) {
+  testutil::TempDir dir;
+  const log::Log g = random_log(20000, 4);  // about 10 s at 2 kHz
+  ASSERT_TRUE(log::write_log(dir.file("in.csv"), g));
+  auto s = Store::open(dir.file("s.sqlite"));
+  auto imp = import_log(*s, dir.file("in.csv"), "SN1", "test");
+  ASSERT_TRUE(imp);
+  std::vector<Column> cols;
+  auto sums = s->chunk_summaries(imp->trial_id, &cols);
+  ASSERT_TRUE(sums);
+  EXPECT_GE(sums->size(), 9u);
+  EXPECT_LE(sums->size(), 12u);
+  double total = 0.0, n = 0;
+  const size_t gz = static_cast<size_t>(std::find(cols.begin(), cols.end(), Column::gz) - cols.begin());
+  for (const auto& c : *sums) {
+    EXPECT_LT(c.t1_s - c.t0_s, 1.0);
+    total += c.sum[gz];
+    n += static_cast<double>(c.n);
+  }
+  double ref = 0.0;
+  for (double v : g.data[Column::gz]) ref += v;
+  EXPECT_EQ(n, 20000);
+  EXPECT_NEAR(total, ref, 1e-9);
+}
+
+TEST(Store, ImportOfABadLogKeepsWhatCameBeforeAndSaysWhere) {
+  testutil::TempDir dir;
+  std::string text = "t,gx\n";
+  for (int i = 1; i <= 5000; ++i) text += std::to_string(i * 0.01) + ",0.5\n";
+  text += "50.01,abc\n";
+  testutil::write_file(dir.file("bad.csv"), text);
+  auto s = Store::open(dir.file("s.sqlite"));
+  auto imp = import_log(*s, dir.file("bad.csv"), "SN1", "test");
+  ASSERT_FALSE(imp);
+  EXPECT_EQ(imp.error().kind, ErrorKind::kBadInput);
+  EXPECT_THAT(imp.error().message, HasSubstr("bad.csv:5002:2 (gx): non-numeric value"));
+  auto trials = s->trials();
+  ASSERT_TRUE(trials);
+  ASSERT_EQ(trials->size(), 1u);
+  EXPECT_EQ((*trials)[0].state, "aborted");
+  EXPECT_EQ((*trials)[0].samples, 5000);
+  auto runs = s->runs();
+  EXPECT_EQ((*runs)[0].outcome, "aborted");
+  EXPECT_THAT((*runs)[0].abort_reason, HasSubstr("non-numeric"));
+}
+
+TEST(Store, MeasurementsAndEventsAreKept) {
+  testutil::TempDir dir;
+  auto s = Store::open(dir.file("s.sqlite"));
+  const int64_t imu = *s->imu("SN7", "KVH 1750");
+  EXPECT_EQ(*s->imu("SN7"), imu);
+  RunInfo r;
+  r.procedure_name = "gyrocompass";
+  r.imu_id = imu;
+  const int64_t run = *s->begin_run(r);
+  TrialInfo t;
+  t.run_id = run;
+  t.imu_id = imu;
+  t.seq = 1;
+  const int64_t trial = *s->begin_trial(t);
+  Measurement m;
+  m.trial_id = trial;
+  m.name = "yaw";
+  m.value = 123.4;
+  m.unit = "deg";
+  m.sigma = 0.5;
+  m.lo = 0;
+  m.hi = 360;
+  m.verdict = "PASS";
+  ASSERT_TRUE(s->add_measurement(m));
+  ASSERT_TRUE(s->add_event(run, trial, "operator", "remounted"));
+  auto ms = s->measurements(trial);
+  ASSERT_EQ(ms->size(), 1u);
+  EXPECT_EQ((*ms)[0].verdict, "PASS");
+  EXPECT_EQ(*(*ms)[0].sigma, 0.5);
+  m.verdict = "MAYBE";
+  EXPECT_FALSE(s->add_measurement(m));  // the schema checks verdicts
+}
+
+TEST(Store, AWriterKilledWithSigkillLosesAtMostTheOpenChunk) {
+  testutil::TempDir dir;
+  const std::string path = dir.file("kill.sqlite");
+  int out[2];
+  ASSERT_EQ(pipe(out), 0);
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    dup2(out[1], 1);
+    close(out[0]);
+    execl(RATEBENCH_STORE_WRITER, RATEBENCH_STORE_WRITER, path.c_str(), "400", static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  close(out[1]);
+  FILE* f = fdopen(out[0], "r");
+  char line[128];
+  long long committed = 0;
+  int reports = 0;
+  while (fgets(line, sizeof line, f)) {
+    if (std::sscanf(line, "committed %lld", &committed) == 1 && ++reports >= 15) break;
+  }
+  ASSERT_EQ(kill(pid, SIGKILL), 0);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  fclose(f);
+  ASSERT_TRUE(WIFSIGNALED(status));
+  ASSERT_GE(committed, 15 * 400);
+
+  auto s = Store::open(path);  // marks the interrupted run and trial
+  ASSERT_TRUE(s) << s.error().message;
+  EXPECT_EQ(*s->integrity_check(), "ok");
+  auto runs = s->runs();
+  ASSERT_EQ(runs->size(), 1u);
+  EXPECT_EQ((*runs)[0].outcome, "aborted");
+  EXPECT_THAT((*runs)[0].abort_reason, HasSubstr("interrupted"));
+  auto trials = s->trials();
+  ASSERT_EQ(trials->size(), 1u);
+  EXPECT_EQ((*trials)[0].state, "aborted");
+  // Nothing committed is lost; what was not committed is at most one chunk (1 s).
+  auto log = s->read_trial((*trials)[0].id);
+  ASSERT_TRUE(log) << log.error().message;
+  const auto rows = static_cast<long long>(log->data.rows());
+  EXPECT_GE(rows, committed);
+  EXPECT_LE(rows, committed + 400 * 2);
+  const auto& t = log->data[Column::t];
+  const auto& gx = log->data[Column::gx];
+  for (size_t i = 0; i < t.size(); ++i) {
+    ASSERT_DOUBLE_EQ(t[i], static_cast<double>(i + 1) / 400.0) << i;
+    ASSERT_DOUBLE_EQ(gx[i], static_cast<double>(i) * 1e-3 + 1.0) << i;
+  }
+}
+
+}  // namespace
+}  // namespace ratebench::db
