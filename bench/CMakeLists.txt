@@ -13,6 +13,7 @@ add_executable(ratebench_cli
   src/analysis_input.cc
   src/cmd_analyze.cc
   src/cmd_db.cc
+  src/cmd_report.cc
   src/cmd_log.cc
   ${CMAKE_CURRENT_BINARY_DIR}/version.cc)
 add_dependencies(ratebench_cli ratebench_version)

@@ -18,6 +18,11 @@ set(RATEBENCH_ESTIMATION_EXTERNAL "Eigen3::Eigen;Ceres::ceres")
 function(ratebench_warnings target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wshadow
     -Wnon-virtual-dtor -Wconversion -Wno-sign-conversion)
+  # GCC 12 reports std::string concatenation as an overlapping memcpy (GCC bug
+  # 105329, a false positive fixed in later releases).
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    target_compile_options(${target} PRIVATE -Wno-restrict)
+  endif()
   if(RATEBENCH_WERROR)
     target_compile_options(${target} PRIVATE -Werror)
   endif()

@@ -1,3 +1,4 @@
-# procedures: procedure format, validation, dry run and runner.
-ratebench_module(procedures)
-target_link_libraries(ratebench_procedures INTERFACE ratebench::estimation ratebench::drivers ratebench::db)
+# procedures: procedure format, validation, dry run, runner, reports.
+ratebench_module(procedures src/repeatability.cc)
+target_link_libraries(ratebench_procedures PUBLIC ratebench::core ratebench::log ratebench::estimation ratebench::drivers
+  ratebench::db PRIVATE nlohmann_json::nlohmann_json)

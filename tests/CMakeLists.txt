@@ -56,3 +56,20 @@ ratebench_warnings(store_writer)
 ratebench_test(store_test SOURCES store_test.cc LIBS ratebench::db SQLite::SQLite3)
 target_compile_definitions(store_test PRIVATE RATEBENCH_STORE_WRITER="$<TARGET_FILE:store_writer>")
 add_dependencies(store_test store_writer)
+ratebench_test(statistics_test SOURCES statistics_test.cc LIBS ratebench::estimation)
+
+# Simulated turn-ons in a store, for report tests and benchmarks.
+add_library(ratebench_testsim STATIC util/src/sim_trials.cc)
+target_include_directories(ratebench_testsim PUBLIC util/include)
+target_link_libraries(ratebench_testsim PUBLIC ratebench::db PRIVATE ratebench::drivers_sim ratebench::estimation
+  nlohmann_json::nlohmann_json)
+add_executable(make_trials tools/make_trials.cc)
+target_link_libraries(make_trials PRIVATE ratebench_testsim)
+ratebench_warnings(make_trials)
+ratebench_test(repeatability_test SOURCES repeatability_test.cc LIBS ratebench::procedures ratebench_testsim nlohmann_json::nlohmann_json)
+
+# The HTML report rendered by a real browser (Debian's chromium, headless).
+find_program(CHROMIUM NAMES chromium chromium-browser)
+add_test(NAME report_renders_in_chromium COMMAND ${CMAKE_COMMAND}
+  -DRATEBENCH=$<TARGET_FILE:ratebench_cli> -DMAKE_TRIALS=$<TARGET_FILE:make_trials> -DCHROMIUM=${CHROMIUM}
+  -DWORK=${CMAKE_CURRENT_BINARY_DIR}/report_test -P ${CMAKE_CURRENT_SOURCE_DIR}/report_browser_test.cmake)

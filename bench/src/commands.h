@@ -17,6 +17,7 @@ using Action = std::function<int()>;
 void add_log_command(CLI::App& app, Action& action);
 void add_analyze_command(CLI::App& app, Action& action);
 void add_db_command(CLI::App& app, Action& action);
+void add_report_command(CLI::App& app, Action& action);
 
 // Prints an error the way every command does and returns its exit code.
 int report(const Error& error);

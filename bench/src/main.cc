@@ -25,6 +25,7 @@ int main(int argc, char** argv) {
   add_analyze_command(app, action);
   add_db_command(app, action);
   add_log_command(app, action);
+  add_report_command(app, action);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -331,10 +331,20 @@ Result<log::LogHeader> Store::trial_header(int64_t trial_id, int64_t* stream, st
   t.bind(1, trial_id);
   if (t.step() != SQLITE_ROW) return Error::bad_input(path_ + ": no trial " + std::to_string(trial_id));
   const auto j = nlohmann::json::parse(t.text(0), nullptr, false);
+  // Written by import_log: {"comments": [...], "metadata": [[key, value], ...]};
+  // anything else in the column is ignored rather than trusted.
   if (j.is_object()) {
-    for (const auto& c : j.value("comments", nlohmann::json::array())) h.comments.push_back(c.get<std::string>());
-    for (const auto& kv : j.value("metadata", nlohmann::json::array())) {
-      h.metadata.emplace_back(kv.at(0).get<std::string>(), kv.at(1).get<std::string>());
+    if (const auto c = j.find("comments"); c != j.end() && c->is_array()) {
+      for (const auto& x : *c) {
+        if (x.is_string()) h.comments.push_back(x.get<std::string>());
+      }
+    }
+    if (const auto m = j.find("metadata"); m != j.end() && m->is_array()) {
+      for (const auto& kv : *m) {
+        if (kv.is_array() && kv.size() == 2 && kv[0].is_string() && kv[1].is_string()) {
+          h.metadata.emplace_back(kv[0].get<std::string>(), kv[1].get<std::string>());
+        }
+      }
     }
   }
   h.source = path_ + " trial " + std::to_string(trial_id);

@@ -1,0 +1,45 @@
+# Renders an HTML repeatability report in headless Chromium and checks what
+# it shows: the title, the per-channel table, every plot, the method.
+if(NOT CHROMIUM)
+  message(FATAL_ERROR "chromium not found: scripts/install-deps.sh installs it")
+endif()
+file(REMOVE_RECURSE ${WORK})
+file(MAKE_DIRECTORY ${WORK})
+execute_process(COMMAND ${MAKE_TRIALS} ${WORK}/r.sqlite SN-HTML 6 120 20 --align RESULT_VARIABLE rc OUTPUT_QUIET)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "make_trials failed: ${rc}")
+endif()
+execute_process(COMMAND ${RATEBENCH} report repeatability --db ${WORK}/r.sqlite --imu SN-HTML --skip 5
+                        --format html -o ${WORK}/r.html RESULT_VARIABLE rc ERROR_VARIABLE err)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "report failed (${rc}): ${err}")
+endif()
+set(flags --headless --no-sandbox --disable-gpu --disable-quic --no-first-run --disable-background-networking
+          --disable-component-update --disable-sync --user-data-dir=${WORK}/profile)
+execute_process(COMMAND ${CHROMIUM} ${flags} --dump-dom file://${WORK}/r.html
+                RESULT_VARIABLE rc OUTPUT_VARIABLE dom ERROR_QUIET TIMEOUT 120)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "chromium --dump-dom failed: ${rc}")
+endif()
+foreach(want "Turn-on repeatability of IMU SN-HTML" "6 trials" "id=\"channels\"" "gx per turn-on"
+             "az per turn-on" "Gyro Allan deviation" "Accelerometer Allan deviation" "yaw_deg per turn-on"
+             "Alignment convergence" "Turn-on repeatability: sample standard deviation")
+  string(FIND "${dom}" "${want}" at)
+  if(at EQUAL -1)
+    message(FATAL_ERROR "the rendered report does not show '${want}'")
+  endif()
+endforeach()
+string(REGEX MATCHALL "<svg" svgs "${dom}")
+list(LENGTH svgs n_svg)
+string(REGEX MATCHALL "class=\"point\"" points "${dom}")
+list(LENGTH points n_points)
+if(n_svg LESS 11 OR n_points LESS 50)
+  message(FATAL_ERROR "expected >= 11 plots and >= 50 points, rendered ${n_svg} and ${n_points}")
+endif()
+execute_process(COMMAND ${CHROMIUM} ${flags} --window-size=1400,3000 --screenshot=${WORK}/r.png file://${WORK}/r.html
+                RESULT_VARIABLE rc OUTPUT_QUIET ERROR_QUIET TIMEOUT 120)
+file(SIZE ${WORK}/r.png png_size)
+if(NOT rc EQUAL 0 OR png_size LESS 20000)
+  message(FATAL_ERROR "screenshot failed (${rc}, ${png_size} bytes)")
+endif()
+message(STATUS "rendered: ${n_svg} plots, ${n_points} points, screenshot ${png_size} bytes")

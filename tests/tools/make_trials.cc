@@ -1,0 +1,39 @@
+// Fills a store with simulated turn-ons of one IMU (see
+// ratebench/testutil/sim_trials.h): make_trials DB SERIAL N [SECONDS [RATE_HZ [--align]]]
+
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+
+#include "ratebench/core/units.h"
+#include "ratebench/testutil/sim_trials.h"
+
+int main(int argc, char** argv) {
+  using namespace ratebench;
+  if (argc < 4) {
+    std::fprintf(stderr, "usage: make_trials DB SERIAL N [SECONDS [RATE_HZ [--align]]]\n");
+    return 2;
+  }
+  testutil::SimTrialsOptions o;
+  o.serial = argv[2];
+  o.trials = std::atoi(argv[3]);
+  if (argc > 4) o.seconds = std::atof(argv[4]);
+  if (argc > 5) o.rate_hz = std::atof(argv[5]);
+  o.align = argc > 6 && std::strcmp(argv[6], "--align") == 0;
+  auto store = db::Store::open(argv[1]);
+  if (!store) {
+    std::fprintf(stderr, "%s\n", store.error().message.c_str());
+    return 3;
+  }
+  auto biases = testutil::add_simulated_trials(*store, o);
+  if (!biases) {
+    std::fprintf(stderr, "%s\n", biases.error().message.c_str());
+    return 3;
+  }
+  for (size_t k = 0; k < biases->size(); ++k) {
+    const auto& b = (*biases)[k];
+    std::printf("trial %zu: gyro turn-on bias %.4f %.4f %.4f deg/h\n", k + 1, units::radps_to_degph(b.x()),
+                units::radps_to_degph(b.y()), units::radps_to_degph(b.z()));
+  }
+  return 0;
+}

@@ -1,0 +1,94 @@
+#include "ratebench/testutil/sim_trials.h"
+
+#include <cstdio>
+#include <nlohmann/json.hpp>
+
+#include "ratebench/core/attitude.h"
+#include "ratebench/core/units.h"
+#include "ratebench/drivers_sim/truth.h"
+#include "ratebench/estimation/fine_alignment.h"
+
+namespace ratebench::testutil {
+
+Result<std::vector<Eigen::Vector3d>> add_simulated_trials(db::Store& st, const SimTrialsOptions& o) {
+  db::Store* store = &st;
+  const int n = o.trials;
+  const double seconds = o.seconds, rate = o.rate_hz;
+  const bool align = o.align;
+  std::vector<Eigen::Vector3d> biases;
+  const sim::Site site{units::deg_to_rad(47.92)};
+  const EulerZyx att{0.002, -0.001, units::deg_to_rad(40.0)};
+  sim::Scenario sc(dcm_from_euler(att), {sim::Segment::hold(seconds)});
+  sim::ImuSimulator imu(site, sc, sim::ImuErrorModel::tactical(), rate, o.seed);
+  Result<int64_t> imu_r = store->imu(o.serial, "simulated tactical");
+  if (!imu_r) return imu_r.error();
+  const int64_t imu_id = *imu_r;
+  db::RunInfo run;
+  run.procedure_name = "turn-on-repeatability";
+  run.imu_id = imu_id;
+  const int64_t run_id = *store->begin_run(run);
+  nlohmann::json header;
+  header["comments"] = nlohmann::json::array({"simulated turn-on"});
+  header["metadata"] = nlohmann::json::array({nlohmann::json::array({"lat_deg", "47.92"})});
+  using log::Column;
+  for (int k = 0; k < n; ++k) {
+    imu.power_on();
+    db::TrialInfo t;
+    t.run_id = run_id;
+    t.imu_id = imu_id;
+    t.seq = k + 1;
+    char when[32];
+    std::snprintf(when, sizeof when, "2026-12-%02dT%02d:00:00Z", 1 + k / 24 % 28, k % 24);
+    t.power_on_utc = when;
+    t.source = "simulated";
+    t.header_json = header.dump();
+    const int64_t trial = *store->begin_trial(t);
+    auto w = store->open_stream(trial, "log",
+                                {Column::t, Column::gx, Column::gy, Column::gz, Column::ax, Column::ay, Column::az},
+                                rate, 1.0, 64);
+    log::LogData block;
+    std::vector<ImuSample> all;
+    while (!imu.done()) {
+      const ImuSample s = imu.next();
+      if (align) all.push_back(s);
+      block[Column::t].push_back(s.t_s);
+      for (int i = 0; i < 3; ++i) {
+        block.values[1 + static_cast<size_t>(i)].push_back(s.omega_b_radps[i]);
+        block.values[4 + static_cast<size_t>(i)].push_back(s.f_b_mps2[i]);
+      }
+      if (block.rows() >= 4096 || imu.done()) {
+        if (Status s = w->append(block); !s) return s.error();
+        block.clear();
+      }
+    }
+    if (Status s = w->flush(); !s) return s.error();
+    biases.push_back(imu.gyro_turn_on_bias());
+    (void)store->end_trial(trial, "complete");
+    if (align) {
+      estimation::FineAlignmentOptions o;
+      o.lat_rad = site.lat_rad;
+      o.g_mps2 = site.gravity_mps2();
+      auto r = estimation::fine_align(all, o);
+      if (r) {
+        const double v[3] = {r->euler.roll_rad, r->euler.pitch_rad, wrap_two_pi(r->euler.yaw_rad)};
+        const char* names[3] = {"roll_deg", "pitch_deg", "yaw_deg"};
+        for (int i = 0; i < 3; ++i) {
+          db::Measurement m;
+          m.trial_id = trial;
+          m.name = std::string("align.") + names[i];
+          m.value = units::rad_to_deg(v[i]);
+          m.unit = "deg";
+          m.estimator = "analyze align";
+          (void)store->add_measurement(m);
+          m.name = "align.sigma_deg[" + std::to_string(i) + "]";
+          m.value = units::rad_to_deg(r->sigma_rad[i]);
+          (void)store->add_measurement(m);
+        }
+      }
+    }
+  }
+  if (Status s = store->end_run(run_id, "complete"); !s) return s.error();
+  return biases;
+}
+
+}  // namespace ratebench::testutil
