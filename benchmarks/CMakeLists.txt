@@ -3,6 +3,10 @@ add_executable(ratebench_benchmarks csv_log_benchmark.cc estimation_benchmark.cc
 target_link_libraries(ratebench_benchmarks PRIVATE ratebench::log ratebench::estimation ratebench::drivers_sim
   benchmark::benchmark benchmark::benchmark_main)
 ratebench_warnings(ratebench_benchmarks)
+if(TARGET ratebench_testsim)
+  target_sources(ratebench_benchmarks PRIVATE store_benchmark.cc)
+  target_link_libraries(ratebench_benchmarks PRIVATE ratebench::procedures ratebench_testsim)
+endif()
 
 # A one-hour, 400 Hz, six-channel log for measuring `ratebench analyze`'s
 # peak resident size (see docs/estimation.md): make_big_log OUT.csv

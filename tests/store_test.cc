@@ -154,6 +154,24 @@ TEST(Store, ImportOfABadLogKeepsWhatCameBeforeAndSaysWhere) {
   EXPECT_THAT((*runs)[0].abort_reason, HasSubstr("non-numeric"));
 }
 
+TEST(Store, RunsKeepTheProcedureTextAndItsSha256) {
+  testutil::TempDir dir;
+  auto s = Store::open(dir.file("s.sqlite"));
+  RunInfo r;
+  r.procedure_name = "p";
+  r.procedure_text = "abc";
+  const int64_t run = *s->begin_run(r);
+  sqlite3_stmt* st = nullptr;
+  sqlite3_prepare_v2(s->handle(), "SELECT procedure_text, procedure_sha256 FROM runs WHERE id = ?1", -1, &st, nullptr);
+  sqlite3_bind_int64(st, 1, run);
+  ASSERT_EQ(sqlite3_step(st), SQLITE_ROW);
+  EXPECT_STREQ(reinterpret_cast<const char*>(sqlite3_column_text(st, 0)), "abc");
+  // FIPS 180-4's example digest of "abc".
+  EXPECT_STREQ(reinterpret_cast<const char*>(sqlite3_column_text(st, 1)),
+               "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+  sqlite3_finalize(st);
+}
+
 TEST(Store, MeasurementsAndEventsAreKept) {
   testutil::TempDir dir;
   auto s = Store::open(dir.file("s.sqlite"));

@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include "schema.h"
+#include "sha256.h"
 
 namespace ratebench::db {
 
@@ -240,7 +241,7 @@ Result<int64_t> Store::begin_run(const RunInfo& r) {
           "software_version, operator, started_utc, writer_pid, writer_host) "
           "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11)");
   st.bind(1, r.bench_id).bind(2, r.imu_id).bind(3, r.procedure_name).bind(4, r.procedure_text);
-  st.bind(5, std::string()).bind(6, r.bench_file).bind(7, r.software_version).bind(8, r.operator_name);
+  st.bind(5, sha256_hex(r.procedure_text)).bind(6, r.bench_file).bind(7, r.software_version).bind(8, r.operator_name);
   st.bind(9, utc_now()).bind(10, static_cast<int64_t>(getpid())).bind(11, hostname());
   if (st.step() != SQLITE_DONE) return sql_error("beginning run");
   return sqlite3_last_insert_rowid(db_);
