@@ -1,6 +1,6 @@
 # Benchmarks: figures, not assertions (run: build/release/benchmarks/ratebench_benchmarks).
-add_executable(ratebench_benchmarks csv_log_benchmark.cc estimation_benchmark.cc)
-target_link_libraries(ratebench_benchmarks PRIVATE ratebench::log ratebench::estimation ratebench::drivers_sim
+add_executable(ratebench_benchmarks csv_log_benchmark.cc estimation_benchmark.cc imu_frames_benchmark.cc)
+target_link_libraries(ratebench_benchmarks PRIVATE ratebench::log ratebench::estimation ratebench::drivers ratebench::drivers_sim
   benchmark::benchmark benchmark::benchmark_main)
 ratebench_warnings(ratebench_benchmarks)
 if(TARGET ratebench_testsim)

@@ -73,3 +73,12 @@ find_program(CHROMIUM NAMES chromium chromium-browser)
 add_test(NAME report_renders_in_chromium COMMAND ${CMAKE_COMMAND}
   -DRATEBENCH=$<TARGET_FILE:ratebench_cli> -DMAKE_TRIALS=$<TARGET_FILE:make_trials> -DCHROMIUM=${CHROMIUM}
   -DWORK=${CMAKE_CURRENT_BINARY_DIR}/report_test -P ${CMAKE_CURRENT_SOURCE_DIR}/report_browser_test.cmake)
+ratebench_test(imu_frames_test SOURCES imu_frames_test.cc LIBS ratebench::drivers)
+
+# Bounded libFuzzer runs of every frame and line decoder (clang, ASan, UBSan).
+find_program(CLANGXX NAMES clang++-14 clang++)
+if(CLANGXX)
+  add_test(NAME fuzz_decoders COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/fuzz.sh 15 ${CMAKE_CURRENT_BINARY_DIR}/fuzz
+           WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  set_tests_properties(fuzz_decoders PROPERTIES TIMEOUT 300 ENVIRONMENT "ASAN_OPTIONS=detect_leaks=1")
+endif()
