@@ -1,0 +1,233 @@
+#include "ratebench/drivers/modbus_table.h"
+
+#include <modbus/modbus.h>
+
+#include <bit>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+
+namespace ratebench::drivers {
+
+namespace modbus_map {
+const char* register_name(int address) {
+  static thread_local char buf[64];
+  if (address >= kAxes) {
+    const char* n = address == kAxes              ? "axes"
+                    : address == kWatchdog        ? "watchdog"
+                    : address == kWatchdogTimeout ? "watchdog timeout"
+                    : address < kSerial           ? "model"
+                    : address < kFirmware         ? "serial"
+                                                  : "firmware";
+    std::snprintf(buf, sizeof buf, "%s (register %d)", n, address);
+    return buf;
+  }
+  const int axis = address / kAxisStride, off = address % kAxisStride;
+  const char* n = off < 2          ? "position"
+                  : off < 4        ? "rate"
+                  : off == kMode   ? "mode"
+                  : off == kStatus ? "status"
+                  : off == kFault  ? "fault code"
+                  : off < 12       ? "target position"
+                  : off < 14       ? "target rate"
+                  : off < 16       ? "acceleration"
+                                   : "command";
+  std::snprintf(buf, sizeof buf, "axis %d %s (register %d)", axis, n, address);
+  return buf;
+}
+}  // namespace modbus_map
+
+using namespace modbus_map;
+
+void put_float(uint16_t* regs, float v, WordOrder order) {
+  const uint32_t u = std::bit_cast<uint32_t>(v);
+  const auto hi = static_cast<uint16_t>(u >> 16), lo = static_cast<uint16_t>(u);
+  regs[0] = order == WordOrder::kHighWordFirst ? hi : lo;
+  regs[1] = order == WordOrder::kHighWordFirst ? lo : hi;
+}
+
+float get_float(const uint16_t* regs, WordOrder order) {
+  const uint32_t hi = order == WordOrder::kHighWordFirst ? regs[0] : regs[1];
+  const uint32_t lo = order == WordOrder::kHighWordFirst ? regs[1] : regs[0];
+  return std::bit_cast<float>((hi << 16) | lo);
+}
+
+Error ModbusRateTable::modbus_error(const std::string& what, int address) const {
+  const int e = errno;
+  std::string msg = "modbus " + c_.host + ":" + std::to_string(c_.port) + " unit " + std::to_string(c_.unit_id) + ": " +
+                    what + " " + register_name(address) + ": ";
+  if (e > MODBUS_ENOBASE && e < MODBUS_ENOBASE + 20) msg += "exception " + std::to_string(e - MODBUS_ENOBASE) + " (";
+  msg += modbus_strerror(e);
+  if (e > MODBUS_ENOBASE && e < MODBUS_ENOBASE + 20) msg += ")";
+  return Error::fault(msg);
+}
+
+Result<std::unique_ptr<ModbusRateTable>> ModbusRateTable::connect(const ModbusTableConfig& c) {
+  std::unique_ptr<ModbusRateTable> t(new ModbusRateTable(c));
+  t->ctx_ = modbus_new_tcp(c.host.c_str(), c.port);
+  if (!t->ctx_) return Error::bad_input("modbus: bad endpoint " + c.host + ":" + std::to_string(c.port));
+  modbus_set_slave(t->ctx_, c.unit_id);
+  modbus_set_response_timeout(t->ctx_, static_cast<uint32_t>(c.timeout_ms / 1000),
+                              static_cast<uint32_t>((c.timeout_ms % 1000) * 1000));
+  if (modbus_connect(t->ctx_) != 0) {
+    return Error::fault("modbus " + c.host + ":" + std::to_string(c.port) +
+                        ": cannot connect: " + modbus_strerror(errno));
+  }
+  uint16_t axes = 0;
+  if (Status s = t->read(kAxes, 1, &axes); !s) return s.error();
+  if (axes < 1 || axes > 3)
+    return Error::fault("modbus table reports " + std::to_string(axes) + " axes (register 100)");
+  t->axes_ = axes;
+  if (c.limits.size() < axes) {
+    return Error::bad_input("bench file gives limits for " + std::to_string(c.limits.size()) + " axes, the table has " +
+                            std::to_string(axes));
+  }
+  const auto wd = static_cast<uint16_t>(c.watchdog_timeout_ms);
+  if (Status s = t->write(kWatchdogTimeout, 1, &wd); !s) return s.error();
+  return t;
+}
+
+ModbusRateTable::~ModbusRateTable() {
+  if (ctx_) {
+    modbus_close(ctx_);
+    modbus_free(ctx_);
+  }
+}
+
+Status ModbusRateTable::read(int address, int count, uint16_t* out) {
+  for (int attempt = 0;; ++attempt) {
+    if (modbus_read_registers(ctx_, address, count, out) == count) return Status::success();
+    const bool timeout = errno == ETIMEDOUT;
+    if (!timeout || attempt >= c_.retries) return modbus_error("reading", address);
+    modbus_flush(ctx_);
+  }
+}
+
+Status ModbusRateTable::write(int address, int count, const uint16_t* in) {
+  for (int attempt = 0;; ++attempt) {
+    if (modbus_write_registers(ctx_, address, count, in) == count) return Status::success();
+    const bool timeout = errno == ETIMEDOUT;
+    if (!timeout || attempt >= c_.retries) return modbus_error("writing", address);
+    modbus_flush(ctx_);
+  }
+}
+
+Status ModbusRateTable::check_axis(int axis) const {
+  if (axis < 0 || axis >= axes_) {
+    return Error::bad_input("axis " + std::to_string(axis) + " does not exist: the table has " + std::to_string(axes_));
+  }
+  return Status::success();
+}
+
+// The bench's limits hold whatever the caller asks: refuse, never clip.
+Status ModbusRateTable::check_motion(int axis, double rate, double accel) const {
+  const AxisLimits& l = c_.limits[static_cast<size_t>(axis)];
+  if (!(std::abs(rate) <= l.max_rate_degps)) {
+    return Error::bad_input("refused: rate " + std::to_string(rate) + " deg/s on axis " + std::to_string(axis) +
+                            " exceeds the bench limit of " + std::to_string(l.max_rate_degps) + " deg/s");
+  }
+  if (!(accel > 0.0 && accel <= l.max_accel_degps2)) {
+    return Error::bad_input("refused: acceleration " + std::to_string(accel) + " deg/s^2 on axis " +
+                            std::to_string(axis) + " is outside (0, " + std::to_string(l.max_accel_degps2) +
+                            "] deg/s^2");
+  }
+  return Status::success();
+}
+
+Status ModbusRateTable::command(int axis, uint16_t cmd) { return write(axis * kAxisStride + kCommand, 1, &cmd); }
+
+Result<Identity> ModbusRateTable::identify() {
+  uint16_t r[kRegisters - kModel];
+  if (Status s = read(kModel, kRegisters - kModel, r); !s) return s.error();
+  const auto text = [&](int from, int n) {
+    std::string out;
+    for (int i = 0; i < n; ++i) {
+      const uint16_t w = r[from - kModel + i];
+      for (char ch : {static_cast<char>(w >> 8), static_cast<char>(w & 0xFF)}) {
+        if (ch) out += ch;
+      }
+    }
+    return out;
+  };
+  return Identity{text(kModel, 16), text(kSerial, 8), text(kFirmware, 4)};
+}
+
+Result<TableAxisState> ModbusRateTable::state(int axis) {
+  if (Status s = check_axis(axis); !s) return s.error();
+  uint16_t r[7];
+  if (Status s = read(axis * kAxisStride, 7, r); !s) return s.error();
+  TableAxisState st;
+  st.position_deg = get_float(r + kPosition, c_.word_order);
+  st.rate_degps = get_float(r + kRate, c_.word_order);
+  st.mode = static_cast<AxisMode>(std::min<uint16_t>(r[kMode], 3));
+  const uint16_t b = r[kStatus];
+  st.flags = {(b & kInPosition) != 0, (b & kAtRate) != 0,        (b & kMoving) != 0, (b & kHomed) != 0,
+              (b & kFaultBit) != 0,   (b & kInterlockOpen) != 0, (b & kEstop) != 0};
+  return st;
+}
+
+Status ModbusRateTable::home(int axis) {
+  if (Status s = check_axis(axis); !s) return s;
+  return command(axis, kHome);
+}
+
+Status ModbusRateTable::move_absolute(int axis, double position, double rate, double accel) {
+  if (Status s = check_axis(axis); !s) return s;
+  if (Status s = check_motion(axis, rate, accel); !s) return s;
+  const AxisLimits& l = c_.limits[static_cast<size_t>(axis)];
+  if (!(position >= l.min_position_deg && position <= l.max_position_deg)) {
+    return Error::bad_input("refused: position " + std::to_string(position) + " deg on axis " + std::to_string(axis) +
+                            " is outside the travel limits [" + std::to_string(l.min_position_deg) + ", " +
+                            std::to_string(l.max_position_deg) + "] deg");
+  }
+  uint16_t r[6];
+  put_float(r, static_cast<float>(position), c_.word_order);
+  put_float(r + 2, static_cast<float>(rate), c_.word_order);
+  put_float(r + 4, static_cast<float>(accel), c_.word_order);
+  if (Status s = write(axis * kAxisStride + kTargetPosition, 6, r); !s) return s;
+  return command(axis, kMoveAbsolute);
+}
+
+Status ModbusRateTable::move_relative(int axis, double delta, double rate, double accel) {
+  if (Status s = check_axis(axis); !s) return s;
+  const AxisLimits& l = c_.limits[static_cast<size_t>(axis)];
+  if (std::isfinite(l.min_position_deg) && l.max_position_deg < 1e299) {
+    // A limited-travel axis: check where the move ends.
+    Result<TableAxisState> st = state(axis);
+    if (!st) return st.error();
+    return move_absolute(axis, st->position_deg + delta, rate, accel);
+  }
+  if (Status s = check_motion(axis, rate, accel); !s) return s;
+  uint16_t r[6];
+  put_float(r, static_cast<float>(delta), c_.word_order);
+  put_float(r + 2, static_cast<float>(rate), c_.word_order);
+  put_float(r + 4, static_cast<float>(accel), c_.word_order);
+  if (Status s = write(axis * kAxisStride + kTargetPosition, 6, r); !s) return s;
+  return command(axis, kMoveRelative);
+}
+
+Status ModbusRateTable::constant_rate(int axis, double rate, double accel) {
+  if (Status s = check_axis(axis); !s) return s;
+  if (Status s = check_motion(axis, rate, accel); !s) return s;
+  const AxisLimits& l = c_.limits[static_cast<size_t>(axis)];
+  if (l.max_position_deg < 1e299 || l.min_position_deg > -1e299) {
+    return Error::bad_input("refused: constant rate on axis " + std::to_string(axis) + ", whose travel is limited");
+  }
+  uint16_t r[4];
+  put_float(r, static_cast<float>(rate), c_.word_order);
+  put_float(r + 2, static_cast<float>(accel), c_.word_order);
+  if (Status s = write(axis * kAxisStride + kTargetRate, 4, r); !s) return s;
+  return command(axis, kConstantRate);
+}
+
+Status ModbusRateTable::stop(int axis) {
+  if (Status s = check_axis(axis); !s) return s;
+  return command(axis, kStop);
+}
+
+Status ModbusRateTable::keep_alive() {
+  ++watchdog_;
+  return write(kWatchdog, 1, &watchdog_);
+}
+
+}  // namespace ratebench::drivers
