@@ -9,6 +9,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libyaml-cpp-dev nlohmann-json3-dev libcli11-dev libfast-float-dev
   clang clang-format libclang-rt-14-dev
+  mbpoll python3-pymodbus
   chromium
 )
 

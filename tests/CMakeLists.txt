@@ -84,3 +84,14 @@ if(CLANGXX)
 endif()
 ratebench_test(level_protocols_test SOURCES level_protocols_test.cc LIBS ratebench::drivers)
 ratebench_test(modbus_table_test SOURCES modbus_table_test.cc LIBS ratebench::drivers ratebench::drivers_sim PkgConfig::MODBUS)
+
+# The register map against independent peers: mbpoll and python3-pymodbus.
+add_executable(sim_table_server tools/sim_table_server.cc)
+target_link_libraries(sim_table_server PRIVATE ratebench::drivers_sim)
+ratebench_warnings(sim_table_server)
+add_executable(table_probe tools/table_probe.cc)
+target_link_libraries(table_probe PRIVATE ratebench::drivers)
+ratebench_warnings(table_probe)
+add_test(NAME modbus_peers COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/modbus_peers_test.sh $<TARGET_FILE:sim_table_server>
+         $<TARGET_FILE:table_probe> ${CMAKE_CURRENT_SOURCE_DIR}/pymodbus_table_server.py ${CMAKE_CURRENT_BINARY_DIR}/modbus_peers)
+set_tests_properties(modbus_peers PROPERTIES TIMEOUT 120)
