@@ -19,13 +19,36 @@ struct ReportArgs {
   double skip_s = 0.0, window_s = 10.0;
 };
 
+// "2026-12-01" or "2026-12-01T08:00:00Z" -> an ISO 8601 UTC bound; a bare
+// date as --to means the whole of that day.
+Result<std::string> utc_bound(const std::string& s, bool end_of_day, const char* option) {
+  if (s.empty()) return s;
+  int y, mo, d, h = 0, mi = 0, se = 0;
+  char tail = 0;
+  if (std::sscanf(s.c_str(), "%4d-%2d-%2d%c", &y, &mo, &d, &tail) == 3 && s.size() == 10) {
+    char b[32];
+    std::snprintf(b, sizeof b, "%04d-%02d-%02dT%s", y, mo, d, end_of_day ? "23:59:59Z" : "00:00:00Z");
+    if (mo >= 1 && mo <= 12 && d >= 1 && d <= 31) return std::string(b);
+  } else if (std::sscanf(s.c_str(), "%4d-%2d-%2dT%2d:%2d:%2d", &y, &mo, &d, &h, &mi, &se) == 6) {
+    char b[32];
+    std::snprintf(b, sizeof b, "%04d-%02d-%02dT%02d:%02d:%02dZ", y, mo, d, h, mi, se);
+    return std::string(b);
+  }
+  return Error::bad_input(std::string(option) + " " + s +
+                          ": expected a UTC date (2026-12-01) or time (2026-12-01T08:00:00Z)");
+}
+
 int run_report(const ReportArgs& a) {
+  Result<std::string> from = utc_bound(a.from, false, "--from");
+  if (!from) return report(from.error());
+  Result<std::string> to = utc_bound(a.to, true, "--to");
+  if (!to) return report(to.error());
   Result<db::Store> store = db::Store::open(a.db);
   if (!store) return report(store.error());
   procedures::RepeatabilityOptions o;
   o.imu_serial = a.imu;
-  o.from_utc = a.from;
-  o.to_utc = a.to;
+  o.from_utc = *from;
+  o.to_utc = *to;
   o.skip_s = a.skip_s;
   o.window_s = a.window_s;
   o.software_version = version();
