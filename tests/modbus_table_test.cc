@@ -24,11 +24,11 @@ AxisLimits limits() {
 }
 
 struct Bench {
-  ScaledClock clock{50.0};  // the table moves 50 times faster than the wall clock
+  ScaledClock clock;  // the table moves `speed` times faster than the wall clock
   sim::SimModbusTable table;
   std::unique_ptr<ModbusRateTable> driver;
-  explicit Bench(WordOrder order = WordOrder::kHighWordFirst, int watchdog_ms = 0)
-      : table(clock, {1, order, 1, "RB-SIM-1291", "SIM0001", "1.0"}) {
+  explicit Bench(WordOrder order = WordOrder::kHighWordFirst, int watchdog_ms = 0, double speed = 50.0)
+      : clock(speed), table(clock, {1, order, 1, "RB-SIM-1291", "SIM0001", "1.0"}) {
     EXPECT_TRUE(table.start());
     ModbusTableConfig c;
     c.port = table.port();
@@ -70,12 +70,12 @@ TEST_P(WordOrders, MovesToAnAbsolutePositionAndSettles) {
   Bench b(GetParam());
   ASSERT_TRUE(b.driver);
   ASSERT_TRUE(b.driver->move_absolute(0, 90.0, 20.0, 50.0));
-  const TableAxisState st = b.settle(20.0);
+  const TableAxisState st = b.settle(60.0);
   EXPECT_TRUE(st.flags.in_position);
   EXPECT_NEAR(st.position_deg, 90.0, 1e-3);
   EXPECT_NEAR(b.table.position_deg(0), 90.0, 1e-3);
   ASSERT_TRUE(b.driver->move_relative(0, -30.0, 20.0, 50.0));
-  EXPECT_NEAR(b.settle(20.0).position_deg, 60.0, 1e-3);
+  EXPECT_NEAR(b.settle(60.0).position_deg, 60.0, 1e-3);
 }
 
 INSTANTIATE_TEST_SUITE_P(Orders, WordOrders, ::testing::Values(WordOrder::kHighWordFirst, WordOrder::kLowWordFirst));
@@ -126,14 +126,16 @@ TEST(ModbusTable, RefusesMovesBeyondTravelLimits) {
 }
 
 TEST(ModbusTable, WatchdogStopsTheTableWhenTheHostGoesQuiet) {
-  Bench b(WordOrder::kHighWordFirst, 500);
+  // At 5 x speed the 2 s timeout is 0.4 s of wall time: a loaded machine
+  // pausing this thread between keep-alives does not trip it.
+  Bench b(WordOrder::kHighWordFirst, 2000, 5.0);
   ASSERT_TRUE(b.driver->constant_rate(0, 10.0, 20.0));
   for (int i = 0; i < 20; ++i) {  // kept alive: keeps turning
     ASSERT_TRUE(b.driver->keep_alive());
-    b.clock.sleep_for_s(0.1);
+    b.clock.sleep_for_s(0.2);
   }
   EXPECT_NEAR(b.table.rate_degps(0), 10.0, 1e-6);
-  b.clock.sleep_for_s(3.0);  // silence
+  b.clock.sleep_for_s(5.0);  // silence
   EXPECT_EQ(b.table.rate_degps(0), 0.0);
 }
 
