@@ -95,3 +95,4 @@ ratebench_warnings(table_probe)
 add_test(NAME modbus_peers COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/modbus_peers_test.sh $<TARGET_FILE:sim_table_server>
          $<TARGET_FILE:table_probe> ${CMAKE_CURRENT_SOURCE_DIR}/pymodbus_table_server.py ${CMAKE_CURRENT_BINARY_DIR}/modbus_peers)
 set_tests_properties(modbus_peers PROPERTIES TIMEOUT 120)
+ratebench_test(ascii_table_test SOURCES ascii_table_test.cc LIBS ratebench::drivers ratebench::drivers_sim)

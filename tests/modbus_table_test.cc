@@ -25,10 +25,11 @@ AxisLimits limits() {
 
 struct Bench {
   ScaledClock clock;  // the table moves `speed` times faster than the wall clock
+  sim::TableKinematics physics;
   sim::SimModbusTable table;
   std::unique_ptr<ModbusRateTable> driver;
   explicit Bench(WordOrder order = WordOrder::kHighWordFirst, int watchdog_ms = 0, double speed = 50.0)
-      : clock(speed), table(clock, {1, order, 1, "RB-SIM-1291", "SIM0001", "1.0"}) {
+      : clock(speed), physics(clock, 1), table(physics, {order, 1, "RB-SIM-1291", "SIM0001", "1.0"}) {
     EXPECT_TRUE(table.start());
     ModbusTableConfig c;
     c.port = table.port();
@@ -73,7 +74,7 @@ TEST_P(WordOrders, MovesToAnAbsolutePositionAndSettles) {
   const TableAxisState st = b.settle(60.0);
   EXPECT_TRUE(st.flags.in_position);
   EXPECT_NEAR(st.position_deg, 90.0, 1e-3);
-  EXPECT_NEAR(b.table.position_deg(0), 90.0, 1e-3);
+  EXPECT_NEAR(b.physics.state(0).position_deg, 90.0, 1e-3);
   ASSERT_TRUE(b.driver->move_relative(0, -30.0, 20.0, 50.0));
   EXPECT_NEAR(b.settle(60.0).position_deg, 60.0, 1e-3);
 }
@@ -104,12 +105,13 @@ TEST(ModbusTable, RefusesCommandsOutsideTheBenchLimitsAndDoesNotMove) {
   EXPECT_THAT(b.driver->constant_rate(0, 10.0, 500.0).error().message, HasSubstr("acceleration"));
   EXPECT_THAT(b.driver->state(3).error().message, HasSubstr("axis 3 does not exist"));
   b.clock.sleep_for_s(1.0);
-  EXPECT_EQ(b.table.position_deg(0), 0.0);
+  EXPECT_EQ(b.physics.state(0).position_deg, 0.0);
 }
 
 TEST(ModbusTable, RefusesMovesBeyondTravelLimits) {
   ScaledClock clock(50.0);
-  sim::SimModbusTable table(clock, {});
+  sim::TableKinematics physics(clock, 1);
+  sim::SimModbusTable table(physics, {});
   ASSERT_TRUE(table.start());
   ModbusTableConfig c;
   c.port = table.port();
@@ -134,21 +136,21 @@ TEST(ModbusTable, WatchdogStopsTheTableWhenTheHostGoesQuiet) {
     ASSERT_TRUE(b.driver->keep_alive());
     b.clock.sleep_for_s(0.2);
   }
-  EXPECT_NEAR(b.table.rate_degps(0), 10.0, 1e-6);
+  EXPECT_NEAR(b.physics.state(0).rate_degps, 10.0, 1e-6);
   b.clock.sleep_for_s(5.0);  // silence
-  EXPECT_EQ(b.table.rate_degps(0), 0.0);
+  EXPECT_EQ(b.physics.state(0).rate_degps, 0.0);
 }
 
 TEST(ModbusTable, InterlockAndFaultBlockMotionAndShow) {
   Bench b;
-  b.table.set_interlock_open(true);
+  b.physics.set_interlock_open(true);
   ASSERT_TRUE(b.driver->move_absolute(0, 10.0, 10.0, 10.0));  // accepted by the wire, refused by the controller
   b.clock.sleep_for_s(2.0);
   auto st = b.driver->state(0);
   EXPECT_TRUE(st->flags.interlock_open);
-  EXPECT_EQ(b.table.position_deg(0), 0.0);
-  b.table.set_interlock_open(false);
-  b.table.set_fault(7);
+  EXPECT_EQ(b.physics.state(0).position_deg, 0.0);
+  b.physics.set_interlock_open(false);
+  b.physics.set_fault(7);
   EXPECT_TRUE(b.driver->state(0)->flags.fault);
 }
 

@@ -1,5 +1,7 @@
 #include "ratebench/drivers/modbus_table.h"
 
+#include "ratebench/drivers/limits.h"
+
 #include <modbus/modbus.h>
 
 #include <bit>
@@ -119,19 +121,8 @@ Status ModbusRateTable::check_axis(int axis) const {
   return Status::success();
 }
 
-// The bench's limits hold whatever the caller asks: refuse, never clip.
 Status ModbusRateTable::check_motion(int axis, double rate, double accel) const {
-  const AxisLimits& l = c_.limits[static_cast<size_t>(axis)];
-  if (!(std::abs(rate) <= l.max_rate_degps)) {
-    return Error::bad_input("refused: rate " + std::to_string(rate) + " deg/s on axis " + std::to_string(axis) +
-                            " exceeds the bench limit of " + std::to_string(l.max_rate_degps) + " deg/s");
-  }
-  if (!(accel > 0.0 && accel <= l.max_accel_degps2)) {
-    return Error::bad_input("refused: acceleration " + std::to_string(accel) + " deg/s^2 on axis " +
-                            std::to_string(axis) + " is outside (0, " + std::to_string(l.max_accel_degps2) +
-                            "] deg/s^2");
-  }
-  return Status::success();
+  return check_rate_and_accel(c_.limits[static_cast<size_t>(axis)], axis, rate, accel);
 }
 
 Status ModbusRateTable::command(int axis, uint16_t cmd) { return write(axis * kAxisStride + kCommand, 1, &cmd); }
@@ -174,12 +165,7 @@ Status ModbusRateTable::home(int axis) {
 Status ModbusRateTable::move_absolute(int axis, double position, double rate, double accel) {
   if (Status s = check_axis(axis); !s) return s;
   if (Status s = check_motion(axis, rate, accel); !s) return s;
-  const AxisLimits& l = c_.limits[static_cast<size_t>(axis)];
-  if (!(position >= l.min_position_deg && position <= l.max_position_deg)) {
-    return Error::bad_input("refused: position " + std::to_string(position) + " deg on axis " + std::to_string(axis) +
-                            " is outside the travel limits [" + std::to_string(l.min_position_deg) + ", " +
-                            std::to_string(l.max_position_deg) + "] deg");
-  }
+  if (Status s = check_travel(c_.limits[static_cast<size_t>(axis)], axis, position); !s) return s;
   uint16_t r[6];
   put_float(r, static_cast<float>(position), c_.word_order);
   put_float(r + 2, static_cast<float>(rate), c_.word_order);
@@ -190,8 +176,7 @@ Status ModbusRateTable::move_absolute(int axis, double position, double rate, do
 
 Status ModbusRateTable::move_relative(int axis, double delta, double rate, double accel) {
   if (Status s = check_axis(axis); !s) return s;
-  const AxisLimits& l = c_.limits[static_cast<size_t>(axis)];
-  if (std::isfinite(l.min_position_deg) && l.max_position_deg < 1e299) {
+  if (travel_limited(c_.limits[static_cast<size_t>(axis)])) {
     // A limited-travel axis: check where the move ends.
     Result<TableAxisState> st = state(axis);
     if (!st) return st.error();
@@ -209,8 +194,7 @@ Status ModbusRateTable::move_relative(int axis, double delta, double rate, doubl
 Status ModbusRateTable::constant_rate(int axis, double rate, double accel) {
   if (Status s = check_axis(axis); !s) return s;
   if (Status s = check_motion(axis, rate, accel); !s) return s;
-  const AxisLimits& l = c_.limits[static_cast<size_t>(axis)];
-  if (l.max_position_deg < 1e299 || l.min_position_deg > -1e299) {
+  if (travel_limited(c_.limits[static_cast<size_t>(axis)])) {
     return Error::bad_input("refused: constant rate on axis " + std::to_string(axis) + ", whose travel is limited");
   }
   uint16_t r[4];

@@ -22,7 +22,8 @@ int main(int argc, char** argv) {
   sigaddset(&set, SIGINT);
   pthread_sigmask(SIG_BLOCK, &set, nullptr);  // before the server thread starts
   ScaledClock clock(argc > 2 ? std::atof(argv[2]) : 1.0);
-  sim::SimModbusTable table(clock, {});
+  sim::TableKinematics physics(clock, 1);
+  sim::SimModbusTable table(physics, {});
   if (Status s = table.start(); !s) {
     std::fprintf(stderr, "%s\n", s.error().message.c_str());
     return 3;

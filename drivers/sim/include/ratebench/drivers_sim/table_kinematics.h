@@ -1,0 +1,62 @@
+#pragma once
+// The simulated rate table's physics, shared by every protocol front end
+// (Modbus, ASCII), so that one table answers the same whichever way it is
+// asked. Time comes from the bench clock; every call first brings the model
+// up to the clock's now, in 1 ms steps: the rate ramps at the commanded
+// acceleration; position moves and homing follow a trapezoid; a stop
+// decelerates to rest; an open interlock or a fault stops the table and
+// blocks motion commands; a watchdog that is not fed stops every axis.
+// Thread-safe.
+
+#include <cstdint>
+#include <mutex>
+#include <vector>
+
+#include "ratebench/core/clock.h"
+#include "ratebench/core/samples.h"
+
+namespace ratebench::sim {
+
+class TableKinematics {
+ public:
+  TableKinematics(Clock& clock, int axes);
+  int axes() const { return static_cast<int>(axes_.size()); }
+
+  // Motion commands; false when the controller refuses (interlock, fault).
+  bool move_absolute(int axis, double position_deg, double rate_degps, double accel_degps2);
+  bool move_relative(int axis, double delta_deg, double rate_degps, double accel_degps2);
+  bool constant_rate(int axis, double rate_degps, double accel_degps2);
+  bool home(int axis);
+  void stop(int axis);
+  void reset_fault(int axis);
+
+  void feed_watchdog();
+  void set_watchdog_timeout_ms(int ms);
+  void set_interlock_open(bool open);
+  void set_fault(uint16_t code);
+
+  TableAxisState state(int axis);
+  uint16_t fault_code(int axis);
+  bool interlock_open();
+
+ private:
+  struct Axis {
+    AxisMode mode = AxisMode::kIdle;
+    double pos = 0.0, rate = 0.0, target = 0.0, vmax = 0.0, accel = 1.0, rate_cmd = 0.0;
+    bool homed = false, stopping = false;
+    uint16_t fault = 0;
+  };
+  void advance();  // with mu_ held
+  void step(Axis& a, double dt);
+  bool blocked(const Axis& a) const { return interlock_open_ || a.fault != 0; }
+
+  Clock& clock_;
+  std::mutex mu_;
+  std::vector<Axis> axes_;
+  int64_t last_ns_;
+  int64_t watchdog_fed_ns_;
+  int watchdog_timeout_ms_ = 0;
+  bool interlock_open_ = false;
+};
+
+}  // namespace ratebench::sim

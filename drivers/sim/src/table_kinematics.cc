@@ -1,0 +1,159 @@
+#include "ratebench/drivers_sim/table_kinematics.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace ratebench::sim {
+
+namespace {
+constexpr double kHomeRate_degps = 10.0, kHomeAccel_degps2 = 20.0;
+}
+
+TableKinematics::TableKinematics(Clock& clock, int axes)
+    : clock_(clock), axes_(static_cast<size_t>(axes)), last_ns_(clock.now_ns()), watchdog_fed_ns_(last_ns_) {}
+
+void TableKinematics::step(Axis& a, double dt) {
+  double v_des = 0.0;
+  if (a.stopping || a.mode == AxisMode::kIdle) {
+    v_des = 0.0;
+  } else if (a.mode == AxisMode::kRate) {
+    v_des = a.rate_cmd;
+  } else {  // position or homing: a trapezoid towards the target
+    const double err = a.target - a.pos;
+    v_des = std::copysign(std::min(a.vmax, std::sqrt(2.0 * a.accel * std::abs(err))), err);
+  }
+  a.rate += std::clamp(v_des - a.rate, -a.accel * dt, a.accel * dt);
+  a.pos += a.rate * dt;
+  if ((a.mode == AxisMode::kPosition || a.mode == AxisMode::kHoming) && std::abs(a.target - a.pos) < 1e-4 &&
+      std::abs(a.rate) < a.accel * 2e-3) {
+    a.pos = a.target;
+    a.rate = 0.0;
+    if (a.mode == AxisMode::kHoming) a.homed = true;
+    a.mode = AxisMode::kIdle;
+  }
+  if (a.stopping && a.rate == 0.0) a.stopping = false;
+}
+
+void TableKinematics::advance() {
+  const int64_t now = clock_.now_ns();
+  while (last_ns_ < now) {
+    const int64_t dt_ns = std::min<int64_t>(now - last_ns_, 1'000'000);
+    last_ns_ += dt_ns;
+    for (auto& a : axes_) step(a, static_cast<double>(dt_ns) * 1e-9);
+    if (watchdog_timeout_ms_ > 0 && last_ns_ - watchdog_fed_ns_ > int64_t{watchdog_timeout_ms_} * 1'000'000) {
+      for (auto& a : axes_) {
+        if (a.mode != AxisMode::kIdle) a.mode = AxisMode::kIdle, a.stopping = true;  // the host went quiet: stop
+      }
+    }
+  }
+}
+
+bool TableKinematics::move_absolute(int axis, double position, double rate, double accel) {
+  std::lock_guard<std::mutex> l(mu_);
+  advance();
+  Axis& a = axes_[static_cast<size_t>(axis)];
+  if (blocked(a)) return false;
+  a.target = position, a.vmax = std::abs(rate), a.accel = std::max(1e-6, accel);
+  a.mode = AxisMode::kPosition, a.stopping = false;
+  return true;
+}
+
+bool TableKinematics::move_relative(int axis, double delta, double rate, double accel) {
+  double from = 0.0;
+  {
+    std::lock_guard<std::mutex> l(mu_);
+    advance();
+    from = axes_[static_cast<size_t>(axis)].pos;
+  }
+  return move_absolute(axis, from + delta, rate, accel);
+}
+
+bool TableKinematics::constant_rate(int axis, double rate, double accel) {
+  std::lock_guard<std::mutex> l(mu_);
+  advance();
+  Axis& a = axes_[static_cast<size_t>(axis)];
+  if (blocked(a)) return false;
+  a.rate_cmd = rate, a.accel = std::max(1e-6, accel);
+  a.mode = AxisMode::kRate, a.stopping = false;
+  return true;
+}
+
+bool TableKinematics::home(int axis) {
+  std::lock_guard<std::mutex> l(mu_);
+  advance();
+  Axis& a = axes_[static_cast<size_t>(axis)];
+  if (blocked(a)) return false;
+  a.target = 0.0, a.vmax = kHomeRate_degps, a.accel = kHomeAccel_degps2;
+  a.mode = AxisMode::kHoming, a.stopping = false;
+  return true;
+}
+
+void TableKinematics::stop(int axis) {
+  std::lock_guard<std::mutex> l(mu_);
+  advance();
+  Axis& a = axes_[static_cast<size_t>(axis)];
+  a.mode = AxisMode::kIdle, a.stopping = true;
+}
+
+void TableKinematics::reset_fault(int axis) {
+  std::lock_guard<std::mutex> l(mu_);
+  axes_[static_cast<size_t>(axis)].fault = 0;
+}
+
+void TableKinematics::feed_watchdog() {
+  std::lock_guard<std::mutex> l(mu_);
+  advance();
+  watchdog_fed_ns_ = last_ns_;
+}
+
+void TableKinematics::set_watchdog_timeout_ms(int ms) {
+  std::lock_guard<std::mutex> l(mu_);
+  advance();
+  watchdog_timeout_ms_ = ms;
+  watchdog_fed_ns_ = last_ns_;
+}
+
+void TableKinematics::set_interlock_open(bool open) {
+  std::lock_guard<std::mutex> l(mu_);
+  advance();
+  interlock_open_ = open;
+  if (open) {
+    for (auto& a : axes_) a.mode = AxisMode::kIdle, a.stopping = true;  // an open door stops the table
+  }
+}
+
+void TableKinematics::set_fault(uint16_t code) {
+  std::lock_guard<std::mutex> l(mu_);
+  advance();
+  for (auto& a : axes_) a.fault = code, a.mode = AxisMode::kIdle, a.stopping = true;
+}
+
+TableAxisState TableKinematics::state(int axis) {
+  std::lock_guard<std::mutex> l(mu_);
+  advance();
+  const Axis& a = axes_[static_cast<size_t>(axis)];
+  TableAxisState s;
+  s.t_s = static_cast<double>(last_ns_) * 1e-9;
+  s.position_deg = a.pos;
+  s.rate_degps = a.rate;
+  s.mode = a.mode;
+  s.flags.in_position = a.mode == AxisMode::kIdle && a.rate == 0.0 && !a.stopping;
+  s.flags.at_rate = a.mode == AxisMode::kRate && std::abs(a.rate - a.rate_cmd) < 1e-6;
+  s.flags.moving = a.rate != 0.0;
+  s.flags.homed = a.homed;
+  s.flags.fault = a.fault != 0;
+  s.flags.interlock_open = interlock_open_;
+  return s;
+}
+
+uint16_t TableKinematics::fault_code(int axis) {
+  std::lock_guard<std::mutex> l(mu_);
+  return axes_[static_cast<size_t>(axis)].fault;
+}
+
+bool TableKinematics::interlock_open() {
+  std::lock_guard<std::mutex> l(mu_);
+  return interlock_open_;
+}
+
+}  // namespace ratebench::sim

@@ -1,0 +1,220 @@
+#include "ratebench/drivers/ascii_table.h"
+
+#include <arpa/inet.h>
+#include <netdb.h>
+#include <netinet/in.h>
+#include <netinet/tcp.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+
+#include "ratebench/drivers/limits.h"
+
+namespace ratebench::drivers {
+
+namespace {
+
+std::string endpoint(const AsciiTableConfig& c) { return c.host + ":" + std::to_string(c.port); }
+
+std::string num(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.6f", v);
+  return b;
+}
+
+bool parse_double(const std::string& s, double* v) {
+  const auto r = std::from_chars(s.data(), s.data() + s.size(), *v);
+  return r.ec == std::errc() && r.ptr == s.data() + s.size() && std::isfinite(*v);
+}
+
+}  // namespace
+
+Result<std::unique_ptr<AsciiRateTable>> AsciiRateTable::connect(const AsciiTableConfig& c) {
+  if (c.axes < 1 || c.axes > 3 || static_cast<int>(c.limits.size()) < c.axes) {
+    return Error::bad_input("ASCII table " + endpoint(c) + ": needs 1 to 3 axes and the limits of each");
+  }
+  std::unique_ptr<AsciiRateTable> t(new AsciiRateTable(c));
+  t->fd_ = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_port = htons(static_cast<uint16_t>(c.port));
+  if (inet_pton(AF_INET, c.host.c_str(), &addr.sin_addr) != 1) {
+    return Error::bad_input("ASCII table: host " + c.host + " is not an IPv4 address");
+  }
+  if (::connect(t->fd_, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0) {
+    return Error::fault("ASCII table " + endpoint(c) + ": cannot connect: " + std::strerror(errno));
+  }
+  const int one = 1;
+  setsockopt(t->fd_, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
+  if (Result<Identity> id = t->identify(); !id) return id.error();
+  return t;
+}
+
+AsciiRateTable::~AsciiRateTable() {
+  if (fd_ >= 0) close(fd_);
+}
+
+Status AsciiRateTable::send(const std::string& command) {
+  const std::string line = command + "\r\n";
+  size_t off = 0;
+  while (off < line.size()) {
+    const ssize_t n = ::send(fd_, line.data() + off, line.size() - off, MSG_NOSIGNAL);
+    if (n <= 0)
+      return Error::fault("ASCII table " + endpoint(c_) + ": sending \"" + command + "\": " + std::strerror(errno));
+    off += static_cast<size_t>(n);
+  }
+  return Status::success();
+}
+
+Result<std::string> AsciiRateTable::read_line() {
+  for (;;) {
+    if (const size_t nl = buf_.find('\n'); nl != std::string::npos) {
+      std::string line = buf_.substr(0, nl);
+      buf_.erase(0, nl + 1);
+      if (!line.empty() && line.back() == '\r') line.pop_back();
+      return line;
+    }
+    pollfd p{fd_, POLLIN, 0};
+    const int r = poll(&p, 1, c_.timeout_ms);
+    if (r == 0)
+      return Error::fault("ASCII table " + endpoint(c_) + ": no answer within " + std::to_string(c_.timeout_ms) +
+                          " ms");
+    char b[512];
+    const ssize_t n = recv(fd_, b, sizeof b, 0);
+    if (n <= 0) return Error::fault("ASCII table " + endpoint(c_) + ": connection closed");
+    buf_.append(b, static_cast<size_t>(n));
+  }
+}
+
+Result<std::string> AsciiRateTable::transact(const std::string& command) {
+  if (Status s = send(command); !s) return s.error();
+  Result<std::string> response = read_line();
+  if (!response) return response.error();
+  Result<std::string> prompt = read_line();
+  if (!prompt) return prompt.error();
+  if (*prompt != ">") {
+    return Error::fault("ASCII table " + endpoint(c_) + ": \"" + command + "\": expected the prompt, got \"" + *prompt +
+                        "\"");
+  }
+  if (response->rfind("ERR", 0) == 0) {
+    return Error::fault("ASCII table " + endpoint(c_) + ": \"" + command + "\" answered " + *response);
+  }
+  return response;
+}
+
+Result<std::string> AsciiRateTable::expect_ok(const std::string& command) {
+  Result<std::string> r = transact(command);
+  if (!r) return r;
+  if (*r != "OK") return Error::fault("ASCII table " + endpoint(c_) + ": \"" + command + "\" answered \"" + *r + "\"");
+  return r;
+}
+
+Status AsciiRateTable::check_axis(int axis) const {
+  if (axis < 0 || axis >= c_.axes) {
+    return Error::bad_input("axis " + std::to_string(axis) + " does not exist: the table has " +
+                            std::to_string(c_.axes));
+  }
+  return Status::success();
+}
+
+Result<Identity> AsciiRateTable::identify() {
+  Result<std::string> r = transact("IDN");
+  if (!r) return r.error();
+  Identity id;
+  const size_t a = r->find(','), b = a == std::string::npos ? a : r->find(',', a + 1);
+  if (a == std::string::npos || b == std::string::npos) {
+    return Error::fault("ASCII table " + endpoint(c_) + ": IDN answered \"" + *r +
+                        "\" (expected MODEL,SERIAL,FIRMWARE)");
+  }
+  id.model = r->substr(0, a);
+  id.serial = r->substr(a + 1, b - a - 1);
+  id.firmware = r->substr(b + 1);
+  return id;
+}
+
+Result<TableAxisState> AsciiRateTable::state(int axis) {
+  if (Status s = check_axis(axis); !s) return s.error();
+  const std::string n = std::to_string(axis + 1);
+  TableAxisState st;
+  Result<std::string> pos = transact("PPO " + n), vel = pos ? transact("PVE " + n) : pos,
+                      sta = vel ? transact("STA " + n) : vel;
+  if (!sta) return sta.error();
+  int bits = 0;
+  if (!parse_double(*pos, &st.position_deg) || !parse_double(*vel, &st.rate_degps) ||
+      std::from_chars(sta->data(), sta->data() + sta->size(), bits).ec != std::errc()) {
+    return Error::fault("ASCII table " + endpoint(c_) + ": axis " + n + ": malformed state \"" + *pos + "\" \"" + *vel +
+                        "\" \"" + *sta + "\"");
+  }
+  st.flags = {(bits & 1) != 0,  (bits & 2) != 0,  (bits & 4) != 0, (bits & 8) != 0,
+              (bits & 16) != 0, (bits & 32) != 0, (bits & 64) != 0};
+  st.mode = st.flags.at_rate ? AxisMode::kRate : st.flags.moving ? AxisMode::kPosition : AxisMode::kIdle;
+  return st;
+}
+
+Status AsciiRateTable::home(int axis) {
+  if (Status s = check_axis(axis); !s) return s;
+  Result<std::string> r = expect_ok("HOM " + std::to_string(axis + 1));
+  return r ? Status::success() : Status(r.error());
+}
+
+Status AsciiRateTable::move_absolute(int axis, double position, double rate, double accel) {
+  if (Status s = check_axis(axis); !s) return s;
+  const AxisLimits& l = c_.limits[static_cast<size_t>(axis)];
+  if (Status s = check_rate_and_accel(l, axis, rate, accel); !s) return s;
+  if (Status s = check_travel(l, axis, position); !s) return s;
+  const std::string n = std::to_string(axis + 1);
+  for (const std::string& cmd :
+       {"VEL " + n + " " + num(rate), "ACL " + n + " " + num(accel), "MOV " + n + " " + num(position)}) {
+    if (Result<std::string> r = expect_ok(cmd); !r) return r.error();
+  }
+  return Status::success();
+}
+
+Status AsciiRateTable::move_relative(int axis, double delta, double rate, double accel) {
+  if (Status s = check_axis(axis); !s) return s;
+  if (travel_limited(c_.limits[static_cast<size_t>(axis)])) {
+    Result<TableAxisState> st = state(axis);
+    if (!st) return st.error();
+    return move_absolute(axis, st->position_deg + delta, rate, accel);
+  }
+  if (Status s = check_rate_and_accel(c_.limits[static_cast<size_t>(axis)], axis, rate, accel); !s) return s;
+  const std::string n = std::to_string(axis + 1);
+  for (const std::string& cmd :
+       {"VEL " + n + " " + num(rate), "ACL " + n + " " + num(accel), "RMO " + n + " " + num(delta)}) {
+    if (Result<std::string> r = expect_ok(cmd); !r) return r.error();
+  }
+  return Status::success();
+}
+
+Status AsciiRateTable::constant_rate(int axis, double rate, double accel) {
+  if (Status s = check_axis(axis); !s) return s;
+  const AxisLimits& l = c_.limits[static_cast<size_t>(axis)];
+  if (Status s = check_rate_and_accel(l, axis, rate, accel); !s) return s;
+  if (travel_limited(l))
+    return Error::bad_input("refused: constant rate on axis " + std::to_string(axis) + ", whose travel is limited");
+  const std::string n = std::to_string(axis + 1);
+  if (Result<std::string> r = expect_ok("ACL " + n + " " + num(accel)); !r) return r.error();
+  // JOG answers no prompt: send STA and read to its prompt to resynchronise.
+  if (Status s = send("JOG " + n + " " + num(rate)); !s) return s;
+  Result<std::string> sta = transact("STA " + n);
+  return sta ? Status::success() : Status(sta.error());
+}
+
+Status AsciiRateTable::stop(int axis) {
+  if (Status s = check_axis(axis); !s) return s;
+  Result<std::string> r = expect_ok("STO " + std::to_string(axis + 1));
+  return r ? Status::success() : Status(r.error());
+}
+
+Status AsciiRateTable::keep_alive() {
+  Result<std::string> r = transact("STA 1");  // any exchange shows the host is alive
+  return r ? Status::success() : Status(r.error());
+}
+
+}  // namespace ratebench::drivers
