@@ -161,6 +161,12 @@ TEST_P(KnownOrientations, RecoversCalibrationWithResiduals) {
     // The closed form and the least squares agree on the same data.
     EXPECT_LT(((r->accel_six_position->matrix - r->accel.matrix) * kCountsPerMps2).cwiseAbs().maxCoeff(), 5e-4);
   }
+  ASSERT_TRUE(r->gyro_rate_test) << positions;
+  for (int k = 0; k < 3; ++k) {
+    // The classic rate-test scale factor agrees with the fit's diagonal and the truth.
+    EXPECT_NEAR(r->gyro_rate_test->matrix(k, k) * kRawPerRadps, 1.0 / (1.0 + m.gyro.M(k, k)), 3e-3) << k;
+    EXPECT_NEAR(r->gyro_rate_test->bias[k] / kRawPerRadps, bg[k], units::degph_to_radps(40.0)) << k;
+  }
 }
 
 INSTANTIATE_TEST_SUITE_P(Positions, KnownOrientations, ::testing::Values(12, 24, 40));

@@ -260,6 +260,10 @@ int run_positions(const AnalysisArgs& args) {
         j["accel_six_position"]["matrix"].push_back({m(i, 0), m(i, 1), m(i, 2)});
       }
     }
+    if (r->gyro_rate_test) {
+      const auto& g = *r->gyro_rate_test;
+      j["gyro_rate_test"] = {{"bias", vec(g.bias)}, {"scale", vec(g.matrix.diagonal())}};
+    }
     json res = json::array();
     for (const auto& sr : r->segments) {
       res.push_back(

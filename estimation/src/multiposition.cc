@@ -3,6 +3,7 @@
 #include <ceres/ceres.h>
 
 #include <Eigen/Dense>
+#include <array>
 #include <cmath>
 #include <map>
 
@@ -465,6 +466,42 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
     out.accel_six_position = c6;
   } else {
     out.notes.push_back("six-position closed form skipped: not every face (+x -x +y -y +z -z) is labelled");
+  }
+
+  // The rate-test closed form, as a cross-check of the gyro fit.
+  {
+    std::array<double, 3> raw_pos{}, raw_neg{}, true_pos{}, true_neg{}, t_pos{}, t_neg{};
+    size_t gi_rt = 0;
+    for (const auto& seg : segs) {
+      if (seg.end <= seg.begin + 1) continue;
+      if (seg.kind == PositionSegment::Kind::kTurn) {
+        Eigen::Index k = 0;
+        seg.turn_axis_b.cwiseAbs().maxCoeff(&k);
+        const auto kk = static_cast<size_t>(k);
+        const double theta = wg_true[gi_rt][k], raw = wg_raw[gi_rt][k], T = gyro_bias_factor[gi_rt];
+        if (theta > 0)
+          raw_pos[kk] += raw, true_pos[kk] += theta, t_pos[kk] += T;
+        else
+          raw_neg[kk] += raw, true_neg[kk] += theta, t_neg[kk] += T;
+      }
+      ++gi_rt;
+    }
+    bool both_ways = true;
+    for (size_t k = 0; k < 3; ++k) both_ways = both_ways && t_pos[k] > 0 && t_neg[k] > 0;
+    if (both_ways) {
+      TriadCalibration rt;
+      rt.matrix.setZero();
+      for (size_t k = 0; k < 3; ++k) {
+        const double scale = (raw_pos[k] - raw_neg[k]) / (true_pos[k] - true_neg[k]);  // raw per rad
+        rt.matrix(static_cast<Eigen::Index>(k), static_cast<Eigen::Index>(k)) = 1.0 / scale;
+        rt.bias[static_cast<Eigen::Index>(k)] =
+            (raw_pos[k] + raw_neg[k] - scale * (true_pos[k] + true_neg[k])) / (t_pos[k] + t_neg[k]);
+      }
+      rt.fitted = true;
+      out.gyro_rate_test = rt;
+    } else {
+      out.notes.push_back("rate-test closed form skipped: not every axis is turned both ways");
+    }
   }
 
   // Gyros: turns give the matrix, static up-axis readings the bias.

@@ -25,6 +25,8 @@
 //     gyro matrix from integrated angles (the earth rate along a vertical
 //     turn axis, Omega sin L, is removed); the gyro bias comes from the
 //     up-axis readings of the static positions, which see +-Omega sin L.
+//     The classic rate-test closed form (opposite turns about each axis:
+//     difference -> scale, sum -> bias) runs beside it as a cross-check.
 
 #include <Eigen/Core>
 #include <optional>
@@ -99,6 +101,12 @@ struct PositionsResult {
   TriadCalibration accel;
   TriadCalibration gyro;
   std::optional<TriadCalibration> accel_six_position;  // the closed form, when +-x, +-y, +-z are all present
+  // The classic rate-test closed form for the gyros, when every axis has
+  // turns both ways: per axis, the difference of the opposite turns' raw
+  // angles over the difference of their true angles is the scale (bias
+  // cancels), and their sum gives the bias (rate cancels). Diagonal only:
+  // the formula sees no misalignment.
+  std::optional<TriadCalibration> gyro_rate_test;
   std::vector<SegmentResidual> segments;
   std::vector<std::string> notes;
 };
