@@ -43,8 +43,8 @@ void put_be24s(uint8_t* p, double v) {
   p[2] = static_cast<uint8_t>(u);
 }
 
-constexpr uint8_t kKvhHeader[4] = {0xFE, 0x81, 0xFF, 0x55};
-constexpr uint8_t kStimId = 0x93;
+constexpr std::array<uint8_t, 4> kKvhHeader = {0xFE, 0x81, 0xFF, 0x55};
+constexpr std::array<uint8_t, 1> kStimId = {0x93};
 
 }  // namespace
 
@@ -53,93 +53,78 @@ uint32_t crc32_mpeg2(std::span<const uint8_t> bytes, uint32_t crc) {
   return crc;
 }
 
-void KvhDecoder::feed(std::span<const uint8_t> bytes, std::vector<ImuSample>& out) {
+void FrameDecoder::feed(std::span<const uint8_t> bytes, std::vector<ImuSample>& out) {
   buf_.insert(buf_.end(), bytes.begin(), bytes.end());
+  const size_t n_sync = f_.sync.size();
   size_t pos = 0;
-  while (buf_.size() - pos >= kKvhFrameBytes) {
+  while (buf_.size() - pos >= f_.frame_bytes) {
     const uint8_t* p = buf_.data() + pos;
-    if (std::memcmp(p, kKvhHeader, 4) != 0) {
-      // Search for the next header; everything before it is garbage.
+    if (!std::equal(f_.sync.begin(), f_.sync.end(), p)) {
+      // Search for the next sync; everything before it is garbage. With none
+      // found, keep the last n_sync - 1 bytes, which may begin one.
       const uint8_t* end = buf_.data() + buf_.size();
-      const auto* next = std::search(p + 1, end, std::begin(kKvhHeader), std::end(kKvhHeader));
-      // No header yet: keep the last 3 bytes, which may begin one.
-      const size_t skip = next != end ? static_cast<size_t>(next - p) : std::max<size_t>(1, buf_.size() - pos - 3);
+      const uint8_t* next = std::search(p + 1, end, f_.sync.begin(), f_.sync.end());
+      const size_t skip =
+          next != end ? static_cast<size_t>(next - p) : std::max<size_t>(1, buf_.size() - pos - (n_sync - 1));
       health_.bytes_discarded += skip;
       if (synced_) ++health_.resyncs, synced_ = false;
       pos += skip;
       continue;
     }
-    if (crc32_mpeg2({p, 32}) != be32(p + 32)) {
-      // A header that fails its CRC: corrupt frame or false header; step one byte.
+    if (crc32_mpeg2({p, f_.crc_covers}) != be32(p + f_.crc_covers)) {
+      // A corrupt frame or a false sync: step one byte and search again.
       ++health_.checksum_errors;
       health_.bytes_discarded += 1;
       if (synced_) ++health_.resyncs, synced_ = false;
       pos += 1;
       continue;
     }
-    ImuSample s;
-    for (int k = 0; k < 3; ++k) {
-      s.omega_b_radps[k] = be_float(p + 4 + 4 * k);
-      s.f_b_mps2[k] = be_float(p + 16 + 4 * k) * o_.accel_unit_mps2;
+    int counter = 0;
+    out.push_back(decode(p, &counter));
+    if (last_counter_ >= 0) {
+      const int m = f_.counter_modulus;
+      health_.counter_gaps += static_cast<uint64_t>(((counter - last_counter_ - 1) % m + m) % m);
     }
-    s.status = p[28];
-    s.counter = p[29];
-    s.temp_c = static_cast<int16_t>((uint16_t{p[30]} << 8) | p[31]);
-    const int seq = p[29] & 0x7F;
-    if (last_seq_ >= 0) {
-      const int gap = (seq - last_seq_ - 1 + 128) % 128;
-      health_.counter_gaps += static_cast<uint64_t>(gap);
-    }
-    last_seq_ = seq;
+    last_counter_ = counter;
     ++health_.frames;
     synced_ = true;
-    out.push_back(s);
-    pos += kKvhFrameBytes;
+    pos += f_.frame_bytes;
   }
   buf_.erase(buf_.begin(), buf_.begin() + static_cast<long>(pos));
 }
 
-void StimDecoder::feed(std::span<const uint8_t> bytes, std::vector<ImuSample>& out) {
-  buf_.insert(buf_.end(), bytes.begin(), bytes.end());
-  size_t pos = 0;
-  while (buf_.size() - pos >= kStimDatagramBytes) {
-    const uint8_t* p = buf_.data() + pos;
-    if (p[0] != kStimId) {
-      const uint8_t* next = std::find(p + 1, static_cast<const uint8_t*>(buf_.data() + buf_.size()), kStimId);
-      const size_t skip = static_cast<size_t>(next - p);
-      health_.bytes_discarded += skip;
-      if (synced_) ++health_.resyncs, synced_ = false;
-      pos += skip;
-      continue;
-    }
-    if (crc32_mpeg2({p, 24}) != be32(p + 24)) {
-      ++health_.checksum_errors;
-      health_.bytes_discarded += 1;
-      if (synced_) ++health_.resyncs, synced_ = false;
-      pos += 1;
-      continue;
-    }
-    ImuSample s;
-    for (int k = 0; k < 3; ++k) {
-      s.omega_b_radps[k] = be24s(p + 1 + 3 * k) * o_.gyro_lsb_radps;
-      s.f_b_mps2[k] = be24s(p + 11 + 3 * k) * o_.accel_lsb_mps2;
-    }
-    s.status = (uint32_t{p[10]} << 8) | p[20];
-    s.counter = p[21];
-    const int c = p[21];
-    if (last_counter_ >= 0) health_.counter_gaps += static_cast<uint64_t>((c - last_counter_ - 1 + 256) % 256);
-    last_counter_ = c;
-    ++health_.frames;
-    synced_ = true;
-    out.push_back(s);
-    pos += kStimDatagramBytes;
+KvhDecoder::KvhDecoder(KvhOptions options) : FrameDecoder({kKvhHeader, kKvhFrameBytes, 32, 128}), o_(options) {}
+
+ImuSample KvhDecoder::decode(const uint8_t* p, int* counter) const {
+  ImuSample s;
+  for (int k = 0; k < 3; ++k) {
+    s.omega_b_radps[k] = be_float(p + 4 + 4 * k);
+    s.f_b_mps2[k] = be_float(p + 16 + 4 * k) * o_.accel_unit_mps2;
   }
-  buf_.erase(buf_.begin(), buf_.begin() + static_cast<long>(pos));
+  s.status = p[28];
+  s.counter = p[29];
+  s.temp_c = static_cast<int16_t>((uint16_t{p[30]} << 8) | p[31]);
+  *counter = p[29] & 0x7F;
+  return s;
+}
+
+StimDecoder::StimDecoder(StimOptions options) : FrameDecoder({kStimId, kStimDatagramBytes, 24, 256}), o_(options) {}
+
+ImuSample StimDecoder::decode(const uint8_t* p, int* counter) const {
+  ImuSample s;
+  for (int k = 0; k < 3; ++k) {
+    s.omega_b_radps[k] = be24s(p + 1 + 3 * k) * o_.gyro_lsb_radps;
+    s.f_b_mps2[k] = be24s(p + 11 + 3 * k) * o_.accel_lsb_mps2;
+  }
+  s.status = (uint32_t{p[10]} << 8) | p[20];
+  s.counter = p[21];
+  *counter = p[21];
+  return s;
 }
 
 std::array<uint8_t, kKvhFrameBytes> encode_kvh(const ImuSample& s, const KvhOptions& o) {
   std::array<uint8_t, kKvhFrameBytes> f{};
-  std::memcpy(f.data(), kKvhHeader, 4);
+  std::copy(kKvhHeader.begin(), kKvhHeader.end(), f.begin());
   for (int k = 0; k < 3; ++k) {
     put_be32(f.data() + 4 + 4 * k, std::bit_cast<uint32_t>(static_cast<float>(s.omega_b_radps[k])));
     put_be32(f.data() + 16 + 4 * k, std::bit_cast<uint32_t>(static_cast<float>(s.f_b_mps2[k] / o.accel_unit_mps2)));
@@ -155,7 +140,7 @@ std::array<uint8_t, kKvhFrameBytes> encode_kvh(const ImuSample& s, const KvhOpti
 
 std::array<uint8_t, kStimDatagramBytes> encode_stim(const ImuSample& s, const StimOptions& o) {
   std::array<uint8_t, kStimDatagramBytes> f{};
-  f[0] = kStimId;
+  f[0] = kStimId[0];
   for (int k = 0; k < 3; ++k) {
     put_be24s(f.data() + 1 + 3 * k, s.omega_b_radps[k] / o.gyro_lsb_radps);
     put_be24s(f.data() + 11 + 3 * k, s.f_b_mps2[k] / o.accel_lsb_mps2);

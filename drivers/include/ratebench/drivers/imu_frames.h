@@ -55,40 +55,52 @@ struct StimOptions {
 };
 
 // A decoder fed arbitrary chunks of bytes. Complete, valid frames come out
-// as samples; everything else is counted in health().
+// as samples; everything else is counted in health(). The scan is shared:
+// find the sync bytes, check the CRC-32 that follows the covered bytes,
+// step one byte past a false or corrupt frame, and count counter gaps. Each
+// format says only where its fields are.
 class FrameDecoder {
  public:
   virtual ~FrameDecoder() = default;
   // Appends decoded samples to `out`.
-  virtual void feed(std::span<const uint8_t> bytes, std::vector<ImuSample>& out) = 0;
+  void feed(std::span<const uint8_t> bytes, std::vector<ImuSample>& out);
   const ImuHealth& health() const { return health_; }
 
  protected:
+  struct Format {
+    std::span<const uint8_t> sync;  // bytes every frame starts with
+    size_t frame_bytes;             // the whole frame, CRC included
+    size_t crc_covers;              // bytes before the big-endian CRC-32
+    int counter_modulus;            // the device counter wraps here
+  };
+  explicit FrameDecoder(Format f) : f_(f) {}
+  // The sample of a frame whose sync and CRC are good, and its counter.
+  virtual ImuSample decode(const uint8_t* frame, int* counter) const = 0;
+
+ private:
+  Format f_;
   ImuHealth health_;
+  std::vector<uint8_t> buf_;
+  int last_counter_ = -1;
+  bool synced_ = false;
 };
 
 class KvhDecoder final : public FrameDecoder {
  public:
-  explicit KvhDecoder(KvhOptions options = {}) : o_(options) {}
-  void feed(std::span<const uint8_t> bytes, std::vector<ImuSample>& out) override;
+  explicit KvhDecoder(KvhOptions options = {});
 
  private:
+  ImuSample decode(const uint8_t* frame, int* counter) const override;
   KvhOptions o_;
-  std::vector<uint8_t> buf_;
-  int last_seq_ = -1;
-  bool synced_ = false;
 };
 
 class StimDecoder final : public FrameDecoder {
  public:
-  explicit StimDecoder(StimOptions options = {}) : o_(options) {}
-  void feed(std::span<const uint8_t> bytes, std::vector<ImuSample>& out) override;
+  explicit StimDecoder(StimOptions options = {});
 
  private:
+  ImuSample decode(const uint8_t* frame, int* counter) const override;
   StimOptions o_;
-  std::vector<uint8_t> buf_;
-  int last_counter_ = -1;
-  bool synced_ = false;
 };
 
 std::array<uint8_t, kKvhFrameBytes> encode_kvh(const ImuSample& s, const KvhOptions& o = {});
