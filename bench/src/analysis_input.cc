@@ -183,10 +183,4 @@ int finish(const AnalysisArgs& args, const AnalysisInput&, const nlohmann::json&
   return -1;
 }
 
-int emit_json(const nlohmann::json& j) {
-  if (Status s = check_finite(j); !s) return report(s.error());
-  std::cout << j.dump(2) << "\n";
-  return 0;
-}
-
 }  // namespace ratebench::cli

@@ -50,9 +50,6 @@ Result<AnalysisInput> load_analysis_input(const AnalysisArgs& args, uint32_t nee
 // Fails if any number in the JSON is not finite (the output never holds a NaN).
 Status check_finite(const nlohmann::json& j, const std::string& path = "");
 
-// Prints a JSON object, or the error that it would have held a NaN.
-int emit_json(const nlohmann::json& j);
-
 // Every method ends here: refuses a non-finite result, stores the result's
 // scalars as measurements of the trial (--save, marked with the estimator
 // and ratebench's version) and prints the JSON (--json). Returns the exit

@@ -101,6 +101,7 @@ Result<FineAlignmentResult> fine_align(std::span<const ImuSample> s, const FineA
   const Eigen::Vector3d w_ie = earth::earth_rate_n_radps(lat);
   const double wN = w_ie.x(), wD = w_ie.z();
   const Eigen::Vector3d g_n(0.0, 0.0, g);
+  const double Rm = earth::meridian_radius_m(lat), Rn = earth::prime_vertical_radius_m(lat);
 
   // Coarse start from the first coarse_s.
   size_t n_coarse = 0;
@@ -192,7 +193,6 @@ Result<FineAlignmentResult> fine_align(std::span<const ImuSample> s, const FineA
     A(V + 0, E + 1) = g;
     A(V + 1, E + 0) = -g;
     A.block<3, 3>(E, E) = -skew(w_ie);
-    const double Rm = earth::meridian_radius_m(lat), Rn = earth::prime_vertical_radius_m(lat);
     A(E + 0, V + 1) = -1.0 / Rn;
     A(E + 1, V + 0) = 1.0 / Rm;
     A(E + 2, V + 1) = std::tan(lat) / Rn;

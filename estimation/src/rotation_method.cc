@@ -115,7 +115,7 @@ Result<RotationResult> rotation_method(std::span<const ImuSample> s, const Rotat
     const Interval& a = (*statics)[k];
     const Interval& b = (*statics)[k + 1];
     p1 = period_of(s.subspan(a.begin, a.size()));
-    B = integrate_turn(s, a.end, b.begin, p1.C_l_b.transpose(), p1.gyro.mean * 0.0, lat);
+    B = integrate_turn(s, a.end, b.begin, p1.C_l_b.transpose(), Eigen::Vector3d::Zero(), lat);
     if (std::abs(B) >= o.min_turn_rad) {
       out.before = a;
       out.after = b;

@@ -195,16 +195,22 @@ Result<RepeatabilityReport> build_repeatability(db::Store& store, const Repeatab
   }
   if (r.channels.empty()) return Error::bad_input("the trials share no gyro or accelerometer channel");
 
-  // Alignment results stored with the trials (analyze align --save, or the runner).
+  // Alignment results stored with the trials (analyze align --save, or the
+  // runner); each trial's measurements are read once.
+  std::vector<std::vector<db::Measurement>> stored;
+  for (const auto& t : r.trials) {
+    Result<std::vector<db::Measurement>> ms = store.measurements(t.id);
+    if (!ms) return ms.error();
+    stored.push_back(std::move(*ms));
+  }
   for (const char* name : {"roll_deg", "pitch_deg", "yaw_deg"}) {
     AlignmentRepeatability a;
     a.name = name;
-    for (const auto& t : r.trials) {
-      Result<std::vector<db::Measurement>> ms = store.measurements(t.id);
-      if (!ms) return ms.error();
+    const size_t k = static_cast<size_t>(std::string("rpy").find(name[0]));
+    for (size_t ti = 0; ti < r.trials.size(); ++ti) {
+      const auto& t = r.trials[ti];
       std::optional<double> v, s;
-      const size_t k = static_cast<size_t>(std::string("rpy").find(name[0]));
-      for (const auto& m : *ms) {
+      for (const auto& m : stored[ti]) {
         if (m.name == std::string("align.") + name) v = m.value;
         if (m.name == "align.sigma_deg[" + std::to_string(k) + "]") s = m.value;
       }
