@@ -34,6 +34,7 @@ endif()
 
 add_subdirectory(core)
 add_subdirectory(log)
+add_subdirectory(config)
 add_subdirectory(estimation)
 add_subdirectory(drivers)
 add_subdirectory(db)

@@ -15,10 +15,14 @@ add_executable(ratebench_cli
   src/cmd_db.cc
   src/cmd_report.cc
   src/cmd_log.cc
+  src/cmd_sim.cc
+  src/cmd_instruments.cc
+  src/signals.cc
   ${CMAKE_CURRENT_BINARY_DIR}/version.cc)
 add_dependencies(ratebench_cli ratebench_version)
 set_target_properties(ratebench_cli PROPERTIES OUTPUT_NAME ratebench)
 target_link_libraries(ratebench_cli PRIVATE
-  ratebench::core ratebench::log ratebench::estimation ratebench::db ratebench::procedures
+  ratebench::core ratebench::log ratebench::config ratebench::estimation ratebench::drivers ratebench::drivers_sim
+  ratebench::db ratebench::procedures
   CLI11::CLI11 nlohmann_json::nlohmann_json)
 ratebench_warnings(ratebench_cli)

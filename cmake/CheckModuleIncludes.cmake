@@ -7,6 +7,7 @@ include(${CMAKE_CURRENT_LIST_DIR}/RatebenchTargets.cmake)
 
 set(dirs_core core)
 set(dirs_log log)
+set(dirs_config config)
 set(dirs_estimation estimation)
 set(dirs_drivers drivers)
 set(dirs_drivers_sim drivers/sim)

@@ -5,13 +5,14 @@
 # docs/architecture.md; keep the two in step.
 set(RATEBENCH_ALLOWED_core "")
 set(RATEBENCH_ALLOWED_log "core")
+set(RATEBENCH_ALLOWED_config "core")
 set(RATEBENCH_ALLOWED_estimation "core")
-set(RATEBENCH_ALLOWED_drivers "core")
-set(RATEBENCH_ALLOWED_drivers_sim "core;drivers")
+set(RATEBENCH_ALLOWED_drivers "core;config")
+set(RATEBENCH_ALLOWED_drivers_sim "core;config;drivers")
 set(RATEBENCH_ALLOWED_db "core;log")
-set(RATEBENCH_ALLOWED_procedures "core;log;estimation;drivers;db")
-set(RATEBENCH_ALLOWED_ratebench_cli "core;log;estimation;drivers;drivers_sim;db;procedures")
-set(RATEBENCH_MODULES core log estimation drivers drivers_sim db procedures ratebench_cli)
+set(RATEBENCH_ALLOWED_procedures "core;log;config;estimation;drivers;db")
+set(RATEBENCH_ALLOWED_ratebench_cli "core;log;config;estimation;drivers;drivers_sim;db;procedures")
+set(RATEBENCH_MODULES core log config estimation drivers drivers_sim db procedures ratebench_cli)
 # Third-party libraries estimation may link: it is pure numerics.
 set(RATEBENCH_ESTIMATION_EXTERNAL "Eigen3::Eigen;Ceres::ceres")
 

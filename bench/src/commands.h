@@ -18,10 +18,18 @@ void add_log_command(CLI::App& app, Action& action);
 void add_analyze_command(CLI::App& app, Action& action);
 void add_db_command(CLI::App& app, Action& action);
 void add_report_command(CLI::App& app, Action& action);
+void add_sim_command(CLI::App& app, Action& action);
+void add_instrument_commands(CLI::App& app, Action& action);
 
 // Prints an error the way every command does and returns its exit code.
 int report(const Error& error);
 
 const char* version();
+
+// RB_TRY for commands: on error, report it and return its exit code.
+#define RB_TRY_EXIT(var, expr)                                                \
+  auto var##_result_ = (expr);                                                \
+  if (!var##_result_) return ::ratebench::cli::report(var##_result_.error()); \
+  auto var = std::move(*var##_result_)
 
 }  // namespace ratebench::cli

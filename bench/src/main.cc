@@ -26,6 +26,8 @@ int main(int argc, char** argv) {
   add_db_command(app, action);
   add_log_command(app, action);
   add_report_command(app, action);
+  add_sim_command(app, action);
+  add_instrument_commands(app, action);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -19,6 +19,15 @@ ScaledClock::ScaledClock(double speed) : wall_start_(std::chrono::steady_clock::
   assert(speed > 0.0);
 }
 
+ScaledClock::ScaledClock(double speed, int64_t origin_monotonic_ns)
+    : wall_start_(std::chrono::steady_clock::time_point(std::chrono::nanoseconds(origin_monotonic_ns))), speed_(speed) {
+  assert(speed > 0.0);
+}
+
+int64_t ScaledClock::origin_monotonic_ns() const {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(wall_start_.time_since_epoch()).count();
+}
+
 int64_t ScaledClock::now_ns() const {
   const auto wall = std::chrono::steady_clock::now() - wall_start_;
   const double wall_ns = static_cast<double>(std::chrono::duration_cast<std::chrono::nanoseconds>(wall).count());

@@ -1,26 +1,14 @@
 #include "ratebench/drivers/ascii_table.h"
 
-#include <arpa/inet.h>
-#include <netdb.h>
-#include <netinet/in.h>
-#include <netinet/tcp.h>
-#include <poll.h>
-#include <sys/socket.h>
-#include <unistd.h>
-
-#include <cerrno>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
-#include <cstring>
 
 #include "ratebench/drivers/limits.h"
 
 namespace ratebench::drivers {
 
 namespace {
-
-std::string endpoint(const AsciiTableConfig& c) { return c.host + ":" + std::to_string(c.port); }
 
 std::string num(double v) {
   char b[32];
@@ -35,75 +23,31 @@ bool parse_double(const std::string& s, double* v) {
 
 }  // namespace
 
-Result<std::unique_ptr<AsciiRateTable>> AsciiRateTable::connect(const AsciiTableConfig& c) {
+Result<std::unique_ptr<AsciiRateTable>> AsciiRateTable::connect(std::unique_ptr<ByteStream> link,
+                                                                const AsciiTableConfig& c) {
   if (c.axes < 1 || c.axes > 3 || static_cast<int>(c.limits.size()) < c.axes) {
-    return Error::bad_input("ASCII table " + endpoint(c) + ": needs 1 to 3 axes and the limits of each");
+    return Error::bad_input("ASCII table on " + link->name() + ": needs 1 to 3 axes and the limits of each");
   }
-  std::unique_ptr<AsciiRateTable> t(new AsciiRateTable(c));
-  t->fd_ = socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_port = htons(static_cast<uint16_t>(c.port));
-  if (inet_pton(AF_INET, c.host.c_str(), &addr.sin_addr) != 1) {
-    return Error::bad_input("ASCII table: host " + c.host + " is not an IPv4 address");
-  }
-  if (::connect(t->fd_, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0) {
-    return Error::fault("ASCII table " + endpoint(c) + ": cannot connect: " + std::strerror(errno));
-  }
-  const int one = 1;
-  setsockopt(t->fd_, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
+  std::unique_ptr<AsciiRateTable> t(new AsciiRateTable(std::move(link), c));
+  t->link_->flush_input();
   if (Result<Identity> id = t->identify(); !id) return id.error();
   return t;
 }
 
-AsciiRateTable::~AsciiRateTable() {
-  if (fd_ >= 0) close(fd_);
-}
-
-Status AsciiRateTable::send(const std::string& command) {
-  const std::string line = command + "\r\n";
-  size_t off = 0;
-  while (off < line.size()) {
-    const ssize_t n = ::send(fd_, line.data() + off, line.size() - off, MSG_NOSIGNAL);
-    if (n <= 0)
-      return Error::fault("ASCII table " + endpoint(c_) + ": sending \"" + command + "\": " + std::strerror(errno));
-    off += static_cast<size_t>(n);
-  }
-  return Status::success();
-}
-
-Result<std::string> AsciiRateTable::read_line() {
-  for (;;) {
-    if (const size_t nl = buf_.find('\n'); nl != std::string::npos) {
-      std::string line = buf_.substr(0, nl);
-      buf_.erase(0, nl + 1);
-      if (!line.empty() && line.back() == '\r') line.pop_back();
-      return line;
-    }
-    pollfd p{fd_, POLLIN, 0};
-    const int r = poll(&p, 1, c_.timeout_ms);
-    if (r == 0)
-      return Error::fault("ASCII table " + endpoint(c_) + ": no answer within " + std::to_string(c_.timeout_ms) +
-                          " ms");
-    char b[512];
-    const ssize_t n = recv(fd_, b, sizeof b, 0);
-    if (n <= 0) return Error::fault("ASCII table " + endpoint(c_) + ": connection closed");
-    buf_.append(b, static_cast<size_t>(n));
-  }
-}
+Status AsciiRateTable::send(const std::string& command) { return link_->write(command + "\r\n"); }
 
 Result<std::string> AsciiRateTable::transact(const std::string& command) {
   if (Status s = send(command); !s) return s.error();
-  Result<std::string> response = read_line();
+  Result<std::string> response = read_line(*link_, pending_, c_.timeout_ms);
   if (!response) return response.error();
-  Result<std::string> prompt = read_line();
+  Result<std::string> prompt = read_line(*link_, pending_, c_.timeout_ms);
   if (!prompt) return prompt.error();
   if (*prompt != ">") {
-    return Error::fault("ASCII table " + endpoint(c_) + ": \"" + command + "\": expected the prompt, got \"" + *prompt +
-                        "\"");
+    return Error::fault("ASCII table on " + link_->name() + ": \"" + command + "\": expected the prompt, got \"" +
+                        *prompt + "\"");
   }
   if (response->rfind("ERR", 0) == 0) {
-    return Error::fault("ASCII table " + endpoint(c_) + ": \"" + command + "\" answered " + *response);
+    return Error::fault("ASCII table on " + link_->name() + ": \"" + command + "\" answered " + *response);
   }
   return response;
 }
@@ -111,7 +55,8 @@ Result<std::string> AsciiRateTable::transact(const std::string& command) {
 Result<std::string> AsciiRateTable::expect_ok(const std::string& command) {
   Result<std::string> r = transact(command);
   if (!r) return r;
-  if (*r != "OK") return Error::fault("ASCII table " + endpoint(c_) + ": \"" + command + "\" answered \"" + *r + "\"");
+  if (*r != "OK")
+    return Error::fault("ASCII table on " + link_->name() + ": \"" + command + "\" answered \"" + *r + "\"");
   return r;
 }
 
@@ -129,7 +74,7 @@ Result<Identity> AsciiRateTable::identify() {
   Identity id;
   const size_t a = r->find(','), b = a == std::string::npos ? a : r->find(',', a + 1);
   if (a == std::string::npos || b == std::string::npos) {
-    return Error::fault("ASCII table " + endpoint(c_) + ": IDN answered \"" + *r +
+    return Error::fault("ASCII table on " + link_->name() + ": IDN answered \"" + *r +
                         "\" (expected MODEL,SERIAL,FIRMWARE)");
   }
   id.model = r->substr(0, a);
@@ -148,8 +93,8 @@ Result<TableAxisState> AsciiRateTable::state(int axis) {
   int bits = 0;
   if (!parse_double(*pos, &st.position_deg) || !parse_double(*vel, &st.rate_degps) ||
       std::from_chars(sta->data(), sta->data() + sta->size(), bits).ec != std::errc()) {
-    return Error::fault("ASCII table " + endpoint(c_) + ": axis " + n + ": malformed state \"" + *pos + "\" \"" + *vel +
-                        "\" \"" + *sta + "\"");
+    return Error::fault("ASCII table on " + link_->name() + ": axis " + n + ": malformed state \"" + *pos + "\" \"" +
+                        *vel + "\" \"" + *sta + "\"");
   }
   st.flags = {(bits & 1) != 0,  (bits & 2) != 0,  (bits & 4) != 0, (bits & 8) != 0,
               (bits & 16) != 0, (bits & 32) != 0, (bits & 64) != 0};

@@ -2,10 +2,7 @@
 
 #include "ratebench/drivers/limits.h"
 
-#include <modbus/modbus.h>
-
 #include <bit>
-#include <cerrno>
 #include <cmath>
 #include <cstdio>
 
@@ -54,31 +51,16 @@ float get_float(const uint16_t* regs, WordOrder order) {
   return std::bit_cast<float>((hi << 16) | lo);
 }
 
-Error ModbusRateTable::modbus_error(const std::string& what, int address) const {
-  const int e = errno;
-  std::string msg = "modbus " + c_.host + ":" + std::to_string(c_.port) + " unit " + std::to_string(c_.unit_id) + ": " +
-                    what + " " + register_name(address) + ": ";
-  if (e > MODBUS_ENOBASE && e < MODBUS_ENOBASE + 20) msg += "exception " + std::to_string(e - MODBUS_ENOBASE) + " (";
-  msg += modbus_strerror(e);
-  if (e > MODBUS_ENOBASE && e < MODBUS_ENOBASE + 20) msg += ")";
-  return Error::fault(msg);
-}
-
 Result<std::unique_ptr<ModbusRateTable>> ModbusRateTable::connect(const ModbusTableConfig& c) {
   std::unique_ptr<ModbusRateTable> t(new ModbusRateTable(c));
-  t->ctx_ = modbus_new_tcp(c.host.c_str(), c.port);
-  if (!t->ctx_) return Error::bad_input("modbus: bad endpoint " + c.host + ":" + std::to_string(c.port));
-  modbus_set_slave(t->ctx_, c.unit_id);
-  modbus_set_response_timeout(t->ctx_, static_cast<uint32_t>(c.timeout_ms / 1000),
-                              static_cast<uint32_t>((c.timeout_ms % 1000) * 1000));
-  if (modbus_connect(t->ctx_) != 0) {
-    return Error::fault("modbus " + c.host + ":" + std::to_string(c.port) +
-                        ": cannot connect: " + modbus_strerror(errno));
-  }
+  Result<std::unique_ptr<ModbusLink>> link = ModbusLink::open(c);
+  if (!link) return link.error();
+  t->link_ = std::move(*link);
   uint16_t axes = 0;
   if (Status s = t->read(kAxes, 1, &axes); !s) return s.error();
-  if (axes < 1 || axes > 3)
-    return Error::fault("modbus table reports " + std::to_string(axes) + " axes (register 100)");
+  if (axes < 1 || axes > 3) {
+    return Error::fault(t->link_->name() + ": the table reports " + std::to_string(axes) + " axes (register 100)");
+  }
   t->axes_ = axes;
   if (c.limits.size() < axes) {
     return Error::bad_input("bench file gives limits for " + std::to_string(c.limits.size()) + " axes, the table has " +
@@ -89,29 +71,12 @@ Result<std::unique_ptr<ModbusRateTable>> ModbusRateTable::connect(const ModbusTa
   return t;
 }
 
-ModbusRateTable::~ModbusRateTable() {
-  if (ctx_) {
-    modbus_close(ctx_);
-    modbus_free(ctx_);
-  }
-}
-
 Status ModbusRateTable::read(int address, int count, uint16_t* out) {
-  for (int attempt = 0;; ++attempt) {
-    if (modbus_read_registers(ctx_, address, count, out) == count) return Status::success();
-    const bool timeout = errno == ETIMEDOUT;
-    if (!timeout || attempt >= c_.retries) return modbus_error("reading", address);
-    modbus_flush(ctx_);
-  }
+  return link_->read_registers(address, count, out, register_name(address));
 }
 
 Status ModbusRateTable::write(int address, int count, const uint16_t* in) {
-  for (int attempt = 0;; ++attempt) {
-    if (modbus_write_registers(ctx_, address, count, in) == count) return Status::success();
-    const bool timeout = errno == ETIMEDOUT;
-    if (!timeout || attempt >= c_.retries) return modbus_error("writing", address);
-    modbus_flush(ctx_);
-  }
+  return link_->write_registers(address, count, in, register_name(address));
 }
 
 Status ModbusRateTable::check_axis(int axis) const {

@@ -417,4 +417,15 @@ Status write_log(const std::string& path, const Log& log) {
   return w->close();
 }
 
+void append_imu_sample(LogData& d, const ImuSample& s) {
+  d[Column::t].push_back(s.t_s);
+  d[Column::gx].push_back(s.omega_b_radps.x());
+  d[Column::gy].push_back(s.omega_b_radps.y());
+  d[Column::gz].push_back(s.omega_b_radps.z());
+  d[Column::ax].push_back(s.f_b_mps2.x());
+  d[Column::ay].push_back(s.f_b_mps2.y());
+  d[Column::az].push_back(s.f_b_mps2.z());
+  d[Column::temp_c].push_back(s.temp_c);
+}
+
 }  // namespace ratebench::log

@@ -1,11 +1,5 @@
 #include "ratebench/drivers_sim/sim_ascii_table.h"
 
-#include <arpa/inet.h>
-#include <netinet/in.h>
-#include <poll.h>
-#include <sys/socket.h>
-#include <unistd.h>
-
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -14,27 +8,17 @@
 
 namespace ratebench::sim {
 
-SimAsciiTable::SimAsciiTable(TableKinematics& table, std::string identity)
+SimAsciiTable::SimAsciiTable(TableKinematics& table, LinkKind link, std::string identity)
     : table_(table),
       identity_(std::move(identity)),
+      link_(link),
       vel_(static_cast<size_t>(table.axes()), 10.0),
       acl_(static_cast<size_t>(table.axes()), 10.0) {}
 
 SimAsciiTable::~SimAsciiTable() { stop(); }
 
 Status SimAsciiTable::start() {
-  listen_fd_ = socket(AF_INET, SOCK_STREAM, 0);
-  const int one = 1;
-  setsockopt(listen_fd_, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
-  sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);  // loopback only
-  if (bind(listen_fd_, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0 || listen(listen_fd_, 4) != 0) {
-    return Error::fault("simulated ASCII table: cannot listen on 127.0.0.1");
-  }
-  socklen_t len = sizeof addr;
-  getsockname(listen_fd_, reinterpret_cast<sockaddr*>(&addr), &len);
-  port_ = ntohs(addr.sin_port);
+  if (Status s = link_.open(); !s) return s;
   running_ = true;
   thread_ = std::thread([this] { serve(); });
   return Status::success();
@@ -42,7 +26,6 @@ Status SimAsciiTable::start() {
 
 void SimAsciiTable::stop() {
   if (running_.exchange(false) && thread_.joinable()) thread_.join();
-  if (listen_fd_ >= 0) close(listen_fd_), listen_fd_ = -1;
 }
 
 std::string SimAsciiTable::answer(const std::string& line, bool* prompt) {
@@ -90,42 +73,26 @@ std::string SimAsciiTable::answer(const std::string& line, bool* prompt) {
 }
 
 void SimAsciiTable::serve() {
-  std::vector<std::pair<int, std::string>> clients;
+  std::string buf;
   while (running_) {
-    std::vector<pollfd> fds{{listen_fd_, POLLIN, 0}};
-    for (const auto& c : clients) fds.push_back({c.first, POLLIN, 0});
-    if (poll(fds.data(), fds.size(), 20) <= 0) continue;
-    if (fds[0].revents & POLLIN) {
-      const int c = accept(listen_fd_, nullptr, nullptr);
-      if (c >= 0) clients.emplace_back(c, "");
+    uint8_t b[512];
+    const size_t n = link_.read(b, sizeof b, 20);
+    if (n == 0) {
+      if (!link_.has_client()) buf.clear();  // a new client starts afresh
+      continue;
     }
-    for (size_t i = 1; i < fds.size(); ++i) {
-      if (!(fds[i].revents & (POLLIN | POLLHUP))) continue;
-      auto& [fd, buf] = clients[i - 1];
-      char b[512];
-      const ssize_t n = recv(fd, b, sizeof b, 0);
-      if (n <= 0) {
-        close(fd);
-        fd = -1;
-        continue;
-      }
-      buf.append(b, static_cast<size_t>(n));
-      for (size_t nl; (nl = buf.find('\n')) != std::string::npos;) {
-        std::string line = buf.substr(0, nl);
-        buf.erase(0, nl + 1);
-        if (!line.empty() && line.back() == '\r') line.pop_back();
-        if (line.empty()) continue;
-        bool prompt = true;
-        const std::string out = answer(line, &prompt);
-        if (prompt) {
-          const std::string reply = out + "\r\n>\r\n";
-          (void)::send(fd, reply.data(), reply.size(), MSG_NOSIGNAL);
-        }
-      }
+    buf.append(reinterpret_cast<const char*>(b), n);
+    for (size_t nl; (nl = buf.find('\n')) != std::string::npos;) {
+      std::string line = buf.substr(0, nl);
+      buf.erase(0, nl + 1);
+      if (!line.empty() && line.back() == '\r') line.pop_back();
+      if (line.empty()) continue;
+      bool prompt = true;
+      const std::string out = answer(line, &prompt);
+      if (prompt) link_.write(out + "\r\n>\r\n");
     }
-    std::erase_if(clients, [](const auto& c) { return c.first < 0; });
+    if (buf.size() > 4096) buf.clear();  // garbage without line ends
   }
-  for (const auto& c : clients) close(c.first);
 }
 
 }  // namespace ratebench::sim

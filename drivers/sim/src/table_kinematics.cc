@@ -128,6 +128,14 @@ void TableKinematics::set_fault(uint16_t code) {
   for (auto& a : axes_) a.fault = code, a.mode = AxisMode::kIdle, a.stopping = true;
 }
 
+double TableKinematics::positions_deg(std::vector<double>& out) {
+  std::lock_guard<std::mutex> l(mu_);
+  advance();
+  out.resize(axes_.size());
+  for (size_t k = 0; k < axes_.size(); ++k) out[k] = axes_[k].pos;
+  return static_cast<double>(last_ns_) * 1e-9;
+}
+
 TableAxisState TableKinematics::state(int axis) {
   std::lock_guard<std::mutex> l(mu_);
   advance();

@@ -100,19 +100,12 @@ ImuErrorModel ImuErrorModel::mems() {
   return m;
 }
 
-ImuSimulator::ImuSimulator(const Site& site, const Scenario& scenario, const ImuErrorModel& model, double rate_hz,
-                           uint64_t seed)
-    : site_(site),
-      scenario_(scenario),
-      model_(model),
-      dt_s_(1.0 / rate_hz),
-      n_(static_cast<size_t>(std::floor(scenario.duration_s() * rate_hz + 1e-9))),
-      rng_(seed) {
+ImuErrorProcess::ImuErrorProcess(const ImuErrorModel& model, double dt_s, uint64_t seed)
+    : model_(model), dt_s_(dt_s), rng_(seed) {
   power_on();
 }
 
-void ImuSimulator::power_on() {
-  k_ = 0;
+void ImuErrorProcess::power_on() {
   for (int i = 0; i < 3; ++i) {
     gyro_on_[i] = model_.gyro.turn_on_sigma[i] * unit_(rng_);
     accel_on_[i] = model_.accel.turn_on_sigma[i] * unit_(rng_);
@@ -120,6 +113,39 @@ void ImuSimulator::power_on() {
     gyro_gm_[i] = model_.gyro.gm_sigma[i] * unit_(rng_);
     accel_gm_[i] = model_.accel.gm_sigma[i] * unit_(rng_);
   }
+}
+
+Eigen::Vector3d ImuErrorProcess::corrupt(const TriadErrors& e, const Eigen::Vector3d& x, const Eigen::Vector3d& on,
+                                         Eigen::Vector3d& gm) {
+  Eigen::Vector3d y = (Eigen::Matrix3d::Identity() + e.M) * x + e.bias + on + gm;
+  for (int i = 0; i < 3; ++i) {
+    y[i] += e.white[i] / std::sqrt(dt_s_) * unit_(rng_);
+    if (e.gm_sigma[i] > 0.0) {
+      const double phi = std::exp(-dt_s_ / e.gm_tau_s[i]);
+      gm[i] = phi * gm[i] + e.gm_sigma[i] * std::sqrt(1.0 - phi * phi) * unit_(rng_);
+    }
+    if (e.quantum > 0.0) y[i] = e.quantum * std::round(y[i] / e.quantum);
+  }
+  return y;
+}
+
+Eigen::Vector3d true_omega_b_radps(const Eigen::Matrix3d& C0, const Eigen::Matrix3d& C1, double dt_s, double lat_rad) {
+  const Eigen::AngleAxisd turned(C0.transpose() * C1);  // body rotation over the interval
+  // The earth's rate in body axes at the interval's middle attitude.
+  const Eigen::Matrix3d C_mid = C0 * Eigen::AngleAxisd(0.5 * turned.angle(), turned.axis()).toRotationMatrix();
+  return turned.axis() * turned.angle() / dt_s + C_mid.transpose() * earth::earth_rate_n_radps(lat_rad);
+}
+
+ImuSimulator::ImuSimulator(const Site& site, const Scenario& scenario, const ImuErrorModel& model, double rate_hz,
+                           uint64_t seed)
+    : site_(site),
+      scenario_(scenario),
+      errors_(model, 1.0 / rate_hz, seed),
+      n_(static_cast<size_t>(std::floor(scenario.duration_s() * rate_hz + 1e-9))) {}
+
+void ImuSimulator::power_on() {
+  k_ = 0;
+  errors_.power_on();
 }
 
 Eigen::Vector3d ImuSimulator::true_omega_b_radps(double t0_s, double t1_s) const {
@@ -134,28 +160,15 @@ Eigen::Vector3d ImuSimulator::true_f_b_mps2(double t_s) const {
   return -(scenario_.C_n_b(t_s).transpose() * earth::gravity_n_mps2(site_.gravity_mps2()));
 }
 
-Eigen::Vector3d ImuSimulator::corrupt(const TriadErrors& e, const Eigen::Vector3d& x, const Eigen::Vector3d& on,
-                                      Eigen::Vector3d& gm) {
-  Eigen::Vector3d y = (Eigen::Matrix3d::Identity() + e.M) * x + e.bias + on + gm;
-  for (int i = 0; i < 3; ++i) {
-    y[i] += e.white[i] / std::sqrt(dt_s_) * unit_(rng_);
-    if (e.gm_sigma[i] > 0.0) {
-      const double phi = std::exp(-dt_s_ / e.gm_tau_s[i]);
-      gm[i] = phi * gm[i] + e.gm_sigma[i] * std::sqrt(1.0 - phi * phi) * unit_(rng_);
-    }
-    if (e.quantum > 0.0) y[i] = e.quantum * std::round(y[i] / e.quantum);
-  }
-  return y;
-}
-
 ImuSample ImuSimulator::next() {
   assert(!done());
   ImuSample s;
   ++k_;
-  s.t_s = static_cast<double>(k_) * dt_s_;
+  const double dt = errors_.dt_s();
+  s.t_s = static_cast<double>(k_) * dt;
   s.counter = static_cast<uint32_t>(k_);
-  s.omega_b_radps = corrupt(model_.gyro, true_omega_b_radps(s.t_s - dt_s_, s.t_s), gyro_on_, gyro_gm_);
-  s.f_b_mps2 = corrupt(model_.accel, true_f_b_mps2(s.t_s), accel_on_, accel_gm_);
+  s.omega_b_radps = errors_.gyro(true_omega_b_radps(s.t_s - dt, s.t_s));
+  s.f_b_mps2 = errors_.accel(true_f_b_mps2(s.t_s));
   s.temp_c = 25.0;
   return s;
 }

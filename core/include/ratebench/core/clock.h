@@ -32,13 +32,17 @@ class MonotonicClock final : public Clock {
 
 // Simulated benches: simulated time runs `speed` times faster than the wall
 // clock, starting at 0 when the clock is made. A sleep of one simulated second
-// takes 1/speed wall seconds.
+// takes 1/speed wall seconds. Another process on the same machine builds the
+// same clock from its speed and origin (CLOCK_MONOTONIC is system-wide):
+// that is how drivers in `ratebench run` share the simulated lab's time.
 class ScaledClock final : public Clock {
  public:
   explicit ScaledClock(double speed);
+  ScaledClock(double speed, int64_t origin_monotonic_ns);
   int64_t now_ns() const override;
   void sleep_until_ns(int64_t t_ns) override;
   double speed() const { return speed_; }
+  int64_t origin_monotonic_ns() const;
 
  private:
   std::chrono::steady_clock::time_point wall_start_;

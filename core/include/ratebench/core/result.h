@@ -81,3 +81,13 @@ class [[nodiscard]] Status {
 };
 
 }  // namespace ratebench
+
+// Early return on error, for functions that return a Result or a Status:
+//   RB_TRY(table, connect_table(bench));   // declares `table` on success
+//   RB_CHECK(table->stop(0));
+#define RB_TRY(var, expr)                           \
+  auto var##_result_ = (expr);                      \
+  if (!var##_result_) return var##_result_.error(); \
+  auto var = std::move(*var##_result_)
+#define RB_CHECK(expr) \
+  if (::ratebench::Status rb_status_ = (expr); !rb_status_) return rb_status_.error()

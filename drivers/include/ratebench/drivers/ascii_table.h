@@ -1,6 +1,7 @@
 #pragma once
-// A rate table over the Ideal Aerosmith-style ASCII command set, on a TCP
-// socket (labs often put serial controllers behind serial device servers).
+// A rate table over the Ideal Aerosmith-style ASCII command set, on a serial
+// port or a TCP socket (labs often put serial controllers behind serial
+// device servers): any ByteStream.
 // The vendor's document is not public; this is the dialect ratebench speaks
 // and its simulated table serves (docs/ascii-table-protocol.md):
 //   commands end in CR LF; axis numbers count from 1
@@ -22,12 +23,11 @@
 #include <vector>
 
 #include "ratebench/drivers/instruments.h"
+#include "ratebench/drivers/stream.h"
 
 namespace ratebench::drivers {
 
 struct AsciiTableConfig {
-  std::string host = "127.0.0.1";
-  int port = 0;
   int axes = 1;
   int timeout_ms = 500;
   std::vector<AxisLimits> limits;
@@ -35,8 +35,10 @@ struct AsciiTableConfig {
 
 class AsciiRateTable final : public RateTable {
  public:
-  static Result<std::unique_ptr<AsciiRateTable>> connect(const AsciiTableConfig& config);
-  ~AsciiRateTable() override;
+  // Takes the link and identifies the table over it.
+  static Result<std::unique_ptr<AsciiRateTable>> connect(std::unique_ptr<ByteStream> link,
+                                                         const AsciiTableConfig& config);
+  ~AsciiRateTable() override = default;
 
   Result<Identity> identify() override;
   int axes() const override { return c_.axes; }
@@ -52,15 +54,14 @@ class AsciiRateTable final : public RateTable {
   Result<std::string> transact(const std::string& command);
 
  private:
-  explicit AsciiRateTable(const AsciiTableConfig& c) : c_(c) {}
+  AsciiRateTable(std::unique_ptr<ByteStream> link, const AsciiTableConfig& c) : link_(std::move(link)), c_(c) {}
   Status send(const std::string& command);
-  Result<std::string> read_line();
   Result<std::string> expect_ok(const std::string& command);
   Status check_axis(int axis) const;
 
+  std::unique_ptr<ByteStream> link_;
   AsciiTableConfig c_;
-  int fd_ = -1;
-  std::string buf_;
+  std::string pending_;
 };
 
 }  // namespace ratebench::drivers

@@ -67,6 +67,9 @@ class Imu {
   // Appends the samples that arrived since the last call (up to max).
   virtual Result<size_t> poll(std::vector<ImuSample>& out, size_t max) = 0;
   virtual ImuHealth health() const = 0;
+  // Forgets the stream's timing, as after a power cycle: the next frame
+  // starts a new time base, and silence before it is not a fault.
+  virtual void restart() {}
 };
 
 class PowerSwitch {

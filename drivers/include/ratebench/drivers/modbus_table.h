@@ -1,6 +1,6 @@
 #pragma once
 // ratebench's Modbus register map for a rate table, and the driver that
-// speaks it over Modbus TCP (libmodbus). docs/modbus-register-map.md is the
+// speaks it over Modbus TCP or RTU (libmodbus, through ModbusLink). docs/modbus-register-map.md is the
 // reference for integrators; the constants below are its single source.
 //
 // Holding registers (function codes 3 and 16), 0-based addresses. A 32-bit
@@ -29,8 +29,7 @@
 
 #include "ratebench/core/clock.h"
 #include "ratebench/drivers/instruments.h"
-
-struct _modbus;
+#include "ratebench/drivers/modbus_link.h"
 
 namespace ratebench::drivers {
 
@@ -66,13 +65,8 @@ enum class WordOrder { kHighWordFirst, kLowWordFirst };
 void put_float(uint16_t* regs, float v, WordOrder order);
 float get_float(const uint16_t* regs, WordOrder order);
 
-struct ModbusTableConfig {
-  std::string host = "127.0.0.1";
-  int port = 502;
-  int unit_id = 1;
+struct ModbusTableConfig : ModbusLinkConfig {
   WordOrder word_order = WordOrder::kHighWordFirst;
-  int timeout_ms = 500;
-  int retries = 2;                 // a timed-out request is retried this often
   std::vector<AxisLimits> limits;  // one per axis, from the bench file
   int watchdog_timeout_ms = 2000;  // 0 = off
 };
@@ -81,7 +75,6 @@ class ModbusRateTable final : public RateTable {
  public:
   // Connects; a refused or timed-out connection is a fault naming the endpoint.
   static Result<std::unique_ptr<ModbusRateTable>> connect(const ModbusTableConfig& config);
-  ~ModbusRateTable() override;
 
   Result<Identity> identify() override;
   int axes() const override { return axes_; }
@@ -100,10 +93,9 @@ class ModbusRateTable final : public RateTable {
   Status check_axis(int axis) const;
   Status check_motion(int axis, double rate_degps, double accel_degps2) const;
   Status command(int axis, uint16_t cmd);
-  Error modbus_error(const std::string& what, int address) const;
 
   ModbusTableConfig c_;
-  _modbus* ctx_ = nullptr;
+  std::unique_ptr<ModbusLink> link_;
   int axes_ = 0;
   uint16_t watchdog_ = 0;
 };

@@ -85,6 +85,9 @@ struct LogData {
   void clear();
 };
 
+// Appends one IMU sample as a row of t, gx..gz, ax..az and temp_c.
+void append_imu_sample(LogData& data, const ImuSample& s);
+
 struct Log {
   LogHeader header;
   LogData data;

@@ -1,17 +1,16 @@
 #pragma once
 // A simulated rate table's Modbus front end: serves ratebench's register map
-// (drivers/modbus_table.h) over Modbus TCP on loopback, through libmodbus's
-// own server code, so the real driver is what tests exercise. The physics is
-// a TableKinematics shared with the other front ends. Protocol faults can be
-// injected: exception replies and lost replies (a timeout for the client).
+// (drivers/modbus_table.h) over Modbus TCP on loopback or Modbus RTU on a
+// pseudo-terminal, through SimModbusServer (libmodbus's own server code). The
+// physics is a TableKinematics shared with the other front ends.
 
-#include <atomic>
 #include <cstdint>
+#include <memory>
 #include <string>
-#include <thread>
 
 #include "ratebench/core/result.h"
 #include "ratebench/drivers/modbus_table.h"
+#include "ratebench/drivers_sim/modbus_server.h"
 #include "ratebench/drivers_sim/table_kinematics.h"
 
 namespace ratebench::sim {
@@ -19,35 +18,30 @@ namespace ratebench::sim {
 struct SimTableOptions {
   drivers::WordOrder word_order = drivers::WordOrder::kHighWordFirst;
   int unit_id = 1;
+  ModbusLink link = ModbusLink::kTcp;
   std::string model = "RB-SIM-1291", serial = "SIM0001", firmware = "1.0";
 };
 
 class SimModbusTable {
  public:
   SimModbusTable(TableKinematics& table, const SimTableOptions& options);
-  ~SimModbusTable();
-  // Binds 127.0.0.1 on an ephemeral port and serves until stop().
+  // Binds 127.0.0.1 on an ephemeral port (or opens a pty) and serves until stop().
   Status start();
-  void stop();
-  int port() const { return port_; }
+  void stop() { server_.stop(); }
+  int port() const { return server_.port(); }
+  const std::string& device() const { return server_.device(); }
+  SimModbusServer& server() { return server_; }
 
-  void reply_exception_next(int code) { exception_next_ = code; }
-  void drop_replies(int n) { drop_replies_ = n; }
+  void reply_exception_next(int code) { server_.reply_exception_next(code); }
+  void drop_replies(int n) { server_.drop_replies(n); }
 
  private:
-  void serve();
-  void publish();
-  void execute_commands();
+  void publish(uint16_t* r);
+  void execute_commands(uint16_t* r);
 
   TableKinematics& table_;
   SimTableOptions o_;
-  std::thread thread_;
-  std::atomic<bool> running_{false};
-  std::atomic<int> exception_next_{0}, drop_replies_{0};
-  int port_ = 0;
-  int listen_fd_ = -1;
-  void* ctx_ = nullptr;      // modbus_t*
-  void* mapping_ = nullptr;  // modbus_mapping_t*
+  SimModbusServer server_;
   uint16_t last_watchdog_ = 0;
   uint16_t last_timeout_ = 0;
 };

@@ -36,6 +36,9 @@ class TableKinematics {
   void set_fault(uint16_t code);
 
   TableAxisState state(int axis);
+  // Every axis's position at one instant (the model brought up to now);
+  // returns that instant, bench seconds.
+  double positions_deg(std::vector<double>& out);
   uint16_t fault_code(int axis);
   bool interlock_open();
 

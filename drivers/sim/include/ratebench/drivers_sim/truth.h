@@ -94,6 +94,42 @@ struct ImuErrorModel {
   static ImuErrorModel mems();
 };
 
+// The sensor half of the truth model: turns true rates and specific forces
+// into what the IMU reports, with its own seeded random state. Shared by the
+// scripted ImuSimulator and the simulated lab's live IMU.
+class ImuErrorProcess {
+ public:
+  ImuErrorProcess(const ImuErrorModel& model, double dt_s, uint64_t seed);
+  // Draws a new turn-on bias and restarts the drift, as a power cycle does.
+  void power_on();
+  Eigen::Vector3d gyro(const Eigen::Vector3d& omega_b_radps) {
+    return corrupt(model_.gyro, omega_b_radps, gyro_on_, gyro_gm_);
+  }
+  Eigen::Vector3d accel(const Eigen::Vector3d& f_b_mps2) {
+    return corrupt(model_.accel, f_b_mps2, accel_on_, accel_gm_);
+  }
+  Eigen::Vector3d gyro_turn_on_bias() const { return model_.gyro.bias + gyro_on_; }
+  Eigen::Vector3d accel_turn_on_bias() const { return model_.accel.bias + accel_on_; }
+  double dt_s() const { return dt_s_; }
+
+ private:
+  Eigen::Vector3d corrupt(const TriadErrors& e, const Eigen::Vector3d& x, const Eigen::Vector3d& on,
+                          Eigen::Vector3d& gm);
+  ImuErrorModel model_;
+  double dt_s_;
+  std::mt19937_64 rng_;
+  std::normal_distribution<double> unit_{0.0, 1.0};
+  Eigen::Vector3d gyro_on_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d accel_on_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d gyro_gm_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d accel_gm_ = Eigen::Vector3d::Zero();
+};
+
+// True (error-free) gyro reading over (t0, t1] between two attitudes: the
+// mean body rate of the rotation plus the earth's rate, in body axes.
+Eigen::Vector3d true_omega_b_radps(const Eigen::Matrix3d& C_n_b0, const Eigen::Matrix3d& C_n_b1, double dt_s,
+                                   double lat_rad);
+
 // Streams IMU samples of a scenario. Seeded: the same seed gives the same
 // samples, turn-on biases included.
 class ImuSimulator {
@@ -105,31 +141,21 @@ class ImuSimulator {
   ImuSample next();
   std::vector<ImuSample> all();
 
-  double dt_s() const { return dt_s_; }
+  double dt_s() const { return errors_.dt_s(); }
   size_t samples() const { return n_; }
   // Truth at the current turn-on: total gyro and accelerometer bias.
-  Eigen::Vector3d gyro_turn_on_bias() const { return model_.gyro.bias + gyro_on_; }
-  Eigen::Vector3d accel_turn_on_bias() const { return model_.accel.bias + accel_on_; }
+  Eigen::Vector3d gyro_turn_on_bias() const { return errors_.gyro_turn_on_bias(); }
+  Eigen::Vector3d accel_turn_on_bias() const { return errors_.accel_turn_on_bias(); }
   // True (error-free) gyro and accelerometer readings at sample time t.
   Eigen::Vector3d true_omega_b_radps(double t0_s, double t1_s) const;
   Eigen::Vector3d true_f_b_mps2(double t_s) const;
 
  private:
-  Eigen::Vector3d corrupt(const TriadErrors& e, const Eigen::Vector3d& x, const Eigen::Vector3d& on,
-                          Eigen::Vector3d& gm);
-
   Site site_;
   Scenario scenario_;
-  ImuErrorModel model_;
-  double dt_s_;
+  ImuErrorProcess errors_;
   size_t n_;
   size_t k_ = 0;
-  std::mt19937_64 rng_;
-  std::normal_distribution<double> unit_{0.0, 1.0};
-  Eigen::Vector3d gyro_on_ = Eigen::Vector3d::Zero();
-  Eigen::Vector3d accel_on_ = Eigen::Vector3d::Zero();
-  Eigen::Vector3d gyro_gm_ = Eigen::Vector3d::Zero();
-  Eigen::Vector3d accel_gm_ = Eigen::Vector3d::Zero();
 };
 
 }  // namespace ratebench::sim

@@ -1,0 +1,98 @@
+// `ratebench sim`: the simulated lab on loopback, serving until SIGINT or
+// SIGTERM. It writes a bench file that points at its endpoints (atomically,
+// so a client waiting for the file never reads half of it).
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <thread>
+
+#include "commands.h"
+#include "ratebench/drivers_sim/sim_lab.h"
+#include "signals.h"
+
+namespace ratebench::cli {
+
+namespace {
+
+struct SimArgs {
+  std::string bench_out;
+  double speed = 50.0;
+  uint64_t seed = 1;
+  std::string faults;
+  int axes = 2;
+  std::string serial = "tcp";
+  std::string table = "modbus";
+  std::string imu = "kvh";
+  double imu_rate_hz = 400.0;
+  std::string level = "nivel";
+  bool power_on = false;
+};
+
+int run_sim(const SimArgs& a) {
+  sim::SimLabOptions o;
+  o.speed = a.speed;
+  o.seed = a.seed;
+  o.axes = a.axes;
+  o.serial_link = a.serial == "pty" ? sim::LinkKind::kPty : sim::LinkKind::kTcp;
+  o.imu_format = a.imu == "stim" ? drivers::ImuFormat::kStim : drivers::ImuFormat::kKvh;
+  o.imu_rate_hz = a.imu_rate_hz;
+  o.level_bei = a.level == "bei";
+  Result<std::vector<sim::Fault>> faults = sim::parse_faults(a.faults);
+  if (!a.faults.empty() && !faults) return report(faults.error());
+  if (!a.faults.empty()) o.faults = *faults;
+  install_stop_signals();
+  Result<std::unique_ptr<sim::SimLab>> lab = sim::SimLab::start(o);
+  if (!lab) return report(lab.error());
+  if (a.power_on) (*lab)->set_power(true);
+  const sim::BenchTable pick = a.table == "rtu"     ? sim::BenchTable::kModbusRtu
+                               : a.table == "ascii" ? sim::BenchTable::kAscii
+                                                    : sim::BenchTable::kModbusTcp;
+  const std::string tmp = a.bench_out + ".tmp";
+  {
+    std::ofstream out(tmp);
+    out << (*lab)->bench_yaml(pick);
+    if (!out) return report(Error::bad_input(a.bench_out + ": cannot write the bench file"));
+  }
+  std::filesystem::rename(tmp, a.bench_out);
+  std::cerr << "ratebench sim: serving on 127.0.0.1 at " << a.speed << "x; bench file " << a.bench_out
+            << "; Ctrl-C to stop\n";
+  while (!stop_requested()) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  (*lab)->stop();
+  std::error_code ec;
+  std::filesystem::remove(a.bench_out, ec);  // its endpoints are gone
+  std::cerr << "ratebench sim: stopped after " << (*lab)->clock().now_s() << " s of bench time\n";
+  return 0;
+}
+
+}  // namespace
+
+void add_sim_command(CLI::App& app, Action& action) {
+  auto args = std::make_shared<SimArgs>();
+  CLI::App* sim = app.add_subcommand(
+      "sim",
+      "Run the simulated lab on loopback: a rate table (Modbus TCP, Modbus RTU on a pty, ASCII), an IMU, a level and "
+      "a power relay, all driven by one truth model. Serves until Ctrl-C or SIGTERM.");
+  sim->add_option("--bench-out", args->bench_out, "Write the bench file that points at the lab's endpoints here")
+      ->required();
+  sim->add_option("--speed", args->speed, "Simulated seconds per wall second")->check(CLI::Range(0.01, 1000.0));
+  sim->add_option("--seed", args->seed, "Seed of every random draw (turn-on biases, noise, faults)");
+  sim->add_option("--faults", args->faults,
+                  "Faults to inject: NAME[=VALUE][@START[+DURATION]],... e.g. imu.crc=0.001,interlock@300s+20s "
+                  "(docs/simulated-lab.md)");
+  sim->add_option("--axes", args->axes, "Table axes: 1 (azimuth) or 2 (azimuth on a tilt axis)")
+      ->check(CLI::Range(1, 2));
+  sim->add_option("--serial", args->serial, "Where the IMU, level and ASCII table serve: tcp or pty")
+      ->check(CLI::IsMember({"tcp", "pty"}));
+  sim->add_option("--table", args->table, "The table front end the bench file names: modbus, rtu or ascii")
+      ->check(CLI::IsMember({"modbus", "rtu", "ascii"}));
+  sim->add_option("--imu", args->imu, "IMU wire format: kvh or stim")->check(CLI::IsMember({"kvh", "stim"}));
+  sim->add_option("--imu-rate", args->imu_rate_hz, "IMU data rate, Hz")->check(CLI::Range(1.0, 5000.0));
+  sim->add_option("--level", args->level, "Level protocol: nivel or bei")->check(CLI::IsMember({"nivel", "bei"}));
+  sim->add_flag("--power-on", args->power_on, "Start with the IMU's power on");
+  sim->callback([&action, args] { action = [args] { return run_sim(*args); }; });
+}
+
+}  // namespace ratebench::cli

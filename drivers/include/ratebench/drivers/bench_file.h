@@ -1,0 +1,83 @@
+#pragma once
+// The bench file (YAML): which instruments are where, the site, the table's
+// limits and, for a simulated lab, its clock. docs/bench-file.md describes it;
+// `ratebench sim --bench-out` writes one. A procedure never names a port: the
+// bench file maps its roles (table, level, imu, power) to instruments.
+// Every error names file:line:column.
+
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "ratebench/core/clock.h"
+#include "ratebench/drivers/ascii_table.h"
+#include "ratebench/drivers/modbus_table.h"
+#include "ratebench/drivers/power_relay.h"
+#include "ratebench/drivers/stream.h"
+#include "ratebench/drivers/stream_instruments.h"
+
+namespace ratebench::drivers {
+
+struct LinkSpec {
+  enum class Kind { kTcp, kSerial } kind = Kind::kTcp;
+  TcpConfig tcp;
+  SerialConfig serial;
+  std::string describe() const;  // "tcp 127.0.0.1:4001" or "serial /dev/ttyUSB0 115200 8N1"
+};
+
+struct TableSpec {
+  enum class Protocol { kModbus, kAscii } protocol = Protocol::kModbus;
+  LinkSpec link;
+  ModbusTableConfig modbus;  // limits and link fields filled from the file
+  AsciiTableConfig ascii;
+  std::vector<std::string> axis_names;
+  std::vector<AxisLimits> limits;
+};
+
+struct LevelSpec {
+  enum class Protocol { kNivel, kBei } protocol = Protocol::kNivel;
+  LinkSpec link;
+  LevelConfig config;
+};
+
+struct ImuSpec {
+  LinkSpec link;
+  StreamImuConfig config;
+};
+
+struct PowerSpec {
+  RelayConfig relay;
+};
+
+struct BenchConfig {
+  std::string file;  // where it was read from, for messages
+  std::string name;
+  bool simulated = false;
+  double clock_speed = 1.0;     // simulated benches: sim time per wall time
+  int64_t clock_origin_ns = 0;  // simulated benches: CLOCK_MONOTONIC at sim t = 0
+  double latitude_deg = 0.0;
+  bool has_latitude = false;
+  double height_m = 0.0;
+  double g_mps2 = 0.0;  // 0: normal gravity at the latitude and height
+  std::optional<TableSpec> table;
+  std::optional<LevelSpec> level;
+  std::optional<ImuSpec> imu;
+  std::optional<PowerSpec> power;
+};
+
+Result<BenchConfig> load_bench_file(const std::string& path);
+Result<BenchConfig> parse_bench(const std::string& text, const std::string& name);
+
+// The bench's clock: the OS monotonic clock, or the simulated lab's scaled
+// clock with its origin, so this process and the lab agree on bench time.
+std::unique_ptr<Clock> make_clock(const BenchConfig& bench);
+
+Result<std::unique_ptr<ByteStream>> open_link(const LinkSpec& link);
+Result<std::unique_ptr<RateTable>> connect_table(const BenchConfig& bench);
+Result<std::unique_ptr<Level>> connect_level(const BenchConfig& bench, Clock& clock);
+Result<std::unique_ptr<Imu>> connect_imu(const BenchConfig& bench, Clock& clock);
+Result<std::unique_ptr<PowerSwitch>> connect_power(const BenchConfig& bench);
+
+}  // namespace ratebench::drivers

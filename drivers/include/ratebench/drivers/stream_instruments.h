@@ -1,0 +1,95 @@
+#pragma once
+// The IMU and the levels on a byte stream (serial port or TCP): the wire
+// formats of imu_frames.h and level_protocols.h behind the Imu and Level
+// interfaces. Sample times come from the bench clock: an IMU frame carries
+// only a counter, so the driver stamps frames at the device's rate from an
+// anchor on the bench clock, counting missing frames by the counter, and
+// re-anchors after a silence (a power cycle).
+
+#include <memory>
+#include <string>
+
+#include "ratebench/core/clock.h"
+#include "ratebench/drivers/imu_frames.h"
+#include "ratebench/drivers/instruments.h"
+#include "ratebench/drivers/level_protocols.h"
+#include "ratebench/drivers/stream.h"
+
+namespace ratebench::drivers {
+
+enum class ImuFormat { kKvh, kStim };
+
+struct StreamImuConfig {
+  ImuFormat format = ImuFormat::kKvh;
+  double rate_hz = 1000.0;
+  Identity identity{"IMU", "", ""};
+  KvhOptions kvh;
+  StimOptions stim;
+  double stale_s = 2.0;  // bench seconds without a frame that make a fault
+};
+
+class StreamImu final : public Imu {
+ public:
+  StreamImu(std::unique_ptr<ByteStream> link, const StreamImuConfig& config, Clock& clock);
+  Result<Identity> identify() override { return c_.identity; }
+  Result<size_t> poll(std::vector<ImuSample>& out, size_t max) override;
+  ImuHealth health() const override { return decoder_->health(); }
+  void restart() override;
+
+ private:
+  std::unique_ptr<ByteStream> link_;
+  StreamImuConfig c_;
+  Clock& clock_;
+  std::unique_ptr<FrameDecoder> decoder_;
+  std::vector<ImuSample> decoded_;
+  std::vector<uint8_t> buf_;
+  int modulus_;
+  bool anchored_ = false;
+  double anchor_t_s_ = 0.0;
+  int64_t frames_since_anchor_ = 0;
+  int last_counter_ = -1;
+  double last_frame_clock_s_ = 0.0;
+  bool seen_frame_ = false;
+  double restarted_s_ = 0.0;
+};
+
+struct LevelConfig {
+  Identity identity{"level", "", ""};
+  int timeout_ms = 1000;
+  int node = 0, channel = 0;  // Nivel addressing
+};
+
+// Leica Nivel210-style: one request, one answer line.
+class NivelLevel final : public Level {
+ public:
+  NivelLevel(std::unique_ptr<ByteStream> link, const LevelConfig& config, Clock& clock)
+      : link_(std::move(link)), c_(config), clock_(clock) {}
+  Result<Identity> identify() override { return c_.identity; }
+  Result<LevelSample> read() override;
+
+ private:
+  std::unique_ptr<ByteStream> link_;
+  LevelConfig c_;
+  Clock& clock_;
+  std::string pending_;
+};
+
+// BEI-style: the level streams X and Y lines; read() gives the newest pair,
+// waiting for a fresh one when none has come since the last read.
+class BeiLevel final : public Level {
+ public:
+  BeiLevel(std::unique_ptr<ByteStream> link, const LevelConfig& config, Clock& clock)
+      : link_(std::move(link)), c_(config), clock_(clock) {}
+  Result<Identity> identify() override { return c_.identity; }
+  Result<LevelSample> read() override;
+  const LineHealth& health() const { return parser_.health(); }
+
+ private:
+  std::unique_ptr<ByteStream> link_;
+  LevelConfig c_;
+  Clock& clock_;
+  BeiStreamParser parser_;
+  std::vector<LevelSample> got_;
+};
+
+}  // namespace ratebench::drivers

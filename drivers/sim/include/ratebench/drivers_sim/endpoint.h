@@ -1,0 +1,59 @@
+#pragma once
+// Where a simulated instrument serves its serial protocol: a TCP listener on
+// 127.0.0.1 (one client at a time, as a serial device server allows), or a
+// pseudo-terminal whose slave side a driver opens as a serial port. The
+// instrument thread reads requests and writes its output through here;
+// output that a client does not take within a short wait is dropped and
+// counted, as a real device's transmit buffer overflows.
+
+#include <atomic>
+#include <cstdint>
+#include <string>
+
+#include "ratebench/core/result.h"
+
+namespace ratebench::sim {
+
+enum class LinkKind { kTcp, kPty };
+
+class SimEndpoint {
+ public:
+  explicit SimEndpoint(LinkKind kind) : kind_(kind) {}
+  ~SimEndpoint();
+  SimEndpoint(const SimEndpoint&) = delete;
+  SimEndpoint& operator=(const SimEndpoint&) = delete;
+
+  Status open();
+  LinkKind kind() const { return kind_; }
+  int port() const { return port_; }                     // TCP
+  const std::string& device() const { return device_; }  // pty slave path
+  int pty_master_fd() const { return master_fd_; }       // for libmodbus RTU
+  std::string address() const;                           // for messages
+
+  // Waits up to timeout_ms for bytes from the client (TCP: accepting one
+  // first). 0 on a timeout, no client, or a client that left.
+  size_t read(uint8_t* out, size_t n, int timeout_ms);
+  // Sends to the client; false (and the bytes counted as dropped) when there
+  // is none or it does not keep up.
+  bool write(const uint8_t* p, size_t n);
+  bool write(const std::string& s) { return write(reinterpret_cast<const uint8_t*>(s.data()), s.size()); }
+  bool has_client();
+  // A pulled cable: the TCP client is dropped and none accepted while
+  // `refuse` holds; on a pty nothing is read or sent meanwhile.
+  void set_disconnected(bool refuse);
+  uint64_t bytes_dropped() const { return dropped_; }
+
+ private:
+  bool accept_client(int timeout_ms);
+  void drop_client();
+
+  LinkKind kind_;
+  int listen_fd_ = -1, client_fd_ = -1;
+  int master_fd_ = -1, slave_fd_ = -1;
+  int port_ = 0;
+  std::string device_;
+  std::atomic<bool> disconnected_{false};
+  std::atomic<uint64_t> dropped_{0};
+};
+
+}  // namespace ratebench::sim

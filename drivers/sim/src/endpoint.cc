@@ -1,0 +1,135 @@
+#include "ratebench/drivers_sim/endpoint.h"
+
+#include <arpa/inet.h>
+#include <fcntl.h>
+#include <netinet/in.h>
+#include <netinet/tcp.h>
+#include <poll.h>
+#include <pty.h>
+#include <sys/socket.h>
+#include <termios.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+
+namespace ratebench::sim {
+
+SimEndpoint::~SimEndpoint() {
+  for (int fd : {client_fd_, listen_fd_, master_fd_, slave_fd_}) {
+    if (fd >= 0) close(fd);
+  }
+}
+
+Status SimEndpoint::open() {
+  if (kind_ == LinkKind::kPty) {
+    termios raw{};
+    cfmakeraw(&raw);
+    if (openpty(&master_fd_, &slave_fd_, nullptr, &raw, nullptr) != 0) {
+      return Error::fault(std::string("simulated lab: cannot open a pseudo-terminal: ") + std::strerror(errno));
+    }
+    // The slave stays open here too, so the master never sees a hang-up
+    // when a driver closes its side.
+    device_ = ttyname(slave_fd_);
+    fcntl(master_fd_, F_SETFL, fcntl(master_fd_, F_GETFL) | O_NONBLOCK);
+    return Status::success();
+  }
+  listen_fd_ = socket(AF_INET, SOCK_STREAM, 0);
+  const int one = 1;
+  setsockopt(listen_fd_, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);  // loopback only
+  if (bind(listen_fd_, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0 || listen(listen_fd_, 4) != 0) {
+    return Error::fault(std::string("simulated lab: cannot listen on 127.0.0.1: ") + std::strerror(errno));
+  }
+  socklen_t len = sizeof addr;
+  getsockname(listen_fd_, reinterpret_cast<sockaddr*>(&addr), &len);
+  port_ = ntohs(addr.sin_port);
+  return Status::success();
+}
+
+std::string SimEndpoint::address() const {
+  return kind_ == LinkKind::kPty ? device_ : "127.0.0.1:" + std::to_string(port_);
+}
+
+bool SimEndpoint::accept_client(int timeout_ms) {
+  if (client_fd_ >= 0) return true;
+  pollfd p{listen_fd_, POLLIN, 0};
+  if (poll(&p, 1, timeout_ms) != 1) return false;
+  client_fd_ = accept(listen_fd_, nullptr, nullptr);
+  if (client_fd_ < 0) return false;
+  const int one = 1;
+  setsockopt(client_fd_, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
+  fcntl(client_fd_, F_SETFL, fcntl(client_fd_, F_GETFL) | O_NONBLOCK);
+  return true;
+}
+
+void SimEndpoint::drop_client() {
+  if (client_fd_ >= 0) close(client_fd_), client_fd_ = -1;
+}
+
+bool SimEndpoint::has_client() {
+  if (disconnected_) return false;
+  return kind_ == LinkKind::kPty || accept_client(0);
+}
+
+void SimEndpoint::set_disconnected(bool refuse) {
+  disconnected_ = refuse;
+  if (refuse && kind_ == LinkKind::kTcp) drop_client();
+}
+
+size_t SimEndpoint::read(uint8_t* out, size_t n, int timeout_ms) {
+  if (disconnected_) {
+    if (kind_ == LinkKind::kTcp) {
+      drop_client();
+      // Refuse newcomers too: accept and close at once.
+      pollfd p{listen_fd_, POLLIN, 0};
+      if (poll(&p, 1, timeout_ms) == 1) close(accept(listen_fd_, nullptr, nullptr));
+    } else {
+      poll(nullptr, 0, timeout_ms);
+      uint8_t sink[256];  // the cable is pulled: what the driver sends is lost
+      while (::read(master_fd_, sink, sizeof sink) > 0) {
+      }
+    }
+    return 0;
+  }
+  int fd = master_fd_;
+  if (kind_ == LinkKind::kTcp) {
+    if (!accept_client(timeout_ms)) return 0;
+    fd = client_fd_;
+  }
+  pollfd p{fd, POLLIN, 0};
+  if (poll(&p, 1, timeout_ms) != 1) return 0;
+  const ssize_t got = ::read(fd, out, n);
+  if (got <= 0) {
+    if (kind_ == LinkKind::kTcp && (got == 0 || errno != EAGAIN)) drop_client();
+    return 0;
+  }
+  return static_cast<size_t>(got);
+}
+
+bool SimEndpoint::write(const uint8_t* p, size_t n) {
+  if (!has_client()) return dropped_ += n, false;
+  const int fd = kind_ == LinkKind::kTcp ? client_fd_ : master_fd_;
+  size_t off = 0;
+  for (int waits = 0; off < n && waits < 20;) {
+    const ssize_t w = kind_ == LinkKind::kTcp ? ::send(fd, p + off, n - off, MSG_NOSIGNAL | MSG_DONTWAIT)
+                                              : ::write(fd, p + off, n - off);
+    if (w > 0) {
+      off += static_cast<size_t>(w);
+      continue;
+    }
+    if (errno != EAGAIN && errno != EWOULDBLOCK) {
+      if (kind_ == LinkKind::kTcp) drop_client();
+      break;
+    }
+    pollfd q{fd, POLLOUT, 0};
+    poll(&q, 1, 5);  // the client is slow: wait a little, then drop
+    ++waits;
+  }
+  dropped_ += n - off;
+  return off == n;
+}
+
+}  // namespace ratebench::sim

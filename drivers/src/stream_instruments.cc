@@ -1,0 +1,112 @@
+#include "ratebench/drivers/stream_instruments.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+
+namespace ratebench::drivers {
+
+StreamImu::StreamImu(std::unique_ptr<ByteStream> link, const StreamImuConfig& c, Clock& clock)
+    : link_(std::move(link)), c_(c), clock_(clock), buf_(64 * 1024) {
+  if (c.format == ImuFormat::kKvh) {
+    decoder_ = std::make_unique<KvhDecoder>(c.kvh);
+    modulus_ = 128;
+  } else {
+    decoder_ = std::make_unique<StimDecoder>(c.stim);
+    modulus_ = 256;
+  }
+  restart();
+}
+
+void StreamImu::restart() {
+  anchored_ = false;
+  seen_frame_ = false;
+  last_counter_ = -1;
+  restarted_s_ = clock_.now_s();
+  link_->flush_input();
+}
+
+Result<size_t> StreamImu::poll(std::vector<ImuSample>& out, size_t max) {
+  // Take what has arrived (briefly waiting for the first byte).
+  for (int reads = 0; reads < 64; ++reads) {
+    Result<size_t> n = link_->read(buf_, reads == 0 ? 2 : 0);
+    if (!n) return n.error();
+    if (*n == 0) break;
+    decoder_->feed(std::span<const uint8_t>(buf_.data(), *n), decoded_);
+    if (decoded_.size() >= max) break;
+  }
+  const double now_s = clock_.now_s();
+  const double dt_s = 1.0 / c_.rate_hz;
+  if (decoded_.empty()) {
+    const double silent_s = now_s - (seen_frame_ ? last_frame_clock_s_ : restarted_s_);
+    if (silent_s > c_.stale_s) {
+      char b[128];
+      std::snprintf(b, sizeof b, ": no valid IMU frame for %.1f s", silent_s);
+      return Error::fault(link_->name() + b);
+    }
+    return size_t{0};
+  }
+  const size_t take = std::min(max, decoded_.size());
+  // Count frames by the device counter, so a missing frame keeps its slot.
+  std::vector<int64_t> slot(take);
+  int64_t k = frames_since_anchor_;
+  for (size_t i = 0; i < take; ++i) {
+    const int c = static_cast<int>(decoded_[i].counter % static_cast<uint32_t>(modulus_));
+    const int step = last_counter_ < 0 ? 1 : (c - last_counter_ + modulus_) % modulus_;
+    k += std::max(step, 1);
+    slot[i] = k;
+    last_counter_ = c;
+  }
+  // Anchor (again) when the stamps would stray from the bench clock: at the
+  // first frame, and after a silence such as a power cycle.
+  const double last_t = anchor_t_s_ + static_cast<double>(k) * dt_s;
+  if (!anchored_ || now_s - last_t > 1.0 || last_t - now_s > 0.5) {
+    anchored_ = true;
+    anchor_t_s_ = now_s - static_cast<double>(k) * dt_s;
+  }
+  for (size_t i = 0; i < take; ++i) {
+    ImuSample s = decoded_[i];
+    s.t_s = anchor_t_s_ + static_cast<double>(slot[i]) * dt_s;
+    out.push_back(s);
+  }
+  frames_since_anchor_ = k;
+  decoded_.erase(decoded_.begin(), decoded_.begin() + static_cast<long>(take));
+  seen_frame_ = true;
+  last_frame_clock_s_ = now_s;
+  return take;
+}
+
+Result<LevelSample> NivelLevel::read() {
+  link_->flush_input();  // a late answer to an earlier request is stale
+  pending_.clear();
+  if (Status s = link_->write(nivel_request(c_.node, c_.channel)); !s) return s.error();
+  Result<std::string> line = read_line(*link_, pending_, c_.timeout_ms);
+  if (!line) return line.error();
+  Result<LevelSample> s = parse_nivel_answer(*line);
+  if (!s) return Error::fault(link_->name() + ": " + s.error().message);
+  s->t_s = clock_.now_s();
+  return s;
+}
+
+Result<LevelSample> BeiLevel::read() {
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(c_.timeout_ms);
+  got_.clear();
+  for (bool waited = false;; waited = true) {
+    uint8_t b[1024];
+    const auto left =
+        std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
+    Result<size_t> n = link_->read(b, waited ? static_cast<int>(std::max<int64_t>(left.count(), 0)) : 0);
+    if (!n) return n.error();
+    parser_.feed(std::string_view(reinterpret_cast<const char*>(b), *n), got_);
+    if (*n > 0) continue;  // drain what is there: the newest pair wins
+    if (!got_.empty()) break;
+    if (waited && std::chrono::steady_clock::now() >= deadline) {
+      return Error::fault(link_->name() + ": no level reading within " + std::to_string(c_.timeout_ms) + " ms");
+    }
+  }
+  LevelSample s = got_.back();
+  s.t_s = clock_.now_s();
+  return s;
+}
+
+}  // namespace ratebench::drivers
