@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.25)
-project(ratebench VERSION 0.1.0 LANGUAGES CXX)
+project(ratebench VERSION 0.1.0 LANGUAGES CXX C)
 
 # Every dependency is a Debian 12 package; nothing is downloaded or vendored.
 set(CMAKE_CXX_STANDARD 20)

@@ -96,3 +96,24 @@ add_test(NAME modbus_peers COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/modbus_peers
          $<TARGET_FILE:table_probe> ${CMAKE_CURRENT_SOURCE_DIR}/pymodbus_table_server.py ${CMAKE_CURRENT_BINARY_DIR}/modbus_peers)
 set_tests_properties(modbus_peers PROPERTIES TIMEOUT 120)
 ratebench_test(ascii_table_test SOURCES ascii_table_test.cc LIBS ratebench::drivers ratebench::drivers_sim)
+
+# The simulated lab through the real drivers: once with the serial
+# instruments on TCP, once on pseudo-terminals opened by the real
+# libserialport with the test-only shim preloaded (tests/pty_shim).
+add_library(ratebench_pty_shim SHARED pty_shim/pty_shim.c)
+set_target_properties(ratebench_pty_shim PROPERTIES LINKER_LANGUAGE C)
+target_link_libraries(ratebench_pty_shim PRIVATE dl)
+# Preloaded before the sanitizer runtime, so built without it.
+set_property(TARGET ratebench_pty_shim PROPERTY COMPILE_OPTIONS "")
+set_property(TARGET ratebench_pty_shim PROPERTY LINK_OPTIONS "")
+add_executable(sim_lab_test sim_lab_test.cc)
+target_link_libraries(sim_lab_test PRIVATE ratebench::drivers_sim ratebench::drivers GTest::gtest_main GTest::gmock)
+ratebench_warnings(sim_lab_test)
+add_test(NAME sim_lab_over_tcp COMMAND sim_lab_test)
+add_test(NAME sim_lab_over_pty COMMAND sim_lab_test)
+set_tests_properties(sim_lab_over_pty PROPERTIES ENVIRONMENT
+  "RATEBENCH_SIM_LINK=pty;LD_PRELOAD=$<TARGET_FILE:ratebench_pty_shim>;ASAN_OPTIONS=verify_asan_link_order=0")
+add_dependencies(sim_lab_test ratebench_pty_shim)
+ratebench_test(bench_file_test SOURCES bench_file_test.cc LIBS ratebench::drivers)
+add_test(NAME sim_cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sim_cli_test.sh $<TARGET_FILE:ratebench_cli>
+  ${CMAKE_CURRENT_BINARY_DIR}/sim_cli_test)

@@ -31,10 +31,11 @@ struct Bench {
   Bench() {
     EXPECT_TRUE(ascii.start());
     AsciiTableConfig c;
-    c.port = ascii.port();
     c.axes = 2;
     c.limits = {limits(), limits()};
-    auto d = AsciiRateTable::connect(c);
+    auto link = open_tcp({"127.0.0.1", ascii.port()});
+    EXPECT_TRUE(link) << link.error().message;
+    auto d = AsciiRateTable::connect(std::move(*link), c);
     EXPECT_TRUE(d) << d.error().message;
     if (d) driver = std::move(*d);
   }
@@ -96,12 +97,10 @@ TEST(AsciiTable, RefusesOutsideTheLimitsAndReportsControllerErrors) {
 }
 
 TEST(AsciiTable, ARefusedConnectionIsAFaultNamingTheEndpoint) {
-  AsciiTableConfig c;
-  c.port = 1;
-  c.limits = {limits()};
-  auto d = AsciiRateTable::connect(c);
-  ASSERT_FALSE(d);
-  EXPECT_THAT(d.error().message, HasSubstr("127.0.0.1:1: cannot connect"));
+  auto link = open_tcp({"127.0.0.1", 1});
+  ASSERT_FALSE(link);
+  EXPECT_THAT(link.error().message, HasSubstr("127.0.0.1:1: cannot connect"));
+  EXPECT_EQ(link.error().exit_code(), 3);
 }
 
 TEST(SimulatedTable, OneTableAnswersTheSameOverAsciiAndModbus) {

@@ -182,7 +182,7 @@ TEST(ModbusTable, ARefusedConnectionIsAFaultNamingTheEndpoint) {
   auto d = ModbusRateTable::connect(c);
   ASSERT_FALSE(d);
   EXPECT_EQ(d.error().kind, ErrorKind::kFault);
-  EXPECT_THAT(d.error().message, HasSubstr("127.0.0.1:1: cannot connect"));
+  EXPECT_THAT(d.error().message, HasSubstr("modbus tcp 127.0.0.1:1 unit 1: cannot connect"));
 }
 
 }  // namespace

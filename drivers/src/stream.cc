@@ -64,8 +64,12 @@ class SerialStream final : public ByteStream {
   }
 
   Result<size_t> read(std::span<uint8_t> out, int timeout_ms) override {
-    // Wait for the first byte, then take whatever else is already there.
-    sp_return n = sp_blocking_read_next(port_, out.data(), out.size(), static_cast<unsigned>(timeout_ms));
+    // Wait for the first byte, then take whatever else is already there
+    // (libserialport reads a timeout of 0 as "forever": no wait is a
+    // non-blocking read).
+    sp_return n = timeout_ms <= 0
+                      ? sp_nonblocking_read(port_, out.data(), out.size())
+                      : sp_blocking_read_next(port_, out.data(), out.size(), static_cast<unsigned>(timeout_ms));
     if (n < 0) return fault("reading");
     if (n > 0 && static_cast<size_t>(n) < out.size()) {
       const sp_return more = sp_nonblocking_read(port_, out.data() + n, out.size() - static_cast<size_t>(n));

@@ -91,18 +91,25 @@ Result<LevelSample> NivelLevel::read() {
 Result<LevelSample> BeiLevel::read() {
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(c_.timeout_ms);
   got_.clear();
-  for (bool waited = false;; waited = true) {
-    uint8_t b[1024];
+  uint8_t b[1024];
+  for (;;) {
+    // Take what is already there (the newest pair wins) ...
+    for (;;) {
+      Result<size_t> n = link_->read(b, 0);
+      if (!n) return n.error();
+      if (*n == 0) break;
+      parser_.feed(std::string_view(reinterpret_cast<const char*>(b), *n), got_);
+    }
+    if (!got_.empty()) break;
+    // ... or wait for the next line of the stream.
     const auto left =
         std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
-    Result<size_t> n = link_->read(b, waited ? static_cast<int>(std::max<int64_t>(left.count(), 0)) : 0);
-    if (!n) return n.error();
-    parser_.feed(std::string_view(reinterpret_cast<const char*>(b), *n), got_);
-    if (*n > 0) continue;  // drain what is there: the newest pair wins
-    if (!got_.empty()) break;
-    if (waited && std::chrono::steady_clock::now() >= deadline) {
+    if (left.count() <= 0) {
       return Error::fault(link_->name() + ": no level reading within " + std::to_string(c_.timeout_ms) + " ms");
     }
+    Result<size_t> n = link_->read(b, static_cast<int>(left.count()));
+    if (!n) return n.error();
+    parser_.feed(std::string_view(reinterpret_cast<const char*>(b), *n), got_);
   }
   LevelSample s = got_.back();
   s.t_s = clock_.now_s();

@@ -18,8 +18,8 @@ namespace ratebench::sim {
 struct SimTableOptions {
   drivers::WordOrder word_order = drivers::WordOrder::kHighWordFirst;
   int unit_id = 1;
-  ModbusLink link = ModbusLink::kTcp;
   std::string model = "RB-SIM-1291", serial = "SIM0001", firmware = "1.0";
+  ModbusLink link = ModbusLink::kTcp;
 };
 
 class SimModbusTable {

@@ -1,0 +1,67 @@
+#!/bin/bash
+# `ratebench sim` and the inspection commands, as a technician uses them:
+# start the lab, point every command at the bench file it writes, stop it.
+# Usage: sim_cli_test.sh RATEBENCH WORKDIR
+set -u
+RB=$1
+WORK=$2
+rm -rf "$WORK" && mkdir -p "$WORK" && cd "$WORK" || exit 1
+fail() { echo "FAIL: $*"; kill "$SIM" 2>/dev/null; exit 1; }
+expect_rc() {  # expect_rc RC COMMAND...
+  local want=$1; shift
+  "$@" >out.txt 2>err.txt
+  local rc=$?
+  [ "$rc" = "$want" ] || { cat out.txt err.txt; fail "exit $rc, wanted $want: $*"; }
+}
+
+"$RB" sim --bench-out bad.yaml --faults imu.teleport@3s >/dev/null 2>err.txt
+[ $? = 2 ] && grep -q "unknown fault" err.txt || fail "a bad --faults spec is not exit 2"
+
+"$RB" sim --bench-out bench.yaml --speed 20 --seed 7 &
+SIM=$!
+for _ in $(seq 100); do [ -f bench.yaml ] && break; sleep 0.1; done
+[ -f bench.yaml ] || fail "no bench file"
+grep -q "127.0.0.1" bench.yaml || fail "bench file does not point at loopback"
+
+expect_rc 0 "$RB" table status --bench bench.yaml --json
+grep -q '"model":"RB-SIM-1291"' out.txt || fail "status: $(cat out.txt)"
+expect_rc 0 "$RB" table home --bench bench.yaml --axis 1
+expect_rc 0 "$RB" table move --bench bench.yaml --axis 1 --to 90 --rate 30 --accel 30 --json
+grep -q '"in_position":true' out.txt || fail "move did not end in position: $(cat out.txt)"
+grep -Eq '"position_deg":(89\.99|90)' out.txt || fail "move did not reach 90 deg: $(cat out.txt)"
+expect_rc 0 "$RB" table move --bench bench.yaml --axis 1 --by -45 --rate 30 --accel 30
+expect_rc 0 "$RB" table rate --bench bench.yaml --axis 1 --rate 10 --accel 20 --for 3 --json
+grep -q '"moving":false' out.txt || fail "rate did not stop the table: $(cat out.txt)"
+# Outside the bench's limits: refused before anything moves (exit 2).
+expect_rc 2 "$RB" table move --bench bench.yaml --axis 1 --to 10 --rate 500 --accel 30
+grep -q "refused" err.txt || fail "limit message: $(cat err.txt)"
+expect_rc 2 "$RB" table move --bench bench.yaml --axis 2 --to 300 --rate 10 --accel 10
+expect_rc 2 "$RB" table move --bench bench.yaml --axis 4 --to 1
+expect_rc 0 "$RB" table stop --bench bench.yaml
+
+expect_rc 0 "$RB" level read --bench bench.yaml --json
+grep -q '"tilt_x_deg"' out.txt || fail "level: $(cat out.txt)"
+expect_rc 0 "$RB" level read --bench bench.yaml --count 3
+[ "$(wc -l < out.txt)" = 3 ] || fail "level --count 3: $(cat out.txt)"
+
+expect_rc 0 "$RB" imu stream --bench bench.yaml --seconds 5 --power-on --csv imu.csv --json
+grep -q '"checksum_errors":0' out.txt || fail "imu stream: $(cat out.txt)"
+grep -q '"samples":' out.txt || fail "imu stream: $(cat out.txt)"
+expect_rc 0 "$RB" log check --csv imu.csv
+expect_rc 0 "$RB" power status --bench bench.yaml --json
+grep -q '"power":"on"' out.txt || fail "power: $(cat out.txt)"
+expect_rc 0 "$RB" power off --bench bench.yaml
+expect_rc 3 "$RB" imu stream --bench bench.yaml --seconds 5
+grep -q "no valid IMU frame" err.txt || fail "a silent IMU: $(cat err.txt)"
+
+expect_rc 2 "$RB" table status --bench missing.yaml
+printf 'table:\n  protocol: modbus\n  link: {transport: tcp, port: 0}\n' > broken.yaml
+expect_rc 2 "$RB" table status --bench broken.yaml
+grep -q "broken.yaml:3:" err.txt || fail "bench file error without line: $(cat err.txt)"
+
+kill -TERM "$SIM"
+wait "$SIM"
+rc=$?
+[ "$rc" = 0 ] || fail "sim exit $rc after SIGTERM"
+[ ! -f bench.yaml ] || fail "the bench file outlived the lab"
+echo "sim and inspection commands: ok"

@@ -1,0 +1,349 @@
+// The simulated lab against the real drivers, through the bench file it
+// writes: every table front end (Modbus TCP, Modbus RTU on a pty, ASCII), the
+// IMU stream, the level and the power relay, and every injected fault. The
+// serial instruments serve on TCP, or on pseudo-terminals opened through the
+// real libserialport when RATEBENCH_SIM_LINK=pty (ctest preloads the test
+// shim for that run: tests/pty_shim).
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <thread>
+
+#include "ratebench/core/attitude.h"
+#include "ratebench/core/earth.h"
+#include "ratebench/core/units.h"
+#include "ratebench/drivers/bench_file.h"
+#include "ratebench/drivers_sim/sim_lab.h"
+
+namespace ratebench::sim {
+namespace {
+
+using ::testing::AnyOf;
+using ::testing::HasSubstr;
+
+LinkKind link_under_test() {
+  const char* v = std::getenv("RATEBENCH_SIM_LINK");
+  return v && std::string(v) == "pty" ? LinkKind::kPty : LinkKind::kTcp;
+}
+
+struct Lab {
+  std::unique_ptr<SimLab> lab;
+  drivers::BenchConfig bench;
+  std::unique_ptr<Clock> clock;
+  explicit Lab(SimLabOptions o = {}, BenchTable table = BenchTable::kModbusTcp) {
+    o.serial_link = link_under_test();
+    auto l = SimLab::start(o);
+    EXPECT_TRUE(l) << l.error().message;
+    lab = std::move(*l);
+    auto b = drivers::parse_bench(lab->bench_yaml(table), "sim-bench.yaml");
+    EXPECT_TRUE(b) << b.error().message;
+    bench = *b;
+    clock = drivers::make_clock(bench);
+  }
+  std::unique_ptr<drivers::RateTable> table() {
+    auto t = drivers::connect_table(bench);
+    EXPECT_TRUE(t) << t.error().message;
+    return t ? std::move(*t) : nullptr;
+  }
+  std::unique_ptr<drivers::Imu> imu() {
+    auto i = drivers::connect_imu(bench, *clock);
+    EXPECT_TRUE(i) << i.error().message;
+    return i ? std::move(*i) : nullptr;
+  }
+  std::unique_ptr<drivers::PowerSwitch> power() {
+    auto p = drivers::connect_power(bench);
+    EXPECT_TRUE(p) << p.error().message;
+    return p ? std::move(*p) : nullptr;
+  }
+  // Streams `seconds` of bench time; the first error ends it.
+  // Feeds the table's watchdog meanwhile when given one.
+  Result<std::vector<ImuSample>> stream(drivers::Imu& imu, double seconds, drivers::RateTable* table = nullptr) {
+    std::vector<ImuSample> out;
+    const double end = clock->now_s() + seconds;
+    while (clock->now_s() < end) {
+      Result<size_t> n = imu.poll(out, 1 << 20);
+      if (!n) return n.error();
+      if (table) (void)table->keep_alive();
+      clock->sleep_for_s(0.02);
+    }
+    return out;
+  }
+  // Waits on the bench clock, feeding the table's watchdog as the runner does.
+  void idle_until(double t_s, drivers::RateTable& t) {
+    while (clock->now_s() < t_s) (void)t.keep_alive(), clock->sleep_for_s(0.2);
+  }
+  // Waits for in-position; an IMU, when given, is read and discarded meanwhile
+  // (a stream nobody reads backs up, as a real one does).
+  bool settle(drivers::RateTable& t, int axis, double timeout_s = 60.0, drivers::Imu* imu = nullptr) {
+    const double end = clock->now_s() + timeout_s;
+    clock->sleep_for_s(0.05);
+    std::vector<ImuSample> discard;
+    while (clock->now_s() < end) {
+      if (imu) (void)imu->poll(discard, 1 << 20), discard.clear();
+      auto s = t.state(axis);
+      if (s && s->flags.in_position) return true;
+      (void)t.keep_alive();  // the bench file arms the table's watchdog
+      clock->sleep_for_s(0.05);
+    }
+    return false;
+  }
+};
+
+SimLabOptions perfect_imu() {
+  SimLabOptions o;
+  o.imu_model = ImuErrorModel::perfect();
+  o.speed = 20.0;
+  return o;
+}
+
+Eigen::Vector3d mean_gyro(const std::vector<ImuSample>& s) {
+  Eigen::Vector3d m = Eigen::Vector3d::Zero();
+  for (const ImuSample& x : s) m += x.omega_b_radps;
+  return m / static_cast<double>(s.size());
+}
+
+TEST(SimLab, TheBenchFileItWritesParsesAndNamesEveryInstrument) {
+  Lab l;
+  EXPECT_TRUE(l.bench.simulated);
+  EXPECT_DOUBLE_EQ(l.bench.clock_speed, 50.0);
+  ASSERT_TRUE(l.bench.table && l.bench.imu && l.bench.level && l.bench.power);
+  EXPECT_EQ(l.bench.table->limits.size(), 2u);
+  EXPECT_NEAR(l.bench.latitude_deg, 47.92, 1e-9);
+  // This process's clock agrees with the lab's: one bench time.
+  EXPECT_NEAR(l.clock->now_s(), l.lab->clock().now_s(), 0.05);
+}
+
+TEST(SimLab, EveryTableFrontEndDrivesTheSameTable) {
+  Lab l(perfect_imu());
+  for (BenchTable front : {BenchTable::kModbusTcp, BenchTable::kModbusRtu, BenchTable::kAscii}) {
+    auto b = drivers::parse_bench(l.lab->bench_yaml(front), "sim-bench.yaml");
+    ASSERT_TRUE(b) << b.error().message;
+    auto t = drivers::connect_table(*b);
+    ASSERT_TRUE(t) << t.error().message;
+    auto id = (*t)->identify();
+    ASSERT_TRUE(id) << id.error().message;
+    EXPECT_EQ(id->model, "RB-SIM-1291");
+    const double target = front == BenchTable::kModbusTcp ? 30.0 : front == BenchTable::kModbusRtu ? -45.0 : 90.0;
+    ASSERT_TRUE((*t)->move_absolute(0, target, 50.0, 50.0));
+    ASSERT_TRUE(l.settle(**t, 0));
+    EXPECT_NEAR(l.lab->table().state(0).position_deg, target, 1e-4);
+  }
+}
+
+TEST(SimLab, TheImuStreamsWhilePoweredAndReadsTheEarthRateOfItsAttitude) {
+  Lab l(perfect_imu());
+  auto power = l.power();
+  auto imu = l.imu();
+  auto table = l.table();
+  ASSERT_TRUE(power && imu && table);
+  ASSERT_TRUE(power->set(true));
+  imu->restart();
+  for (double heading : {0.0, 90.0}) {
+    ASSERT_TRUE(table->move_absolute(0, heading, 60.0, 60.0));
+    ASSERT_TRUE(l.settle(*table, 0, 60.0, imu.get()));
+    imu->restart();                                 // what came during the move is not this record
+    ASSERT_TRUE(l.stream(*imu, 1.0, table.get()));  // nor what was already on its way
+    auto s = l.stream(*imu, 4.0, table.get());
+    ASSERT_TRUE(s) << s.error().message;
+    ASSERT_GT(s->size(), 1000u);
+    // Frames at the device's rate, stamped on the bench clock.
+    const double span = s->back().t_s - s->front().t_s;
+    EXPECT_NEAR(static_cast<double>(s->size() - 1) / span, 400.0, 1e-6);
+    EXPECT_NEAR(s->back().t_s, l.clock->now_s(), 1.0);
+    // A perfect IMU reads C_b_n times the earth's rate: physics and the
+    // protocol end to end (float32 frames: 1e-7 relative).
+    const Eigen::Vector3d truth =
+        l.lab->C_n_b({heading, 0.0}).transpose() * earth::earth_rate_n_radps(units::deg_to_rad(47.92));
+    EXPECT_LT((mean_gyro(*s) - truth).norm(), 1e-9) << "heading " << heading;
+    EXPECT_NEAR(s->back().f_b_mps2.z(), -earth::normal_gravity_mps2(units::deg_to_rad(47.92), 250.0), 1e-3);
+  }
+  EXPECT_EQ(imu->health().checksum_errors, 0u);
+  EXPECT_EQ(imu->health().counter_gaps, 0u);
+}
+
+TEST(SimLab, EachPowerUpDrawsANewTurnOnBiasAndSilenceWhileOffIsAFault) {
+  SimLabOptions o;
+  o.speed = 50.0;
+  Lab l(o);
+  auto power = l.power();
+  auto imu = l.imu();
+  ASSERT_TRUE(power && imu);
+  std::vector<Eigen::Vector3d> truths;
+  for (int trial = 0; trial < 2; ++trial) {
+    ASSERT_TRUE(power->set(true));
+    EXPECT_TRUE(*power->get());
+    imu->restart();
+    auto s = l.stream(*imu, 20.0);
+    ASSERT_TRUE(s) << s.error().message;
+    truths.push_back(l.lab->gyro_turn_on_bias());
+    const Eigen::Vector3d earth_b =
+        l.lab->C_n_b({0.0, 0.0}).transpose() * earth::earth_rate_n_radps(units::deg_to_rad(47.92));
+    // 0.05 deg/sqrt(h) over 20 s is 0.7 deg/h per axis; the in-run drift adds 0.5.
+    const Eigen::Vector3d err = mean_gyro(*s) - earth_b - truths.back();
+    EXPECT_LT(units::radps_to_degph(err.cwiseAbs().maxCoeff()), 5.0);
+    ASSERT_TRUE(power->set(false));
+    auto off = l.stream(*imu, 5.0);  // stale after 2 s without a frame
+    ASSERT_FALSE(off);
+    EXPECT_THAT(off.error().message, HasSubstr("no valid IMU frame"));
+  }
+  EXPECT_GT((truths[0] - truths[1]).norm(), 0.0);
+  EXPECT_EQ(l.lab->stats().power_cycles, 2u);
+}
+
+TEST(SimLab, InjectedCrcErrorsAndDroppedFramesAreCountedExactly) {
+  SimLabOptions o = perfect_imu();
+  o.faults = *parse_faults("imu.drop=0.02,imu.crc=0.01,imu.garbage=0.02");
+  Lab l(o);
+  ASSERT_TRUE(l.power()->set(true));
+  auto imu = l.imu();
+  imu->restart();
+  auto s = l.stream(*imu, 30.0);
+  ASSERT_TRUE(s) << s.error().message;
+  const drivers::ImuHealth h = imu->health();
+  EXPECT_GT(h.checksum_errors, 10u);
+  EXPECT_GT(h.bytes_discarded, 0u);
+  EXPECT_GT(h.resyncs, 0u);
+  // Every frame lost, dropped or corrupted, is a counter gap; none is
+  // decoded from garbage, and time stamps keep their slots across gaps.
+  EXPECT_GE(h.counter_gaps, h.checksum_errors);
+  for (size_t i = 1; i < s->size(); ++i) ASSERT_GT((*s)[i].t_s, (*s)[i - 1].t_s);
+  const Eigen::Vector3d truth =
+      l.lab->C_n_b({0.0, 0.0}).transpose() * earth::earth_rate_n_radps(units::deg_to_rad(47.92));
+  EXPECT_LT((mean_gyro(*s) - truth).norm(), 1e-9);
+  EXPECT_GT(l.lab->stats().imu_frames_dropped, 0u);
+}
+
+TEST(SimLab, AnImuThatDisconnectsIsAFault) {
+  SimLabOptions o = perfect_imu();
+  o.faults = *parse_faults("imu.disconnect@4s");
+  Lab l(o);
+  ASSERT_TRUE(l.power()->set(true));
+  auto imu = l.imu();
+  imu->restart();
+  auto s = l.stream(*imu, 20.0);
+  ASSERT_FALSE(s);
+  EXPECT_THAT(s.error().message, AnyOf(HasSubstr("closed the connection"), HasSubstr("no valid IMU frame")));
+  EXPECT_EQ(s.error().exit_code(), 3);
+}
+
+class LevelProtocols : public ::testing::TestWithParam<bool> {};
+
+TEST_P(LevelProtocols, TheLevelReadsThePlateTiltAndItsFaultsAreReported) {
+  {
+    const bool bei = GetParam();
+    SimLabOptions o = perfect_imu();
+    o.level_bei = bei;
+    o.faults = *parse_faults("level.garbage=1@6s+4s,level.disconnect@12s");
+    Lab l(o);
+    auto level = drivers::connect_level(l.bench, *l.clock);
+    ASSERT_TRUE(level) << level.error().message;
+    auto s = (*level)->read();
+    ASSERT_TRUE(s) << s.error().message << " bei " << bei;
+    // Base tilt plus the level's bias, within its noise (and BEI's 0.001 deg).
+    EXPECT_NEAR(s->tilt_x_deg, 0.012 + 0.002, 0.004);
+    EXPECT_NEAR(s->tilt_y_deg, -0.008 - 0.003, 0.004);
+    l.clock->sleep_until_ns(7'000'000'000);
+    if (bei) {  // a stream's malformed lines are dropped and counted
+      l.clock->sleep_until_ns(9'000'000'000);
+      (void)(*level)->read();
+      EXPECT_GT(static_cast<drivers::BeiLevel&>(**level).health().bad_lines, 5u);
+    } else {  // a malformed answer is a fault
+      auto garbled = (*level)->read();
+      ASSERT_FALSE(garbled);
+      EXPECT_EQ(garbled.error().exit_code(), 3);
+    }
+    l.clock->sleep_until_ns(13'000'000'000);
+    (void)(*level)->read();  // a stream may still hold lines sent before the cable was pulled
+    auto gone = (*level)->read();
+    ASSERT_FALSE(gone);
+    EXPECT_EQ(gone.error().exit_code(), 3);
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Sim, LevelProtocols, ::testing::Bool(),
+                         [](const ::testing::TestParamInfo<bool>& i) { return i.param ? "bei" : "nivel"; });
+
+TEST(SimLab, ModbusTimeoutsAreReportedWithTheRegisterAndTheTableRecovers) {
+  // Protocol timeouts are wall time (500 ms, two retries): at 2x the window
+  // of lost replies outlasts them.
+  SimLabOptions o = perfect_imu();
+  o.speed = 2.0;
+  o.faults = *parse_faults("modbus.timeout@3s+7s,modbus.exception=2@12s,modbus.drop@13s");
+  Lab l(o);
+  auto t = l.table();
+  ASSERT_TRUE(t && t->state(0));
+  l.clock->sleep_until_ns(3'500'000'000);
+  auto lost = t->state(0);
+  ASSERT_FALSE(lost);
+  EXPECT_THAT(lost.error().message, HasSubstr("register"));
+  EXPECT_THAT(lost.error().message, HasSubstr("attempts"));
+  EXPECT_LT(l.clock->now_s(), 10.0);
+  l.clock->sleep_until_ns(11'000'000'000);
+  EXPECT_TRUE(t->state(0));  // the window has passed
+  l.clock->sleep_until_ns(12'200'000'000);
+  auto exc = t->state(0);
+  ASSERT_FALSE(exc);
+  EXPECT_THAT(exc.error().message, HasSubstr("exception 2"));
+  EXPECT_THAT(exc.error().message, HasSubstr("axis 0 position (register 0)"));
+  l.clock->sleep_until_ns(13'500'000'000);
+  auto after_drop = t->state(0);  // reconnects by itself
+  EXPECT_TRUE(after_drop) << after_drop.error().message;
+}
+
+TEST(SimLab, AnOpenInterlockAndATableFaultStopTheTable) {
+  SimLabOptions o = perfect_imu();
+  o.faults = *parse_faults("interlock@4s+6s,table.fault=12@16s");
+  Lab l(o);
+  auto t = l.table();
+  ASSERT_TRUE(t->constant_rate(0, 20.0, 20.0));
+  l.idle_until(5.0, *t);
+  auto s = l.lab->table().state(0);
+  EXPECT_TRUE(s.flags.interlock_open);
+  l.idle_until(l.clock->now_s() + 3.0, *t);
+  EXPECT_EQ(l.lab->table().state(0).rate_degps, 0.0);
+  auto seen = t->state(0);
+  ASSERT_TRUE(seen);
+  EXPECT_TRUE(seen->flags.interlock_open);
+  // Refused while open: the axis stays at rest.
+  ASSERT_TRUE(t->constant_rate(0, 10.0, 10.0));
+  l.idle_until(l.clock->now_s() + 1.0, *t);
+  EXPECT_EQ(l.lab->table().state(0).rate_degps, 0.0);
+  l.idle_until(11.0, *t);
+  ASSERT_TRUE(t->constant_rate(0, 10.0, 10.0));
+  l.idle_until(l.clock->now_s() + 2.0, *t);
+  EXPECT_NEAR(l.lab->table().state(0).rate_degps, 10.0, 1e-6);
+  l.idle_until(17.0, *t);
+  l.idle_until(l.clock->now_s() + 2.0, *t);
+  auto fault = t->state(0);
+  ASSERT_TRUE(fault);
+  EXPECT_TRUE(fault->flags.fault);
+  EXPECT_EQ(l.lab->table().state(0).rate_degps, 0.0);
+}
+
+TEST(SimLab, ARelayModuleThatStopsAnsweringIsAFault) {
+  SimLabOptions o = perfect_imu();
+  o.faults = *parse_faults("power.disconnect@3s");
+  Lab l(o);
+  auto p = l.power();
+  ASSERT_TRUE(p->set(true));
+  EXPECT_TRUE(l.lab->power());
+  l.clock->sleep_until_ns(4'000'000'000);
+  Status s = p->set(false);
+  ASSERT_FALSE(s);
+  EXPECT_THAT(s.error().message, HasSubstr("power coil 0"));
+  EXPECT_TRUE(l.lab->power());
+}
+
+TEST(SimLab, BadFaultSpecsAreRejectedWithTheItem) {
+  auto r = parse_faults("imu.crc=0.01,imu.teleport@3s");
+  ASSERT_FALSE(r);
+  EXPECT_THAT(r.error().message, HasSubstr("item 2 \"imu.teleport@3s\": unknown fault"));
+  EXPECT_THAT(parse_faults("imu.crc=2").error().message, HasSubstr("probability"));
+  EXPECT_THAT(parse_faults("interlock@3 parsecs").error().message, HasSubstr("unit"));
+  EXPECT_EQ(parse_faults("interlock@x").error().exit_code(), 2);
+}
+
+}  // namespace
+}  // namespace ratebench::sim
