@@ -336,6 +336,35 @@ TEST(SimLab, ARelayModuleThatStopsAnsweringIsAFault) {
   EXPECT_TRUE(l.lab->power());
 }
 
+TEST(SimLab, StimFramesCarryTheSameTruthAndTheSeedReproducesTheTurnOnBias) {
+  SimLabOptions o = perfect_imu();
+  o.imu_format = drivers::ImuFormat::kStim;
+  Lab l(o);
+  EXPECT_EQ(l.bench.imu->config.format, drivers::ImuFormat::kStim);
+  ASSERT_TRUE(l.power()->set(true));
+  auto imu = l.imu();
+  imu->restart();
+  auto s = l.stream(*imu, 4.0);
+  ASSERT_TRUE(s) << s.error().message;
+  ASSERT_GT(s->size(), 1000u);
+  const Eigen::Vector3d truth =
+      l.lab->C_n_b({0.0, 0.0}).transpose() * earth::earth_rate_n_radps(units::deg_to_rad(47.92));
+  // 24-bit words of 2^-14 deg/s: the mean is good to well under one LSB.
+  EXPECT_LT((mean_gyro(*s) - truth).cwiseAbs().maxCoeff(), 1e-6);
+  // Two labs with one seed draw the same turn-on biases; another seed does not.
+  SimLabOptions a;
+  a.seed = 42;
+  auto l1 = SimLab::start(a), l2 = SimLab::start(a);
+  a.seed = 43;
+  auto l3 = SimLab::start(a);
+  ASSERT_TRUE(l1 && l2 && l3);
+  for (auto* lab : {&*l1, &*l2, &*l3}) (*lab)->set_power(true);
+  (*l1)->clock().sleep_for_s(0.5);
+  EXPECT_EQ((*l1)->gyro_turn_on_bias(), (*l2)->gyro_turn_on_bias());
+  EXPECT_EQ((*l1)->accel_turn_on_bias(), (*l2)->accel_turn_on_bias());
+  EXPECT_NE((*l1)->gyro_turn_on_bias(), (*l3)->gyro_turn_on_bias());
+}
+
 TEST(SimLab, BadFaultSpecsAreRejectedWithTheItem) {
   auto r = parse_faults("imu.crc=0.01,imu.teleport@3s");
   ASSERT_FALSE(r);
