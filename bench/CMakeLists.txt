@@ -16,6 +16,7 @@ add_executable(ratebench_cli
   src/cmd_report.cc
   src/cmd_log.cc
   src/cmd_sim.cc
+  src/cmd_run.cc
   src/cmd_instruments.cc
   src/signals.cc
   ${CMAKE_CURRENT_BINARY_DIR}/version.cc)

@@ -1,16 +1,27 @@
 #!/usr/bin/env bash
-# The main job on its embedded default: installs what it needs, builds the
-# Release ratebench and runs what it can do today on the bundled simulated
-# logs: fine alignment (the paper's 15-state filter) and the paper's rotation
-# method. Quick start command 1; as ratebench grows (procedures, the
-# simulated lab), this keeps pointing at its main job.
+# The main job on its embedded default (quick start command 1): installs what
+# it needs, builds the Release ratebench and runs turn-on-repeatability — 10
+# times [power cycle, 60 s warm-up, 180 s static, a 90 deg turn, 180 s
+# static], the rotation method at each turn-on — on the simulated lab
+# embedded in the process, then writes the repeatability report.
+# Outputs in build/main-job/: the trial store and the HTML report.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install-deps.sh
 cmake --preset release >/dev/null
 cmake --build --preset release -j "$(nproc)"
 rb=build/release/bench/ratebench
+out=build/main-job
+rm -rf "$out" && mkdir -p "$out"
 "$rb" --version
-"$rb" log check --csv fixtures/logs/static-tactical.csv
-"$rb" analyze align --csv fixtures/logs/static-tactical.csv
-"$rb" analyze rotation --csv fixtures/logs/rotation-tactical.csv
+"$rb" validate procedures/library/turn-on-repeatability.yaml --bench fixtures/benches/two-axis-lab.yaml
+# Exit status 1 would mean a limit failed (a FAIL measurement): the job
+# still wrote its store and report, so say so and pass the status on.
+set +e
+"$rb" run procedures/library/turn-on-repeatability.yaml --sim --imu SIM-0001 --db "$out/bench.sqlite" --yes \
+  --report "$out/turn-on-repeatability.html"
+rc=$?
+set -e
+"$rb" report repeatability --db "$out/bench.sqlite" --imu SIM-0001 --format md -o "$out/turn-on-repeatability.md"
+echo "main job: store $out/bench.sqlite, report $out/turn-on-repeatability.html (exit $rc)"
+exit $rc

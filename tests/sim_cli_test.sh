@@ -52,7 +52,7 @@ expect_rc 0 "$RB" power status --bench bench.yaml --json
 grep -q '"power":"on"' out.txt || fail "power: $(cat out.txt)"
 expect_rc 0 "$RB" power off --bench bench.yaml
 expect_rc 3 "$RB" imu stream --bench bench.yaml --seconds 5
-grep -q "no valid IMU frame" err.txt || fail "a silent IMU: $(cat err.txt)"
+grep -Eq "no valid IMU frame|no IMU samples" err.txt || fail "a silent IMU: $(cat err.txt)"
 
 expect_rc 2 "$RB" table status --bench missing.yaml
 printf 'table:\n  protocol: modbus\n  link: {transport: tcp, port: 0}\n' > broken.yaml

@@ -184,7 +184,7 @@ TEST(SimLab, EachPowerUpDrawsANewTurnOnBiasAndSilenceWhileOffIsAFault) {
     const Eigen::Vector3d err = mean_gyro(*s) - earth_b - truths.back();
     EXPECT_LT(units::radps_to_degph(err.cwiseAbs().maxCoeff()), 5.0);
     ASSERT_TRUE(power->set(false));
-    auto off = l.stream(*imu, 5.0);  // stale after 2 s without a frame
+    auto off = l.stream(*imu, 30.0);  // stale after 2 s (and a quarter second of wall time) without a frame
     ASSERT_FALSE(off);
     EXPECT_THAT(off.error().message, HasSubstr("no valid IMU frame"));
   }

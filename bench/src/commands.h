@@ -20,6 +20,7 @@ void add_db_command(CLI::App& app, Action& action);
 void add_report_command(CLI::App& app, Action& action);
 void add_sim_command(CLI::App& app, Action& action);
 void add_instrument_commands(CLI::App& app, Action& action);
+void add_run_commands(CLI::App& app, Action& action);
 
 // Prints an error the way every command does and returns its exit code.
 int report(const Error& error);

@@ -28,6 +28,7 @@ int main(int argc, char** argv) {
   add_report_command(app, action);
   add_sim_command(app, action);
   add_instrument_commands(app, action);
+  add_run_commands(app, action);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -35,6 +35,7 @@ const std::vector<UnitFactor>& units_of(Dimension d) {
       {"ug", ug_to_mps2(1.0)}, {"mg", ug_to_mps2(1e3)}, {"g", kStandardGravity_mps2}, {"m/s^2", 1.0}};
   static const std::vector<UnitFactor> ratio{{"ppm", 1e-6}, {"%", 1e-2}, {"", 1.0}};
   static const std::vector<UnitFactor> temperature{{"degC", 1.0}, {"C", 1.0}};
+  static const std::vector<UnitFactor> random_walk{{"deg/sqrt(h)", 1.0}};
   static const std::vector<UnitFactor> count{{"", 1.0}};
   switch (d) {
     case Dimension::kAngle:
@@ -53,6 +54,8 @@ const std::vector<UnitFactor>& units_of(Dimension d) {
       return ratio;
     case Dimension::kTemperature:
       return temperature;
+    case Dimension::kRandomWalk:
+      return random_walk;
     case Dimension::kCount:
       return count;
   }
@@ -85,6 +88,8 @@ const char* dimension_name(Dimension d) {
       return "a ratio";
     case Dimension::kTemperature:
       return "a temperature";
+    case Dimension::kRandomWalk:
+      return "an angle random walk";
     case Dimension::kCount:
       return "a number";
   }

@@ -68,6 +68,10 @@ Result<std::unique_ptr<ModbusRateTable>> ModbusRateTable::connect(const ModbusTa
   }
   const auto wd = static_cast<uint16_t>(c.watchdog_timeout_ms);
   if (Status s = t->write(kWatchdogTimeout, 1, &wd); !s) return s.error();
+  // Continue the counter where the last client left it, so the first feed
+  // is a change the controller sees.
+  if (Status s = t->read(kWatchdog, 1, &t->watchdog_); !s) return s.error();
+  if (Status s = t->keep_alive(); !s) return s.error();
   return t;
 }
 

@@ -23,6 +23,7 @@ void StreamImu::restart() {
   seen_frame_ = false;
   last_counter_ = -1;
   restarted_s_ = clock_.now_s();
+  restarted_wall_ = std::chrono::steady_clock::now();
   link_->flush_input();
 }
 
@@ -38,8 +39,12 @@ Result<size_t> StreamImu::poll(std::vector<ImuSample>& out, size_t max) {
   const double now_s = clock_.now_s();
   const double dt_s = 1.0 / c_.rate_hz;
   if (decoded_.empty()) {
+    // Silent for stale_s of bench time, and for a quarter second of wall
+    // time: at a high simulated speed a busy machine must not look like a
+    // dead IMU.
     const double silent_s = now_s - (seen_frame_ ? last_frame_clock_s_ : restarted_s_);
-    if (silent_s > c_.stale_s) {
+    const auto wall_silent = std::chrono::steady_clock::now() - (seen_frame_ ? last_frame_wall_ : restarted_wall_);
+    if (silent_s > c_.stale_s && wall_silent > std::chrono::milliseconds(250)) {
       char b[128];
       std::snprintf(b, sizeof b, ": no valid IMU frame for %.1f s", silent_s);
       return Error::fault(link_->name() + b);
@@ -73,6 +78,7 @@ Result<size_t> StreamImu::poll(std::vector<ImuSample>& out, size_t max) {
   decoded_.erase(decoded_.begin(), decoded_.begin() + static_cast<long>(take));
   seen_frame_ = true;
   last_frame_clock_s_ = now_s;
+  last_frame_wall_ = std::chrono::steady_clock::now();
   return take;
 }
 

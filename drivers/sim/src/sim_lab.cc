@@ -40,6 +40,7 @@ SimLab::SimLab(const SimLabOptions& o)
       imu_link_(o.serial_link),
       level_link_(o.serial_link),
       imu_errors_(o.imu_model, 1.0 / o.imu_rate_hz, o.seed) {
+  table_.set_watchdog_speed(o.speed);
   lat_rad_ = deg_to_rad(o.latitude_deg);
   g_mps2_ = earth::normal_gravity_mps2(lat_rad_, o.height_m);
   C_n_base_ =
@@ -129,6 +130,7 @@ void SimLab::imu_loop() {
   double on_at = 0.0, next_t = 0.0;
   uint32_t counter = 0;
   std::vector<uint8_t> out;
+  bool carried = false;  // a_deg holds the last sample's end angle
   const auto at = [&](double t, std::vector<double>& deg, double cur_t) {
     const double w = cur_t > prev_t ? std::clamp((t - prev_t) / (cur_t - prev_t), 0.0, 1.0) : 1.0;
     for (size_t k = 0; k < deg.size(); ++k) deg[k] = prev_deg[k] + w * (cur_deg[k] - prev_deg[k]);
@@ -143,6 +145,7 @@ void SimLab::imu_loop() {
       on_at = cur_t;
       next_t = cur_t + o_.imu_boot_s;
       counter = 0;
+      carried = false;
     }
     was_on = on;
     out.clear();
@@ -151,7 +154,9 @@ void SimLab::imu_loop() {
     imu_link_.set_disconnected(silent);
     while (on && next_t + dt <= cur_t) {
       next_t += dt;
-      at(next_t - dt, a_deg, cur_t);
+      // Each sample starts where the last one ended (a_deg), so the angle
+      // increments add up exactly to the table's motion across batches.
+      if (!carried) at(next_t - dt, a_deg, cur_t), carried = true;
       at(next_t, b_deg, cur_t);
       const Eigen::Matrix3d C0 = C_n_b(a_deg), C1 = C_n_b(b_deg);
       ImuSample s;
@@ -160,6 +165,7 @@ void SimLab::imu_loop() {
         s.omega_b_radps = imu_errors_.gyro(true_omega_b_radps(C0, C1, dt, lat_rad_));
         s.f_b_mps2 = imu_errors_.accel(-(C1.transpose() * g_n));
       }
+      a_deg = b_deg;
       s.temp_c = 25.0 + 8.0 * (1.0 - std::exp(-(next_t - on_at) / 600.0));
       s.counter = counter++;
       if (fault_active(FaultKind::kImuDrop, next_t, &value) && u01(rng) < value) {
@@ -183,7 +189,7 @@ void SimLab::imu_loop() {
       }
       ++frames_sent_;
     }
-    if (!on) next_t = cur_t;
+    if (!on) next_t = cur_t, carried = false;
     if (!out.empty() && !silent) imu_link_.write(out.data(), out.size());
     prev_deg = cur_deg;
     prev_t = cur_t;

@@ -40,7 +40,8 @@ void TableKinematics::advance() {
     const int64_t dt_ns = std::min<int64_t>(now - last_ns_, 1'000'000);
     last_ns_ += dt_ns;
     for (auto& a : axes_) step(a, static_cast<double>(dt_ns) * 1e-9);
-    if (watchdog_timeout_ms_ > 0 && last_ns_ - watchdog_fed_ns_ > int64_t{watchdog_timeout_ms_} * 1'000'000) {
+    if (watchdog_timeout_ms_ > 0 &&
+        static_cast<double>(last_ns_ - watchdog_fed_ns_) > watchdog_timeout_ms_ * 1e6 * watchdog_speed_) {
       for (auto& a : axes_) {
         if (a.mode != AxisMode::kIdle) a.mode = AxisMode::kIdle, a.stopping = true;  // the host went quiet: stop
       }

@@ -21,6 +21,7 @@ enum class Dimension {
   kAccelBias,    // m/s^2; written ug, mg, g, m/s^2
   kRatio,        // 1; written ppm, %, or bare
   kTemperature,  // degC
+  kRandomWalk,   // deg/sqrt(h): an angle random walk
   kCount,        // a bare number
 };
 

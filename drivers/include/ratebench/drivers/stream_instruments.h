@@ -6,6 +6,7 @@
 // anchor on the bench clock, counting missing frames by the counter, and
 // re-anchors after a silence (a power cycle).
 
+#include <chrono>
 #include <memory>
 #include <string>
 
@@ -51,6 +52,7 @@ class StreamImu final : public Imu {
   double last_frame_clock_s_ = 0.0;
   bool seen_frame_ = false;
   double restarted_s_ = 0.0;
+  std::chrono::steady_clock::time_point last_frame_wall_, restarted_wall_;
 };
 
 struct LevelConfig {

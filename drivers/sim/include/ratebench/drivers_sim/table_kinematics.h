@@ -32,6 +32,10 @@ class TableKinematics {
 
   void feed_watchdog();
   void set_watchdog_timeout_ms(int ms);
+  // The watchdog guards against a host that hangs, which takes wall time:
+  // at `speed` times the wall clock its timeout is that many times longer in
+  // bench time (1 for a real-time table).
+  void set_watchdog_speed(double speed) { watchdog_speed_ = speed; }
   void set_interlock_open(bool open);
   void set_fault(uint16_t code);
 
@@ -59,6 +63,7 @@ class TableKinematics {
   int64_t last_ns_;
   int64_t watchdog_fed_ns_;
   int watchdog_timeout_ms_ = 0;
+  double watchdog_speed_ = 1.0;
   bool interlock_open_ = false;
 };
 

@@ -1,0 +1,219 @@
+// `ratebench validate` and `ratebench run`: a procedure checked against a
+// bench (dry-run plan, duration, every motion within the limits), then run
+// on it — a bench file's instruments, or the simulated lab embedded in this
+// process (--sim). run validates first and moves nothing if that fails.
+
+#include <unistd.h>
+#include <nlohmann/json.hpp>
+
+#include <cstdio>
+#include <iostream>
+#include <map>
+
+#include "commands.h"
+#include "ratebench/db/store.h"
+#include "ratebench/drivers/bench_file.h"
+#include "ratebench/drivers_sim/sim_lab.h"
+#include "ratebench/procedures/procedure.h"
+#include "ratebench/procedures/runner.h"
+#include "signals.h"
+
+namespace ratebench::cli {
+
+namespace {
+
+using nlohmann::json;
+
+struct RunArgs {
+  std::string procedure, bench, db = "ratebench.sqlite", imu, report, operator_name;
+  std::vector<std::string> set;
+  bool sim = false, yes = false, json = false;
+  double speed = 200.0;
+  uint64_t seed = 1;
+};
+
+Result<std::map<std::string, std::string>> overrides(const std::vector<std::string>& set) {
+  std::map<std::string, std::string> m;
+  for (const std::string& kv : set) {
+    const size_t eq = kv.find('=');
+    if (eq == std::string::npos || eq == 0) return Error::bad_input("--set " + kv + ": write NAME=VALUE");
+    m[kv.substr(0, eq)] = kv.substr(eq + 1);
+  }
+  return m;
+}
+
+procedures::BenchCapabilities capabilities(const drivers::BenchConfig& b) {
+  procedures::BenchCapabilities c;
+  if (b.table) c.limits = b.table->limits;
+  c.has_level = b.level.has_value();
+  c.has_imu = b.imu.has_value();
+  c.has_power = b.power.has_value();
+  return c;
+}
+
+std::string hms(double s) {
+  char b[32];
+  const int t = static_cast<int>(s + 0.5);
+  std::snprintf(b, sizeof b, "%d:%02d:%02d", t / 3600, t / 60 % 60, t % 60);
+  return b;
+}
+
+int run_validate(const RunArgs& a) {
+  RB_TRY_EXIT(set, overrides(a.set));
+  RB_TRY_EXIT(proc, procedures::load_procedure(a.procedure, set));
+  RB_TRY_EXIT(bench, drivers::load_bench_file(a.bench));
+  RB_TRY_EXIT(plan, procedures::validate(proc, capabilities(bench)));
+  if (a.json) {
+    std::cout << json{{"procedure", proc.name}, {"version", proc.version},
+                      {"valid", true},          {"duration_s", plan.duration_s},
+                      {"trials", plan.trials},  {"prompts", plan.prompts},
+                      {"plan", plan.lines}}
+                     .dump()
+              << "\n";
+    return 0;
+  }
+  std::cout << proc.name << " (version " << proc.version << "): valid on " << a.bench << "\n";
+  for (const std::string& l : plan.lines) std::cout << l << "\n";
+  std::cout << "estimated duration " << hms(plan.duration_s) << " of bench time, " << plan.trials << " trial(s), "
+            << plan.prompts << " prompt(s)\n";
+  return 0;
+}
+
+int run_run(const RunArgs& a) {
+  if (a.sim == !a.bench.empty()) return report(Error::bad_input("give one of --bench FILE or --sim"));
+  RB_TRY_EXIT(set, overrides(a.set));
+  RB_TRY_EXIT(proc, procedures::load_procedure(a.procedure, set));
+  install_stop_signals();
+  std::unique_ptr<sim::SimLab> lab;
+  drivers::BenchConfig bench;
+  std::string bench_text;
+  if (a.sim) {
+    sim::SimLabOptions o;
+    o.speed = a.speed;
+    o.seed = a.seed;
+    RB_TRY_EXIT(l, sim::SimLab::start(o));
+    lab = std::move(l);
+    bench_text = lab->bench_yaml();
+    RB_TRY_EXIT(b, drivers::parse_bench(bench_text, "embedded simulated lab"));
+    bench = std::move(b);
+  } else {
+    RB_TRY_EXIT(b, drivers::load_bench_file(a.bench));
+    bench = std::move(b);
+    bench_text = "(" + a.bench + ")";
+  }
+  // Validation first: nothing moves when it fails.
+  RB_TRY_EXIT(plan, procedures::validate(proc, capabilities(bench)));
+  std::unique_ptr<Clock> clock = drivers::make_clock(bench);
+  std::unique_ptr<drivers::RateTable> table;
+  std::unique_ptr<drivers::Level> level;
+  std::unique_ptr<drivers::Imu> imu;
+  std::unique_ptr<drivers::PowerSwitch> power;
+  for (const std::string& role : proc.roles) {
+    if (role == "table") {
+      RB_TRY_EXIT(t, drivers::connect_table(bench));
+      table = std::move(t);
+    } else if (role == "level") {
+      RB_TRY_EXIT(l, drivers::connect_level(bench, *clock));
+      level = std::move(l);
+    } else if (role == "imu") {
+      RB_TRY_EXIT(i, drivers::connect_imu(bench, *clock));
+      imu = std::move(i);
+    } else if (role == "power") {
+      RB_TRY_EXIT(p, drivers::connect_power(bench));
+      power = std::move(p);
+    }
+  }
+  RB_TRY_EXIT(store, db::Store::open(a.db));
+  procedures::RunOptions o;
+  o.imu_serial = a.imu;
+  o.operator_name = a.operator_name.empty() ? (getenv("USER") ? getenv("USER") : "") : a.operator_name;
+  o.bench_name = bench.name;
+  o.bench_text = bench_text;
+  o.software_version = version();
+  o.lat_deg = bench.latitude_deg;
+  o.height_m = bench.height_m;
+  o.g_mps2 = bench.g_mps2;
+  o.yes = a.yes;
+  o.report_path = a.report;
+  o.stop_requested = [] { return stop_requested(); };
+  const bool tty = isatty(STDERR_FILENO) != 0;
+  if (!a.yes && isatty(STDIN_FILENO)) {
+    o.ask = [](const std::string& message, const std::string& image) {
+      std::cerr << "\n>>> " << message << (image.empty() ? "" : " (see " + image + ")")
+                << "\n>>> type y to go on, n to abort: " << std::flush;
+      std::string answer;
+      std::getline(std::cin, answer);
+      return !answer.empty() && (answer[0] == 'y' || answer[0] == 'Y');
+    };
+  }
+  o.on_line = [tty](const std::string& l) { std::cerr << (tty ? "\r\033[K" : "") << l << "\n"; };
+  if (tty) {
+    o.on_progress = [](const procedures::Progress& p) {
+      std::fprintf(
+          stderr, "\r\033[K%s | trial %d | %s left | table %.3f deg | IMU %llu frames, %llu crc, %llu gaps",
+          p.step.c_str(), p.trial, hms(p.left_s).c_str(), p.table_deg, static_cast<unsigned long long>(p.imu.frames),
+          static_cast<unsigned long long>(p.imu.checksum_errors), static_cast<unsigned long long>(p.imu.counter_gaps));
+      if (p.have_level) std::fprintf(stderr, " | level %+.4f %+.4f deg", p.level_x_deg, p.level_y_deg);
+      std::fflush(stderr);
+    };
+  }
+  std::cerr << proc.name << ": " << plan.lines.size() << " steps, about " << hms(plan.duration_s) << " of bench time";
+  if (a.sim) std::cerr << " (" << hms(plan.duration_s / a.speed) << " at " << a.speed << "x)";
+  std::cerr << "\n";
+  procedures::Instruments in{clock.get(), table.get(), level.get(), imu.get(), power.get()};
+  const procedures::RunResult r = procedures::run_procedure(proc, in, store, o);
+  if (lab) lab->stop();
+  const json summary{{"run_id", r.run_id}, {"outcome", r.outcome},    {"reason", r.reason}, {"trials", r.trials},
+                     {"passed", r.passed}, {"marginal", r.marginal},  {"failed", r.failed}, {"reports", r.reports},
+                     {"db", a.db},         {"exit_code", r.exit_code}};
+  if (a.json) {
+    std::cout << summary.dump() << "\n";
+  } else {
+    std::cout << proc.name << ": run " << r.run_id << " " << r.outcome << ", " << r.trials << " trial(s), " << r.passed
+              << " pass, " << r.marginal << " marginal, " << r.failed << " fail";
+    if (!r.reason.empty()) std::cout << " (" << r.reason << ")";
+    std::cout << "\n";
+    for (const std::string& f : r.reports) std::cout << "report: " << f << "\n";
+  }
+  return r.exit_code;
+}
+
+void add_procedure_options(CLI::App* cmd, RunArgs& a) {
+  cmd->add_option("procedure", a.procedure, "Procedure file (YAML; see procedures/library/)")->required();
+  cmd->add_option("--set", a.set,
+                  "Override a parameter: NAME=VALUE with its unit, e.g. --set trials=3 --set warmup=30s");
+  cmd->add_flag("--json", a.json, "Print one JSON object for programs");
+}
+
+}  // namespace
+
+void add_run_commands(CLI::App& app, Action& action) {
+  auto v = std::make_shared<RunArgs>();
+  CLI::App* validate = app.add_subcommand(
+      "validate",
+      "Check a procedure against a bench: types, units, roles, every motion within the limits; print the "
+      "dry-run plan and its duration. Errors read file:line:column (exit 2).");
+  add_procedure_options(validate, *v);
+  validate->add_option("--bench", v->bench, "Bench file (YAML)")->required();
+  validate->callback([&action, v] { action = [v] { return run_validate(*v); }; });
+
+  auto r = std::make_shared<RunArgs>();
+  CLI::App* run = app.add_subcommand(
+      "run",
+      "Run a procedure on a bench (--bench FILE) or on the embedded simulated lab (--sim), recording every run, "
+      "trial, step, stream and measurement in the store. Exit 0 pass, 1 a limit failed, 2 invalid, 3 fault or "
+      "abort. Ctrl-C stops the table and marks the run aborted.");
+  add_procedure_options(run, *r);
+  run->add_option("--bench", r->bench, "Bench file (YAML)");
+  run->add_flag("--sim", r->sim, "Run on the simulated lab embedded in this process");
+  run->add_option("--imu", r->imu, "Serial number of the IMU under test")->required();
+  run->add_option("--db", r->db, "The trial store (SQLite), created if missing");
+  run->add_flag("--yes", r->yes, "Answer confirmation prompts (unattended runs, CI); prompts needing an answer fail");
+  run->add_option("--report", r->report, "Where a report step writes its HTML report");
+  run->add_option("--operator", r->operator_name, "Operator name kept with the run");
+  run->add_option("--speed", r->speed, "--sim: simulated seconds per wall second")->check(CLI::Range(0.1, 1000.0));
+  run->add_option("--seed", r->seed, "--sim: seed of the simulated lab");
+  run->callback([&action, r] { action = [r] { return run_run(*r); }; });
+}
+
+}  // namespace ratebench::cli

@@ -1,0 +1,104 @@
+#pragma once
+// The procedure format (YAML; docs/procedures.md). A procedure names the
+// roles it needs (table, level, imu, power), declares typed parameters with
+// units, defaults and bounds, and lists steps. Units are written in the file
+// and converted once, here; `$name` in any value is a parameter (or a
+// for-each variable), substituted on load. Every error reads
+// file:line:column: message.
+
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "ratebench/config/quantity.h"
+#include "ratebench/core/result.h"
+#include "ratebench/drivers/instruments.h"
+
+namespace ratebench::procedures {
+
+enum class StepKind { kHome, kMove, kRate, kStop, kSettle, kRecord, kPower, kPrompt, kGroup, kEstimate, kReport };
+enum class PowerAction { kOn, kOff, kCycle };
+
+struct Band {  // [lo, hi] in the output's unit
+  double lo = 0.0, hi = 0.0;
+};
+
+struct Output {
+  std::string name;  // stored measurement name
+  std::string key;   // the method's result key
+  std::string unit;  // the key's unit, as stored
+  std::optional<Band> pass, marginal;
+  std::string where;
+};
+
+struct Step {
+  StepKind kind = StepKind::kSettle;
+  std::string where;  // file:line:column of the step
+  std::string text;   // one line for the plan and progress
+  // motion
+  int axis = 0;  // 0-based
+  std::optional<double> to_deg, by_deg;
+  double rate_degps = 0.0, accel_degps2 = 0.0;
+  // settle / record / rate
+  double time_s = 0.0;
+  bool until_in_position = false, until_level_stable = false;
+  double level_tolerance_deg = 0.001;
+  double timeout_s = 600.0;
+  std::string label;  // record: the CSV pos label of the segment
+  // power
+  PowerAction power = PowerAction::kOn;
+  double off_s = 0.0;
+  // prompt
+  std::string message, image;
+  bool needs_answer = false;  // a prompt --yes cannot answer
+  // group: repeat (the same body count times) or for-each (one body per value)
+  std::vector<std::vector<Step>> bodies;
+  int retry = 0;
+  // estimate
+  std::string method;
+  std::vector<Output> outputs;
+  std::string calibration_file;  // positions: also write the calibration here (YAML)
+  // report
+  std::string report_kind;
+};
+
+struct Parameter {
+  std::string name, type, description;
+  std::string value;  // as text, after defaults and overrides
+};
+
+struct Procedure {
+  std::string file, text;  // where it came from and its whole text (kept with the run)
+  std::string name, version, description;
+  std::vector<std::string> roles;
+  std::vector<Parameter> parameters;
+  std::vector<Step> steps;
+};
+
+// `overrides`: name -> value text (`--set name=value`), checked like defaults.
+Result<Procedure> load_procedure(const std::string& path, const std::map<std::string, std::string>& overrides = {});
+Result<Procedure> parse_procedure(const std::string& text, const std::string& file,
+                                  const std::map<std::string, std::string>& overrides = {});
+
+// What validation checks the motions against: the bench's table and which
+// instruments it has.
+struct BenchCapabilities {
+  std::vector<drivers::AxisLimits> limits;  // empty: no table
+  bool has_level = false, has_imu = false, has_power = false;
+  double imu_boot_s = 0.5;  // counted into the duration estimate
+};
+
+struct Plan {
+  std::vector<std::string> lines;  // the dry run, one per step, indented by group
+  double duration_s = 0.0;
+  int trials = 0;
+  int prompts = 0;
+};
+
+// Type-checks the whole procedure against the bench: every role present,
+// every motion within the limits (travel followed through relative moves),
+// estimates that have records. Moves nothing.
+Result<Plan> validate(const Procedure& p, const BenchCapabilities& bench);
+
+}  // namespace ratebench::procedures

@@ -1,0 +1,76 @@
+#pragma once
+// The runner: drives the instruments through their interfaces, on the
+// bench's clock, and records everything in the store as it goes. A trial is
+// one IMU turn-on (from power on to power off; the whole run when the
+// procedure has no power role); every IMU sample of a trial streams to the
+// store, with the table angle and, inside a record step, the record's label.
+// Estimates use the samples since the previous estimate, so nothing
+// accumulates over a campaign.
+//
+// Abort (a stop request, an instrument fault, a limit, an open interlock)
+// brings the table to a controlled stop, switches the power as the teardown
+// says (off), marks the run and the open trial aborted with the reason and
+// flushes what was recorded. Teardown has a timeout.
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "ratebench/core/clock.h"
+#include "ratebench/db/store.h"
+#include "ratebench/drivers/instruments.h"
+#include "ratebench/procedures/procedure.h"
+
+namespace ratebench::procedures {
+
+struct Instruments {
+  Clock* clock = nullptr;
+  drivers::RateTable* table = nullptr;
+  drivers::Level* level = nullptr;
+  drivers::Imu* imu = nullptr;
+  drivers::PowerSwitch* power = nullptr;
+};
+
+// What the terminal shows while a run goes on.
+struct Progress {
+  std::string step;  // the step's text
+  int step_index = 0, steps = 0;
+  int trial = 0, trials = 0;
+  double bench_s = 0.0, left_s = 0.0;
+  drivers::ImuHealth imu;
+  double table_deg = 0.0;
+  bool have_level = false;
+  double level_x_deg = 0.0, level_y_deg = 0.0;
+};
+
+struct RunOptions {
+  std::string imu_serial, imu_model;
+  std::string operator_name;
+  std::string bench_name, bench_text;
+  std::string software_version;
+  double lat_deg = 0.0;
+  double g_mps2 = 0.0;  // 0: normal gravity
+  double height_m = 0.0;
+  bool yes = false;  // answer prompts that need only a confirmation
+  std::function<bool()> stop_requested;
+  // Asks the operator; returns false to abort. Unset: prompts need --yes.
+  std::function<bool(const std::string& message, const std::string& image)> ask;
+  std::function<void(const Progress&)> on_progress;      // every half second of wall time or so
+  std::function<void(const std::string& line)> on_line;  // step starts, measurements, events
+  std::string report_path;                               // where a report step writes (HTML)
+  double teardown_timeout_s = 60.0;                      // bench seconds for the table to stop
+};
+
+struct RunResult {
+  int exit_code = 0;  // 0 pass, 1 a limit failed, 3 fault or abort
+  int64_t run_id = 0;
+  std::string outcome;  // complete, failed, aborted
+  std::string reason;
+  int trials = 0, passed = 0, marginal = 0, failed = 0;
+  std::vector<std::string> reports;  // files written
+};
+
+// The procedure must have passed validate() against the same bench.
+RunResult run_procedure(const Procedure& p, const Instruments& in, db::Store& store, const RunOptions& options);
+
+}  // namespace ratebench::procedures

@@ -1,0 +1,43 @@
+procedure: turn-on-repeatability
+version: 1
+description: >
+  N power cycles with a fixed off time and warm-up; each turn-on records a
+  static period, turns the table about the vertical and records again, and
+  estimates the gyro biases and the azimuth with the rotation method (the
+  paper's Section 4, with its Eq. 22 checks). Ends with the repeatability
+  report over the IMU's trials.
+roles: [table, imu, power]
+parameters:
+  trials: {type: count, default: 10, min: 2, max: 1000, description: turn-ons}
+  off_time: {type: time, default: 10 s, min: 0 s, max: 24 h, description: power off before each turn-on}
+  warmup: {type: time, default: 60 s, min: 0 s, max: 24 h}
+  static: {type: time, default: 180 s, min: 20 s, max: 24 h, description: each static record}
+  turn: {type: angle, default: 90 deg, min: 30 deg, max: 180 deg}
+steps:
+  - home: {axis: 1}
+  - repeat:
+      count: $trials
+      retry: 1
+      steps:
+        - power: {action: cycle, off: $off_time}
+        - settle: {time: $warmup}
+        - record: {duration: $static, label: before}
+        - move: {axis: 1, by: $turn, rate: 20 deg/s, accel: 20 deg/s^2}
+        - settle: {time: 2 s, until: in-position}
+        - record: {duration: $static, label: after}
+        - estimate:
+            method: rotation
+            outputs:
+              - {key: gyro_bias_x, pass: [-5 deg/h, 5 deg/h], marginal: [-8 deg/h, 8 deg/h]}
+              - {key: gyro_bias_y, pass: [-5 deg/h, 5 deg/h], marginal: [-8 deg/h, 8 deg/h]}
+              - {key: gyro_bias_z, pass: [-5 deg/h, 5 deg/h], marginal: [-8 deg/h, 8 deg/h]}
+              - {key: azimuth}
+              - {key: sigma_azimuth}
+              - {key: rotation}
+              - {key: check_rotation, pass: [0 deg, 5 deg], marginal: [0 deg, 10 deg]}
+              # Eq. 22 check 2 scatters about 3.5 times the azimuth's sigma:
+              # the paper's 5 deg passes, up to 20 deg is marginal.
+              - {key: check_azimuth, pass: [0 deg, 5 deg], marginal: [0 deg, 20 deg]}
+        - move: {axis: 1, to: 0 deg, rate: 20 deg/s, accel: 20 deg/s^2}
+  - power: {action: off}
+  - report: {kind: repeatability}

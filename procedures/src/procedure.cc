@@ -1,0 +1,640 @@
+#include "ratebench/procedures/procedure.h"
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+#include "ratebench/config/yaml_fields.h"
+
+namespace ratebench::procedures {
+
+using config::Dimension;
+using config::Fields;
+
+namespace {
+
+std::string fmt(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%g", v);
+  return b;
+}
+
+const std::set<std::string> kRoles{"table", "level", "imu", "power"};
+
+// Methods the estimate step knows, and the unit of each result key.
+struct MethodKey {
+  const char* method;
+  const char* key;
+  const char* unit;
+};
+const MethodKey kKeys[] = {
+    {"static", "gyro_x", "deg/h"},
+    {"static", "gyro_y", "deg/h"},
+    {"static", "gyro_z", "deg/h"},
+    {"static", "accel_x", "ug"},
+    {"static", "accel_y", "ug"},
+    {"static", "accel_z", "ug"},
+    {"static", "temp", "degC"},
+    {"leveling", "roll", "deg"},
+    {"leveling", "pitch", "deg"},
+    {"leveling", "level_x", "deg"},
+    {"leveling", "level_y", "deg"},
+    {"align", "roll", "deg"},
+    {"align", "pitch", "deg"},
+    {"align", "yaw", "deg"},
+    {"align", "sigma_yaw", "deg"},
+    {"align", "gyro_bias_x", "deg/h"},
+    {"align", "gyro_bias_y", "deg/h"},
+    {"align", "gyro_bias_z", "deg/h"},
+    {"rotation", "azimuth", "deg"},
+    {"rotation", "rotation", "deg"},
+    {"rotation", "gyro_bias_x", "deg/h"},
+    {"rotation", "gyro_bias_y", "deg/h"},
+    {"rotation", "gyro_bias_z", "deg/h"},
+    {"rotation", "sigma_azimuth", "deg"},
+    {"rotation", "check_rotation", "deg"},
+    {"rotation", "check_azimuth", "deg"},
+    {"positions", "accel_bias_x", "ug"},
+    {"positions", "accel_bias_y", "ug"},
+    {"positions", "accel_bias_z", "ug"},
+    {"positions", "accel_scale_x", "ppm"},
+    {"positions", "accel_scale_y", "ppm"},
+    {"positions", "accel_scale_z", "ppm"},
+    {"positions", "gyro_bias_x", "deg/h"},
+    {"positions", "gyro_bias_y", "deg/h"},
+    {"positions", "gyro_bias_z", "deg/h"},
+    {"positions", "gyro_scale_x", "ppm"},
+    {"positions", "gyro_scale_y", "ppm"},
+    {"positions", "gyro_scale_z", "ppm"},
+    {"rate", "scale_factor_z", "ppm"},
+    {"rate", "linearity_z", "ppm"},
+    {"rate", "bias_z", "deg/h"},
+    {"allan", "arw_x", "deg/sqrt(h)"},
+    {"allan", "arw_y", "deg/sqrt(h)"},
+    {"allan", "arw_z", "deg/sqrt(h)"},
+    {"allan", "bias_instability_x", "deg/h"},
+    {"allan", "bias_instability_y", "deg/h"},
+    {"allan", "bias_instability_z", "deg/h"},
+};
+
+Dimension dimension_of_unit(const std::string& unit) {
+  if (unit == "deg") return Dimension::kAngle;
+  if (unit == "deg/h") return Dimension::kGyroBias;
+  if (unit == "ug") return Dimension::kAccelBias;
+  if (unit == "ppm") return Dimension::kRatio;
+  if (unit == "degC") return Dimension::kTemperature;
+  if (unit == "deg/sqrt(h)") return Dimension::kRandomWalk;
+  return Dimension::kCount;
+}
+
+// Converts a parsed internal value back to the output's stored unit.
+double to_output_unit(double internal, const std::string& unit) {
+  if (unit == "deg/h") return internal * 180.0 / M_PI * 3600.0;  // from rad/s
+  if (unit == "ug") return internal / 9.80665 * 1e6;             // from m/s^2
+  if (unit == "ppm") return internal * 1e6;                      // from a ratio
+  return internal;
+}
+
+class Parser {
+ public:
+  Parser(std::string file, std::map<std::string, std::string> vars)
+      : f_(std::move(file), YAML::Node()), vars_(std::move(vars)) {}
+
+  std::string where(const YAML::Node& n) const { return f_.where(n); }
+  Error error(const YAML::Node& n, const std::string& m) const { return Error::bad_input(where(n) + ": " + m); }
+
+  // The scalar with every $name replaced.
+  Result<std::string> scalar(const YAML::Node& n) const {
+    if (!n.IsDefined() || !n.IsScalar()) return error(n, "expected a single value");
+    std::string s = n.Scalar(), out;
+    for (size_t i = 0; i < s.size();) {
+      if (s[i] != '$') {
+        out += s[i++];
+        continue;
+      }
+      size_t j = i + 1;
+      while (j < s.size() && (std::isalnum(static_cast<unsigned char>(s[j])) || s[j] == '_')) ++j;
+      const std::string name = s.substr(i + 1, j - i - 1);
+      const auto v = vars_.find(name);
+      if (name.empty() || v == vars_.end()) return error(n, "unknown parameter \"$" + name + "\"");
+      out += v->second;
+      i = j;
+    }
+    return out;
+  }
+  Result<double> qty(const YAML::Node& n, Dimension d) const {
+    RB_TRY(s, scalar(n));
+    Result<double> v = config::parse_quantity(s, d);
+    if (!v) return error(n, v.error().message);
+    return v;
+  }
+  Result<int> count(const YAML::Node& n) const {
+    RB_TRY(s, scalar(n));
+    Result<double> v = config::parse_quantity(s, Dimension::kCount);
+    if (!v || *v != std::floor(*v) || *v < 0 || *v > 1e6) return error(n, "\"" + s + "\" is not a whole number");
+    return static_cast<int>(*v);
+  }
+  Status keys(const YAML::Node& n, std::initializer_list<const char*> allowed) const {
+    return Fields(f_.file(), n).expect_map(allowed);
+  }
+  Result<std::vector<Step>> steps(const YAML::Node& list);
+  Result<Step> step(const YAML::Node& item);
+  Result<Step> group(const YAML::Node& body, const YAML::Node& at, bool for_each);
+  Result<std::vector<Output>> outputs(const std::string& method, const YAML::Node& list);
+
+  Fields f_;
+  std::map<std::string, std::string> vars_;
+};
+
+Result<std::vector<Step>> Parser::steps(const YAML::Node& list) {
+  if (!list.IsSequence() || list.size() == 0) return error(list, "\"steps\" must be a list of steps");
+  std::vector<Step> out;
+  for (const YAML::Node& item : list) {
+    RB_TRY(s, step(item));
+    out.push_back(std::move(s));
+  }
+  return out;
+}
+
+Result<std::vector<Output>> Parser::outputs(const std::string& method, const YAML::Node& list) {
+  std::vector<Output> out;
+  if (!list.IsDefined()) return out;
+  if (!list.IsSequence()) return error(list, "\"outputs\" must be a list");
+  for (const YAML::Node& n : list) {
+    RB_CHECK(keys(n, {"name", "key", "pass", "marginal"}));
+    Output o;
+    o.where = where(n);
+    RB_TRY(key, scalar(n["key"]));
+    o.key = key;
+    for (const MethodKey& k : kKeys) {
+      if (method == k.method && key == k.key) o.unit = k.unit;
+    }
+    if (o.unit.empty()) {
+      std::string list_of;
+      for (const MethodKey& k : kKeys) {
+        if (method == k.method) list_of += (list_of.empty() ? "" : ", ") + std::string(k.key);
+      }
+      return error(n["key"], "method " + method + " has no result \"" + key + "\" (it has: " + list_of + ")");
+    }
+    o.name = n["name"].IsDefined() ? n["name"].Scalar() : method + "." + key;
+    for (const char* band : {"pass", "marginal"}) {
+      const YAML::Node b = n[band];
+      if (!b.IsDefined()) continue;
+      if (!b.IsSequence() || b.size() != 2) return error(b, std::string("\"") + band + "\" must be [low, high]");
+      const Dimension d = dimension_of_unit(o.unit);
+      RB_TRY(lo, qty(b[0], d));
+      RB_TRY(hi, qty(b[1], d));
+      if (!(lo <= hi)) return error(b, std::string("\"") + band + "\": low above high");
+      Band v{to_output_unit(lo, o.unit), to_output_unit(hi, o.unit)};
+      (std::string(band) == "pass" ? o.pass : o.marginal) = v;
+    }
+    if (o.marginal && !o.pass) return error(n, "a marginal band needs a pass band");
+    if (o.marginal && o.pass && (o.marginal->lo > o.pass->lo || o.marginal->hi < o.pass->hi)) {
+      return error(n["marginal"], "the marginal band must contain the pass band");
+    }
+    out.push_back(o);
+  }
+  return out;
+}
+
+Result<Step> Parser::group(const YAML::Node& body, const YAML::Node& at, bool for_each) {
+  Step s;
+  s.kind = StepKind::kGroup;
+  s.where = where(at);
+  RB_CHECK(keys(body, for_each ? std::initializer_list<const char*>{"values", "as", "retry", "steps"}
+                               : std::initializer_list<const char*>{"count", "retry", "steps"}));
+  if (body["retry"].IsDefined()) {
+    RB_TRY(r, count(body["retry"]));
+    if (r > 10) return error(body["retry"], "retry at most 10 times");
+    s.retry = r;
+  }
+  if (!for_each) {
+    RB_TRY(n, count(body["count"]));
+    if (n < 1) return error(body["count"], "count must be at least 1");
+    RB_TRY(inner, steps(body["steps"]));
+    s.bodies.assign(static_cast<size_t>(n), inner);
+    s.text = "repeat " + std::to_string(n) + "x" + (s.retry ? " (retry " + std::to_string(s.retry) + ")" : "");
+    return s;
+  }
+  const YAML::Node values = body["values"];
+  if (!values.IsSequence() || values.size() == 0)
+    return error(values.IsDefined() ? values : body, "\"values\" must be a list");
+  RB_TRY(var, scalar(body["as"]));
+  for (const YAML::Node& v : values) {
+    RB_TRY(text, scalar(v));
+    const auto saved = vars_;
+    vars_[var] = text;
+    Result<std::vector<Step>> inner = steps(body["steps"]);
+    vars_ = saved;
+    if (!inner) return inner.error();
+    s.bodies.push_back(std::move(*inner));
+  }
+  s.text = "for each " + var + " in " + std::to_string(values.size()) + " values" +
+           (s.retry ? " (retry " + std::to_string(s.retry) + ")" : "");
+  return s;
+}
+
+Result<Step> Parser::step(const YAML::Node& item) {
+  if (!item.IsMap() || item.size() != 1)
+    return error(item,
+                 "a step is one key: home, move, rate, stop, settle, record, power, prompt, repeat, for-each, estimate "
+                 "or report");
+  const std::string kind = item.begin()->first.Scalar();
+  const YAML::Node b = item.begin()->second;
+  const YAML::Node at = item.begin()->first;
+  Step s;
+  s.where = where(at);
+  const auto axis = [&]() -> Status {
+    if (!b["axis"].IsDefined()) return Status::success();
+    RB_TRY(a, count(b["axis"]));
+    if (a < 1 || a > 3) return error(b["axis"], "axis counts from 1 to 3");
+    s.axis = a - 1;
+    return Status::success();
+  };
+  if (kind == "home") {
+    RB_CHECK(keys(b, {"axis", "timeout"}));
+    s.kind = StepKind::kHome;
+    RB_CHECK(axis());
+    if (b["timeout"].IsDefined()) {
+      RB_TRY(t, qty(b["timeout"], Dimension::kTime));
+      s.timeout_s = t;
+    }
+    s.text = "home axis " + std::to_string(s.axis + 1);
+  } else if (kind == "move") {
+    RB_CHECK(keys(b, {"axis", "to", "by", "rate", "accel", "timeout"}));
+    s.kind = StepKind::kMove;
+    RB_CHECK(axis());
+    if (b["to"].IsDefined() == b["by"].IsDefined()) return error(at, "a move needs one of \"to\" or \"by\"");
+    if (b["to"].IsDefined()) {
+      RB_TRY(v, qty(b["to"], Dimension::kAngle));
+      s.to_deg = v;
+    } else {
+      RB_TRY(v, qty(b["by"], Dimension::kAngle));
+      s.by_deg = v;
+    }
+    RB_TRY(rate, qty(b["rate"], Dimension::kRate));
+    RB_TRY(accel, qty(b["accel"], Dimension::kAccel));
+    if (rate <= 0 || accel <= 0) return error(at, "rate and accel of a move must be positive");
+    s.rate_degps = rate;
+    s.accel_degps2 = accel;
+    if (b["timeout"].IsDefined()) {
+      RB_TRY(t, qty(b["timeout"], Dimension::kTime));
+      s.timeout_s = t;
+    }
+    s.text = "move axis " + std::to_string(s.axis + 1) +
+             (s.to_deg ? " to " + fmt(*s.to_deg) : " by " + fmt(*s.by_deg)) + " deg at " + fmt(rate) + " deg/s";
+  } else if (kind == "rate") {
+    RB_CHECK(keys(b, {"axis", "rate", "accel"}));
+    s.kind = StepKind::kRate;
+    RB_CHECK(axis());
+    RB_TRY(rate, qty(b["rate"], Dimension::kRate));
+    RB_TRY(accel, qty(b["accel"], Dimension::kAccel));
+    if (accel <= 0) return error(b["accel"], "accel must be positive");
+    s.rate_degps = rate;
+    s.accel_degps2 = accel;
+    s.text = "turn axis " + std::to_string(s.axis + 1) + " at " + fmt(rate) + " deg/s";
+  } else if (kind == "stop") {
+    if (b.IsDefined() && !b.IsNull()) RB_CHECK(keys(b, {"axis"}));
+    s.kind = StepKind::kStop;
+    s.axis = -1;
+    if (b.IsMap() && b["axis"].IsDefined()) RB_CHECK(axis());
+    s.text = s.axis < 0 ? "stop every axis" : "stop axis " + std::to_string(s.axis + 1);
+  } else if (kind == "settle") {
+    RB_CHECK(keys(b, {"time", "until", "timeout", "tolerance"}));
+    s.kind = StepKind::kSettle;
+    if (b["time"].IsDefined()) {
+      RB_TRY(t, qty(b["time"], Dimension::kTime));
+      if (t < 0) return error(b["time"], "time must not be negative");
+      s.time_s = t;
+    }
+    if (b["until"].IsDefined()) {
+      RB_TRY(u, scalar(b["until"]));
+      if (u == "in-position") {
+        s.until_in_position = true;
+      } else if (u == "level-stable") {
+        s.until_level_stable = true;
+      } else {
+        return error(b["until"], "until must be in-position or level-stable");
+      }
+    }
+    if (b["tolerance"].IsDefined()) {
+      RB_TRY(t, qty(b["tolerance"], Dimension::kAngle));
+      s.level_tolerance_deg = t;
+    }
+    if (b["timeout"].IsDefined()) {
+      RB_TRY(t, qty(b["timeout"], Dimension::kTime));
+      s.timeout_s = t;
+    }
+    if (!b["time"].IsDefined() && !b["until"].IsDefined()) return error(at, "settle needs a time, an until, or both");
+    s.text = "settle" + (s.time_s > 0 ? " " + fmt(s.time_s) + " s" : "") +
+             (s.until_in_position    ? " until in position"
+              : s.until_level_stable ? " until the level is stable"
+                                     : "");
+  } else if (kind == "record") {
+    RB_CHECK(keys(b, {"duration", "label"}));
+    s.kind = StepKind::kRecord;
+    RB_TRY(d, qty(b["duration"], Dimension::kTime));
+    if (d <= 0) return error(b["duration"], "duration must be positive");
+    s.time_s = d;
+    if (b["label"].IsDefined()) {
+      RB_TRY(l, scalar(b["label"]));
+      s.label = l;
+    }
+    s.text = "record " + fmt(d) + " s" + (s.label.empty() ? "" : " as " + s.label);
+  } else if (kind == "power") {
+    RB_CHECK(keys(b, {"action", "off"}));
+    s.kind = StepKind::kPower;
+    RB_TRY(a, scalar(b["action"]));
+    if (a == "on") {
+      s.power = PowerAction::kOn;
+    } else if (a == "off") {
+      s.power = PowerAction::kOff;
+    } else if (a == "cycle") {
+      s.power = PowerAction::kCycle;
+      RB_TRY(off, qty(b["off"], Dimension::kTime));
+      if (off < 0) return error(b["off"], "off time must not be negative");
+      s.off_s = off;
+    } else {
+      return error(b["action"], "action must be on, off or cycle");
+    }
+    s.text = "power " + a + (s.power == PowerAction::kCycle ? " (off " + fmt(s.off_s) + " s)" : "");
+  } else if (kind == "prompt") {
+    RB_CHECK(keys(b, {"message", "image", "answer"}));
+    s.kind = StepKind::kPrompt;
+    RB_TRY(m, scalar(b["message"]));
+    s.message = m;
+    if (b["image"].IsDefined()) {
+      RB_TRY(i, scalar(b["image"]));
+      s.image = i;
+    }
+    if (b["answer"].IsDefined()) {
+      RB_TRY(a, scalar(b["answer"]));
+      if (a != "confirm" && a != "required") return error(b["answer"], "answer must be confirm or required");
+      s.needs_answer = a == "required";
+    }
+    s.text = "prompt: " + m;
+  } else if (kind == "repeat" || kind == "for-each") {
+    return group(b, at, kind == "for-each");
+  } else if (kind == "estimate") {
+    RB_CHECK(keys(b, {"method", "outputs", "calibration_file"}));
+    s.kind = StepKind::kEstimate;
+    RB_TRY(m, scalar(b["method"]));
+    bool known = false;
+    for (const MethodKey& k : kKeys) known = known || m == k.method;
+    if (!known)
+      return error(b["method"],
+                   "unknown method \"" + m + "\" (static, leveling, align, rotation, positions, rate, allan)");
+    s.method = m;
+    RB_TRY(o, outputs(m, b["outputs"]));
+    s.outputs = o;
+    if (b["calibration_file"].IsDefined()) {
+      RB_TRY(c, scalar(b["calibration_file"]));
+      s.calibration_file = c;
+    }
+    s.text = "estimate " + m + " (" + std::to_string(o.size()) + " outputs)";
+  } else if (kind == "report") {
+    RB_CHECK(keys(b, {"kind"}));
+    s.kind = StepKind::kReport;
+    RB_TRY(k, scalar(b["kind"]));
+    if (k != "repeatability") return error(b["kind"], "report kind must be repeatability");
+    s.report_kind = k;
+    s.text = "report " + k;
+  } else {
+    return error(at, "unknown step \"" + kind + "\"");
+  }
+  return s;
+}
+
+}  // namespace
+
+Result<Procedure> parse_procedure(const std::string& text, const std::string& file,
+                                  const std::map<std::string, std::string>& overrides) {
+  RB_TRY(root, Fields::load_text(text, file));
+  const Fields f(file, root);
+  RB_CHECK(f.expect_map({"procedure", "version", "description", "roles", "parameters", "steps"}));
+  Procedure p;
+  p.file = file;
+  p.text = text;
+  RB_TRY(name, f.text("procedure"));
+  RB_TRY(version, f.text_or("version", "1"));
+  RB_TRY(description, f.text_or("description", ""));
+  p.name = name;
+  p.version = version;
+  p.description = description;
+  const YAML::Node roles = root["roles"];
+  if (!roles.IsSequence()) return f.error(roles.IsDefined() ? roles : root, "\"roles\" must list the roles it needs");
+  for (const YAML::Node& r : roles) {
+    if (!r.IsScalar() || !kRoles.count(r.Scalar())) return f.error(r, "a role is table, level, imu or power");
+    p.roles.push_back(r.Scalar());
+  }
+  std::map<std::string, std::string> vars;
+  const YAML::Node params = root["parameters"];
+  if (params.IsDefined()) {
+    if (!params.IsMap()) return f.error(params, "\"parameters\" must be a map of name: {type, default, ...}");
+    for (const auto& kv : params) {
+      const std::string pname = kv.first.Scalar();
+      const Fields pf(file, kv.second);
+      RB_CHECK(pf.expect_map({"type", "default", "min", "max", "description"}));
+      RB_TRY(type, pf.text("type"));
+      Dimension d = Dimension::kCount;
+      if (type == "time")
+        d = Dimension::kTime;
+      else if (type == "angle")
+        d = Dimension::kAngle;
+      else if (type == "rate")
+        d = Dimension::kRate;
+      else if (type == "accel")
+        d = Dimension::kAccel;
+      else if (type != "count" && type != "text")
+        return pf.error(kv.second["type"], "type must be count, time, angle, rate, accel or text");
+      Parameter prm{pname, type, "", ""};
+      RB_TRY(desc, pf.text_or("description", ""));
+      prm.description = desc;
+      const auto o = overrides.find(pname);
+      if (o != overrides.end()) {
+        prm.value = o->second;
+      } else {
+        RB_TRY(def, pf.text("default"));
+        prm.value = def;
+      }
+      if (type != "text") {
+        const std::string origin = o != overrides.end() ? "--set " + pname : pf.where(kv.second["default"]);
+        Result<double> v = config::parse_quantity(prm.value, d);
+        if (!v) return Error::bad_input(origin + ": parameter " + pname + ": " + v.error().message);
+        for (const char* bound : {"min", "max"}) {
+          if (!pf.has(bound)) continue;
+          RB_TRY(lim, pf.quantity(bound, d));
+          if ((std::string(bound) == "min" && *v < lim) || (std::string(bound) == "max" && *v > lim)) {
+            return Error::bad_input(origin + ": parameter " + pname + " = " + prm.value + " is outside its bounds (" +
+                                    bound + " " + kv.second[bound].Scalar() + ")");
+          }
+        }
+      }
+      vars[pname] = prm.value;
+      p.parameters.push_back(prm);
+    }
+  }
+  for (const auto& o : overrides) {
+    if (!vars.count(o.first)) return Error::bad_input("--set " + o.first + ": " + file + " has no such parameter");
+  }
+  Parser parser(file, vars);
+  if (!root["steps"].IsDefined()) return f.error("missing \"steps\"");
+  RB_TRY(steps, parser.steps(root["steps"]));
+  p.steps = std::move(steps);
+  return p;
+}
+
+Result<Procedure> load_procedure(const std::string& path, const std::map<std::string, std::string>& overrides) {
+  std::ifstream in(path);
+  if (!in) return Error::bad_input(path + ": cannot open the procedure");
+  std::ostringstream text;
+  text << in.rdbuf();
+  return parse_procedure(text.str(), path, overrides);
+}
+
+namespace {
+
+struct Walker {
+  const Procedure& p;
+  const BenchCapabilities& b;
+  Plan plan;
+  std::vector<double> pos_deg;  // planned positions (travel checks)
+  bool powered = false;
+  int records_since_estimate = 0;
+  bool uses(const char* role) const {
+    for (const std::string& r : p.roles) {
+      if (r == role) return true;
+    }
+    return false;
+  }
+  Status need(const Step& s, const char* role) {
+    if (!uses(role))
+      return Error::bad_input(s.where + ": this step needs the " + std::string(role) + " role; add it to \"roles\"");
+    return Status::success();
+  }
+  Status axis_ok(const Step& s) {
+    if (s.axis >= static_cast<int>(b.limits.size())) {
+      return Error::bad_input(s.where + ": axis " + std::to_string(s.axis + 1) + ": the bench's table has " +
+                              std::to_string(b.limits.size()) + " axes");
+    }
+    return Status::success();
+  }
+  static double move_time(double dist, double rate, double accel) {
+    dist = std::abs(dist);
+    const double ramp = rate / accel;  // to full rate
+    if (dist < rate * ramp) return 2.0 * std::sqrt(dist / accel);
+    return dist / rate + ramp;
+  }
+  Status walk(const std::vector<Step>& steps, int depth) {
+    const std::string indent(static_cast<size_t>(2 * depth), ' ');
+    for (const Step& s : steps) {
+      const double t0 = plan.duration_s;
+      char at[32];
+      std::snprintf(at, sizeof at, "%9.1f s  ", t0);
+      switch (s.kind) {
+        case StepKind::kHome:
+        case StepKind::kMove:
+        case StepKind::kRate:
+        case StepKind::kStop: {
+          RB_CHECK(need(s, "table"));
+          if (s.kind == StepKind::kStop && s.axis < 0) break;
+          RB_CHECK(axis_ok(s));
+          if (s.kind == StepKind::kStop) {
+            plan.duration_s += 2.0;
+            break;
+          }
+          const drivers::AxisLimits& l = b.limits[static_cast<size_t>(s.axis)];
+          double& pos = pos_deg[static_cast<size_t>(s.axis)];
+          if (s.kind == StepKind::kHome) {
+            plan.duration_s += move_time(pos, l.max_rate_degps * 0.5, l.max_accel_degps2 * 0.5) + 1.0;
+            pos = 0.0;
+            break;
+          }
+          if (std::abs(s.rate_degps) > l.max_rate_degps) {
+            return Error::bad_input(s.where + ": rate " + fmt(s.rate_degps) + " deg/s is above the bench's limit of " +
+                                    fmt(l.max_rate_degps) + " deg/s for axis " + std::to_string(s.axis + 1));
+          }
+          if (s.accel_degps2 > l.max_accel_degps2) {
+            return Error::bad_input(s.where + ": accel " + fmt(s.accel_degps2) +
+                                    " deg/s^2 is above the bench's limit of " + fmt(l.max_accel_degps2) +
+                                    " deg/s^2 for axis " + std::to_string(s.axis + 1));
+          }
+          if (s.kind == StepKind::kRate) {
+            if (l.max_position_deg < 1e299) {
+              return Error::bad_input(s.where + ": constant rate on axis " + std::to_string(s.axis + 1) +
+                                      ", whose travel is limited");
+            }
+            break;
+          }
+          const double target = s.to_deg ? *s.to_deg : pos + *s.by_deg;
+          if (target < l.min_position_deg || target > l.max_position_deg) {
+            return Error::bad_input(s.where + ": the move ends at " + fmt(target) + " deg, outside axis " +
+                                    std::to_string(s.axis + 1) + "'s travel " + fmt(l.min_position_deg) + " to " +
+                                    fmt(l.max_position_deg) + " deg");
+          }
+          plan.duration_s += move_time(target - pos, s.rate_degps, s.accel_degps2);
+          pos = target;
+          break;
+        }
+        case StepKind::kSettle:
+          if (s.until_in_position) RB_CHECK(need(s, "table"));
+          if (s.until_level_stable) RB_CHECK(need(s, "level"));
+          plan.duration_s += s.time_s + (s.until_level_stable ? 3.0 : 0.0);
+          break;
+        case StepKind::kRecord:
+          RB_CHECK(need(s, "imu"));
+          if (b.has_power && uses("power") && !powered) {
+            return Error::bad_input(s.where + ": a record with the IMU's power off (power it on first)");
+          }
+          plan.duration_s += s.time_s;
+          ++records_since_estimate;
+          break;
+        case StepKind::kPower:
+          RB_CHECK(need(s, "power"));
+          if (s.power != PowerAction::kOff) {
+            ++plan.trials;
+            plan.duration_s += s.off_s + b.imu_boot_s;
+          }
+          powered = s.power != PowerAction::kOff;
+          break;
+        case StepKind::kPrompt:
+          ++plan.prompts;
+          break;
+        case StepKind::kGroup:
+          plan.lines.push_back(std::string(at) + indent + s.text + ":");
+          for (const std::vector<Step>& body : s.bodies) RB_CHECK(walk(body, depth + 1));
+          continue;
+        case StepKind::kEstimate:
+          if (records_since_estimate == 0)
+            return Error::bad_input(s.where + ": estimate " + s.method + " has no record before it");
+          records_since_estimate = 0;
+          break;
+        case StepKind::kReport:
+          break;
+      }
+      plan.lines.push_back(std::string(at) + indent + s.text);
+    }
+    return Status::success();
+  }
+};
+
+}  // namespace
+
+Result<Plan> validate(const Procedure& p, const BenchCapabilities& b) {
+  for (const std::string& r : p.roles) {
+    const bool have = r == "table"   ? !b.limits.empty()
+                      : r == "level" ? b.has_level
+                      : r == "imu"   ? b.has_imu
+                                     : b.has_power;
+    if (!have)
+      return Error::bad_input(p.file + ": the procedure needs a " + r + ", which the bench file does not have");
+  }
+  Walker w{p, b, {}, std::vector<double>(std::max<size_t>(b.limits.size(), 1), 0.0)};
+  if (!w.uses("power")) ++w.plan.trials;  // one trial for the whole run
+  RB_CHECK(w.walk(p.steps, 0));
+  return w.plan;
+}
+
+}  // namespace ratebench::procedures

@@ -1,0 +1,772 @@
+#include "ratebench/procedures/runner.h"
+
+#include <nlohmann/json.hpp>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <ctime>
+#include <fstream>
+#include <map>
+
+#include "ratebench/core/attitude.h"
+#include "ratebench/core/earth.h"
+#include "ratebench/core/units.h"
+#include "ratebench/estimation/allan.h"
+#include "ratebench/estimation/fine_alignment.h"
+#include "ratebench/estimation/multiposition.h"
+#include "ratebench/estimation/rotation_method.h"
+#include "ratebench/procedures/repeatability.h"
+
+namespace ratebench::procedures {
+
+namespace {
+
+using log::Column;
+using nlohmann::json;
+
+const char* kEstimatorVersion = "1";
+
+std::string utc_now() {
+  const std::time_t t = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char b[32];
+  std::strftime(b, sizeof b, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return b;
+}
+
+std::string fmt(double v, int digits = 4) {
+  char b[48];
+  std::snprintf(b, sizeof b, "%.*g", digits, v);
+  return b;
+}
+
+// Thrown nowhere: an abort is a value carried up through every step.
+struct Abort {
+  int exit_code = 3;
+  std::string reason;
+};
+
+class Runner {
+ public:
+  Runner(const Procedure& p, const Instruments& in, db::Store& store, const RunOptions& o)
+      : p_(p), in_(in), store_(store), o_(o) {}
+
+  RunResult run();
+
+ private:
+  // Steps; an error aborts the run.
+  Status steps(const std::vector<Step>& list);
+  Status step(const Step& s);
+  Status group(const Step& s);
+  Status power(const Step& s);
+  Status record(const Step& s);
+  Status settle(const Step& s);
+  Status estimate(const Step& s);
+  Status report(const Step& s);
+  Status prompt(const Step& s);
+  // Waits on the bench clock until `done` (or t_end), keeping everything alive.
+  Status wait(double t_end_s, const std::function<bool()>& done = {}, const char* what = nullptr);
+  Status pump();
+  Status watch_table();
+  Status begin_trial(std::optional<double> off_before_s);
+  Status end_trial(const std::string& state);
+  void measurement(const std::string& name, const std::string& unit, double value, std::optional<double> sigma,
+                   const Output* limits);
+  void line(const std::string& s) const {
+    if (o_.on_line) o_.on_line(s);
+  }
+  void event(const std::string& kind, const std::string& message) {
+    (void)store_.add_event(run_id_, trial_id_ ? std::optional<int64_t>(trial_id_) : std::nullopt, kind, message);
+    line(kind + ": " + message);
+  }
+  void teardown();
+
+  const Procedure& p_;
+  Instruments in_;
+  db::Store& store_;
+  const RunOptions& o_;
+  int64_t run_id_ = 0, imu_id_ = 0, trial_id_ = 0;
+  int trial_seq_ = 0;
+  std::optional<db::StreamWriter> stream_;
+  log::LogData pending_;
+  std::vector<ImuSample> batch_;
+  // The estimation window: samples (and labels) since the first record after
+  // the previous estimate.
+  std::vector<ImuSample> window_;
+  std::vector<int> window_label_;  // index into labels_, -1 = none
+  std::vector<std::string> labels_;
+  bool window_open_ = false;
+  std::string label_;  // the current record's label
+  bool recording_ = false;
+  size_t record_begin_ = 0;  // window index where the last record began
+  size_t record_end_ = 0;
+  std::vector<double> level_x_, level_y_;  // during the last record
+  double table_deg_ = 0.0;
+  bool powered_ = false;
+  double power_off_at_s_ = -1.0;
+  double last_keepalive_s_ = -1e9, last_watch_s_ = -1e9, last_level_s_ = -1e9;
+  std::chrono::steady_clock::time_point last_progress_{};
+  Progress progress_;
+  RunResult result_;
+  double lat_rad_ = 0.0, g_mps2_ = 9.80665;
+  bool has_power_role_ = false;
+};
+
+RunResult Runner::run() {
+  lat_rad_ = units::deg_to_rad(o_.lat_deg);
+  g_mps2_ = o_.g_mps2 > 0 ? o_.g_mps2 : earth::normal_gravity_mps2(lat_rad_, o_.height_m);
+  for (const std::string& r : p_.roles) has_power_role_ = has_power_role_ || r == "power";
+  result_.outcome = "aborted";
+  Result<int64_t> imu = store_.imu(o_.imu_serial, o_.imu_model);
+  Result<int64_t> bench = store_.bench(o_.bench_name, o_.bench_text);
+  if (!imu || !bench) {
+    result_.exit_code = 3;
+    result_.reason = !imu ? imu.error().message : bench.error().message;
+    return result_;
+  }
+  imu_id_ = *imu;
+  db::RunInfo info{p_.name, p_.text, o_.bench_text, o_.software_version, o_.operator_name, *bench, imu_id_};
+  Result<int64_t> run = store_.begin_run(info);
+  if (!run) {
+    result_.exit_code = 3;
+    result_.reason = run.error().message;
+    return result_;
+  }
+  run_id_ = *run;
+  result_.run_id = run_id_;
+  progress_.steps = static_cast<int>(p_.steps.size());
+  Status s = Status::success();
+  if (!has_power_role_) s = begin_trial(std::nullopt);
+  if (s) s = steps(p_.steps);
+  if (s) {
+    if (trial_id_) s = end_trial("complete");
+    if (in_.table) {
+      for (int k = 0; k < in_.table->axes(); ++k) (void)in_.table->stop(k);
+    }
+  }
+  if (!s) {
+    result_.exit_code = s.error().exit_code() == 1 ? 1 : 3;
+    result_.reason = s.error().message;
+    event("abort", s.error().message);
+    teardown();
+    result_.outcome = "aborted";
+    (void)store_.end_run(run_id_, "aborted", result_.reason);
+    return result_;
+  }
+  result_.outcome = result_.failed > 0 ? "failed" : "complete";
+  result_.exit_code = result_.failed > 0 ? 1 : 0;
+  (void)store_.end_run(run_id_, result_.outcome);
+  return result_;
+}
+
+void Runner::teardown() {
+  // A controlled stop of every axis, then wait (bounded) for rest.
+  if (in_.table) {
+    for (int k = 0; k < in_.table->axes(); ++k) (void)in_.table->stop(k);
+    const double until = in_.clock->now_s() + o_.teardown_timeout_s;
+    while (in_.clock->now_s() < until) {
+      bool moving = false, answered = true;
+      for (int k = 0; k < in_.table->axes(); ++k) {
+        Result<TableAxisState> st = in_.table->state(k);
+        if (!st) {
+          answered = false;
+          break;
+        }
+        moving = moving || st->flags.moving;
+      }
+      if (!answered || !moving) break;
+      (void)in_.table->keep_alive();
+      in_.clock->sleep_for_s(0.1);
+    }
+  }
+  if (stream_) (void)stream_->append(pending_), (void)stream_->flush();
+  pending_.clear();
+  if (trial_id_) {
+    (void)store_.end_trial(trial_id_, "aborted");
+    trial_id_ = 0;
+  }
+  stream_.reset();
+  if (in_.power && powered_) (void)in_.power->set(false);  // the teardown leaves the IMU off
+}
+
+Status Runner::steps(const std::vector<Step>& list) {
+  for (const Step& s : list) RB_CHECK(step(s));
+  return Status::success();
+}
+
+Status Runner::step(const Step& s) {
+  if (o_.stop_requested && o_.stop_requested()) return Error::fault("stopped by the operator");
+  progress_.step = s.text;
+  ++progress_.step_index;
+  line("[" + fmt(in_.clock->now_s(), 6) + " s] " + s.text);
+  Result<int64_t> id = store_.add_step(run_id_, trial_id_ ? std::optional<int64_t>(trial_id_) : std::nullopt,
+                                       progress_.step_index, s.text, std::to_string(static_cast<int>(s.kind)));
+  Status st = Status::success();
+  drivers::RateTable* t = in_.table;
+  // A motion command must not meet a watchdog that lapsed during a long
+  // estimate: feed it first.
+  const bool motion = s.kind == StepKind::kHome || s.kind == StepKind::kMove || s.kind == StepKind::kRate;
+  if (motion) {
+    st = t->keep_alive();
+    last_keepalive_s_ = in_.clock->now_s();
+  }
+  if (st) switch (s.kind) {
+      case StepKind::kHome:
+        st = t->home(s.axis);
+        if (st) {
+          in_.clock->sleep_for_s(0.05);
+          st = wait(
+              in_.clock->now_s() + s.timeout_s,
+              [&] {
+                Result<TableAxisState> a = t->state(s.axis);
+                return a && a->flags.homed && a->flags.in_position;
+              },
+              "homing");
+        }
+        break;
+      case StepKind::kMove: {
+        Result<TableAxisState> start = t->state(s.axis);
+        if (!start) {
+          st = start.error();
+          break;
+        }
+        const double target = s.to_deg ? *s.to_deg : start->position_deg + *s.by_deg;
+        st = s.to_deg ? t->move_absolute(s.axis, *s.to_deg, s.rate_degps, s.accel_degps2)
+                      : t->move_relative(s.axis, *s.by_deg, s.rate_degps, s.accel_degps2);
+        double end_deg = target;
+        if (st) {
+          in_.clock->sleep_for_s(0.05);
+          st = wait(
+              in_.clock->now_s() + s.timeout_s,
+              [&] {
+                Result<TableAxisState> a = t->state(s.axis);
+                if (a) end_deg = a->position_deg;
+                return a && a->flags.in_position;
+              },
+              "the move");
+        }
+        // A move the controller cut short (a watchdog, a fault cleared) is not done.
+        if (st && std::abs(end_deg - target) > 0.01) {
+          st = Error::fault(s.where + ": the move stopped at " + fmt(end_deg, 7) + " deg, short of " + fmt(target, 7) +
+                            " deg");
+        }
+        break;
+      }
+      case StepKind::kRate:
+        st = t->constant_rate(s.axis, s.rate_degps, s.accel_degps2);
+        if (st) {
+          st = wait(
+              in_.clock->now_s() + s.timeout_s,
+              [&] {
+                Result<TableAxisState> a = t->state(s.axis);
+                return a && a->flags.at_rate;
+              },
+              "reaching rate");
+        }
+        break;
+      case StepKind::kStop:
+        for (int k = 0; k < t->axes() && st; ++k) {
+          if (s.axis < 0 || s.axis == k) st = t->stop(k);
+        }
+        if (st) {
+          st = wait(
+              in_.clock->now_s() + s.timeout_s,
+              [&] {
+                for (int k = 0; k < t->axes(); ++k) {
+                  Result<TableAxisState> a = t->state(k);
+                  if (!a || a->flags.moving) return false;
+                }
+                return true;
+              },
+              "stopping");
+        }
+        break;
+      case StepKind::kSettle:
+        st = settle(s);
+        break;
+      case StepKind::kRecord:
+        st = record(s);
+        break;
+      case StepKind::kPower:
+        st = power(s);
+        break;
+      case StepKind::kPrompt:
+        st = prompt(s);
+        break;
+      case StepKind::kGroup:
+        st = group(s);
+        break;
+      case StepKind::kEstimate:
+        st = estimate(s);
+        break;
+      case StepKind::kReport:
+        st = report(s);
+        break;
+    }
+  if (id) (void)store_.end_step(*id, st ? "done" : "failed", st ? "" : json{{"error", st.error().message}}.dump());
+  return st;
+}
+
+Status Runner::group(const Step& s) {
+  int n = 0;
+  for (const std::vector<Step>& body : s.bodies) {
+    ++n;
+    for (int attempt = 0;; ++attempt) {
+      line("  " + s.text + ": " + std::to_string(n) + " of " + std::to_string(s.bodies.size()) +
+           (attempt ? " (retry " + std::to_string(attempt) + ")" : ""));
+      Status st = steps(body);
+      if (st) break;
+      const bool stop = o_.stop_requested && o_.stop_requested();
+      if (attempt >= s.retry || stop || st.error().exit_code() != 3) return st;
+      event("retry", s.where + ": " + st.error().message);
+      // Start the group again from a known state: table stopped, trial closed.
+      if (in_.table) {
+        for (int k = 0; k < in_.table->axes(); ++k) (void)in_.table->stop(k);
+      }
+      if (trial_id_) RB_CHECK(end_trial("aborted"));
+      if (in_.power && powered_) {
+        RB_CHECK(in_.power->set(false));
+        powered_ = false;
+        power_off_at_s_ = in_.clock->now_s();
+      }
+      if (!has_power_role_) RB_CHECK(begin_trial(std::nullopt));
+    }
+  }
+  return Status::success();
+}
+
+Status Runner::begin_trial(std::optional<double> off_before_s) {
+  db::TrialInfo t;
+  t.run_id = run_id_;
+  t.imu_id = imu_id_;
+  t.seq = ++trial_seq_;
+  t.power_on_utc = utc_now();
+  t.off_before_s = off_before_s;
+  t.source = "live";
+  json header;
+  header["comments"] = json::array({"recorded by ratebench run " + p_.name});
+  char lat[32];
+  std::snprintf(lat, sizeof lat, "%.8f", o_.lat_deg);
+  header["metadata"] = json::array(
+      {json::array({"lat_deg", lat}), json::array({"procedure", p_.name}), json::array({"imu", o_.imu_serial})});
+  t.header_json = header.dump();
+  RB_TRY(id, store_.begin_trial(t));
+  trial_id_ = id;
+  progress_.trial = trial_seq_;
+  RB_TRY(w, store_.open_stream(trial_id_, "log",
+                               {Column::t, Column::gx, Column::gy, Column::gz, Column::ax, Column::ay, Column::az,
+                                Column::temp_c, Column::table_deg, Column::pos},
+                               0.0));
+  stream_.emplace(std::move(w));
+  window_.clear();
+  window_label_.clear();
+  window_open_ = false;
+  if (in_.imu) in_.imu->restart();
+  ++result_.trials;
+  return Status::success();
+}
+
+Status Runner::end_trial(const std::string& state) {
+  if (!trial_id_) return Status::success();
+  RB_CHECK(pump());
+  if (stream_) {
+    RB_CHECK(stream_->append(pending_));
+    pending_.clear();
+    RB_CHECK(stream_->flush());
+  }
+  stream_.reset();
+  RB_CHECK(store_.end_trial(trial_id_, state));
+  trial_id_ = 0;
+  window_.clear();
+  window_.shrink_to_fit();
+  window_label_.clear();
+  window_label_.shrink_to_fit();
+  return Status::success();
+}
+
+Status Runner::power(const Step& s) {
+  drivers::PowerSwitch* p = in_.power;
+  if (s.power == PowerAction::kOff || s.power == PowerAction::kCycle) {
+    if (trial_id_) RB_CHECK(end_trial("complete"));
+    RB_CHECK(p->set(false));
+    powered_ = false;
+    power_off_at_s_ = in_.clock->now_s();
+    if (s.power == PowerAction::kOff) return Status::success();
+    RB_CHECK(wait(in_.clock->now_s() + s.off_s));
+  }
+  const std::optional<double> off_before =
+      power_off_at_s_ >= 0 ? std::optional<double>(in_.clock->now_s() - power_off_at_s_) : std::nullopt;
+  RB_CHECK(p->set(true));
+  powered_ = true;
+  return begin_trial(off_before);
+}
+
+Status Runner::settle(const Step& s) {
+  const double t0 = in_.clock->now_s();
+  RB_CHECK(wait(t0 + s.time_s));
+  if (s.until_in_position) {
+    RB_CHECK(wait(
+        in_.clock->now_s() + s.timeout_s,
+        [&] {
+          for (int k = 0; k < in_.table->axes(); ++k) {
+            Result<TableAxisState> a = in_.table->state(k);
+            if (!a || !a->flags.in_position) return false;
+          }
+          return true;
+        },
+        "in-position"));
+  }
+  if (s.until_level_stable) {
+    // Stable: three readings a second apart within the tolerance.
+    std::vector<LevelSample> last;
+    const double until = in_.clock->now_s() + s.timeout_s;
+    for (;;) {
+      RB_TRY(r, in_.level->read());
+      last.push_back(r);
+      if (last.size() > 3) last.erase(last.begin());
+      if (last.size() == 3) {
+        double spread = 0.0;
+        for (const LevelSample& a : last) {
+          spread = std::max(
+              {spread, std::abs(a.tilt_x_deg - last[0].tilt_x_deg), std::abs(a.tilt_y_deg - last[0].tilt_y_deg)});
+        }
+        if (spread <= s.level_tolerance_deg) break;
+      }
+      if (in_.clock->now_s() > until)
+        return Error::fault(s.where + ": the level did not settle within " + fmt(s.timeout_s) + " s");
+      RB_CHECK(wait(in_.clock->now_s() + 1.0));
+    }
+  }
+  return Status::success();
+}
+
+Status Runner::record(const Step& s) {
+  RB_CHECK(pump());  // what came before belongs to the gap before the record
+  if (!window_open_) {
+    window_.clear();
+    window_label_.clear();
+    window_open_ = true;
+  }
+  label_ = s.label;
+  recording_ = true;
+  record_begin_ = window_.size();
+  level_x_.clear();
+  level_y_.clear();
+  const uint64_t frames_before = in_.imu->health().frames;
+  Status st = wait(in_.clock->now_s() + s.time_s);
+  recording_ = false;
+  label_.clear();
+  record_end_ = window_.size();
+  RB_CHECK(st);
+  if (record_end_ == record_begin_) {
+    return Error::fault(s.where + ": no IMU samples in " + fmt(s.time_s) + " s (frames before " +
+                        std::to_string(frames_before) + ")");
+  }
+  return Status::success();
+}
+
+Status Runner::prompt(const Step& s) {
+  line("PROMPT: " + s.message + (s.image.empty() ? "" : " (see " + s.image + ")"));
+  if (o_.ask) {
+    if (!o_.ask(s.message, s.image)) return Error::fault("the operator declined: " + s.message);
+    return Status::success();
+  }
+  if (o_.yes && !s.needs_answer) {
+    event("prompt", "answered by --yes: " + s.message);
+    return Status::success();
+  }
+  return Error::fault(s.where + ": the prompt \"" + s.message + "\" needs an operator" +
+                      (s.needs_answer ? " (--yes cannot answer it)" : " (or --yes)"));
+}
+
+Status Runner::pump() {
+  if (!in_.imu || !trial_id_ || (has_power_role_ && !powered_)) return Status::success();
+  batch_.clear();
+  RB_TRY(n, in_.imu->poll(batch_, 1 << 16));
+  (void)n;
+  int label_index = -1;
+  if (recording_ && !label_.empty()) {
+    for (size_t i = 0; i < labels_.size(); ++i) {
+      if (labels_[i] == label_) label_index = static_cast<int>(i);
+    }
+    if (label_index < 0) labels_.push_back(label_), label_index = static_cast<int>(labels_.size()) - 1;
+  }
+  const int32_t pos = recording_ && !label_.empty() ? pending_.intern_label(label_) : -1;
+  for (const ImuSample& s : batch_) {
+    log::append_imu_sample(pending_, s);
+    pending_[Column::table_deg].push_back(table_deg_);
+    pending_.pos.push_back(pos);
+    if (window_open_) {
+      window_.push_back(s);
+      window_label_.push_back(recording_ ? label_index : -1);
+    }
+  }
+  if (pending_.rows() >= 2048) {
+    RB_CHECK(stream_->append(pending_));
+    pending_.clear();
+  }
+  return Status::success();
+}
+
+Status Runner::watch_table() {
+  if (!in_.table) return Status::success();
+  for (int k = 0; k < in_.table->axes(); ++k) {
+    RB_TRY(st, in_.table->state(k));
+    if (k == 0) table_deg_ = st.position_deg;
+    if (st.flags.fault) return Error::fault("table axis " + std::to_string(k + 1) + " reports a controller fault");
+    if (st.flags.interlock_open) return Error::fault("the table's interlock is open");
+    if (st.flags.estop) return Error::fault("the table's emergency stop is pressed");
+  }
+  return Status::success();
+}
+
+Status Runner::wait(double t_end_s, const std::function<bool()>& done, const char* what) {
+  for (;;) {
+    const double now = in_.clock->now_s();
+    if (o_.stop_requested && o_.stop_requested()) return Error::fault("stopped by the operator");
+    RB_CHECK(pump());
+    if (in_.table && now - last_keepalive_s_ >= 0.5) {
+      RB_CHECK(in_.table->keep_alive());
+      last_keepalive_s_ = now;
+    }
+    if (now - last_watch_s_ >= 0.25) {
+      RB_CHECK(watch_table());
+      last_watch_s_ = now;
+    }
+    if (recording_ && in_.level && now - last_level_s_ >= 1.0) {
+      RB_TRY(l, in_.level->read());
+      level_x_.push_back(l.tilt_x_deg);
+      level_y_.push_back(l.tilt_y_deg);
+      progress_.have_level = true;
+      progress_.level_x_deg = l.tilt_x_deg;
+      progress_.level_y_deg = l.tilt_y_deg;
+      last_level_s_ = now;
+    }
+    if (o_.on_progress && std::chrono::steady_clock::now() - last_progress_ > std::chrono::milliseconds(500)) {
+      last_progress_ = std::chrono::steady_clock::now();
+      progress_.bench_s = now;
+      progress_.left_s = std::max(0.0, t_end_s - now);
+      progress_.table_deg = table_deg_;
+      if (in_.imu) progress_.imu = in_.imu->health();
+      o_.on_progress(progress_);
+    }
+    if (done && done()) return Status::success();
+    if (now >= t_end_s) {
+      if (!done) return Status::success();
+      return Error::fault(std::string("timed out waiting for ") + (what ? what : "the step"));
+    }
+    in_.clock->sleep_for_s(std::min(0.02, std::max(0.0, t_end_s - now)));
+  }
+}
+
+void Runner::measurement(const std::string& name, const std::string& unit, double value, std::optional<double> sigma,
+                         const Output* o) {
+  db::Measurement m;
+  m.trial_id = trial_id_;
+  m.name = name;
+  m.value = value;
+  m.unit = unit;
+  m.sigma = sigma;
+  m.estimator = "ratebench run";
+  m.estimator_version = kEstimatorVersion;
+  m.verdict = "INFO";
+  if (o && o->pass) {
+    m.lo = o->pass->lo;
+    m.hi = o->pass->hi;
+    const bool pass = value >= o->pass->lo && value <= o->pass->hi;
+    const bool marginal = !pass && o->marginal && value >= o->marginal->lo && value <= o->marginal->hi;
+    m.verdict = pass ? "PASS" : marginal ? "MARGINAL" : "FAIL";
+    (pass ? result_.passed : marginal ? result_.marginal : result_.failed)++;
+  }
+  (void)store_.add_measurement(m);
+  line("  " + name + " = " + fmt(value, 6) + " " + unit + (sigma ? " (1-sigma " + fmt(*sigma, 3) + ")" : "") + "  " +
+       m.verdict + (m.lo ? " [" + fmt(*m.lo) + ", " + fmt(*m.hi) + "]" : ""));
+}
+
+Status Runner::estimate(const Step& s) {
+  RB_CHECK(pump());
+  if (record_end_ <= record_begin_ || window_.empty())
+    return Error::bad_input(s.where + ": nothing recorded to estimate from");
+  const std::span<const ImuSample> last(window_.data() + record_begin_, record_end_ - record_begin_);
+  std::map<std::string, std::pair<double, std::optional<double>>> r;  // key -> value, sigma (output units)
+  const double degph = units::radps_to_degph(1.0), ug = units::mps2_to_ug(1.0);
+  if (s.method == "static" || s.method == "leveling") {
+    Eigen::Vector3d w = Eigen::Vector3d::Zero(), f = Eigen::Vector3d::Zero();
+    double temp = 0.0;
+    for (const ImuSample& x : last) w += x.omega_b_radps, f += x.f_b_mps2, temp += x.temp_c;
+    const double n = static_cast<double>(last.size());
+    w /= n, f /= n, temp /= n;
+    r["gyro_x"] = {w.x() * degph, {}}, r["gyro_y"] = {w.y() * degph, {}}, r["gyro_z"] = {w.z() * degph, {}};
+    r["accel_x"] = {f.x() * ug, {}}, r["accel_y"] = {f.y() * ug, {}}, r["accel_z"] = {f.z() * ug, {}};
+    r["temp"] = {temp, {}};
+    // The IMU's tilt from its accelerometers (NED, z down: f = -g).
+    r["roll"] = {units::rad_to_deg(std::atan2(-f.y(), -f.z())), {}};
+    r["pitch"] = {units::rad_to_deg(std::atan2(f.x(), std::hypot(f.y(), f.z()))), {}};
+    if (!level_x_.empty()) {
+      double x = 0, y = 0;
+      for (size_t i = 0; i < level_x_.size(); ++i) x += level_x_[i], y += level_y_[i];
+      r["level_x"] = {x / static_cast<double>(level_x_.size()), {}};
+      r["level_y"] = {y / static_cast<double>(level_y_.size()), {}};
+    }
+  } else if (s.method == "align") {
+    estimation::FineAlignmentOptions fo;
+    fo.lat_rad = lat_rad_;
+    fo.g_mps2 = g_mps2_;
+    RB_TRY(a, estimation::fine_align(last, fo));
+    r["roll"] = {units::rad_to_deg(a.euler.roll_rad), units::rad_to_deg(a.sigma_rad[0])};
+    r["pitch"] = {units::rad_to_deg(a.euler.pitch_rad), units::rad_to_deg(a.sigma_rad[1])};
+    r["yaw"] = {units::rad_to_deg(wrap_two_pi(a.euler.yaw_rad)), units::rad_to_deg(a.sigma_rad[2])};
+    r["sigma_yaw"] = {units::rad_to_deg(a.sigma_rad[2]), {}};
+    for (int i = 0; i < 3; ++i) {
+      r[std::string("gyro_bias_") + "xyz"[i]] = {a.gyro_bias_radps[i] * degph, a.sigma_gyro_bias_radps[i] * degph};
+    }
+  } else if (s.method == "rotation") {
+    estimation::RotationOptions ro;
+    ro.lat_rad = lat_rad_;
+    const std::span<const ImuSample> all(window_.data(), record_end_);
+    RB_TRY(a, estimation::rotation_method(all, ro));
+    const estimation::RotationEstimate& e = a.least_squares;
+    r["azimuth"] = {units::rad_to_deg(e.azimuth_rad), units::rad_to_deg(e.sigma_azimuth_rad)};
+    r["sigma_azimuth"] = {units::rad_to_deg(e.sigma_azimuth_rad), {}};
+    r["rotation"] = {units::rad_to_deg(e.rotation_rad), units::rad_to_deg(e.sigma_rotation_rad)};
+    for (int i = 0; i < 3; ++i) {
+      r[std::string("gyro_bias_") + "xyz"[i]] = {e.gyro_bias_radps[i] * degph, e.sigma_gyro_bias_radps[i] * degph};
+    }
+    r["check_rotation"] = {units::rad_to_deg(std::abs(a.checks.A_rad - a.checks.B_rad)), {}};
+    r["check_azimuth"] = {units::rad_to_deg(std::abs(a.checks.C_rad - a.checks.D_rad)), {}};
+  } else if (s.method == "positions") {
+    std::vector<estimation::PositionSegment> segs;
+    for (size_t i = 0; i < record_end_;) {
+      const int l = window_label_[i];
+      size_t j = i;
+      while (j < record_end_ && window_label_[j] == l) ++j;
+      if (l >= 0) {
+        std::optional<estimation::PositionSegment> seg =
+            estimation::parse_position_label(labels_[static_cast<size_t>(l)]);
+        if (!seg)
+          return Error::bad_input(s.where + ": record label \"" + labels_[static_cast<size_t>(l)] +
+                                  "\" is not a position label");
+        seg->begin = i;
+        seg->end = j;
+        segs.push_back(*seg);
+      }
+      i = j;
+    }
+    estimation::PositionsOptions po;
+    po.g_mps2 = g_mps2_;
+    po.lat_rad = lat_rad_;
+    RB_TRY(a,
+           estimation::multipos_known_orientations(std::span<const ImuSample>(window_.data(), record_end_), segs, po));
+    for (int i = 0; i < 3; ++i) {
+      const std::string ax(1, "xyz"[i]);
+      r["accel_bias_" + ax] = {a.accel.bias[i] * ug, a.accel.sigma_bias[i] * ug};
+      r["accel_scale_" + ax] = {(1.0 / a.accel.matrix(i, i) - 1.0) * 1e6, a.accel.sigma_matrix(i, i) * 1e6};
+      if (a.gyro.fitted) {
+        r["gyro_bias_" + ax] = {a.gyro.bias[i] * degph, a.gyro.sigma_bias[i] * degph};
+        r["gyro_scale_" + ax] = {(1.0 / a.gyro.matrix(i, i) - 1.0) * 1e6, a.gyro.sigma_matrix(i, i) * 1e6};
+      }
+    }
+    if (!s.calibration_file.empty()) {
+      std::ofstream out(s.calibration_file);
+      const auto triad = [&out](const char* name, const estimation::TriadCalibration& c, const char* unit) {
+        out << name << ":\n  # corrected = matrix * (raw - bias); bias in " << unit << "\n  bias: [" << c.bias[0]
+            << ", " << c.bias[1] << ", " << c.bias[2] << "]\n  bias_sigma: [" << c.sigma_bias[0] << ", "
+            << c.sigma_bias[1] << ", " << c.sigma_bias[2] << "]\n  matrix:\n";
+        for (int i = 0; i < 3; ++i) {
+          out << "    - [" << c.matrix(i, 0) << ", " << c.matrix(i, 1) << ", " << c.matrix(i, 2) << "]\n";
+        }
+        out << "  matrix_sigma:\n";
+        for (int i = 0; i < 3; ++i) {
+          out << "    - [" << c.sigma_matrix(i, 0) << ", " << c.sigma_matrix(i, 1) << ", " << c.sigma_matrix(i, 2)
+              << "]\n";
+        }
+      };
+      out.precision(12);
+      out << "# IMU calibration from ratebench run " << p_.name << " (run " << run_id_ << ", trial " << trial_id_
+          << ")\nimu: " << o_.imu_serial << "\n";
+      triad("accel", a.accel, "m/s^2");
+      if (a.gyro.fitted) triad("gyro", a.gyro, "rad/s");
+      if (!out) return Error::bad_input(s.where + ": cannot write " + s.calibration_file);
+      event("calibration", "written to " + s.calibration_file);
+    }
+  } else if (s.method == "rate") {
+    // Records labelled "rate:R" (deg/s): gz = (1 + k) R + b, least squares.
+    std::vector<std::pair<double, double>> pts;
+    for (size_t i = 0; i < record_end_;) {
+      const int l = window_label_[i];
+      size_t j = i;
+      double sum = 0.0;
+      while (j < record_end_ && window_label_[j] == l) sum += window_[j].omega_b_radps.z(), ++j;
+      if (l >= 0 && labels_[static_cast<size_t>(l)].rfind("rate:", 0) == 0) {
+        const double commanded = std::atof(labels_[static_cast<size_t>(l)].c_str() + 5);
+        pts.emplace_back(units::deg_to_rad(commanded), sum / static_cast<double>(j - i));
+      }
+      i = j;
+    }
+    if (pts.size() < 2)
+      return Error::bad_input(s.where + ": the rate method needs records labelled rate:R at two rates or more");
+    double sx = 0, sy = 0, sxx = 0, sxy = 0;
+    const double n = static_cast<double>(pts.size());
+    for (auto [x, y] : pts) sx += x, sy += y, sxx += x * x, sxy += x * y;
+    const double k = (n * sxy - sx * sy) / (n * sxx - sx * sx), b = (sy - k * sx) / n;
+    double worst = 0.0, full = 0.0;
+    for (auto [x, y] : pts) worst = std::max(worst, std::abs(y - (k * x + b))), full = std::max(full, std::abs(x));
+    r["scale_factor_z"] = {(k - 1.0) * 1e6, {}};
+    r["linearity_z"] = {worst / (std::abs(k) * full) * 1e6, {}};
+    r["bias_z"] = {b * degph, {}};
+  } else if (s.method == "allan") {
+    const double dt =
+        last.size() > 1 ? (last.back().t_s - last.front().t_s) / static_cast<double>(last.size() - 1) : 0.0;
+    for (int i = 0; i < 3; ++i) {
+      std::vector<double> x(last.size());
+      for (size_t k = 0; k < last.size(); ++k) x[k] = last[k].omega_b_radps[i];
+      RB_TRY(curve, estimation::allan_deviation(x, dt));
+      const estimation::NoiseTerms nt = estimation::fit_noise_terms(curve);
+      r[std::string("arw_") + "xyz"[i]] = {units::radpsqrts_to_degpsqrth(nt.N), {}};
+      r[std::string("bias_instability_") + "xyz"[i]] = {nt.B * degph, {}};
+    }
+  }
+  for (const Output& o : s.outputs) {
+    const auto v = r.find(o.key);
+    if (v == r.end()) {
+      event("estimate", s.where + ": " + o.key + " not available from this record");
+      continue;
+    }
+    measurement(o.name, o.unit, v->second.first, v->second.second, &o);
+  }
+  // The next estimate starts a new window.
+  window_open_ = false;
+  window_.clear();
+  window_label_.clear();
+  record_begin_ = record_end_ = 0;
+  return Status::success();
+}
+
+Status Runner::report(const Step& s) {
+  if (trial_id_) RB_CHECK(end_trial("complete"));
+  RepeatabilityOptions ro;
+  ro.imu_serial = o_.imu_serial;
+  ro.software_version = o_.software_version;
+  Result<RepeatabilityReport> rep = build_repeatability(store_, ro);
+  if (!rep) return Error::bad_input(s.where + ": " + rep.error().message);
+  const std::string path = o_.report_path.empty()
+                               ? store_.path() + "." + p_.name + ".run" + std::to_string(run_id_) + ".html"
+                               : o_.report_path;
+  std::ofstream out(path);
+  out << render_html(*rep);
+  if (!out) return Error::bad_input(s.where + ": cannot write the report to " + path);
+  result_.reports.push_back(path);
+  event("report", "repeatability report written to " + path);
+  return Status::success();
+}
+
+}  // namespace
+
+RunResult run_procedure(const Procedure& p, const Instruments& in, db::Store& store, const RunOptions& options) {
+  Runner r(p, in, store, options);
+  return r.run();
+}
+
+}  // namespace ratebench::procedures

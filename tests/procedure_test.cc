@@ -1,0 +1,241 @@
+// The procedure format and the runner: bad procedure files rejected with
+// file:line:column before anything moves; the plan and its duration; runs on
+// the in-process simulated lab through the real drivers, including every
+// abort path (an injected interlock, a stop request, a prompt --yes cannot
+// answer), each leaving the table stopped and the store consistent.
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <atomic>
+
+#include "ratebench/db/store.h"
+#include "ratebench/drivers/bench_file.h"
+#include "ratebench/drivers_sim/sim_lab.h"
+#include "ratebench/procedures/procedure.h"
+#include "ratebench/procedures/runner.h"
+#include "ratebench/testutil/testutil.h"
+
+namespace ratebench::procedures {
+namespace {
+
+using ::testing::HasSubstr;
+
+const char* kGood = R"(procedure: spin-and-look
+version: 2
+roles: [table, imu, power]
+parameters:
+  turn: {type: angle, default: 90 deg, min: 10 deg, max: 180 deg}
+  hold: {type: time, default: 20 s, min: 5 s, max: 1 h}
+steps:
+  - home: {axis: 1}
+  - power: {action: on}
+  - repeat:
+      count: 2
+      steps:
+        - record: {duration: $hold, label: before}
+        - move: {axis: 1, by: $turn, rate: 20 deg/s, accel: 20 deg/s^2}
+        - settle: {time: 1 s, until: in-position}
+        - record: {duration: $hold, label: after}
+        - estimate:
+            method: static
+            outputs:
+              - {key: gyro_z, pass: [-100 deg/h, 100 deg/h]}
+  - power: {action: off}
+)";
+
+BenchCapabilities two_axis() {
+  BenchCapabilities b;
+  drivers::AxisLimits inner, outer;
+  inner.max_rate_degps = 200, inner.max_accel_degps2 = 100;
+  outer.max_rate_degps = 60, outer.max_accel_degps2 = 30, outer.min_position_deg = -181, outer.max_position_deg = 181;
+  b.limits = {inner, outer};
+  b.has_imu = b.has_level = b.has_power = true;
+  return b;
+}
+
+TEST(Procedure, ParsesUnitsParametersAndGroups) {
+  auto p = parse_procedure(kGood, "p.yaml");
+  ASSERT_TRUE(p) << p.error().message;
+  EXPECT_EQ(p->name, "spin-and-look");
+  ASSERT_EQ(p->steps.size(), 4u);
+  const Step& g = p->steps[2];
+  ASSERT_EQ(g.kind, StepKind::kGroup);
+  ASSERT_EQ(g.bodies.size(), 2u);
+  EXPECT_DOUBLE_EQ(*g.bodies[0][1].by_deg, 90.0);
+  EXPECT_DOUBLE_EQ(g.bodies[0][0].time_s, 20.0);
+  EXPECT_DOUBLE_EQ(g.bodies[0][4].outputs[0].pass->hi, 100.0);  // stored in deg/h
+  auto q = parse_procedure(kGood, "p.yaml", {{"turn", "0.5 rad"}, {"hold", "1 min"}});
+  ASSERT_TRUE(q) << q.error().message;
+  EXPECT_NEAR(*q->steps[2].bodies[1][1].by_deg, 28.6478897565, 1e-9);
+  EXPECT_DOUBLE_EQ(q->steps[2].bodies[1][0].time_s, 60.0);
+}
+
+TEST(Procedure, ThePlanFollowsTravelAndEstimatesTheDuration) {
+  auto p = parse_procedure(kGood, "p.yaml");
+  auto plan = validate(*p, two_axis());
+  ASSERT_TRUE(plan) << plan.error().message;
+  EXPECT_EQ(plan->trials, 1);
+  // 4 records of 20 s, 2 settles of 1 s, 2 moves of 90 deg at 20 deg/s (5.5 s), boot, home.
+  EXPECT_NEAR(plan->duration_s, 80.0 + 2.0 + 11.0 + 0.5 + 1.0, 0.5);
+  EXPECT_GE(plan->lines.size(), 10u);
+}
+
+struct Bad {
+  const char* name;
+  std::string text;
+  const char* message;
+};
+class BadProcedures : public ::testing::TestWithParam<Bad> {};
+
+std::string with(const std::string& from, const std::string& to) {
+  std::string s = kGood;
+  s.replace(s.find(from), from.size(), to);
+  return s;
+}
+
+TEST_P(BadProcedures, AreRejectedWithFileLineAndColumnBeforeAnyMotion) {
+  Result<Procedure> p = parse_procedure(GetParam().text, "p.yaml");
+  Result<Plan> plan = p ? validate(*p, two_axis()) : Result<Plan>(p.error());
+  ASSERT_FALSE(plan);
+  EXPECT_EQ(plan.error().exit_code(), 2);
+  EXPECT_THAT(plan.error().message, HasSubstr(GetParam().message));
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Cases, BadProcedures,
+    ::testing::Values(
+        Bad{"yaml", "steps: [unclosed\n", "p.yaml:"},
+        Bad{"unknown_step", with("- home: {axis: 1}", "- teleport: {axis: 1}"),
+            "p.yaml:8:5: unknown step \"teleport\""},
+        Bad{"unknown_key", with("{axis: 1}", "{axle: 1}"), "p.yaml:8:12: unknown key \"axle\""},
+        Bad{"bad_unit", with("rate: 20 deg/s", "rate: 20 mph"), "p.yaml:14:44: unit \"mph\" is not a unit of a rate"},
+        Bad{"unknown_param", with("by: $turn", "by: $twist"), "unknown parameter \"$twist\""},
+        Bad{"param_bounds", with("default: 90 deg", "default: 270 deg"), "outside its bounds"},
+        Bad{"rate_limit", with("rate: 20 deg/s", "rate: 500 deg/s"), "above the bench's limit of 200 deg/s"},
+        Bad{"accel_limit", with("accel: 20 deg/s^2", "accel: 20 rad/s^2"), "above the bench's limit"},
+        Bad{"travel", with("{axis: 1, by: $turn", "{axis: 2, by: 120 deg"), "outside axis 2's travel"},
+        Bad{"no_axis", with("{axis: 1, by: $turn", "{axis: 3, by: $turn"), "the bench's table has 2 axes"},
+        Bad{"role", with("roles: [table, imu, power]", "roles: [table, imu]"), "needs the power role"},
+        Bad{"record_unpowered", with("- power: {action: on}", "- settle: {time: 1 s}"), "power it on first"},
+        Bad{"estimate_key", with("key: gyro_z", "key: gyro_w"), "method static has no result \"gyro_w\""},
+        Bad{"band", with("pass: [-100 deg/h, 100 deg/h]", "pass: [100 deg/h, -100 deg/h]"), "low above high"},
+        Bad{"count", with("count: 2", "count: two"), "not a whole number"}),
+    [](const ::testing::TestParamInfo<Bad>& i) { return std::string(i.param.name); });
+
+TEST(Procedure, AnOverrideOutsideItsBoundsOrUnknownIsRejected) {
+  EXPECT_THAT(parse_procedure(kGood, "p.yaml", {{"turn", "300 deg"}}).error().message, HasSubstr("--set turn"));
+  EXPECT_THAT(parse_procedure(kGood, "p.yaml", {{"spin", "3"}}).error().message, HasSubstr("no such parameter"));
+}
+
+// The runner on the in-process simulated lab, through the bench file.
+struct Rig {
+  std::unique_ptr<sim::SimLab> lab;
+  drivers::BenchConfig bench;
+  std::unique_ptr<Clock> clock;
+  std::unique_ptr<drivers::RateTable> table;
+  std::unique_ptr<drivers::Imu> imu;
+  std::unique_ptr<drivers::PowerSwitch> power;
+  std::unique_ptr<drivers::Level> level;
+  testutil::TempDir dir;
+  std::optional<db::Store> store;
+  explicit Rig(const std::string& faults = "") {
+    sim::SimLabOptions o;
+    o.speed = 100.0;
+    if (!faults.empty()) o.faults = *sim::parse_faults(faults);
+    lab = std::move(sim::SimLab::start(o).value());
+    bench = drivers::parse_bench(lab->bench_yaml(), "sim").value();
+    clock = drivers::make_clock(bench);
+    table = drivers::connect_table(bench).value();
+    imu = drivers::connect_imu(bench, *clock).value();
+    power = drivers::connect_power(bench).value();
+    level = drivers::connect_level(bench, *clock).value();
+    store.emplace(db::Store::open((dir.path() / "t.sqlite").string()).value());
+  }
+  RunResult run(const Procedure& p, RunOptions o = {}) {
+    o.imu_serial = "SN-T";
+    o.lat_deg = 47.92;
+    o.yes = true;
+    return run_procedure(p, {clock.get(), table.get(), level.get(), imu.get(), power.get()}, *store, o);
+  }
+};
+
+TEST(Runner, RecordsEveryTrialAndMeasurementAndPasses) {
+  Rig r;
+  auto p = parse_procedure(kGood, "p.yaml");
+  RunResult res = r.run(*p);
+  EXPECT_EQ(res.exit_code, 0) << res.reason;
+  EXPECT_EQ(res.outcome, "complete");
+  EXPECT_EQ(res.passed, 2);
+  auto trials = r.store->trials("SN-T");
+  ASSERT_TRUE(trials);
+  ASSERT_EQ(trials->size(), 1u);
+  EXPECT_EQ((*trials)[0].state, "complete");
+  // Every sample from power-on to power-off is kept: about 100 s at 400 Hz.
+  EXPECT_GT((*trials)[0].samples, 35000);
+  auto log = r.store->read_trial((*trials)[0].id);
+  ASSERT_TRUE(log);
+  EXPECT_TRUE(log->header.has(log::Column::table_deg));
+  EXPECT_TRUE(log->header.has(log::Column::pos));
+  EXPECT_NEAR(r.lab->table().state(0).position_deg, 180.0, 1e-3);
+  EXPECT_FALSE(r.lab->power());
+}
+
+TEST(Runner, AnOpenInterlockAbortsStopsTheTableAndKeepsWhatWasRecorded) {
+  Rig r("interlock@40s");
+  auto p = parse_procedure(kGood, "p.yaml", {{"hold", "30 s"}});
+  RunResult res = r.run(*p);
+  EXPECT_EQ(res.exit_code, 3);
+  EXPECT_EQ(res.outcome, "aborted");
+  EXPECT_THAT(res.reason, HasSubstr("interlock"));
+  EXPECT_EQ(r.lab->table().state(0).rate_degps, 0.0);
+  EXPECT_FALSE(r.lab->power());  // the teardown switched the IMU off
+  auto trials = r.store->trials("SN-T");
+  ASSERT_EQ(trials->size(), 1u);
+  EXPECT_EQ((*trials)[0].state, "aborted");
+  EXPECT_GT((*trials)[0].samples, 10000);  // nothing already recorded is lost
+  auto runs = r.store->runs();
+  EXPECT_EQ((*runs)[0].outcome, "aborted");
+  EXPECT_THAT((*runs)[0].abort_reason, HasSubstr("interlock"));
+}
+
+TEST(Runner, AStopRequestMidMoveBringsTheTableToRest) {
+  Rig r;
+  const std::string slow = with("rate: 20 deg/s", "rate: 2 deg/s");
+  auto p = parse_procedure(slow, "p.yaml", {{"hold", "5 s"}});
+  ASSERT_TRUE(p) << p.error().message;
+  RunOptions o;
+  o.stop_requested = [&r] { return r.clock->now_s() > 15.0; };  // during the 45 s move
+  RunResult res = r.run(*p, o);
+  EXPECT_EQ(res.exit_code, 3);
+  EXPECT_THAT(res.reason, HasSubstr("stopped by the operator"));
+  const TableAxisState s = r.lab->table().state(0);
+  EXPECT_EQ(s.rate_degps, 0.0);
+  EXPECT_GT(s.position_deg, 1.0);
+  EXPECT_LT(s.position_deg, 89.0);
+  EXPECT_EQ((*r.store->runs())[0].outcome, "aborted");
+}
+
+TEST(Runner, APromptThatNeedsAnAnswerFailsUnderYes) {
+  Rig r;
+  const std::string text =
+      with("  - power: {action: off}", "  - prompt: {message: Read the serial plate, answer: required}");
+  auto p = parse_procedure(text, "p.yaml", {{"hold", "5 s"}});
+  ASSERT_TRUE(p) << p.error().message;
+  RunResult res = r.run(*p);
+  EXPECT_EQ(res.exit_code, 3);
+  EXPECT_THAT(res.reason, HasSubstr("--yes cannot answer it"));
+}
+
+TEST(Runner, AFailedLimitIsExitOne) {
+  Rig r;
+  auto p = parse_procedure(with("pass: [-100 deg/h, 100 deg/h]", "pass: [-0.001 deg/h, 0.001 deg/h]"), "p.yaml",
+                           {{"hold", "5 s"}});
+  RunResult res = r.run(*p);
+  EXPECT_EQ(res.exit_code, 1);
+  EXPECT_EQ(res.failed, 2);
+  EXPECT_EQ(res.outcome, "failed");
+}
+
+}  // namespace
+}  // namespace ratebench::procedures

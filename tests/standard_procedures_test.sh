@@ -1,0 +1,51 @@
+#!/bin/bash
+# Every standard procedure (procedures/library/) validated against a bench
+# file and run on the embedded simulated lab through the real drivers, with
+# shortened times; each must end with the exit status its outcome implies.
+# Usage: standard_procedures_test.sh RATEBENCH SOURCE_DIR WORKDIR
+set -u
+RB=$1
+SRC=$2
+WORK=$3
+rm -rf "$WORK" && mkdir -p "$WORK" && cd "$WORK" || exit 1
+LIB=$SRC/procedures/library
+BENCH=$SRC/fixtures/benches/two-axis-lab.yaml
+fail() { echo "FAIL: $*"; exit 1; }
+
+for p in "$LIB"/*.yaml; do
+  "$RB" validate "$p" --bench "$BENCH" > plan.txt || fail "validate $(basename "$p")"
+  grep -q "estimated duration" plan.txt || fail "no duration for $(basename "$p")"
+done
+
+run() {  # run NAME EXPECTED_RC ARGS...
+  local name=$1 want=$2; shift 2
+  "$RB" run "$LIB/$name.yaml" --sim --speed 100 --imu SIM-$name --db "$name.sqlite" --json "$@" > "$name.json" 2> "$name.log"
+  local rc=$?
+  [ "$rc" = "$want" ] || { tail -20 "$name.log"; cat "$name.json"; fail "$name: exit $rc, wanted $want"; }
+  echo "$name: $(cat "$name.json")"
+}
+
+run turn-on-repeatability 0 --yes --set trials=2 --set warmup=5s --set static=90s --set off_time=2s \
+  --report tor.html
+grep -q '"trials":2' turn-on-repeatability.json || fail "turn-on-repeatability trials"
+[ -s tor.html ] || fail "no repeatability report"
+"$RB" report repeatability --db turn-on-repeatability.sqlite --imu SIM-turn-on-repeatability --format json -o tor.json
+grep -q '"channels"' tor.json || fail "report from the run's store"
+run rotation-bias 0 --yes --set warmup=5s --set static=120s
+run gyrocompass 0 --yes --set trials=2 --set warmup=5s --set align=120s --set off_time=2s
+run leveling 0 --yes --set trials=1 --set warmup=5s --set static=10s
+run six-position 0 --yes --set warmup=5s --set static=20s --set calibration="$WORK/cal.yaml"
+grep -q "matrix_sigma" cal.yaml || fail "no calibration file"
+run rate-test 0 --yes --set warmup=5s --set dwell=5s
+run allan-static 0 --yes --set warmup=5s --set duration=300s
+# The 24-position test needs an operator to remount the fixture: without a
+# terminal or --yes its first prompt stops the run (exit 3, table stopped).
+run 24-position 3 --set warmup=5s < /dev/null
+grep -q "needs an operator" 24-position.json || fail "24-position prompt: $(cat 24-position.json)"
+# A bad procedure moves nothing: exit 2 before any instrument is touched.
+printf 'procedure: bad\nroles: [table]\nsteps:\n  - move: {axis: 1, by: 10 deg, rate: 900 deg/s, accel: 1 deg/s^2}\n' > bad.yaml
+"$RB" run bad.yaml --sim --imu X --db bad.sqlite > /dev/null 2> bad.err
+[ $? = 2 ] || fail "a bad procedure is not exit 2"
+grep -q "bad.yaml:4:5: rate 900 deg/s is above the bench's limit" bad.err || fail "bad procedure message: $(cat bad.err)"
+[ ! -f bad.sqlite ] || fail "a rejected procedure opened the store"
+echo "standard procedures: ok"
