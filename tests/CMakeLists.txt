@@ -116,7 +116,7 @@ set_tests_properties(sim_lab_over_pty PROPERTIES ENVIRONMENT
 add_dependencies(sim_lab_test ratebench_pty_shim)
 ratebench_test(bench_file_test SOURCES bench_file_test.cc LIBS ratebench::drivers)
 add_test(NAME sim_cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sim_cli_test.sh $<TARGET_FILE:ratebench_cli>
-  ${CMAKE_CURRENT_BINARY_DIR}/sim_cli_test)
+  ${CMAKE_CURRENT_BINARY_DIR}/sim_cli_test ${PROJECT_SOURCE_DIR})
 ratebench_test(procedure_test SOURCES procedure_test.cc LIBS ratebench::procedures ratebench::drivers_sim)
 # Every standard procedure on the embedded simulated lab, through the CLI.
 add_test(NAME standard_procedures COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/standard_procedures_test.sh

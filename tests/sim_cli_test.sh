@@ -1,10 +1,11 @@
 #!/bin/bash
 # `ratebench sim` and the inspection commands, as a technician uses them:
 # start the lab, point every command at the bench file it writes, stop it.
-# Usage: sim_cli_test.sh RATEBENCH WORKDIR
+# Usage: sim_cli_test.sh RATEBENCH WORKDIR SOURCE_DIR
 set -u
 RB=$1
 WORK=$2
+SRC=$3
 rm -rf "$WORK" && mkdir -p "$WORK" && cd "$WORK" || exit 1
 fail() { echo "FAIL: $*"; kill "$SIM" 2>/dev/null; exit 1; }
 expect_rc() {  # expect_rc RC COMMAND...
@@ -53,6 +54,11 @@ grep -q '"power":"on"' out.txt || fail "power: $(cat out.txt)"
 expect_rc 0 "$RB" power off --bench bench.yaml
 expect_rc 3 "$RB" imu stream --bench bench.yaml --seconds 5
 grep -Eq "no valid IMU frame|no IMU samples" err.txt || fail "a silent IMU: $(cat err.txt)"
+
+# A procedure on this lab through its bench file (the runner in its own process).
+expect_rc 0 "$RB" run "$SRC/procedures/library/rotation-bias.yaml" --bench bench.yaml --imu SIM-B --db run.sqlite --yes \
+  --set warmup=2s --set static=60s --json
+grep -q '"outcome":"complete"' out.txt || fail "run on the sim's bench file: $(cat out.txt)"
 
 expect_rc 2 "$RB" table status --bench missing.yaml
 printf 'table:\n  protocol: modbus\n  link: {transport: tcp, port: 0}\n' > broken.yaml

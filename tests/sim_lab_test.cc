@@ -292,6 +292,24 @@ TEST(SimLab, ModbusTimeoutsAreReportedWithTheRegisterAndTheTableRecovers) {
   EXPECT_TRUE(after_drop) << after_drop.error().message;
 }
 
+TEST(SimLab, ATableThatStopsAnsweringIsAFaultOnEveryProtocol) {
+  SimLabOptions o = perfect_imu();
+  o.speed = 2.0;  // protocol timeouts are wall time
+  o.faults = *parse_faults("table.disconnect@1s");
+  Lab l(o);
+  auto modbus = l.table();
+  auto ascii_bench = drivers::parse_bench(l.lab->bench_yaml(BenchTable::kAscii), "sim-bench.yaml");
+  auto ascii = drivers::connect_table(*ascii_bench);
+  ASSERT_TRUE(modbus && ascii);
+  l.clock->sleep_until_ns(1'500'000'000);
+  auto m = modbus->state(0);
+  ASSERT_FALSE(m);
+  EXPECT_THAT(m.error().message, HasSubstr("attempts"));
+  auto a = (*ascii)->state(0);
+  ASSERT_FALSE(a);
+  EXPECT_EQ(a.error().exit_code(), 3);
+}
+
 TEST(SimLab, AnOpenInterlockAndATableFaultStopTheTable) {
   SimLabOptions o = perfect_imu();
   o.faults = *parse_faults("interlock@4s+6s,table.fault=12@16s");

@@ -38,10 +38,10 @@ run six-position 0 --yes --set warmup=5s --set static=20s --set calibration="$WO
 grep -q "matrix_sigma" cal.yaml || fail "no calibration file"
 run rate-test 0 --yes --set warmup=5s --set dwell=5s
 run allan-static 0 --yes --set warmup=5s --set duration=300s
-# The 24-position test needs an operator to remount the fixture: without a
-# terminal or --yes its first prompt stops the run (exit 3, table stopped).
-run 24-position 3 --set warmup=5s < /dev/null
-grep -q "needs an operator" 24-position.json || fail "24-position prompt: $(cat 24-position.json)"
+# The simulated lab answers the remount prompts by remounting its IMU.
+run 24-position 0 --yes --set warmup=5s --set static=10s --set calibration="$WORK/cal24.yaml"
+grep -q "remounted with +y up" 24-position.log || fail "24-position did not remount"
+grep -q "matrix_sigma" cal24.yaml || fail "no 24-position calibration file"
 # A bad procedure moves nothing: exit 2 before any instrument is touched.
 printf 'procedure: bad\nroles: [table]\nsteps:\n  - move: {axis: 1, by: 10 deg, rate: 900 deg/s, accel: 1 deg/s^2}\n' > bad.yaml
 "$RB" run bad.yaml --sim --imu X --db bad.sqlite > /dev/null 2> bad.err

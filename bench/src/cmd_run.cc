@@ -136,6 +136,7 @@ int run_run(const RunArgs& a) {
   o.yes = a.yes;
   o.report_path = a.report;
   o.stop_requested = [] { return stop_requested(); };
+  if (lab) o.remount = [&lab](const std::string& face) { return lab->remount(face); };
   const bool tty = isatty(STDERR_FILENO) != 0;
   if (!a.yes && isatty(STDIN_FILENO)) {
     o.ask = [](const std::string& message, const std::string& image) {

@@ -2,8 +2,9 @@ procedure: 24-position
 version: 1
 description: >
   Multi-position calibration on a one-axis table with a six-faced fixture:
-  the operator remounts the IMU on each face (a prompt), and on each face the
-  table takes four headings; 24 known orientations in all. The fitted
+  the operator remounts the IMU on each face (a prompt; the simulated lab
+  remounts its own IMU), and on each face the table takes four headings; 24
+  known orientations in all. The fitted
   calibration is also written as a calibration file.
 roles: [table, imu, power]
 parameters:
@@ -18,7 +19,8 @@ steps:
       as: face
       values: ["-z", "+z", "-x", "+x", "-y", "+y"]
       steps:
-        - prompt: {message: "Mount the fixture with the IMU's $face axis up, then confirm", image: fixture-faces.png}
+        - prompt: {message: "Mount the fixture with the IMU's $face axis up, then confirm", image: fixture-faces.png,
+                   mount: $face}
         - for-each:
             as: heading
             values: [0, 90, 180, 270]

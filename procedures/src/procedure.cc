@@ -361,7 +361,7 @@ Result<Step> Parser::step(const YAML::Node& item) {
     }
     s.text = "power " + a + (s.power == PowerAction::kCycle ? " (off " + fmt(s.off_s) + " s)" : "");
   } else if (kind == "prompt") {
-    RB_CHECK(keys(b, {"message", "image", "answer"}));
+    RB_CHECK(keys(b, {"message", "image", "answer", "mount"}));
     s.kind = StepKind::kPrompt;
     RB_TRY(m, scalar(b["message"]));
     s.message = m;
@@ -373,6 +373,13 @@ Result<Step> Parser::step(const YAML::Node& item) {
       RB_TRY(a, scalar(b["answer"]));
       if (a != "confirm" && a != "required") return error(b["answer"], "answer must be confirm or required");
       s.needs_answer = a == "required";
+    }
+    if (b["mount"].IsDefined()) {
+      RB_TRY(face, scalar(b["mount"]));
+      if (face.size() != 2 || (face[0] != '+' && face[0] != '-') || face[1] < 'x' || face[1] > 'z') {
+        return error(b["mount"], "mount names the body axis to mount up: +x, -x, +y, -y, +z or -z");
+      }
+      s.mount = face;
     }
     s.text = "prompt: " + m;
   } else if (kind == "repeat" || kind == "for-each") {

@@ -469,6 +469,11 @@ Status Runner::record(const Step& s) {
 
 Status Runner::prompt(const Step& s) {
   line("PROMPT: " + s.message + (s.image.empty() ? "" : " (see " + s.image + ")"));
+  if (!s.mount.empty() && o_.remount) {
+    if (!o_.remount(s.mount)) return Error::fault(s.where + ": could not remount the IMU with " + s.mount + " up");
+    event("prompt", "remounted with " + s.mount + " up by the simulated lab");
+    return Status::success();
+  }
   if (o_.ask) {
     if (!o_.ask(s.message, s.image)) return Error::fault("the operator declined: " + s.message);
     return Status::success();

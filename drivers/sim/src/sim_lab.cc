@@ -107,7 +107,35 @@ Eigen::Matrix3d SimLab::C_n_plate(const std::vector<double>& deg) const {
   return C_n_base_ * rot_x(deg_to_rad(outer)) * rot_z(deg_to_rad(inner));
 }
 
-Eigen::Matrix3d SimLab::C_n_b(const std::vector<double>& deg) const { return C_n_plate(deg) * C_plate_b_; }
+Eigen::Matrix3d SimLab::C_n_b(const std::vector<double>& deg) const {
+  std::lock_guard<std::mutex> l(truth_mu_);
+  return C_n_plate(deg) * C_plate_b_;
+}
+
+bool SimLab::remount(const std::string& face) {
+  // The fixture face: a rotation taking body axis `face` to the plate's up
+  // (-z), then the mounting misalignment as before.
+  Eigen::Matrix3d R;
+  if (face == "-z")
+    R = Eigen::Matrix3d::Identity();
+  else if (face == "+z")
+    R = rot_x(M_PI);
+  else if (face == "+x")
+    R = rot_y(M_PI / 2);
+  else if (face == "-x")
+    R = rot_y(-M_PI / 2);
+  else if (face == "+y")
+    R = rot_x(-M_PI / 2);
+  else if (face == "-y")
+    R = rot_x(M_PI / 2);
+  else
+    return false;
+  const Eigen::Matrix3d mount =
+      dcm_from_euler({deg_to_rad(o_.mount_deg[0]), deg_to_rad(o_.mount_deg[1]), deg_to_rad(o_.mount_deg[2])});
+  std::lock_guard<std::mutex> l(truth_mu_);
+  C_plate_b_ = mount * R;
+  return true;
+}
 
 bool SimLab::fault_active(FaultKind k, double t_s, double* value) const {
   for (const Fault& f : o_.faults) {

@@ -52,6 +52,7 @@ struct Step {
   // prompt
   std::string message, image;
   bool needs_answer = false;  // a prompt --yes cannot answer
+  std::string mount;          // a remount prompt: the body axis to mount up ("+x" ... "-z")
   // group: repeat (the same body count times) or for-each (one body per value)
   std::vector<std::vector<Step>> bodies;
   int retry = 0;

@@ -55,6 +55,9 @@ struct RunOptions {
   std::function<bool()> stop_requested;
   // Asks the operator; returns false to abort. Unset: prompts need --yes.
   std::function<bool(const std::string& message, const std::string& image)> ask;
+  // Carries out a remount prompt (`mount: +x`) where no person is needed:
+  // the simulated lab remounts its IMU. Returns false when it cannot.
+  std::function<bool(const std::string& face)> remount;
   std::function<void(const Progress&)> on_progress;      // every half second of wall time or so
   std::function<void(const std::string& line)> on_line;  // step starts, measurements, events
   std::string report_path;                               // where a report step writes (HTML)

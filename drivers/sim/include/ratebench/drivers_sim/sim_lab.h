@@ -76,6 +76,9 @@ class SimLab {
   bool power() const { return power_; }
   void set_power(bool on);
   SimLabStats stats() const;
+  // Remounts the IMU on the plate (a six-faced fixture) with body axis
+  // `face` ("+x" ... "-z") pointing up when the table is at zero.
+  bool remount(const std::string& face);
   // Truth at the current turn-on, for tests.
   Eigen::Vector3d gyro_turn_on_bias() const;
   Eigen::Vector3d accel_turn_on_bias() const;
