@@ -9,6 +9,8 @@
 #include <fstream>
 #include <map>
 
+#include <malloc.h>
+
 #include "ratebench/core/attitude.h"
 #include "ratebench/core/earth.h"
 #include "ratebench/core/units.h"
@@ -89,7 +91,7 @@ class Runner {
   const RunOptions& o_;
   int64_t run_id_ = 0, imu_id_ = 0, trial_id_ = 0;
   int trial_seq_ = 0;
-  std::optional<db::StreamWriter> stream_;
+  std::optional<db::StreamWriter> stream_, level_stream_;
   log::LogData pending_;
   std::vector<ImuSample> batch_;
   // The estimation window: samples (and labels) since the first record after
@@ -98,7 +100,8 @@ class Runner {
   std::vector<int> window_label_;  // index into labels_, -1 = none
   std::vector<std::string> labels_;
   bool window_open_ = false;
-  std::string label_;  // the current record's label
+  uint64_t window_lost_frames_ = 0;  // the IMU's counter gaps when the window opened
+  std::string label_;                // the current record's label
   bool recording_ = false;
   size_t record_begin_ = 0;  // window index where the last record began
   size_t record_end_ = 0;
@@ -182,7 +185,9 @@ void Runner::teardown() {
     }
   }
   if (stream_) (void)stream_->append(pending_), (void)stream_->flush();
+  if (level_stream_) (void)level_stream_->flush();
   pending_.clear();
+  level_stream_.reset();
   if (trial_id_) {
     (void)store_.end_trial(trial_id_, "aborted");
     trial_id_ = 0;
@@ -360,6 +365,10 @@ Status Runner::begin_trial(std::optional<double> off_before_s) {
                                 Column::temp_c, Column::table_deg, Column::pos},
                                0.0));
   stream_.emplace(std::move(w));
+  if (in_.level) {  // the level's readings during records, as their own stream
+    RB_TRY(lw, store_.open_stream(trial_id_, "level", {Column::t, Column::level_x_deg, Column::level_y_deg}, 1.0));
+    level_stream_.emplace(std::move(lw));
+  }
   window_.clear();
   window_label_.clear();
   window_open_ = false;
@@ -377,12 +386,15 @@ Status Runner::end_trial(const std::string& state) {
     RB_CHECK(stream_->flush());
   }
   stream_.reset();
+  if (level_stream_) RB_CHECK(level_stream_->flush());
+  level_stream_.reset();
   RB_CHECK(store_.end_trial(trial_id_, state));
   trial_id_ = 0;
+  // Keep the window's capacity for the next trial, and give freed heap back
+  // to the system: a campaign's resident size stays flat.
   window_.clear();
-  window_.shrink_to_fit();
   window_label_.clear();
-  window_label_.shrink_to_fit();
+  malloc_trim(0);
   return Status::success();
 }
 
@@ -448,6 +460,8 @@ Status Runner::record(const Step& s) {
     window_.clear();
     window_label_.clear();
     window_open_ = true;
+    const drivers::ImuHealth h = in_.imu->health();
+    window_lost_frames_ = h.counter_gaps;
   }
   label_ = s.label;
   recording_ = true;
@@ -544,6 +558,13 @@ Status Runner::wait(double t_end_s, const std::function<bool()>& done, const cha
       RB_TRY(l, in_.level->read());
       level_x_.push_back(l.tilt_x_deg);
       level_y_.push_back(l.tilt_y_deg);
+      if (level_stream_) {
+        log::LogData row;
+        row[Column::t].push_back(l.t_s);
+        row[Column::level_x_deg].push_back(l.tilt_x_deg);
+        row[Column::level_y_deg].push_back(l.tilt_y_deg);
+        RB_CHECK(level_stream_->append(row));
+      }
       progress_.have_level = true;
       progress_.level_x_deg = l.tilt_x_deg;
       progress_.level_y_deg = l.tilt_y_deg;
