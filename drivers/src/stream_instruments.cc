@@ -62,10 +62,15 @@ Result<size_t> StreamImu::poll(std::vector<ImuSample>& out, size_t max) {
     slot[i] = k;
     last_counter_ = c;
   }
-  // Anchor (again) when the stamps would stray from the bench clock: at the
-  // first frame, and after a silence such as a power cycle.
+  // Anchor (again) at the first frame, after a silence (a power cycle the
+  // caller did not announce), or when stamps would run ahead of the clock.
+  // Frames that merely arrive late, in bursts, keep their slots: at a high
+  // simulated speed a few milliseconds of delivery are seconds of bench time.
   const double last_t = anchor_t_s_ + static_cast<double>(k) * dt_s;
-  if (!anchored_ || now_s - last_t > 1.0 || last_t - now_s > 0.5) {
+  const bool silence = seen_frame_ &&
+                       std::chrono::steady_clock::now() - last_frame_wall_ > std::chrono::milliseconds(500) &&
+                       now_s - last_frame_clock_s_ > 1.0;
+  if (!anchored_ || silence || last_t - now_s > 0.5) {
     anchored_ = true;
     anchor_t_s_ = now_s - static_cast<double>(k) * dt_s;
   }

@@ -113,7 +113,7 @@ bool SimEndpoint::write(const uint8_t* p, size_t n) {
   if (!has_client()) return dropped_ += n, false;
   const int fd = kind_ == LinkKind::kTcp ? client_fd_ : master_fd_;
   size_t off = 0;
-  for (int waits = 0; off < n && waits < 20;) {
+  for (int waits = 0; off < n && waits < 200;) {
     const ssize_t w = kind_ == LinkKind::kTcp ? ::send(fd, p + off, n - off, MSG_NOSIGNAL | MSG_DONTWAIT)
                                               : ::write(fd, p + off, n - off);
     if (w > 0) {
@@ -125,7 +125,7 @@ bool SimEndpoint::write(const uint8_t* p, size_t n) {
       break;
     }
     pollfd q{fd, POLLOUT, 0};
-    poll(&q, 1, 5);  // the client is slow: wait a little, then drop
+    poll(&q, 1, 5);  // the client is slow: wait up to a second, then drop
     ++waits;
   }
   dropped_ += n - off;

@@ -3,7 +3,7 @@
 // 127.0.0.1 (one client at a time, as a serial device server allows), or a
 // pseudo-terminal whose slave side a driver opens as a serial port. The
 // instrument thread reads requests and writes its output through here;
-// output that a client does not take within a short wait is dropped and
+// output that a client does not take within a second is dropped and
 // counted, as a real device's transmit buffer overflows.
 
 #include <atomic>
