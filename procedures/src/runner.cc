@@ -254,8 +254,11 @@ Status Runner::step(const Step& s) {
         }
         // A move the controller cut short (a watchdog, a fault cleared) is not done.
         if (st && std::abs(end_deg - target) > 0.01) {
-          st = Error::fault(s.where + ": the move stopped at " + fmt(end_deg, 7) + " deg, short of " + fmt(target, 7) +
-                            " deg");
+          st = watch_table();  // the cause, when the controller says it (an interlock, a fault)
+          if (st) {
+            st = Error::fault(s.where + ": the move stopped at " + fmt(end_deg, 7) + " deg, not at its target " +
+                              fmt(target, 7) + " deg");
+          }
         }
         break;
       }
