@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "ratebench/config/yaml_fields.h"
+#include "text.h"
 
 namespace ratebench::procedures {
 
@@ -14,12 +15,6 @@ using config::Dimension;
 using config::Fields;
 
 namespace {
-
-std::string fmt(double v) {
-  char b[32];
-  std::snprintf(b, sizeof b, "%g", v);
-  return b;
-}
 
 const std::set<std::string> kRoles{"table", "level", "imu", "power"};
 
@@ -284,7 +279,8 @@ Result<Step> Parser::step(const YAML::Node& item) {
       s.timeout_s = t;
     }
     s.text = "move axis " + std::to_string(s.axis + 1) +
-             (s.to_deg ? " to " + fmt(*s.to_deg) : " by " + fmt(*s.by_deg)) + " deg at " + fmt(rate) + " deg/s";
+             (s.to_deg ? " to " + format_g(*s.to_deg) : " by " + format_g(*s.by_deg)) + " deg at " + format_g(rate) +
+             " deg/s";
   } else if (kind == "rate") {
     RB_CHECK(keys(b, {"axis", "rate", "accel"}));
     s.kind = StepKind::kRate;
@@ -294,7 +290,7 @@ Result<Step> Parser::step(const YAML::Node& item) {
     if (accel <= 0) return error(b["accel"], "accel must be positive");
     s.rate_degps = rate;
     s.accel_degps2 = accel;
-    s.text = "turn axis " + std::to_string(s.axis + 1) + " at " + fmt(rate) + " deg/s";
+    s.text = "turn axis " + std::to_string(s.axis + 1) + " at " + format_g(rate) + " deg/s";
   } else if (kind == "stop") {
     if (b.IsDefined() && !b.IsNull()) RB_CHECK(keys(b, {"axis"}));
     s.kind = StepKind::kStop;
@@ -328,7 +324,7 @@ Result<Step> Parser::step(const YAML::Node& item) {
       s.timeout_s = t;
     }
     if (!b["time"].IsDefined() && !b["until"].IsDefined()) return error(at, "settle needs a time, an until, or both");
-    s.text = "settle" + (s.time_s > 0 ? " " + fmt(s.time_s) + " s" : "") +
+    s.text = "settle" + (s.time_s > 0 ? " " + format_g(s.time_s) + " s" : "") +
              (s.until_in_position    ? " until in position"
               : s.until_level_stable ? " until the level is stable"
                                      : "");
@@ -342,7 +338,7 @@ Result<Step> Parser::step(const YAML::Node& item) {
       RB_TRY(l, scalar(b["label"]));
       s.label = l;
     }
-    s.text = "record " + fmt(d) + " s" + (s.label.empty() ? "" : " as " + s.label);
+    s.text = "record " + format_g(d) + " s" + (s.label.empty() ? "" : " as " + s.label);
   } else if (kind == "power") {
     RB_CHECK(keys(b, {"action", "off"}));
     s.kind = StepKind::kPower;
@@ -359,7 +355,7 @@ Result<Step> Parser::step(const YAML::Node& item) {
     } else {
       return error(b["action"], "action must be on, off or cycle");
     }
-    s.text = "power " + a + (s.power == PowerAction::kCycle ? " (off " + fmt(s.off_s) + " s)" : "");
+    s.text = "power " + a + (s.power == PowerAction::kCycle ? " (off " + format_g(s.off_s) + " s)" : "");
   } else if (kind == "prompt") {
     RB_CHECK(keys(b, {"message", "image", "answer", "mount"}));
     s.kind = StepKind::kPrompt;
@@ -560,12 +556,13 @@ struct Walker {
             break;
           }
           if (std::abs(s.rate_degps) > l.max_rate_degps) {
-            return Error::bad_input(s.where + ": rate " + fmt(s.rate_degps) + " deg/s is above the bench's limit of " +
-                                    fmt(l.max_rate_degps) + " deg/s for axis " + std::to_string(s.axis + 1));
+            return Error::bad_input(s.where + ": rate " + format_g(s.rate_degps) +
+                                    " deg/s is above the bench's limit of " + format_g(l.max_rate_degps) +
+                                    " deg/s for axis " + std::to_string(s.axis + 1));
           }
           if (s.accel_degps2 > l.max_accel_degps2) {
-            return Error::bad_input(s.where + ": accel " + fmt(s.accel_degps2) +
-                                    " deg/s^2 is above the bench's limit of " + fmt(l.max_accel_degps2) +
+            return Error::bad_input(s.where + ": accel " + format_g(s.accel_degps2) +
+                                    " deg/s^2 is above the bench's limit of " + format_g(l.max_accel_degps2) +
                                     " deg/s^2 for axis " + std::to_string(s.axis + 1));
           }
           if (s.kind == StepKind::kRate) {
@@ -577,9 +574,9 @@ struct Walker {
           }
           const double target = s.to_deg ? *s.to_deg : pos + *s.by_deg;
           if (target < l.min_position_deg || target > l.max_position_deg) {
-            return Error::bad_input(s.where + ": the move ends at " + fmt(target) + " deg, outside axis " +
-                                    std::to_string(s.axis + 1) + "'s travel " + fmt(l.min_position_deg) + " to " +
-                                    fmt(l.max_position_deg) + " deg");
+            return Error::bad_input(s.where + ": the move ends at " + format_g(target) + " deg, outside axis " +
+                                    std::to_string(s.axis + 1) + "'s travel " + format_g(l.min_position_deg) + " to " +
+                                    format_g(l.max_position_deg) + " deg");
           }
           plan.duration_s += move_time(target - pos, s.rate_degps, s.accel_degps2);
           pos = target;

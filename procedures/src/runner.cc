@@ -5,7 +5,6 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <ctime>
 #include <fstream>
 #include <map>
 
@@ -19,6 +18,7 @@
 #include "ratebench/estimation/multiposition.h"
 #include "ratebench/estimation/rotation_method.h"
 #include "ratebench/procedures/repeatability.h"
+#include "text.h"
 
 namespace ratebench::procedures {
 
@@ -29,26 +29,7 @@ using nlohmann::json;
 
 const char* kEstimatorVersion = "1";
 
-std::string utc_now() {
-  const std::time_t t = std::time(nullptr);
-  std::tm tm{};
-  gmtime_r(&t, &tm);
-  char b[32];
-  std::strftime(b, sizeof b, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return b;
-}
-
-std::string fmt(double v, int digits = 4) {
-  char b[48];
-  std::snprintf(b, sizeof b, "%.*g", digits, v);
-  return b;
-}
-
-// Thrown nowhere: an abort is a value carried up through every step.
-struct Abort {
-  int exit_code = 3;
-  std::string reason;
-};
+std::string fmt(double v, int digits = 4) { return format_g(v, digits); }
 
 class Runner {
  public:
@@ -72,6 +53,10 @@ class Runner {
   Status wait(double t_end_s, const std::function<bool()>& done = {}, const char* what = nullptr);
   Status pump();
   Status watch_table();
+  // Whether axis k's state (or every axis's) satisfies `ok`; false when the
+  // state cannot be read (the wait then times out or watch_table reports).
+  bool axis_is(int k, const std::function<bool(const TableAxisState&)>& ok);
+  bool all_axes(const std::function<bool(const TableAxisState&)>& ok);
   Status begin_trial(std::optional<double> off_before_s);
   Status end_trial(const std::string& state);
   void measurement(const std::string& name, const std::string& unit, double value, std::optional<double> sigma,
@@ -225,8 +210,7 @@ Status Runner::step(const Step& s) {
           st = wait(
               in_.clock->now_s() + s.timeout_s,
               [&] {
-                Result<TableAxisState> a = t->state(s.axis);
-                return a && a->flags.homed && a->flags.in_position;
+                return axis_is(s.axis, [](const TableAxisState& a) { return a.flags.homed && a.flags.in_position; });
               },
               "homing");
         }
@@ -267,10 +251,7 @@ Status Runner::step(const Step& s) {
         if (st) {
           st = wait(
               in_.clock->now_s() + s.timeout_s,
-              [&] {
-                Result<TableAxisState> a = t->state(s.axis);
-                return a && a->flags.at_rate;
-              },
+              [&] { return axis_is(s.axis, [](const TableAxisState& a) { return a.flags.at_rate; }); },
               "reaching rate");
         }
         break;
@@ -281,14 +262,7 @@ Status Runner::step(const Step& s) {
         if (st) {
           st = wait(
               in_.clock->now_s() + s.timeout_s,
-              [&] {
-                for (int k = 0; k < t->axes(); ++k) {
-                  Result<TableAxisState> a = t->state(k);
-                  if (!a || a->flags.moving) return false;
-                }
-                return true;
-              },
-              "stopping");
+              [&] { return all_axes([](const TableAxisState& a) { return !a.flags.moving; }); }, "stopping");
         }
         break;
       case StepKind::kSettle:
@@ -350,7 +324,7 @@ Status Runner::begin_trial(std::optional<double> off_before_s) {
   t.run_id = run_id_;
   t.imu_id = imu_id_;
   t.seq = ++trial_seq_;
-  t.power_on_utc = utc_now();
+  // power_on_utc left empty: the store stamps the turn-on with its clock.
   t.off_before_s = off_before_s;
   t.source = "live";
   json header;
@@ -424,14 +398,7 @@ Status Runner::settle(const Step& s) {
   if (s.until_in_position) {
     RB_CHECK(wait(
         in_.clock->now_s() + s.timeout_s,
-        [&] {
-          for (int k = 0; k < in_.table->axes(); ++k) {
-            Result<TableAxisState> a = in_.table->state(k);
-            if (!a || !a->flags.in_position) return false;
-          }
-          return true;
-        },
-        "in-position"));
+        [&] { return all_axes([](const TableAxisState& a) { return a.flags.in_position; }); }, "in-position"));
   }
   if (s.until_level_stable) {
     // Stable: three readings a second apart within the tolerance.
@@ -530,6 +497,18 @@ Status Runner::pump() {
     pending_.clear();
   }
   return Status::success();
+}
+
+bool Runner::axis_is(int k, const std::function<bool(const TableAxisState&)>& ok) {
+  Result<TableAxisState> a = in_.table->state(k);
+  return a && ok(*a);
+}
+
+bool Runner::all_axes(const std::function<bool(const TableAxisState&)>& ok) {
+  for (int k = 0; k < in_.table->axes(); ++k) {
+    if (!axis_is(k, ok)) return false;
+  }
+  return true;
 }
 
 Status Runner::watch_table() {
