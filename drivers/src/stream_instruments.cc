@@ -27,6 +27,12 @@ void StreamImu::restart() {
   link_->flush_input();
 }
 
+bool StreamImu::silent_for(double now_s, double bench_s, std::chrono::milliseconds wall) const {
+  const double since_s = now_s - (seen_frame_ ? last_frame_clock_s_ : restarted_s_);
+  const auto since_wall = std::chrono::steady_clock::now() - (seen_frame_ ? last_frame_wall_ : restarted_wall_);
+  return since_s > bench_s && since_wall > wall;
+}
+
 Result<size_t> StreamImu::poll(std::vector<ImuSample>& out, size_t max) {
   // Take what has arrived (briefly waiting for the first byte).
   for (int reads = 0; reads < 64; ++reads) {
@@ -39,12 +45,8 @@ Result<size_t> StreamImu::poll(std::vector<ImuSample>& out, size_t max) {
   const double now_s = clock_.now_s();
   const double dt_s = 1.0 / c_.rate_hz;
   if (decoded_.empty()) {
-    // Silent for stale_s of bench time, and for a quarter second of wall
-    // time: at a high simulated speed a busy machine must not look like a
-    // dead IMU.
     const double silent_s = now_s - (seen_frame_ ? last_frame_clock_s_ : restarted_s_);
-    const auto wall_silent = std::chrono::steady_clock::now() - (seen_frame_ ? last_frame_wall_ : restarted_wall_);
-    if (silent_s > c_.stale_s && wall_silent > std::chrono::milliseconds(250)) {
+    if (silent_for(now_s, c_.stale_s, std::chrono::milliseconds(250))) {
       char b[128];
       std::snprintf(b, sizeof b, ": no valid IMU frame for %.1f s", silent_s);
       return Error::fault(link_->name() + b);
@@ -52,14 +54,14 @@ Result<size_t> StreamImu::poll(std::vector<ImuSample>& out, size_t max) {
     return size_t{0};
   }
   const size_t take = std::min(max, decoded_.size());
-  // Count frames by the device counter, so a missing frame keeps its slot.
-  std::vector<int64_t> slot(take);
+  // Count frames by the device counter, so a missing frame keeps its slot
+  // (held in t_s until the anchor is known).
   int64_t k = frames_since_anchor_;
   for (size_t i = 0; i < take; ++i) {
     const int c = static_cast<int>(decoded_[i].counter % static_cast<uint32_t>(modulus_));
     const int step = last_counter_ < 0 ? 1 : (c - last_counter_ + modulus_) % modulus_;
     k += std::max(step, 1);
-    slot[i] = k;
+    decoded_[i].t_s = static_cast<double>(k);
     last_counter_ = c;
   }
   // Anchor (again) at the first frame, after a silence (a power cycle the
@@ -67,16 +69,14 @@ Result<size_t> StreamImu::poll(std::vector<ImuSample>& out, size_t max) {
   // Frames that merely arrive late, in bursts, keep their slots: at a high
   // simulated speed a few milliseconds of delivery are seconds of bench time.
   const double last_t = anchor_t_s_ + static_cast<double>(k) * dt_s;
-  const bool silence = seen_frame_ &&
-                       std::chrono::steady_clock::now() - last_frame_wall_ > std::chrono::milliseconds(500) &&
-                       now_s - last_frame_clock_s_ > 1.0;
+  const bool silence = seen_frame_ && silent_for(now_s, 1.0, std::chrono::milliseconds(500));
   if (!anchored_ || silence || last_t - now_s > 0.5) {
     anchored_ = true;
     anchor_t_s_ = now_s - static_cast<double>(k) * dt_s;
   }
   for (size_t i = 0; i < take; ++i) {
     ImuSample s = decoded_[i];
-    s.t_s = anchor_t_s_ + static_cast<double>(slot[i]) * dt_s;
+    s.t_s = anchor_t_s_ + s.t_s * dt_s;
     out.push_back(s);
   }
   frames_since_anchor_ = k;

@@ -38,6 +38,9 @@ class StreamImu final : public Imu {
   void restart() override;
 
  private:
+  // No frame for bench_s of bench time and for `wall` of wall time (at a
+  // high simulated speed a busy machine must not look like a silent IMU).
+  bool silent_for(double now_s, double bench_s, std::chrono::milliseconds wall) const;
   std::unique_ptr<ByteStream> link_;
   StreamImuConfig c_;
   Clock& clock_;
