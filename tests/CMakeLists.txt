@@ -121,3 +121,15 @@ ratebench_test(procedure_test SOURCES procedure_test.cc LIBS ratebench::procedur
 # Every standard procedure on the embedded simulated lab, through the CLI.
 add_test(NAME standard_procedures COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/standard_procedures_test.sh
   $<TARGET_FILE:ratebench_cli> ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/standard_procedures)
+
+# Fail-safe motion: real `ratebench` processes on `ratebench sim` (Modbus
+# TCP, Modbus RTU on a pty, ASCII), ended by signals, a closed pipe, SIGKILL.
+add_executable(safety_test safety_test.cc)
+target_link_libraries(safety_test PRIVATE ratebench::drivers ratebench::db ratebench::testutil GTest::gtest_main
+  GTest::gmock)
+ratebench_warnings(safety_test)
+target_compile_definitions(safety_test PRIVATE RATEBENCH_BIN="$<TARGET_FILE:ratebench_cli>")
+add_dependencies(safety_test ratebench_cli ratebench_pty_shim)
+add_test(NAME safety COMMAND safety_test)
+set_tests_properties(safety PROPERTIES TIMEOUT 900 ENVIRONMENT
+  "LD_PRELOAD=$<TARGET_FILE:ratebench_pty_shim>;ASAN_OPTIONS=verify_asan_link_order=0:detect_leaks=1;RATEBENCH_LOCK_DIR=${CMAKE_CURRENT_BINARY_DIR}")

@@ -8,6 +8,7 @@
 
 #include "ratebench/drivers/ascii_table.h"
 #include "ratebench/drivers/modbus_table.h"
+#include "ratebench/drivers/motion_supervisor.h"
 #include "ratebench/drivers_sim/sim_ascii_table.h"
 #include "ratebench/drivers_sim/sim_modbus_table.h"
 
@@ -32,7 +33,6 @@ struct Bench {
     EXPECT_TRUE(ascii.start());
     AsciiTableConfig c;
     c.axes = 2;
-    c.limits = {limits(), limits()};
     auto link = open_tcp({"127.0.0.1", ascii.port()});
     EXPECT_TRUE(link) << link.error().message;
     auto d = AsciiRateTable::connect(std::move(*link), c);
@@ -85,15 +85,60 @@ TEST(AsciiTable, JogAnswersNoPromptAndStaResynchronises) {
 
 TEST(AsciiTable, RefusesOutsideTheLimitsAndReportsControllerErrors) {
   Bench b;
-  EXPECT_THAT(b.driver->move_absolute(0, 10.0, 500.0, 10.0).error().message, HasSubstr("exceeds the bench limit"));
-  EXPECT_THAT(b.driver->state(2).error().message, HasSubstr("axis 2 does not exist"));
+  EXPECT_THAT(b.driver->state(2).error().message, HasSubstr("axis 3 does not exist"));
   b.physics.set_interlock_open(true);
-  auto s = b.driver->move_absolute(0, 10.0, 10.0, 10.0);
+  auto s = b.driver->move_absolute(0, 10.0, 10.0, 10.0);  // the raw driver: the controller refuses
   ASSERT_FALSE(s);
   EXPECT_EQ(s.error().kind, ErrorKind::kFault);
+  EXPECT_TRUE(s.error().motion_fault);
   EXPECT_THAT(s.error().message, HasSubstr("\"MOV 1 10.000000\" answered ERR 5 interlock open"));
   EXPECT_TRUE(b.driver->state(0)->flags.interlock_open);
   EXPECT_THAT(b.driver->transact("XYZ 1").error().message, HasSubstr("ERR 1 unknown command"));
+  // Behind the supervisor the limits are checked, and the interlock is read
+  // before anything is sent.
+  SupervisorOptions o;
+  o.limits = {limits(), limits()};
+  o.lock = false;
+  auto t = MotionSupervisor::create(std::move(b.driver), b.clock, o);
+  ASSERT_TRUE(t) << t.error().message;
+  EXPECT_THAT((*t)->move_absolute(0, 10.0, 500.0, 10.0).error().message, HasSubstr("exceeds the bench limit"));
+  s = (*t)->move_absolute(0, 10.0, 10.0, 10.0);
+  ASSERT_FALSE(s);
+  EXPECT_THAT(s.error().message, HasSubstr("table axis 1: the interlock is open"));
+}
+
+TEST(AsciiTable, TheWatchdogStopsATableWhoseHostWentQuietAndSaysSo) {
+  Bench b;  // 20 x speed: the 1 s timeout is 20 s of bench time
+  ASSERT_TRUE(b.driver->arm_watchdog(1.0));
+  ASSERT_TRUE(b.driver->constant_rate(0, 20.0, 40.0));
+  ASSERT_TRUE(b.driver->keep_alive());
+  // Status reads do not feed it: looking keeps nothing alive.
+  const double until = b.clock.now_s() + 600.0;
+  TableAxisState st = *b.driver->state(0);
+  while (b.clock.now_s() < until && (st.flags.moving || !st.flags.watchdog_tripped)) {
+    st = *b.driver->state(0);
+    b.clock.sleep_for_s(0.5);
+  }
+  EXPECT_FALSE(st.flags.moving);
+  EXPECT_TRUE(st.flags.watchdog_tripped);
+  ASSERT_TRUE(b.driver->arm_watchdog(0.0));
+}
+
+TEST(AsciiTable, ATimeoutOrGarbageDoesNotShiftLaterAnswers) {
+  Bench b;
+  // A command the controller answers late: the stale answer is drained, the
+  // next exchange reads its own.
+  b.ascii.delay_next_answer_ms(600);  // the driver waits 500 ms
+  EXPECT_FALSE(b.driver->transact("PPO 1"));
+  auto id = b.driver->identify();
+  ASSERT_TRUE(id) << id.error().message;
+  EXPECT_EQ(id->model, "RB-SIM-1291");
+  // Non-UTF-8 bytes from the device appear escaped in the message.
+  b.ascii.answer_next_with("\xFF\xFE");
+  auto st = b.driver->state(0);
+  ASSERT_FALSE(st);
+  EXPECT_THAT(st.error().message, HasSubstr("\\xFF\\xFE"));
+  EXPECT_TRUE(b.driver->state(0));
 }
 
 TEST(AsciiTable, ARefusedConnectionIsAFaultNamingTheEndpoint) {
@@ -109,8 +154,6 @@ TEST(SimulatedTable, OneTableAnswersTheSameOverAsciiAndModbus) {
   ASSERT_TRUE(modbus.start());
   ModbusTableConfig mc;
   mc.port = modbus.port();
-  mc.limits = {limits(), limits()};
-  mc.watchdog_timeout_ms = 0;
   auto m = ModbusRateTable::connect(mc);
   ASSERT_TRUE(m) << m.error().message;
   ASSERT_TRUE(b.driver->move_absolute(0, 33.0, 20.0, 40.0));  // commanded over ASCII

@@ -4,6 +4,9 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include "ratebench/drivers/bench_file.h"
 
 namespace ratebench::drivers {
@@ -39,7 +42,8 @@ TEST(BenchFile, ALabsBenchFileIsReadWithUnitsConverted) {
   EXPECT_EQ(t.modbus.unit_id, 3);
   EXPECT_EQ(t.modbus.word_order, WordOrder::kLowWordFirst);
   EXPECT_EQ(t.modbus.timeout_ms, 300);
-  EXPECT_EQ(t.modbus.watchdog_timeout_ms, 1500);
+  EXPECT_DOUBLE_EQ(t.watchdog_s, 1.5);
+  EXPECT_FALSE(t.allow_unguarded_motion);
   EXPECT_DOUBLE_EQ(t.limits[0].max_rate_degps, 12.0);  // 2 rpm
   EXPECT_DOUBLE_EQ(t.limits[1].min_position_deg, -90.0);
   EXPECT_EQ(b->level->link.serial.parity, Parity::kEven);
@@ -85,8 +89,48 @@ INSTANTIATE_TEST_SUITE_P(
         Bad{"imu_rate", replaced("rate_hz: 2000", "rate_hz: fast"), "\"rate_hz\" must be a number"},
         Bad{"latitude", replaced("47.92 deg", "97 deg"), "latitude must be within"},
         Bad{"speed_on_real_bench", std::string(kGood) + "clock: {speed: 10, origin_ns: 0}\n",
-            "only a simulated bench runs faster"}),
+            "only a simulated bench runs faster"},
+        Bad{"watchdog_off_on_real_bench", replaced("watchdog: 1.5 s", "watchdog: 0 s"),
+            "lab.yaml:10:13: watchdog: 0 would leave the table turning"},
+        Bad{"duplicate_key", replaced("timeout: 300 ms", "timeout: 300 ms\n  timeout: 3 s"),
+            "lab.yaml:9:3: key \"timeout\" appears twice (first at line 8)"},
+        Bad{"non_scalar_key", replaced("unit_id: 3", "[unit_id]: 3"), "lab.yaml:6:3: a key must be a plain name"},
+        Bad{"infinite_rate", replaced("2 rpm", "1e306 rpm"), "max_rate must be at most 10000 deg/s"},
+        Bad{"huge_travel", replaced("min: -90 deg, max: 90 deg", "min: -1e9 deg, max: 90 deg"), "travel must lie"},
+        Bad{"timeout_hours", replaced("timeout: 300 ms", "timeout: 3 h"), "lab.yaml:8:12: timeout must be above 0"},
+        Bad{"stale_hours", replaced("rate_hz: 2000", "rate_hz: 2000, stale: 2 h"), "stale must be above 0"},
+        Bad{"watchdog_too_long", replaced("watchdog: 1.5 s", "watchdog: 2 min"), "watchdog must be 0.1 to 60 s"},
+        Bad{"unguarded_with_watchdog", replaced("watchdog: 1.5 s", "watchdog: 1.5 s\n  allow_unguarded_motion: true"),
+            "allow_unguarded_motion is for a table without a host-loss stop"}),
     [](const ::testing::TestParamInfo<Bad>& i) { return std::string(i.param.name); });
+
+TEST(BenchFile, ATableWithoutAHostLossStopSaysSoExplicitly) {
+  auto b = parse_bench(replaced("watchdog: 1.5 s", "watchdog: none\n  allow_unguarded_motion: true"), "lab.yaml");
+  ASSERT_TRUE(b) << b.error().message;
+  EXPECT_EQ(b->table->watchdog_s, 0.0);
+  EXPECT_TRUE(b->table->allow_unguarded_motion);
+  b = parse_bench(replaced("watchdog: 1.5 s", "watchdog: none"), "lab.yaml");
+  ASSERT_TRUE(b) << b.error().message;
+  EXPECT_FALSE(b->table->allow_unguarded_motion);  // then no constant rate (the supervisor refuses it)
+}
+
+TEST(BenchFile, ABenchFileLeftByASimulatedLabThatIsGoneIsStale) {
+  const pid_t child = fork();
+  if (child == 0) _exit(0);
+  int status = 0;
+  waitpid(child, &status, 0);  // that pid now names no process
+  const std::string text =
+      "bench: b\nsimulated: true\nclock: {speed: 10, origin_ns: 0, pid: " + std::to_string(child) + "}\n";
+  auto b = parse_bench(text, "sim.yaml");
+  ASSERT_FALSE(b);
+  EXPECT_EQ(b.error().exit_code(), 2);
+  EXPECT_THAT(b.error().message, HasSubstr("sim.yaml:3:"));
+  EXPECT_THAT(b.error().message, HasSubstr("is no longer running: the file is stale"));
+  auto alive = parse_bench(
+      "bench: b\nsimulated: true\nclock: {speed: 10, origin_ns: 0, pid: " + std::to_string(getpid()) + "}\n",
+      "sim.yaml");
+  EXPECT_TRUE(alive) << alive.error().message;
+}
 
 TEST(BenchFile, AMissingFileIsBadInput) {
   auto b = load_bench_file("/nonexistent/bench.yaml");

@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include "ratebench/drivers/modbus_table.h"
+#include "ratebench/drivers/motion_supervisor.h"
 #include "ratebench/drivers_sim/sim_modbus_table.h"
 
 #include <modbus/modbus.h>
@@ -34,12 +35,24 @@ struct Bench {
     ModbusTableConfig c;
     c.port = table.port();
     c.word_order = order;
-    c.limits = {limits()};
-    c.watchdog_timeout_ms = watchdog_ms;
     c.timeout_ms = 200;
     auto d = ModbusRateTable::connect(c);
     EXPECT_TRUE(d) << d.error().message;
     if (d) driver = std::move(*d);
+    if (driver && watchdog_ms > 0) {
+      EXPECT_TRUE(driver->arm_watchdog(watchdog_ms / 1000.0));
+    }
+  }
+  // The driver behind the motion supervisor, as every command path has it.
+  std::unique_ptr<MotionSupervisor> supervised(AxisLimits l = limits()) {
+    SupervisorOptions o;
+    o.limits = {l};
+    o.watchdog_s = 0.0;
+    o.allow_unguarded_motion = true;
+    o.lock = false;
+    auto m = MotionSupervisor::create(std::move(driver), clock, o);
+    EXPECT_TRUE(m) << m.error().message;
+    return m ? std::move(*m) : nullptr;
   }
   // Polls until the axis is in position (or the simulated timeout passes).
   TableAxisState settle(double sim_timeout_s) {
@@ -98,33 +111,46 @@ TEST(ModbusTable, HoldsAConstantRateAndStops) {
 
 TEST(ModbusTable, RefusesCommandsOutsideTheBenchLimitsAndDoesNotMove) {
   Bench b;
-  auto s = b.driver->move_absolute(0, 45.0, 150.0, 50.0);
+  auto t = b.supervised();
+  ASSERT_TRUE(t);
+  auto s = t->move_absolute(0, 45.0, 150.0, 50.0);
   ASSERT_FALSE(s);
   EXPECT_EQ(s.error().kind, ErrorKind::kBadInput);
   EXPECT_THAT(s.error().message, HasSubstr("exceeds the bench limit of 100"));
-  EXPECT_THAT(b.driver->constant_rate(0, 10.0, 500.0).error().message, HasSubstr("acceleration"));
-  EXPECT_THAT(b.driver->state(3).error().message, HasSubstr("axis 3 does not exist"));
-  b.clock.sleep_for_s(1.0);
+  EXPECT_THAT(t->constant_rate(0, 10.0, 500.0).error().message, HasSubstr("acceleration"));
+  EXPECT_THAT(t->move_relative(0, INFINITY, 10.0, 10.0).error().message, HasSubstr("refused"));
+  EXPECT_THAT(t->move_absolute(0, NAN, 10.0, 10.0).error().message, HasSubstr("refused"));
+  EXPECT_THAT(t->state(3).error().message, HasSubstr("axis 4 does not exist"));
+  EXPECT_FALSE(t->may_be_moving());  // nothing was sent
   EXPECT_EQ(b.physics.state(0).position_deg, 0.0);
 }
 
 TEST(ModbusTable, RefusesMovesBeyondTravelLimits) {
-  ScaledClock clock(50.0);
-  sim::TableKinematics physics(clock, 1);
-  sim::SimModbusTable table(physics, {});
-  ASSERT_TRUE(table.start());
-  ModbusTableConfig c;
-  c.port = table.port();
+  Bench b;
   AxisLimits l = limits();
   l.min_position_deg = -10.0;
   l.max_position_deg = 10.0;
-  c.limits = {l};
-  c.watchdog_timeout_ms = 0;
-  auto d = ModbusRateTable::connect(c);
-  ASSERT_TRUE(d);
-  EXPECT_THAT((*d)->move_absolute(0, 20.0, 10.0, 10.0).error().message, HasSubstr("outside the travel limits"));
-  EXPECT_THAT((*d)->move_relative(0, 11.0, 10.0, 10.0).error().message, HasSubstr("outside the travel limits"));
-  EXPECT_THAT((*d)->constant_rate(0, 10.0, 10.0).error().message, HasSubstr("travel is limited"));
+  auto t = b.supervised(l);
+  ASSERT_TRUE(t);
+  EXPECT_THAT(t->move_absolute(0, 20.0, 10.0, 10.0).error().message, HasSubstr("outside the travel limits"));
+  EXPECT_THAT(t->move_relative(0, 11.0, 10.0, 10.0).error().message, HasSubstr("outside the travel limits"));
+  EXPECT_THAT(t->constant_rate(0, 10.0, 10.0).error().message, HasSubstr("travel is limited"));
+  l.min_position_deg = 5.0;  // home (0 deg) outside the travel
+  Bench b2;
+  auto t2 = b2.supervised(l);
+  ASSERT_TRUE(t2);
+  EXPECT_THAT(t2->home(0).error().message, HasSubstr("outside the travel limits"));
+}
+
+TEST(ModbusTable, ALostReplyToARelativeMoveMovesOnce) {
+  Bench b;
+  ASSERT_TRUE(b.driver->move_absolute(0, 10.0, 50.0, 100.0));
+  ASSERT_TRUE(b.settle(30.0).flags.in_position);
+  // Every write is applied and its reply lost once: the driver retries.
+  b.table.apply_then_drop_replies(2);
+  ASSERT_TRUE(b.driver->move_relative(0, 30.0, 50.0, 100.0));
+  const TableAxisState st = b.settle(30.0);
+  EXPECT_NEAR(st.position_deg, 40.0, 1e-3);  // not 70
 }
 
 TEST(ModbusTable, WatchdogStopsTheTableWhenTheHostGoesQuiet) {
@@ -139,19 +165,48 @@ TEST(ModbusTable, WatchdogStopsTheTableWhenTheHostGoesQuiet) {
   EXPECT_NEAR(b.physics.state(0).rate_degps, 10.0, 1e-6);
   b.clock.sleep_for_s(5.0);  // silence
   EXPECT_EQ(b.physics.state(0).rate_degps, 0.0);
+  EXPECT_TRUE(b.driver->state(0)->flags.watchdog_tripped);  // the controller says why it stopped
 }
 
-TEST(ModbusTable, InterlockAndFaultBlockMotionAndShow) {
+TEST(ModbusTable, ConnectingAndLookingDoNotArmOrFeedTheWatchdog) {
+  Bench b(WordOrder::kHighWordFirst, 0, 5.0);
+  ASSERT_TRUE(b.driver->arm_watchdog(2.0));
+  ASSERT_TRUE(b.driver->constant_rate(0, 10.0, 20.0));
+  // A second client that only looks (as `table status` does) keeps nothing alive.
+  ModbusTableConfig c;
+  c.port = b.table.port();
+  auto viewer = ModbusRateTable::connect(c);
+  ASSERT_TRUE(viewer) << viewer.error().message;
+  const double until = b.clock.now_s() + 30.0;
+  while (b.clock.now_s() < until && b.physics.state(0).rate_degps != 0.0) {
+    ASSERT_TRUE((*viewer)->state(0));
+    b.clock.sleep_for_s(0.2);
+  }
+  EXPECT_EQ(b.physics.state(0).rate_degps, 0.0);
+  EXPECT_TRUE((*viewer)->state(0)->flags.watchdog_tripped);
+}
+
+TEST(ModbusTable, InterlockEstopAndFaultRefuseMotionAndShow) {
   Bench b;
+  auto t = b.supervised();
+  ASSERT_TRUE(t);
   b.physics.set_interlock_open(true);
-  ASSERT_TRUE(b.driver->move_absolute(0, 10.0, 10.0, 10.0));  // accepted by the wire, refused by the controller
-  b.clock.sleep_for_s(2.0);
-  auto st = b.driver->state(0);
-  EXPECT_TRUE(st->flags.interlock_open);
-  EXPECT_EQ(b.physics.state(0).position_deg, 0.0);
+  auto s = t->move_absolute(0, 10.0, 10.0, 10.0);
+  ASSERT_FALSE(s);
+  EXPECT_TRUE(s.error().motion_fault);
+  EXPECT_THAT(s.error().message, HasSubstr("interlock is open"));
+  EXPECT_TRUE(t->state(0)->flags.interlock_open);
   b.physics.set_interlock_open(false);
+  b.physics.set_estop(true);
+  s = t->constant_rate(0, 10.0, 10.0);
+  ASSERT_FALSE(s);
+  EXPECT_THAT(s.error().message, HasSubstr("emergency stop"));
+  EXPECT_TRUE(t->state(0)->flags.estop);
+  b.physics.set_estop(false);
   b.physics.set_fault(7);
-  EXPECT_TRUE(b.driver->state(0)->flags.fault);
+  EXPECT_TRUE(t->state(0)->flags.fault);
+  EXPECT_TRUE(t->home(0).error().motion_fault);
+  EXPECT_EQ(b.physics.state(0).position_deg, 0.0);
 }
 
 TEST(ModbusTable, ExceptionRepliesNameTheRegister) {
@@ -160,7 +215,7 @@ TEST(ModbusTable, ExceptionRepliesNameTheRegister) {
   auto st = b.driver->state(0);
   ASSERT_FALSE(st);
   EXPECT_EQ(st.error().kind, ErrorKind::kFault);
-  EXPECT_THAT(st.error().message, HasSubstr("reading axis 0 position (register 0)"));
+  EXPECT_THAT(st.error().message, HasSubstr("reading axis 1 position (register 0)"));
   EXPECT_THAT(st.error().message, HasSubstr("exception 2"));
   EXPECT_TRUE(b.driver->state(0));  // the next request works again
 }
@@ -178,7 +233,6 @@ TEST(ModbusTable, TimeoutsAreRetriedThenReported) {
 TEST(ModbusTable, ARefusedConnectionIsAFaultNamingTheEndpoint) {
   ModbusTableConfig c;
   c.port = 1;  // nothing listens there
-  c.limits = {limits()};
   auto d = ModbusRateTable::connect(c);
   ASSERT_FALSE(d);
   EXPECT_EQ(d.error().kind, ErrorKind::kFault);

@@ -20,6 +20,7 @@ namespace ratebench::procedures {
 namespace {
 
 using ::testing::HasSubstr;
+using ::testing::Not;
 
 const char* kGood = R"(procedure: spin-and-look
 version: 2
@@ -120,8 +121,27 @@ INSTANTIATE_TEST_SUITE_P(
         Bad{"record_unpowered", with("- power: {action: on}", "- settle: {time: 1 s}"), "power it on first"},
         Bad{"estimate_key", with("key: gyro_z", "key: gyro_w"), "method static has no result \"gyro_w\""},
         Bad{"band", with("pass: [-100 deg/h, 100 deg/h]", "pass: [100 deg/h, -100 deg/h]"), "low above high"},
-        Bad{"count", with("count: 2", "count: two"), "not a whole number"}),
+        Bad{"count", with("count: 2", "count: two"), "not a whole number"},
+        Bad{"nested_repeats",
+            with("        - record: {duration: $hold, label: before}",
+                 "        - repeat: {count: 100000, steps: [{repeat: {count: 100000, steps: [{settle: {time: 1 "
+                 "s}}]}}]}\n"
+                 "        - record: {duration: $hold, label: before}"),
+            "steps (nested repeat counts multiply); the limit is 1000000"}),
     [](const ::testing::TestParamInfo<Bad>& i) { return std::string(i.param.name); });
+
+TEST(Procedure, AnEstimateWindowThatWouldNotFitInMemoryIsRejected) {
+  auto p = parse_procedure(kGood, "p.yaml", {{"hold", "1 h"}});
+  ASSERT_TRUE(p);
+  BenchCapabilities b = two_axis();
+  b.imu_rate_hz = 2000;  // 2 x 1 h of records and the turn: 14.4 M samples fit
+  EXPECT_TRUE(validate(*p, b));
+  b.imu_rate_hz = 5000;  // 36 M samples do not
+  auto plan = validate(*p, b);
+  ASSERT_FALSE(plan);
+  EXPECT_THAT(plan.error().message, HasSubstr("the limit is 16000000"));
+  EXPECT_THAT(plan.error().message, HasSubstr("p.yaml:"));
+}
 
 TEST(Procedure, AnOverrideOutsideItsBoundsOrUnknownIsRejected) {
   EXPECT_THAT(parse_procedure(kGood, "p.yaml", {{"turn", "300 deg"}}).error().message, HasSubstr("--set turn"));
@@ -133,20 +153,22 @@ struct Rig {
   std::unique_ptr<sim::SimLab> lab;
   drivers::BenchConfig bench;
   std::unique_ptr<Clock> clock;
-  std::unique_ptr<drivers::RateTable> table;
+  std::unique_ptr<drivers::MotionSupervisor> table;
   std::unique_ptr<drivers::Imu> imu;
   std::unique_ptr<drivers::PowerSwitch> power;
   std::unique_ptr<drivers::Level> level;
   testutil::TempDir dir;
   std::optional<db::Store> store;
-  explicit Rig(const std::string& faults = "") {
+  explicit Rig(const std::string& faults = "", sim::BenchTable table = sim::BenchTable::kModbusTcp) {
     sim::SimLabOptions o;
     o.speed = 100.0;
     if (!faults.empty()) o.faults = *sim::parse_faults(faults);
     lab = std::move(sim::SimLab::start(o).value());
-    bench = drivers::parse_bench(lab->bench_yaml(), "sim").value();
+    bench = drivers::parse_bench(lab->bench_yaml(table), "sim").value();
     clock = drivers::make_clock(bench);
-    table = drivers::connect_table(bench).value();
+    drivers::SupervisorOptions so = drivers::supervisor_options(*bench.table);
+    so.lock_dir = dir.path().string();
+    table = drivers::MotionSupervisor::create(drivers::connect_table(bench).value(), *clock, so).value();
     imu = drivers::connect_imu(bench, *clock).value();
     power = drivers::connect_power(bench).value();
     level = drivers::connect_level(bench, *clock).value();
@@ -208,13 +230,105 @@ TEST(Runner, AStopRequestMidMoveBringsTheTableToRest) {
   o.stop_requested = [&r] { return r.clock->now_s() > 15.0; };  // during the 45 s move
   RunResult res = r.run(*p, o);
   EXPECT_EQ(res.exit_code, 3);
-  EXPECT_THAT(res.reason, HasSubstr("stopped by the operator"));
+  EXPECT_THAT(res.reason, HasSubstr("stopped by the operator"));  // no signal: a stop request
   const TableAxisState s = r.lab->table().state(0);
   EXPECT_EQ(s.rate_degps, 0.0);
   EXPECT_GT(s.position_deg, 1.0);
   EXPECT_LT(s.position_deg, 89.0);
   EXPECT_EQ((*r.store->runs())[0].outcome, "aborted");
 }
+
+// An interlock, an e-stop or a tripped watchdog during a group with retry:
+// the table comes to rest, and nothing moves again without an operator's
+// acknowledgement (under --yes the run aborts).
+const char* kRetriedTurn = R"(procedure: retried-turn
+version: 1
+roles: [table]
+steps:
+  - repeat:
+      count: 1
+      retry: 3
+      steps:
+        - move: {axis: 1, by: 900 deg, rate: 10 deg/s, accel: 20 deg/s^2, timeout: 1 h}
+)";
+
+class MotionFaults : public ::testing::TestWithParam<const char*> {};
+
+TEST_P(MotionFaults, AreNotRetriedWithoutAnAcknowledgement) {
+  const std::string fault = std::string(GetParam()) + "@20s+30s";
+  auto p = parse_procedure(kRetriedTurn, "p.yaml");
+  ASSERT_TRUE(p) << p.error().message;
+  {
+    Rig r(fault);
+    std::vector<std::string> lines;
+    RunOptions o;
+    o.on_line = [&](const std::string& l) { lines.push_back(l); };
+    RunResult res = r.run(*p, o);
+    EXPECT_EQ(res.exit_code, 3);
+    for (const std::string& l : lines) EXPECT_THAT(l, Not(HasSubstr("retry:")));
+    const TableAxisState s = r.lab->table().state(0);
+    EXPECT_EQ(s.rate_degps, 0.0);
+    EXPECT_LT(s.position_deg, 250.0);  // stopped where the fault struck (about 20 s at 10 deg/s)
+    EXPECT_EQ((*r.store->runs())[0].outcome, "aborted");
+  }
+  {
+    // An operator who acknowledges once the cause is gone: the group runs again.
+    Rig r(fault);
+    int asked = 0;
+    RunOptions o;
+    o.ask = [&](const std::string& m, const std::string&) {
+      ++asked;
+      EXPECT_THAT(m, HasSubstr("acknowledge"));
+      EXPECT_EQ(r.lab->table().state(0).rate_degps, 0.0);  // at rest before any retry
+      r.clock->sleep_for_s(40.0);                          // the cause clears (its 30 s window ends)
+      return true;
+    };
+    RunResult res = r.run(*p, o);
+    EXPECT_EQ(asked, 1);
+    EXPECT_EQ(res.exit_code, 0) << res.reason;
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Kinds, MotionFaults, ::testing::Values("interlock", "estop", "table.watchdog"),
+                         [](const ::testing::TestParamInfo<const char*>& i) {
+                           std::string n = i.param;
+                           for (char& c : n) c = std::isalnum(static_cast<unsigned char>(c)) ? c : '_';
+                           return n;
+                         });
+
+// A table that answers garbage (non-UTF-8 bytes) or nothing mid-move: the
+// run is closed as aborted, and the table comes to rest: stopped by the
+// supervisor once its answers are back, or by its own watchdog when the
+// host cannot reach it at all.
+class BadTableAnswers : public ::testing::TestWithParam<const char*> {};
+
+TEST_P(BadTableAnswers, MidMoveStopTheTableAndCloseTheRun) {
+  Rig r(std::string(GetParam()) + "@20s+5s", sim::BenchTable::kAscii);
+  auto p = parse_procedure(R"(procedure: turn
+version: 1
+roles: [table]
+steps:
+  - move: {axis: 1, by: 900 deg, rate: 10 deg/s, accel: 20 deg/s^2, timeout: 1 h}
+)",
+                           "p.yaml");
+  ASSERT_TRUE(p) << p.error().message;
+  RunResult res = r.run(*p);
+  EXPECT_EQ(res.exit_code, 3);
+  EXPECT_EQ(res.outcome, "aborted");
+  EXPECT_THAT(res.reason, Not(HasSubstr("\xFF")));  // device bytes arrive escaped
+  auto runs = r.store->runs();
+  ASSERT_TRUE(runs);
+  EXPECT_EQ((*runs)[0].outcome, "aborted");
+  EXPECT_EQ((*r.store->trials("SN-T"))[0].state, "aborted");
+  // The watchdog (2 s of wall time, 200 s of bench time here) is the last resort.
+  const double until = r.clock->now_s() + 2.0 * 100.0 + 10.0;
+  while (r.clock->now_s() < until && r.lab->table().state(0).flags.moving) r.clock->sleep_for_s(1.0);
+  EXPECT_FALSE(r.lab->table().state(0).flags.moving);
+  EXPECT_LT(r.lab->table().state(0).position_deg, 899.0);
+}
+
+INSTANTIATE_TEST_SUITE_P(Kinds, BadTableAnswers, ::testing::Values("table.garbage", "table.disconnect"),
+                         [](const ::testing::TestParamInfo<const char*>& i) { return std::string(i.param).substr(6); });
 
 TEST(Runner, APromptThatNeedsAnAnswerFailsUnderYes) {
   Rig r;

@@ -38,6 +38,11 @@ expect_rc 2 "$RB" table move --bench bench.yaml --axis 1 --to 10 --rate 500 --ac
 grep -q "refused" err.txt || fail "limit message: $(cat err.txt)"
 expect_rc 2 "$RB" table move --bench bench.yaml --axis 2 --to 300 --rate 10 --accel 10
 expect_rc 2 "$RB" table move --bench bench.yaml --axis 4 --to 1
+# Values are bounded before they reach the wire.
+expect_rc 2 "$RB" table move --bench bench.yaml --axis 1 --by inf --rate 10 --accel 10
+grep -q "refused" err.txt || fail "an infinite move: $(cat err.txt)"
+expect_rc 2 "$RB" table move --bench bench.yaml --axis 1 --to 1e39 --rate 10 --accel 10
+expect_rc 2 "$RB" table rate --bench bench.yaml --axis 1 --rate 10 --for -1
 expect_rc 0 "$RB" table stop --bench bench.yaml
 
 expect_rc 0 "$RB" level read --bench bench.yaml --json

@@ -1,8 +1,9 @@
 // Inspection commands a technician uses at the bench, each on the instruments
 // of a bench file: `table status|home|move|rate|stop`, `level read`,
 // `imu stream`, `power on|off|status`. Waiting takes its time from the
-// bench's clock, so these run at the simulated lab's speed too. Every path
-// out of a motion command, Ctrl-C included, stops the table.
+// bench's clock, so these run at the simulated lab's speed too. The motion
+// commands go through the motion supervisor (drivers/motion_supervisor.h):
+// every way out stops the table before anything is reported.
 
 #include <nlohmann/json.hpp>
 
@@ -15,6 +16,7 @@
 #include "commands.h"
 #include "ratebench/core/units.h"
 #include "ratebench/drivers/bench_file.h"
+#include "ratebench/drivers/motion_supervisor.h"
 #include "ratebench/log/csv_log.h"
 #include "signals.h"
 
@@ -55,16 +57,18 @@ json state_json(int axis, const TableAxisState& s) {
           {"homed", f.homed},
           {"fault", f.fault},
           {"interlock_open", f.interlock_open},
-          {"estop", f.estop}};
+          {"estop", f.estop},
+          {"watchdog_tripped", f.watchdog_tripped}};
 }
 
 std::string state_line(int axis, const TableAxisState& s) {
   char b[256];
   const AxisFlags& f = s.flags;
-  std::snprintf(b, sizeof b, "axis %d  %11.5f deg  %10.5f deg/s  %-8s%s%s%s%s%s%s%s", axis + 1, s.position_deg,
+  std::snprintf(b, sizeof b, "axis %d  %11.5f deg  %10.5f deg/s  %-8s%s%s%s%s%s%s%s%s", axis + 1, s.position_deg,
                 s.rate_degps, mode_name(s.mode), f.in_position ? " in-position" : "", f.at_rate ? " at-rate" : "",
                 f.moving ? " moving" : "", f.homed ? " homed" : "", f.fault ? " FAULT" : "",
-                f.interlock_open ? " INTERLOCK-OPEN" : "", f.estop ? " E-STOP" : "");
+                f.interlock_open ? " INTERLOCK-OPEN" : "", f.estop ? " E-STOP" : "",
+                f.watchdog_tripped ? " WATCHDOG-TRIPPED" : "");
   return b;
 }
 
@@ -74,6 +78,7 @@ struct Table {
   std::unique_ptr<drivers::RateTable> table;
 };
 
+// A table opened to look at or stop: no lock, the watchdog left alone.
 Result<Table> open_table(const Common& c) {
   RB_TRY(bench, drivers::load_bench_file(c.bench));
   Table t;
@@ -84,68 +89,85 @@ Result<Table> open_table(const Common& c) {
   return t;
 }
 
-Status check_axis(const Table& t, int axis) {
-  if (axis < 1 || axis > t.table->axes()) {
-    return Error::bad_input("--axis " + std::to_string(axis) + ": the table has axes 1 to " +
-                            std::to_string(t.table->axes()));
+// A table opened to command motion: behind the motion supervisor, which
+// holds the bench lock, arms and feeds the watchdog, stops on a signal and
+// stops on every way out (its destructor included).
+struct Motion {
+  drivers::BenchConfig bench;
+  std::unique_ptr<Clock> clock;
+  std::unique_ptr<drivers::MotionSupervisor> table;
+};
+
+Result<Motion> open_motion(const Common& c, const std::string& what) {
+  RB_TRY(bench, drivers::load_bench_file(c.bench));
+  Motion m;
+  m.clock = drivers::make_clock(bench);
+  RB_TRY(raw, drivers::connect_table(bench));
+  drivers::SupervisorOptions o = drivers::supervisor_options(*bench.table);
+  o.stop_requested = [] { return stop_requested(); };
+  o.stop_reason = [] { return stop_reason(); };
+  o.holder = "ratebench table " + what + " --bench " + c.bench;
+  RB_TRY(sup, drivers::MotionSupervisor::create(std::move(raw), *m.clock, std::move(o)));
+  m.bench = std::move(bench);
+  m.table = std::move(sup);
+  return m;
+}
+
+Status check_axis(const drivers::RateTable& t, int axis) {
+  if (axis < 1 || axis > t.axes()) {
+    return Error::bad_input("--axis " + std::to_string(axis) + ": the table has axes 1 to " + std::to_string(t.axes()));
   }
   return Status::success();
 }
 
-void stop_all(Table& t) {
-  for (int k = 0; k < t.table->axes(); ++k) (void)t.table->stop(k);
-}
+Error stopped_by_signal() { return Error::fault("stopped by " + stop_reason() + ": the table was brought to rest"); }
 
-// Waits on the bench clock until `done` says so, feeding the watchdog and
-// printing progress; Ctrl-C, a fault or an open interlock stop the table.
-Status wait_for(Table& t, int axis, double timeout_s, bool quiet,
+// Waits on the bench clock until `done` says so, printing progress; a
+// signal, a fault, an open interlock, an e-stop or a tripped watchdog ends
+// the wait with an error (the caller's stop_all() then brings the table to
+// rest before anything is reported).
+Status wait_for(Motion& m, int axis, double timeout_s, bool quiet,
                 const std::function<bool(const TableAxisState&)>& done) {
-  const double until = t.clock->now_s() + timeout_s;
+  const double until = m.clock->now_s() + timeout_s;
   const bool tty = isatty(STDERR_FILENO) && !quiet;
   for (;;) {
-    Result<TableAxisState> s = t.table->state(axis);
-    if (!s) {
-      stop_all(t);
-      return s.error();
-    }
-    if (tty) std::cerr << "\r" << state_line(axis, *s) << "   " << std::flush;
-    if (s->flags.fault || s->flags.interlock_open || s->flags.estop) {
-      stop_all(t);
-      if (tty) std::cerr << "\n";
-      return Error::fault("table axis " + std::to_string(axis + 1) + " stopped: " +
-                          (s->flags.fault   ? "controller fault"
-                           : s->flags.estop ? "emergency stop"
-                                            : "interlock open"));
-    }
-    if (done(*s)) {
-      if (tty) std::cerr << "\n";
-      return Status::success();
-    }
-    if (stop_requested()) {
-      stop_all(t);
-      if (tty) std::cerr << "\n";
-      return Error::fault("stopped by signal: the table was brought to a stop");
-    }
-    if (t.clock->now_s() > until) {
-      stop_all(t);
+    if (stop_requested()) return stopped_by_signal();
+    RB_TRY(s, m.table->state(axis));
+    if (tty) std::cerr << "\r" << state_line(axis, s) << "   " << std::flush;
+    RB_CHECK(m.table->watch());
+    if (done(s)) return Status::success();
+    if (m.clock->now_s() > until) {
       return Error::fault("table axis " + std::to_string(axis + 1) + ": not done within " +
                           std::to_string(static_cast<int>(timeout_s)) + " s of bench time; stopped");
     }
-    if (Status k = t.table->keep_alive(); !k) {
-      stop_all(t);
-      return k;
-    }
-    t.clock->sleep_for_s(0.05);
+    m.clock->sleep_for_s(0.05);
   }
 }
 
-int finish_motion(Table& t, int axis, bool json_out) {
-  Result<TableAxisState> s = t.table->state(axis);
+// Runs one motion command. Whatever way `body` ends (done, an error, a
+// signal; an exception unwinds through the supervisor's destructor), every
+// axis is stopped and at rest before anything is printed.
+int with_motion(const Common& c, const std::string& what, int axis, const std::function<Status(Motion&, int)>& body) {
+  install_stop_signals();
+  RB_TRY_EXIT(m, open_motion(c, what));
+  if (Status s = check_axis(*m.table, axis); !s) return report(s.error());
+  const int k = axis - 1;
+  const Status done = body(m, k);
+  const Status stopped = m.table->stop_all();
+  if (isatty(STDERR_FILENO) && !c.json) std::cerr << "\n";
+  if (!done) {
+    const int rc = report(done.error());
+    if (!stopped) report(stopped.error());
+    return rc;
+  }
+  if (!stopped) return report(stopped.error());
+  if (stop_requested()) return report(stopped_by_signal());
+  Result<TableAxisState> s = m.table->state(k);
   if (!s) return report(s.error());
-  if (json_out) {
-    std::cout << state_json(axis, *s).dump() << "\n";
+  if (c.json) {
+    std::cout << state_json(k, *s).dump() << "\n";
   } else {
-    std::cout << state_line(axis, *s) << "\n";
+    std::cout << state_line(k, *s) << "\n";
   }
   return 0;
 }
@@ -170,59 +192,41 @@ struct MoveArgs {
   int axis = 1;
   std::optional<double> to_deg, by_deg;
   double rate_degps = 10.0, accel_degps2 = 10.0, timeout_s = 600.0;
-  bool no_wait = false;
 };
 
-int run_move(const Common& c, const MoveArgs& m) {
-  if (m.to_deg.has_value() == m.by_deg.has_value()) return report(Error::bad_input("give one of --to or --by"));
-  install_stop_signals();
-  RB_TRY_EXIT(t, open_table(c));
-  if (Status s = check_axis(t, m.axis); !s) return report(s.error());
-  const int k = m.axis - 1;
-  Status s = m.to_deg ? t.table->move_absolute(k, *m.to_deg, m.rate_degps, m.accel_degps2)
-                      : t.table->move_relative(k, *m.by_deg, m.rate_degps, m.accel_degps2);
-  if (!s) return report(s.error());
-  if (!m.no_wait) {
+int run_move(const Common& c, const MoveArgs& a) {
+  if (a.to_deg.has_value() == a.by_deg.has_value()) return report(Error::bad_input("give one of --to or --by"));
+  return with_motion(c, "move", a.axis, [&](Motion& m, int k) -> Status {
+    RB_CHECK(a.to_deg ? m.table->move_absolute(k, *a.to_deg, a.rate_degps, a.accel_degps2)
+                      : m.table->move_relative(k, *a.by_deg, a.rate_degps, a.accel_degps2));
     // Let the move start before waiting for in-position.
-    t.clock->sleep_for_s(0.05);
-    s = wait_for(t, k, m.timeout_s, c.json, [](const TableAxisState& st) { return st.flags.in_position; });
-    if (!s) return report(s.error());
-  }
-  return finish_motion(t, k, c.json);
+    m.clock->sleep_for_s(0.05);
+    return wait_for(m, k, a.timeout_s, c.json, [](const TableAxisState& st) { return st.flags.in_position; });
+  });
 }
 
 int run_home(const Common& c, int axis, double timeout_s) {
-  install_stop_signals();
-  RB_TRY_EXIT(t, open_table(c));
-  if (Status s = check_axis(t, axis); !s) return report(s.error());
-  if (Status s = t.table->home(axis - 1); !s) return report(s.error());
-  t.clock->sleep_for_s(0.05);
-  Status s = wait_for(t, axis - 1, timeout_s, c.json,
-                      [](const TableAxisState& st) { return st.flags.homed && st.flags.in_position; });
-  if (!s) return report(s.error());
-  return finish_motion(t, axis - 1, c.json);
+  return with_motion(c, "home", axis, [&](Motion& m, int k) -> Status {
+    RB_CHECK(m.table->home(k));
+    m.clock->sleep_for_s(0.05);
+    return wait_for(m, k, timeout_s, c.json,
+                    [](const TableAxisState& st) { return st.flags.homed && st.flags.in_position; });
+  });
 }
 
 struct RateArgs {
   int axis = 1;
   double rate_degps = 0.0, accel_degps2 = 10.0;
-  double for_s = 0.0;  // 0: until Ctrl-C
+  std::optional<double> for_s;  // none: until Ctrl-C
 };
 
 int run_rate(const Common& c, const RateArgs& r) {
-  install_stop_signals();
-  RB_TRY_EXIT(t, open_table(c));
-  if (Status s = check_axis(t, r.axis); !s) return report(s.error());
-  const int k = r.axis - 1;
-  if (Status s = t.table->constant_rate(k, r.rate_degps, r.accel_degps2); !s) return report(s.error());
-  const double end = t.clock->now_s() + (r.for_s > 0 ? r.for_s : 1e18);
-  // Runs for the time asked, or until Ctrl-C (a normal end here), then stops.
-  Status s = wait_for(t, k, 1e18, c.json, [&](const TableAxisState&) { return t.clock->now_s() >= end; });
-  const bool by_signal = stop_requested();
-  if (Status st = t.table->stop(k); !st) return report(st.error());
-  if (!s && !by_signal) return report(s.error());
-  s = wait_for(t, k, 600.0, true, [](const TableAxisState& st) { return !st.flags.moving; });
-  return finish_motion(t, k, c.json);
+  return with_motion(c, "rate", r.axis, [&](Motion& m, int k) -> Status {
+    RB_CHECK(m.table->constant_rate(k, r.rate_degps, r.accel_degps2));
+    const double end = m.clock->now_s() + r.for_s.value_or(1e18);
+    // Runs for the time asked (a normal end), or until a signal (exit 3).
+    return wait_for(m, k, 1e18, c.json, [&](const TableAxisState&) { return m.clock->now_s() >= end; });
+  });
 }
 
 int run_stop(const Common& c, int axis) {
@@ -395,7 +399,8 @@ void add_instrument_commands(CLI::App& app, Action& action) {
   CLI::App* home = table->add_subcommand("home", "Home an axis and wait until it is homed");
   add_common(home, c);
   home->add_option("--axis", *home_axis, "Axis, from 1");
-  home->add_option("--timeout", *home_timeout, "Give up (and stop) after this many bench seconds");
+  home->add_option("--timeout", *home_timeout, "Give up (and stop) after this many bench seconds")
+      ->check(CLI::Range(0.1, 86400.0));
   home->callback([&action, c, home_axis, home_timeout] {
     action = [c, home_axis, home_timeout] { return run_home(*c, *home_axis, *home_timeout); };
   });
@@ -405,11 +410,11 @@ void add_instrument_commands(CLI::App& app, Action& action) {
   add_common(move, c);
   move->add_option("--axis", m->axis, "Axis, from 1");
   move->add_option("--to", m->to_deg, "Absolute angle, deg");
-  move->add_option("--by", m->by_deg, "Relative angle, deg");
+  move->add_option("--by", m->by_deg, "Relative angle, deg (finite; sent as an absolute move)");
   move->add_option("--rate", m->rate_degps, "Move rate, deg/s (within the bench's limits)");
   move->add_option("--accel", m->accel_degps2, "Acceleration, deg/s^2 (within the bench's limits)");
-  move->add_option("--timeout", m->timeout_s, "Give up (and stop) after this many bench seconds");
-  move->add_flag("--no-wait", m->no_wait, "Return once the move is commanded");
+  move->add_option("--timeout", m->timeout_s, "Give up (and stop) after this many bench seconds")
+      ->check(CLI::Range(0.1, 86400.0));
   move->callback([&action, c, m] { action = [c, m] { return run_move(*c, *m); }; });
 
   auto r = std::make_shared<RateArgs>();
@@ -419,7 +424,8 @@ void add_instrument_commands(CLI::App& app, Action& action) {
   rate->add_option("--axis", r->axis, "Axis, from 1");
   rate->add_option("--rate", r->rate_degps, "Rate, deg/s (signed; within the bench's limits)")->required();
   rate->add_option("--accel", r->accel_degps2, "Acceleration, deg/s^2");
-  rate->add_option("--for", r->for_s, "Bench seconds at rate (default: until Ctrl-C)");
+  rate->add_option("--for", r->for_s, "Bench seconds at rate, then stop (default: until a signal, exit 3)")
+      ->check(CLI::Range(0.0, 1e9));
   rate->callback([&action, c, r] { action = [c, r] { return run_rate(*c, *r); }; });
 
   auto stop_axis = std::make_shared<int>(0);

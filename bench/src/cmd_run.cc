@@ -13,6 +13,7 @@
 #include "commands.h"
 #include "ratebench/db/store.h"
 #include "ratebench/drivers/bench_file.h"
+#include "ratebench/drivers/motion_supervisor.h"
 #include "ratebench/drivers_sim/sim_lab.h"
 #include "ratebench/procedures/procedure.h"
 #include "ratebench/procedures/runner.h"
@@ -47,6 +48,7 @@ procedures::BenchCapabilities capabilities(const drivers::BenchConfig& b) {
   if (b.table) c.limits = b.table->limits;
   c.has_level = b.level.has_value();
   c.has_imu = b.imu.has_value();
+  if (b.imu) c.imu_rate_hz = b.imu->config.rate_hz;
   c.has_power = b.power.has_value();
   return c;
 }
@@ -104,13 +106,18 @@ int run_run(const RunArgs& a) {
   // Validation first: nothing moves when it fails.
   RB_TRY_EXIT(plan, procedures::validate(proc, capabilities(bench)));
   std::unique_ptr<Clock> clock = drivers::make_clock(bench);
-  std::unique_ptr<drivers::RateTable> table;
+  std::unique_ptr<drivers::MotionSupervisor> table;
   std::unique_ptr<drivers::Level> level;
   std::unique_ptr<drivers::Imu> imu;
   std::unique_ptr<drivers::PowerSwitch> power;
   for (const std::string& role : proc.roles) {
     if (role == "table") {
-      RB_TRY_EXIT(t, drivers::connect_table(bench));
+      RB_TRY_EXIT(raw, drivers::connect_table(bench));
+      drivers::SupervisorOptions so = drivers::supervisor_options(*bench.table);
+      so.stop_requested = [] { return stop_requested(); };
+      so.stop_reason = [] { return stop_reason(); };
+      so.holder = "ratebench run " + a.procedure;
+      RB_TRY_EXIT(t, drivers::MotionSupervisor::create(std::move(raw), *clock, std::move(so)));
       table = std::move(t);
     } else if (role == "level") {
       RB_TRY_EXIT(l, drivers::connect_level(bench, *clock));
@@ -136,6 +143,7 @@ int run_run(const RunArgs& a) {
   o.yes = a.yes;
   o.report_path = a.report;
   o.stop_requested = [] { return stop_requested(); };
+  o.stop_reason = [] { return stop_reason(); };
   if (lab) o.remount = [&lab](const std::string& face) { return lab->remount(face); };
   const bool tty = isatty(STDERR_FILENO) != 0;
   if (!a.yes && isatty(STDIN_FILENO)) {
@@ -163,6 +171,7 @@ int run_run(const RunArgs& a) {
   std::cerr << "\n";
   procedures::Instruments in{clock.get(), table.get(), level.get(), imu.get(), power.get()};
   const procedures::RunResult r = procedures::run_procedure(proc, in, store, o);
+  table.reset();  // at rest (the runner stopped it); releases the bench lock
   if (lab) lab->stop();
   const json summary{{"run_id", r.run_id}, {"outcome", r.outcome},    {"reason", r.reason}, {"trials", r.trials},
                      {"passed", r.passed}, {"marginal", r.marginal},  {"failed", r.failed}, {"reports", r.reports},

@@ -19,6 +19,7 @@ namespace {
 
 struct SimArgs {
   std::string bench_out;
+  std::string view_bench_out;
   double speed = 50.0;
   uint64_t seed = 1;
   std::string faults;
@@ -50,19 +51,29 @@ int run_sim(const SimArgs& a) {
   const sim::BenchTable pick = a.table == "rtu"     ? sim::BenchTable::kModbusRtu
                                : a.table == "ascii" ? sim::BenchTable::kAscii
                                                     : sim::BenchTable::kModbusTcp;
-  const std::string tmp = a.bench_out + ".tmp";
-  {
-    std::ofstream out(tmp);
-    out << (*lab)->bench_yaml(pick);
-    if (!out) return report(Error::bad_input(a.bench_out + ": cannot write the bench file"));
+  // Written whole, then renamed: a reader never sees half a bench file.
+  const auto write_bench = [&](const std::string& path, sim::BenchTable table) -> Status {
+    const std::string tmp = path + ".tmp";
+    {
+      std::ofstream out(tmp);
+      out << (*lab)->bench_yaml(table);
+      if (!out) return Error::bad_input(path + ": cannot write the bench file");
+    }
+    std::filesystem::rename(tmp, path);
+    return Status::success();
+  };
+  // The view bench file comes first: the main one's appearance says both are there.
+  if (!a.view_bench_out.empty()) {
+    if (Status s = write_bench(a.view_bench_out, sim::BenchTable::kModbusTcp); !s) return report(s.error());
   }
-  std::filesystem::rename(tmp, a.bench_out);
+  if (Status s = write_bench(a.bench_out, pick); !s) return report(s.error());
   std::cerr << "ratebench sim: serving on 127.0.0.1 at " << a.speed << "x; bench file " << a.bench_out
             << "; Ctrl-C to stop\n";
   while (!stop_requested()) std::this_thread::sleep_for(std::chrono::milliseconds(20));
   (*lab)->stop();
   std::error_code ec;
   std::filesystem::remove(a.bench_out, ec);  // its endpoints are gone
+  if (!a.view_bench_out.empty()) std::filesystem::remove(a.view_bench_out, ec);
   std::cerr << "ratebench sim: stopped after " << (*lab)->clock().now_s() << " s of bench time\n";
   return 0;
 }
@@ -77,6 +88,9 @@ void add_sim_command(CLI::App& app, Action& action) {
       "a power relay, all driven by one truth model. Serves until Ctrl-C or SIGTERM.");
   sim->add_option("--bench-out", args->bench_out, "Write the bench file that points at the lab's endpoints here")
       ->required();
+  sim->add_option("--view-bench-out", args->view_bench_out,
+                  "Also write a bench file whose table is the same simulated table's Modbus TCP front end "
+                  "(a second connection to watch it, whatever --table serves)");
   sim->add_option("--speed", args->speed, "Simulated seconds per wall second")->check(CLI::Range(0.01, 1000.0));
   sim->add_option("--seed", args->seed, "Seed of every random draw (turn-on biases, noise, faults)");
   sim->add_option("--faults", args->faults,

@@ -1,7 +1,9 @@
 #include <cstdio>
+#include <exception>
 #include <iostream>
 
 #include "commands.h"
+#include "ratebench/drivers/motion_supervisor.h"
 
 namespace ratebench::cli {
 
@@ -36,5 +38,18 @@ int main(int argc, char** argv) {
     // CLI11 answers --help and --version through exceptions with code 0.
     return rc == 0 ? 0 : 2;
   }
-  return action ? action() : 2;
+  // A table must not keep turning because of a bug: an exception unwinds
+  // through the motion supervisor (which stops the table) to here, and
+  // std::terminate sends a stop to every axis before the process dies.
+  std::set_terminate([] {
+    ratebench::drivers::MotionSupervisor::emergency_stop_all();
+    std::abort();
+  });
+  try {
+    return action ? action() : 2;
+  } catch (const std::exception& e) {
+    return report(ratebench::Error::fault(std::string("internal error: ") + e.what()));
+  } catch (...) {
+    return report(ratebench::Error::fault("internal error: an unknown exception"));
+  }
 }

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <fstream>
 #include <sstream>
+#include <vector>
 
 namespace ratebench::config {
 
@@ -13,12 +14,35 @@ std::string at(const std::string& file, const YAML::Mark& m) {
   if (m.is_null()) return file;
   return file + ":" + std::to_string(m.line + 1) + ":" + std::to_string(m.column + 1);
 }
+// Every map's keys are scalars, each once: yaml-cpp keeps a repeated key
+// and answers lookups with the first, so a second `max_rate:` would be
+// silently ignored.
+Status check_keys(const YAML::Node& n, const std::string& file) {
+  if (n.IsMap()) {
+    std::vector<std::pair<std::string, YAML::Mark>> seen;
+    for (const auto& kv : n) {
+      if (!kv.first.IsScalar()) return Error::bad_input(at(file, kv.first.Mark()) + ": a key must be a plain name");
+      for (const auto& [key, mark] : seen) {
+        if (key == kv.first.Scalar()) {
+          return Error::bad_input(at(file, kv.first.Mark()) + ": key \"" + key + "\" appears twice (first at line " +
+                                  std::to_string(mark.line + 1) + ")");
+        }
+      }
+      seen.emplace_back(kv.first.Scalar(), kv.first.Mark());
+      RB_CHECK(check_keys(kv.second, file));
+    }
+  } else if (n.IsSequence()) {
+    for (const auto& item : n) RB_CHECK(check_keys(item, file));
+  }
+  return Status::success();
+}
 }  // namespace
 
 Result<YAML::Node> Fields::load_text(const std::string& text, const std::string& name) {
   try {
     YAML::Node n = YAML::Load(text);
     if (!n.IsMap()) return Error::bad_input(name + ":1:1: expected a YAML map of keys and values");
+    RB_CHECK(check_keys(n, name));
     return n;
   } catch (const YAML::Exception& e) {
     return Error::bad_input(at(name, e.mark) + ": " + e.msg);

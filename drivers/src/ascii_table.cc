@@ -4,8 +4,6 @@
 #include <cmath>
 #include <cstdio>
 
-#include "ratebench/drivers/limits.h"
-
 namespace ratebench::drivers {
 
 namespace {
@@ -14,6 +12,23 @@ std::string num(double v) {
   char b[32];
   std::snprintf(b, sizeof b, "%.6f", v);
   return b;
+}
+
+// A device's bytes as text a person (and a JSON or UTF-8 sink) can take:
+// printable ASCII as it is, anything else as \xNN.
+std::string printable(const std::string& s) {
+  std::string out;
+  for (const char ch : s) {
+    const auto u = static_cast<unsigned char>(ch);
+    if (u >= 0x20 && u < 0x7F) {
+      out += ch;
+    } else {
+      char b[8];
+      std::snprintf(b, sizeof b, "\\x%02X", u);
+      out += b;
+    }
+  }
+  return out;
 }
 
 bool parse_double(const std::string& s, double* v) {
@@ -25,8 +40,8 @@ bool parse_double(const std::string& s, double* v) {
 
 Result<std::unique_ptr<AsciiRateTable>> AsciiRateTable::connect(std::unique_ptr<ByteStream> link,
                                                                 const AsciiTableConfig& c) {
-  if (c.axes < 1 || c.axes > 3 || static_cast<int>(c.limits.size()) < c.axes) {
-    return Error::bad_input("ASCII table on " + link->name() + ": needs 1 to 3 axes and the limits of each");
+  if (c.axes < 1 || c.axes > 3) {
+    return Error::bad_input("ASCII table on " + link->name() + ": needs 1 to 3 axes");
   }
   std::unique_ptr<AsciiRateTable> t(new AsciiRateTable(std::move(link), c));
   t->link_->flush_input();
@@ -37,6 +52,14 @@ Result<std::unique_ptr<AsciiRateTable>> AsciiRateTable::connect(std::unique_ptr<
 Status AsciiRateTable::send(const std::string& command) { return link_->write(command + "\r\n"); }
 
 Result<std::string> AsciiRateTable::transact(const std::string& command) {
+  Result<std::string> r = exchange(command);
+  // After a timeout or a garbled answer a late reply may still be on its way:
+  // drop it, so the next command's answer is its own.
+  if (!r && !r.error().motion_fault) resync();
+  return r;
+}
+
+Result<std::string> AsciiRateTable::exchange(const std::string& command) {
   if (Status s = send(command); !s) return s.error();
   Result<std::string> response = read_line(*link_, pending_, c_.timeout_ms);
   if (!response) return response.error();
@@ -44,12 +67,28 @@ Result<std::string> AsciiRateTable::transact(const std::string& command) {
   if (!prompt) return prompt.error();
   if (*prompt != ">") {
     return Error::fault("ASCII table on " + link_->name() + ": \"" + command + "\": expected the prompt, got \"" +
-                        *prompt + "\"");
+                        printable(*prompt) + "\"");
   }
   if (response->rfind("ERR", 0) == 0) {
-    return Error::fault("ASCII table on " + link_->name() + ": \"" + command + "\" answered " + *response);
+    // ERR 5: the controller refuses motion (interlock, e-stop, fault).
+    const std::string text =
+        "ASCII table on " + link_->name() + ": \"" + command + "\" answered " + printable(*response);
+    return response->rfind("ERR 5", 0) == 0 ? Error::motion(text) : Error::fault(text);
   }
   return response;
+}
+
+void AsciiRateTable::resync() {
+  pending_.clear();
+  link_->flush_input();
+  // Read until the line has been quiet for one answer time: a reply later
+  // than twice the timeout counts as lost (bounded: 64 reads).
+  for (int i = 0; i < 64; ++i) {
+    uint8_t b[512];
+    Result<size_t> n = link_->read(b, c_.timeout_ms);
+    if (!n || *n == 0) break;
+  }
+  pending_.clear();
 }
 
 Result<std::string> AsciiRateTable::expect_ok(const std::string& command) {
@@ -62,7 +101,7 @@ Result<std::string> AsciiRateTable::expect_ok(const std::string& command) {
 
 Status AsciiRateTable::check_axis(int axis) const {
   if (axis < 0 || axis >= c_.axes) {
-    return Error::bad_input("axis " + std::to_string(axis) + " does not exist: the table has " +
+    return Error::bad_input("axis " + std::to_string(axis + 1) + " does not exist: the table has " +
                             std::to_string(c_.axes));
   }
   return Status::success();
@@ -74,7 +113,7 @@ Result<Identity> AsciiRateTable::identify() {
   Identity id;
   const size_t a = r->find(','), b = a == std::string::npos ? a : r->find(',', a + 1);
   if (a == std::string::npos || b == std::string::npos) {
-    return Error::fault("ASCII table on " + link_->name() + ": IDN answered \"" + *r +
+    return Error::fault("ASCII table on " + link_->name() + ": IDN answered \"" + printable(*r) +
                         "\" (expected MODEL,SERIAL,FIRMWARE)");
   }
   id.model = r->substr(0, a);
@@ -93,11 +132,12 @@ Result<TableAxisState> AsciiRateTable::state(int axis) {
   int bits = 0;
   if (!parse_double(*pos, &st.position_deg) || !parse_double(*vel, &st.rate_degps) ||
       std::from_chars(sta->data(), sta->data() + sta->size(), bits).ec != std::errc()) {
-    return Error::fault("ASCII table on " + link_->name() + ": axis " + n + ": malformed state \"" + *pos + "\" \"" +
-                        *vel + "\" \"" + *sta + "\"");
+    resync();
+    return Error::fault("ASCII table on " + link_->name() + ": axis " + n + ": malformed state \"" + printable(*pos) +
+                        "\" \"" + printable(*vel) + "\" \"" + printable(*sta) + "\"");
   }
-  st.flags = {(bits & 1) != 0,  (bits & 2) != 0,  (bits & 4) != 0, (bits & 8) != 0,
-              (bits & 16) != 0, (bits & 32) != 0, (bits & 64) != 0};
+  st.flags = {(bits & 1) != 0,  (bits & 2) != 0,  (bits & 4) != 0,  (bits & 8) != 0,
+              (bits & 16) != 0, (bits & 32) != 0, (bits & 64) != 0, (bits & 128) != 0};
   st.mode = st.flags.at_rate ? AxisMode::kRate : st.flags.moving ? AxisMode::kPosition : AxisMode::kIdle;
   return st;
 }
@@ -110,9 +150,11 @@ Status AsciiRateTable::home(int axis) {
 
 Status AsciiRateTable::move_absolute(int axis, double position, double rate, double accel) {
   if (Status s = check_axis(axis); !s) return s;
-  const AxisLimits& l = c_.limits[static_cast<size_t>(axis)];
-  if (Status s = check_rate_and_accel(l, axis, rate, accel); !s) return s;
-  if (Status s = check_travel(l, axis, position); !s) return s;
+  for (double v : {position, rate, accel}) {
+    if (!(std::isfinite(v) && std::abs(v) <= 1e9)) {
+      return Error::bad_input("refused: a non-finite or oversized value for axis " + std::to_string(axis + 1));
+    }
+  }
   const std::string n = std::to_string(axis + 1);
   for (const std::string& cmd :
        {"VEL " + n + " " + num(rate), "ACL " + n + " " + num(accel), "MOV " + n + " " + num(position)}) {
@@ -123,26 +165,18 @@ Status AsciiRateTable::move_absolute(int axis, double position, double rate, dou
 
 Status AsciiRateTable::move_relative(int axis, double delta, double rate, double accel) {
   if (Status s = check_axis(axis); !s) return s;
-  if (travel_limited(c_.limits[static_cast<size_t>(axis)])) {
-    Result<TableAxisState> st = state(axis);
-    if (!st) return st.error();
-    return move_absolute(axis, st->position_deg + delta, rate, accel);
-  }
-  if (Status s = check_rate_and_accel(c_.limits[static_cast<size_t>(axis)], axis, rate, accel); !s) return s;
-  const std::string n = std::to_string(axis + 1);
-  for (const std::string& cmd :
-       {"VEL " + n + " " + num(rate), "ACL " + n + " " + num(accel), "RMO " + n + " " + num(delta)}) {
-    if (Result<std::string> r = expect_ok(cmd); !r) return r.error();
-  }
-  return Status::success();
+  // Sent as an absolute move: a command repeated after a lost answer cannot
+  // move twice.
+  Result<TableAxisState> st = state(axis);
+  if (!st) return st.error();
+  return move_absolute(axis, st->position_deg + delta, rate, accel);
 }
 
 Status AsciiRateTable::constant_rate(int axis, double rate, double accel) {
   if (Status s = check_axis(axis); !s) return s;
-  const AxisLimits& l = c_.limits[static_cast<size_t>(axis)];
-  if (Status s = check_rate_and_accel(l, axis, rate, accel); !s) return s;
-  if (travel_limited(l))
-    return Error::bad_input("refused: constant rate on axis " + std::to_string(axis) + ", whose travel is limited");
+  if (!(std::isfinite(rate) && std::isfinite(accel) && std::abs(rate) <= 1e9 && std::abs(accel) <= 1e9)) {
+    return Error::bad_input("refused: a non-finite or oversized rate for axis " + std::to_string(axis + 1));
+  }
   const std::string n = std::to_string(axis + 1);
   if (Result<std::string> r = expect_ok("ACL " + n + " " + num(accel)); !r) return r.error();
   // JOG answers no prompt: send STA and read to its prompt to resynchronise.
@@ -158,7 +192,15 @@ Status AsciiRateTable::stop(int axis) {
 }
 
 Status AsciiRateTable::keep_alive() {
-  Result<std::string> r = transact("STA 1");  // any exchange shows the host is alive
+  Result<std::string> r = expect_ok("KAL");
+  return r ? Status::success() : Status(r.error());
+}
+
+Status AsciiRateTable::arm_watchdog(double timeout_s) {
+  if (!(timeout_s >= 0.0 && timeout_s <= 60.0)) {
+    return Error::bad_input("watchdog timeout " + std::to_string(timeout_s) + " s: must be 0 (off) to 60 s");
+  }
+  Result<std::string> r = expect_ok("WDT " + std::to_string(std::lround(timeout_s * 1000.0)));
   return r ? Status::success() : Status(r.error());
 }
 

@@ -1,5 +1,9 @@
 #include "ratebench/drivers/bench_file.h"
 
+#include <signal.h>
+
+#include <cerrno>
+
 #include <cmath>
 #include <fstream>
 #include <sstream>
@@ -51,6 +55,16 @@ Result<LinkSpec> parse_link(const Fields& f) {
   return l;
 }
 
+// A time setting with sane bounds (a timeout of hours hides a dead link).
+Result<double> bounded_time(const Fields& f, const char* key, double fallback, double max_s) {
+  RB_TRY(t, f.quantity_or(key, Dimension::kTime, fallback));
+  if (!(t > 0.0 && t <= max_s)) {
+    return f.error(f.node()[key],
+                   std::string(key) + " must be above 0 and at most " + std::to_string(max_s).substr(0, 4) + " s");
+  }
+  return t;
+}
+
 Status fill_modbus_link(const Fields& f, const LinkSpec& link, ModbusLinkConfig& m) {
   if (link.kind == LinkSpec::Kind::kTcp) {
     m.transport = ModbusTransport::kTcp;
@@ -65,17 +79,17 @@ Status fill_modbus_link(const Fields& f, const LinkSpec& link, ModbusLinkConfig&
   RB_TRY(unit, f.integer_or("unit_id", 1));
   if (unit < 0 || unit > 247) return f.error(f.node()["unit_id"], "unit_id must be 0 to 247");
   m.unit_id = unit;
-  RB_TRY(timeout, f.quantity_or("timeout", Dimension::kTime, 0.5));
+  RB_TRY(timeout, bounded_time(f, "timeout", 0.5, 10.0));
   RB_TRY(retries, f.integer_or("retries", 2));
-  if (timeout <= 0.0) return f.error(f.node()["timeout"], "timeout must be positive");
   if (retries < 0 || retries > 10) return f.error(f.node()["retries"], "retries must be 0 to 10");
   m.timeout_ms = ms(timeout);
   m.retries = retries;
   return Status::success();
 }
 
-Result<TableSpec> parse_table(const Fields& f) {
-  RB_CHECK(f.expect_map({"protocol", "link", "unit_id", "word_order", "timeout", "retries", "watchdog", "axes"}));
+Result<TableSpec> parse_table(const Fields& f, bool simulated) {
+  RB_CHECK(f.expect_map({"protocol", "link", "unit_id", "word_order", "timeout", "retries", "watchdog",
+                         "allow_unguarded_motion", "axes"}));
   TableSpec t;
   RB_TRY(protocol, f.text("protocol"));
   if (protocol != "modbus" && protocol != "ascii")
@@ -95,8 +109,11 @@ Result<TableSpec> parse_table(const Fields& f) {
     RB_TRY(name, a.text_or("name", "axis " + std::to_string(t.limits.size() + 1)));
     RB_TRY(rate, a.quantity("max_rate", Dimension::kRate));
     RB_TRY(accel, a.quantity("max_accel", Dimension::kAccel));
+    // Bounded after unit conversion: 1e306 rpm is no limit at all.
     if (rate <= 0.0) return a.error(n["max_rate"], "max_rate must be positive");
+    if (!(rate <= 1e4)) return a.error(n["max_rate"], "max_rate must be at most 10000 deg/s");
     if (accel <= 0.0) return a.error(n["max_accel"], "max_accel must be positive");
+    if (!(accel <= 1e5)) return a.error(n["max_accel"], "max_accel must be at most 100000 deg/s^2");
     l.max_rate_degps = rate;
     l.max_accel_degps2 = accel;
     if (a.has("min") != a.has("max")) return a.error("give both min and max travel, or neither (a slip-ring axis)");
@@ -104,29 +121,49 @@ Result<TableSpec> parse_table(const Fields& f) {
       RB_TRY(lo, a.quantity("min", Dimension::kAngle));
       RB_TRY(hi, a.quantity("max", Dimension::kAngle));
       if (!(lo < hi)) return a.error(n["min"], "min travel must be below max travel");
+      if (!(lo >= -1e5 && hi <= 1e5)) return a.error(n["min"], "travel must lie within +-100000 deg");
       l.min_position_deg = lo;
       l.max_position_deg = hi;
     }
     t.axis_names.push_back(name);
     t.limits.push_back(l);
   }
-  RB_TRY(watchdog, f.quantity_or("watchdog", Dimension::kTime, 2.0));
-  if (watchdog < 0.0 || watchdog > 60.0) return f.error(f.node()["watchdog"], "watchdog must be 0 (off) to 60 s");
+  // The watchdog stops the table when ratebench dies; a real bench states
+  // its timeout, or says `none` for a controller that has no host-loss stop.
+  double watchdog = 2.0;
+  if (f.has("watchdog") && f.node()["watchdog"].IsScalar() && f.node()["watchdog"].Scalar() == "none") {
+    watchdog = 0.0;
+  } else {
+    RB_TRY(w, f.quantity_or("watchdog", Dimension::kTime, 2.0));
+    if (!(w >= 0.0 && w <= 60.0)) return f.error(f.node()["watchdog"], "watchdog must be 0.1 to 60 s, or none");
+    if (w == 0.0 && !simulated) {
+      return f.error(f.node()["watchdog"],
+                     "watchdog: 0 would leave the table turning if ratebench died; give the controller's "
+                     "host-loss timeout (0.1 to 60 s), or `none` for a table without one");
+    }
+    if (w > 0.0 && w < 0.1) return f.error(f.node()["watchdog"], "watchdog must be 0.1 to 60 s, or none");
+    watchdog = w;
+  }
+  t.watchdog_s = watchdog;
+  t.simulated = simulated;
+  RB_TRY(unguarded, f.boolean_or("allow_unguarded_motion", false));
+  t.allow_unguarded_motion = unguarded;
+  if (unguarded && watchdog > 0.0) {
+    return f.error(f.node()["allow_unguarded_motion"],
+                   "allow_unguarded_motion is for a table without a host-loss stop (watchdog: none)");
+  }
   if (t.protocol == TableSpec::Protocol::kModbus) {
     RB_CHECK(fill_modbus_link(f, t.link, t.modbus));
     RB_TRY(order, f.text_or("word_order", "ABCD"));
     if (order != "ABCD" && order != "CDAB") return f.error(f.node()["word_order"], "word_order must be ABCD or CDAB");
     t.modbus.word_order = order == "ABCD" ? WordOrder::kHighWordFirst : WordOrder::kLowWordFirst;
-    t.modbus.limits = t.limits;
-    t.modbus.watchdog_timeout_ms = ms(watchdog);
   } else {
     for (const char* k : {"unit_id", "word_order", "retries"}) {
       if (f.has(k))
         return f.error(f.node()[k], std::string("\"") + k + "\" is a Modbus setting; this table speaks ascii");
     }
-    RB_TRY(timeout, f.quantity_or("timeout", Dimension::kTime, 0.5));
+    RB_TRY(timeout, bounded_time(f, "timeout", 0.5, 10.0));
     t.ascii.axes = static_cast<int>(t.limits.size());
-    t.ascii.limits = t.limits;
     t.ascii.timeout_ms = ms(timeout);
   }
   return t;
@@ -150,7 +187,7 @@ Result<LevelSpec> parse_level(const Fields& f) {
   if (!f.has("link")) return f.error("level: missing \"link\"");
   RB_TRY(link, parse_link(f.child("link")));
   l.link = link;
-  RB_TRY(timeout, f.quantity_or("timeout", Dimension::kTime, 1.0));
+  RB_TRY(timeout, bounded_time(f, "timeout", 1.0, 10.0));
   RB_TRY(node, f.integer_or("node", 0));
   RB_TRY(channel, f.integer_or("channel", 0));
   RB_TRY(id, parse_identity(f, protocol == "nivel" ? "Nivel210" : "BEI inclinometer"));
@@ -170,7 +207,7 @@ Result<ImuSpec> parse_imu(const Fields& f) {
   RB_TRY(rate, f.number("rate_hz"));
   if (rate < 1.0 || rate > 10000.0) return f.error(f.node()["rate_hz"], "rate_hz must be 1 to 10000");
   s.config.rate_hz = rate;
-  RB_TRY(stale, f.quantity_or("stale", Dimension::kTime, 2.0));
+  RB_TRY(stale, bounded_time(f, "stale", 2.0, 60.0));
   s.config.stale_s = stale;
   RB_TRY(id, parse_identity(f, format == "kvh" ? "KVH 1750-style" : "STIM300-style"));
   s.config.identity = id;
@@ -210,7 +247,7 @@ Result<BenchConfig> parse_bench(const std::string& text, const std::string& name
   b.simulated = simulated;
   if (f.has("clock")) {
     const Fields c = f.child("clock");
-    RB_CHECK(c.expect_map({"speed", "origin_ns"}));
+    RB_CHECK(c.expect_map({"speed", "origin_ns", "pid"}));
     RB_TRY(speed, c.number("speed"));
     RB_TRY(origin, c.text("origin_ns"));
     if (!(speed > 0.0 && speed <= 10000.0)) return c.error(c.node()["speed"], "speed must be above 0, up to 10000");
@@ -221,6 +258,16 @@ Result<BenchConfig> parse_bench(const std::string& text, const std::string& name
       b.clock_origin_ns = std::stoll(origin);
     } catch (const std::exception&) {
       return c.error(c.node()["origin_ns"], "origin_ns must be a whole number of nanoseconds");
+    }
+    // A bench file left behind by a simulated lab that is gone points at
+    // endpoints nobody serves (or that another program now holds).
+    if (c.has("pid")) {
+      RB_TRY(pid, c.number("pid"));
+      if (!(pid >= 1 && pid < 1e9) || (::kill(static_cast<pid_t>(pid), 0) != 0 && errno == ESRCH)) {
+        return c.error(c.node()["pid"], "the simulated lab that wrote this bench file (pid " +
+                                            std::to_string(static_cast<long long>(pid)) +
+                                            ") is no longer running: the file is stale; start ratebench sim again");
+      }
     }
   }
   if (f.has("site")) {
@@ -239,7 +286,7 @@ Result<BenchConfig> parse_bench(const std::string& text, const std::string& name
     b.g_mps2 = g;
   }
   if (f.has("table")) {
-    RB_TRY(t, parse_table(f.child("table")));
+    RB_TRY(t, parse_table(f.child("table"), b.simulated));
     b.table = t;
   }
   if (f.has("level")) {

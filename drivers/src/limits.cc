@@ -6,13 +6,14 @@
 namespace ratebench::drivers {
 
 Status check_rate_and_accel(const AxisLimits& l, int axis, double rate, double accel) {
+  // Comparisons below are written so that NaN fails them.
   if (!(std::abs(rate) <= l.max_rate_degps)) {
-    return Error::bad_input("refused: rate " + std::to_string(rate) + " deg/s on axis " + std::to_string(axis) +
+    return Error::bad_input("refused: rate " + std::to_string(rate) + " deg/s on axis " + std::to_string(axis + 1) +
                             " exceeds the bench limit of " + std::to_string(l.max_rate_degps) + " deg/s");
   }
   if (!(accel > 0.0 && accel <= l.max_accel_degps2)) {
     return Error::bad_input("refused: acceleration " + std::to_string(accel) + " deg/s^2 on axis " +
-                            std::to_string(axis) + " is outside (0, " + std::to_string(l.max_accel_degps2) +
+                            std::to_string(axis + 1) + " is outside (0, " + std::to_string(l.max_accel_degps2) +
                             "] deg/s^2");
   }
   return Status::success();
@@ -20,9 +21,9 @@ Status check_rate_and_accel(const AxisLimits& l, int axis, double rate, double a
 
 Status check_travel(const AxisLimits& l, int axis, double position) {
   if (!(position >= l.min_position_deg && position <= l.max_position_deg)) {
-    return Error::bad_input("refused: position " + std::to_string(position) + " deg on axis " + std::to_string(axis) +
-                            " is outside the travel limits [" + std::to_string(l.min_position_deg) + ", " +
-                            std::to_string(l.max_position_deg) + "] deg");
+    return Error::bad_input("refused: position " + std::to_string(position) + " deg on axis " +
+                            std::to_string(axis + 1) + " is outside the travel limits [" +
+                            std::to_string(l.min_position_deg) + ", " + std::to_string(l.max_position_deg) + "] deg");
   }
   return Status::success();
 }

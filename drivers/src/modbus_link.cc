@@ -1,5 +1,8 @@
 #include "ratebench/drivers/modbus_link.h"
 
+#include <sys/socket.h>
+#include <sys/time.h>
+
 #include <modbus/modbus.h>
 
 #include <cerrno>
@@ -28,7 +31,15 @@ Result<std::unique_ptr<ModbusLink>> ModbusLink::open(const ModbusLinkConfig& c) 
   modbus_set_response_timeout(l->ctx_, static_cast<uint32_t>(c.timeout_ms / 1000),
                               static_cast<uint32_t>((c.timeout_ms % 1000) * 1000));
   if (modbus_connect(l->ctx_) != 0) return Error::fault(l->name_ + ": cannot connect: " + modbus_strerror(errno));
+  l->bound_sends();
   return l;
+}
+
+void ModbusLink::bound_sends() {
+  // A peer that stops reading must not block a request for ever.
+  if (c_.transport != ModbusTransport::kTcp) return;
+  const timeval send_timeout{2, 0};
+  setsockopt(modbus_get_socket(ctx_), SOL_SOCKET, SO_SNDTIMEO, &send_timeout, sizeof send_timeout);
 }
 
 Status ModbusLink::attempt(const std::function<bool()>& request, const char* verb, const std::string& what) {
@@ -50,7 +61,7 @@ Status ModbusLink::attempt(const std::function<bool()>& request, const char* ver
     modbus_flush(ctx_);
     if (e != ETIMEDOUT && e != EMBBADCRC && e != EMBBADDATA) {  // the link broke: connect again
       modbus_close(ctx_);
-      modbus_connect(ctx_);
+      if (modbus_connect(ctx_) == 0) bound_sends();
     }
   }
 }

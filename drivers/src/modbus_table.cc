@@ -1,7 +1,5 @@
 #include "ratebench/drivers/modbus_table.h"
 
-#include "ratebench/drivers/limits.h"
-
 #include <bit>
 #include <cmath>
 #include <cstdio>
@@ -31,7 +29,7 @@ const char* register_name(int address) {
                   : off < 14       ? "target rate"
                   : off < 16       ? "acceleration"
                                    : "command";
-  std::snprintf(buf, sizeof buf, "axis %d %s (register %d)", axis, n, address);
+  std::snprintf(buf, sizeof buf, "axis %d %s (register %d)", axis + 1, n, address);
   return buf;
 }
 }  // namespace modbus_map
@@ -62,16 +60,10 @@ Result<std::unique_ptr<ModbusRateTable>> ModbusRateTable::connect(const ModbusTa
     return Error::fault(t->link_->name() + ": the table reports " + std::to_string(axes) + " axes (register 100)");
   }
   t->axes_ = axes;
-  if (c.limits.size() < axes) {
-    return Error::bad_input("bench file gives limits for " + std::to_string(c.limits.size()) + " axes, the table has " +
-                            std::to_string(axes));
-  }
-  const auto wd = static_cast<uint16_t>(c.watchdog_timeout_ms);
-  if (Status s = t->write(kWatchdogTimeout, 1, &wd); !s) return s.error();
   // Continue the counter where the last client left it, so the first feed
-  // is a change the controller sees.
+  // is a change the controller sees. Connecting does not touch the watchdog's
+  // timeout: only the process that commands motion arms it.
   if (Status s = t->read(kWatchdog, 1, &t->watchdog_); !s) return s.error();
-  if (Status s = t->keep_alive(); !s) return s.error();
   return t;
 }
 
@@ -85,13 +77,20 @@ Status ModbusRateTable::write(int address, int count, const uint16_t* in) {
 
 Status ModbusRateTable::check_axis(int axis) const {
   if (axis < 0 || axis >= axes_) {
-    return Error::bad_input("axis " + std::to_string(axis) + " does not exist: the table has " + std::to_string(axes_));
+    return Error::bad_input("axis " + std::to_string(axis + 1) + " does not exist: the table has " +
+                            std::to_string(axes_));
   }
   return Status::success();
 }
 
-Status ModbusRateTable::check_motion(int axis, double rate, double accel) const {
-  return check_rate_and_accel(c_.limits[static_cast<size_t>(axis)], axis, rate, accel);
+// Parameters must fit a 32-bit float on the wire; a value past its range is
+// refused rather than narrowed (undefined behaviour, or an infinity).
+Status ModbusRateTable::check_float(int axis, const char* what, double v) const {
+  if (!(std::isfinite(v) && std::abs(v) <= 1e7)) {
+    return Error::bad_input("refused: " + std::string(what) + " " + std::to_string(v) + " on axis " +
+                            std::to_string(axis + 1) + " is not a finite value the table's registers carry");
+  }
+  return Status::success();
 }
 
 Status ModbusRateTable::command(int axis, uint16_t cmd) { return write(axis * kAxisStride + kCommand, 1, &cmd); }
@@ -122,7 +121,7 @@ Result<TableAxisState> ModbusRateTable::state(int axis) {
   st.mode = static_cast<AxisMode>(std::min<uint16_t>(r[kMode], 3));
   const uint16_t b = r[kStatus];
   st.flags = {(b & kInPosition) != 0, (b & kAtRate) != 0,        (b & kMoving) != 0, (b & kHomed) != 0,
-              (b & kFaultBit) != 0,   (b & kInterlockOpen) != 0, (b & kEstop) != 0};
+              (b & kFaultBit) != 0,   (b & kInterlockOpen) != 0, (b & kEstop) != 0,  (b & kWatchdogTripped) != 0};
   return st;
 }
 
@@ -133,8 +132,9 @@ Status ModbusRateTable::home(int axis) {
 
 Status ModbusRateTable::move_absolute(int axis, double position, double rate, double accel) {
   if (Status s = check_axis(axis); !s) return s;
-  if (Status s = check_motion(axis, rate, accel); !s) return s;
-  if (Status s = check_travel(c_.limits[static_cast<size_t>(axis)], axis, position); !s) return s;
+  for (auto [what, v] : {std::pair{"position", position}, {"rate", rate}, {"acceleration", accel}}) {
+    if (Status s = check_float(axis, what, v); !s) return s;
+  }
   uint16_t r[6];
   put_float(r, static_cast<float>(position), c_.word_order);
   put_float(r + 2, static_cast<float>(rate), c_.word_order);
@@ -145,26 +145,17 @@ Status ModbusRateTable::move_absolute(int axis, double position, double rate, do
 
 Status ModbusRateTable::move_relative(int axis, double delta, double rate, double accel) {
   if (Status s = check_axis(axis); !s) return s;
-  if (travel_limited(c_.limits[static_cast<size_t>(axis)])) {
-    // A limited-travel axis: check where the move ends.
-    Result<TableAxisState> st = state(axis);
-    if (!st) return st.error();
-    return move_absolute(axis, st->position_deg + delta, rate, accel);
-  }
-  if (Status s = check_motion(axis, rate, accel); !s) return s;
-  uint16_t r[6];
-  put_float(r, static_cast<float>(delta), c_.word_order);
-  put_float(r + 2, static_cast<float>(rate), c_.word_order);
-  put_float(r + 4, static_cast<float>(accel), c_.word_order);
-  if (Status s = write(axis * kAxisStride + kTargetPosition, 6, r); !s) return s;
-  return command(axis, kMoveRelative);
+  // On the wire a relative move is an absolute one: writes are retried when a
+  // reply is lost, and a repeated absolute move cannot move twice.
+  Result<TableAxisState> st = state(axis);
+  if (!st) return st.error();
+  return move_absolute(axis, st->position_deg + delta, rate, accel);
 }
 
 Status ModbusRateTable::constant_rate(int axis, double rate, double accel) {
   if (Status s = check_axis(axis); !s) return s;
-  if (Status s = check_motion(axis, rate, accel); !s) return s;
-  if (travel_limited(c_.limits[static_cast<size_t>(axis)])) {
-    return Error::bad_input("refused: constant rate on axis " + std::to_string(axis) + ", whose travel is limited");
+  for (auto [what, v] : {std::pair{"rate", rate}, {"acceleration", accel}}) {
+    if (Status s = check_float(axis, what, v); !s) return s;
   }
   uint16_t r[4];
   put_float(r, static_cast<float>(rate), c_.word_order);
@@ -181,6 +172,15 @@ Status ModbusRateTable::stop(int axis) {
 Status ModbusRateTable::keep_alive() {
   ++watchdog_;
   return write(kWatchdog, 1, &watchdog_);
+}
+
+Status ModbusRateTable::arm_watchdog(double timeout_s) {
+  if (!(timeout_s >= 0.0 && timeout_s <= 60.0)) {
+    return Error::bad_input("watchdog timeout " + std::to_string(timeout_s) + " s: must be 0 (off) to 60 s");
+  }
+  const auto ms = static_cast<uint16_t>(std::lround(timeout_s * 1000.0));
+  if (Status s = keep_alive(); !s) return s;
+  return write(kWatchdogTimeout, 1, &ms);
 }
 
 }  // namespace ratebench::drivers

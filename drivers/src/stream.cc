@@ -130,6 +130,9 @@ Result<std::unique_ptr<ByteStream>> open_tcp(const TcpConfig& c) {
   fcntl(fd, F_SETFL, fcntl(fd, F_GETFL) & ~O_NONBLOCK);
   const int one = 1;
   setsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
+  // A peer that stops reading must not block a send for ever.
+  const timeval send_timeout{2, 0};
+  setsockopt(fd, SOL_SOCKET, SO_SNDTIMEO, &send_timeout, sizeof send_timeout);
   return std::unique_ptr<ByteStream>(new TcpStream(fd, name));
 }
 
@@ -178,7 +181,10 @@ Result<std::string> read_line(ByteStream& s, std::string& pending, int timeout_m
     Result<size_t> n = s.read(b, static_cast<int>(left.count()));
     if (!n) return n.error();
     pending.append(reinterpret_cast<const char*>(b), *n);
-    if (pending.size() > 65536) return Error::fault(s.name() + ": a line longer than 64 KiB: not this protocol");
+    if (pending.size() > 65536) {
+      pending.clear();  // start afresh at the next line end
+      return Error::fault(s.name() + ": a line longer than 64 KiB: not this protocol");
+    }
   }
 }
 

@@ -194,6 +194,16 @@ Result<std::vector<Output>> Parser::outputs(const std::string& method, const YAM
   return out;
 }
 
+// Steps a list expands to, through nested groups.
+double expanded_steps(const std::vector<Step>& list) {
+  double n = 0;
+  for (const Step& s : list) {
+    n += 1;
+    for (const std::vector<Step>& body : s.bodies) n += expanded_steps(body);
+  }
+  return n;
+}
+
 Result<Step> Parser::group(const YAML::Node& body, const YAML::Node& at, bool for_each) {
   Step s;
   s.kind = StepKind::kGroup;
@@ -209,6 +219,14 @@ Result<Step> Parser::group(const YAML::Node& body, const YAML::Node& at, bool fo
     RB_TRY(n, count(body["count"]));
     if (n < 1) return error(body["count"], "count must be at least 1");
     RB_TRY(inner, steps(body["steps"]));
+    // The plan is expanded in memory: nested counts multiply.
+    if (static_cast<double>(n) * expanded_steps(inner) > kMaxExpandedSteps) {
+      return error(body["count"],
+                   "this repeat expands to " +
+                       std::to_string(static_cast<long long>(static_cast<double>(n) * expanded_steps(inner))) +
+                       " steps (nested repeat counts multiply); the limit is " +
+                       std::to_string(static_cast<long long>(kMaxExpandedSteps)));
+    }
     s.bodies.assign(static_cast<size_t>(n), inner);
     s.text = "repeat " + std::to_string(n) + "x" + (s.retry ? " (retry " + std::to_string(s.retry) + ")" : "");
     return s;
@@ -506,6 +524,7 @@ struct Walker {
   std::vector<double> pos_deg;  // planned positions (travel checks)
   bool powered = false;
   int records_since_estimate = 0;
+  double window_start_s = 0.0;  // plan time of the first record since the last estimate
   bool uses(const char* role) const {
     for (const std::string& r : p.roles) {
       if (r == role) return true;
@@ -592,8 +611,17 @@ struct Walker {
           if (b.has_power && uses("power") && !powered) {
             return Error::bad_input(s.where + ": a record with the IMU's power off (power it on first)");
           }
+          if (records_since_estimate++ == 0) window_start_s = plan.duration_s;
           plan.duration_s += s.time_s;
-          ++records_since_estimate;
+          // The estimate's window (every sample from its first record on) is
+          // held in memory: bounded, so a long campaign cannot exhaust it.
+          if (b.imu_rate_hz > 0 && (plan.duration_s - window_start_s) * b.imu_rate_hz > kMaxWindowSamples) {
+            return Error::bad_input(
+                s.where + ": the estimate window reaches " +
+                std::to_string(static_cast<long long>((plan.duration_s - window_start_s) * b.imu_rate_hz)) +
+                " IMU samples in memory; the limit is " + std::to_string(static_cast<long long>(kMaxWindowSamples)) +
+                ": estimate more often or record less");
+          }
           break;
         case StepKind::kPower:
           RB_CHECK(need(s, "power"));

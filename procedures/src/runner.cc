@@ -68,7 +68,8 @@ class Runner {
     (void)store_.add_event(run_id_, trial_id_ ? std::optional<int64_t>(trial_id_) : std::nullopt, kind, message);
     line(kind + ": " + message);
   }
-  void teardown();
+  Status teardown();
+  Error stopped() const;  // the stop request, named
 
   const Procedure& p_;
   Instruments in_;
@@ -94,7 +95,7 @@ class Runner {
   double table_deg_ = 0.0;
   bool powered_ = false;
   double power_off_at_s_ = -1.0;
-  double last_keepalive_s_ = -1e9, last_watch_s_ = -1e9, last_level_s_ = -1e9;
+  double last_watch_s_ = -1e9, last_level_s_ = -1e9;
   std::chrono::steady_clock::time_point last_progress_{};
   Progress progress_;
   RunResult result_;
@@ -126,19 +127,23 @@ RunResult Runner::run() {
   result_.run_id = run_id_;
   progress_.steps = static_cast<int>(p_.steps.size());
   Status s = Status::success();
+  if (in_.table && !in_.table->guarded()) {
+    line("warning: the table has no host-loss stop (bench file watchdog: none): if ratebench dies, nothing stops it");
+  }
   if (!has_power_role_) s = begin_trial(std::nullopt);
   if (s) s = steps(p_.steps);
   if (s) {
     if (trial_id_) s = end_trial("complete");
-    if (in_.table) {
-      for (int k = 0; k < in_.table->axes(); ++k) (void)in_.table->stop(k);
-    }
+    if (s && in_.table) s = in_.table->stop_all();
   }
   if (!s) {
+    // The table comes to rest before anything is written or printed: a
+    // closed pipe or a slow store must not stand between a fault and the stop.
+    const Status stopped = teardown();
     result_.exit_code = s.error().exit_code() == 1 ? 1 : 3;
     result_.reason = s.error().message;
-    event("abort", s.error().message);
-    teardown();
+    if (!stopped) result_.reason += "; " + stopped.error().message;
+    event("abort", result_.reason);
     result_.outcome = "aborted";
     (void)store_.end_run(run_id_, "aborted", result_.reason);
     return result_;
@@ -149,26 +154,10 @@ RunResult Runner::run() {
   return result_;
 }
 
-void Runner::teardown() {
-  // A controlled stop of every axis, then wait (bounded) for rest.
-  if (in_.table) {
-    for (int k = 0; k < in_.table->axes(); ++k) (void)in_.table->stop(k);
-    const double until = in_.clock->now_s() + o_.teardown_timeout_s;
-    while (in_.clock->now_s() < until) {
-      bool moving = false, answered = true;
-      for (int k = 0; k < in_.table->axes(); ++k) {
-        Result<TableAxisState> st = in_.table->state(k);
-        if (!st) {
-          answered = false;
-          break;
-        }
-        moving = moving || st->flags.moving;
-      }
-      if (!answered || !moving) break;
-      (void)in_.table->keep_alive();
-      in_.clock->sleep_for_s(0.1);
-    }
-  }
+Status Runner::teardown() {
+  // A controlled stop of every axis, waiting (bounded) for rest; then the
+  // streams and the trial are closed and the IMU switched off.
+  Status stopped = in_.table ? in_.table->stop_all() : Status::success();
   if (stream_) (void)stream_->append(pending_), (void)stream_->flush();
   if (level_stream_) (void)level_stream_->flush();
   pending_.clear();
@@ -179,6 +168,12 @@ void Runner::teardown() {
   }
   stream_.reset();
   if (in_.power && powered_) (void)in_.power->set(false);  // the teardown leaves the IMU off
+  return stopped;
+}
+
+Error Runner::stopped() const {
+  const std::string why = o_.stop_reason ? o_.stop_reason() : "";
+  return Error::fault(why.empty() ? "stopped by the operator" : "stopped by " + why);
 }
 
 Status Runner::steps(const std::vector<Step>& list) {
@@ -187,107 +182,102 @@ Status Runner::steps(const std::vector<Step>& list) {
 }
 
 Status Runner::step(const Step& s) {
-  if (o_.stop_requested && o_.stop_requested()) return Error::fault("stopped by the operator");
+  if (o_.stop_requested && o_.stop_requested()) return stopped();
   progress_.step = s.text;
   ++progress_.step_index;
   line("[" + fmt(in_.clock->now_s(), 6) + " s] " + s.text);
   Result<int64_t> id = store_.add_step(run_id_, trial_id_ ? std::optional<int64_t>(trial_id_) : std::nullopt,
                                        progress_.step_index, s.text, std::to_string(static_cast<int>(s.kind)));
   Status st = Status::success();
-  drivers::RateTable* t = in_.table;
-  // A motion command must not meet a watchdog that lapsed during a long
-  // estimate: feed it first.
-  const bool motion = s.kind == StepKind::kHome || s.kind == StepKind::kMove || s.kind == StepKind::kRate;
-  if (motion) {
-    st = t->keep_alive();
-    last_keepalive_s_ = in_.clock->now_s();
-  }
-  if (st) switch (s.kind) {
-      case StepKind::kHome:
-        st = t->home(s.axis);
-        if (st) {
-          in_.clock->sleep_for_s(0.05);
-          st = wait(
-              in_.clock->now_s() + s.timeout_s,
-              [&] {
-                return axis_is(s.axis, [](const TableAxisState& a) { return a.flags.homed && a.flags.in_position; });
-              },
-              "homing");
-        }
-        break;
-      case StepKind::kMove: {
-        Result<TableAxisState> start = t->state(s.axis);
-        if (!start) {
-          st = start.error();
-          break;
-        }
-        const double target = s.to_deg ? *s.to_deg : start->position_deg + *s.by_deg;
-        st = s.to_deg ? t->move_absolute(s.axis, *s.to_deg, s.rate_degps, s.accel_degps2)
-                      : t->move_relative(s.axis, *s.by_deg, s.rate_degps, s.accel_degps2);
-        double end_deg = target;
-        if (st) {
-          in_.clock->sleep_for_s(0.05);
-          st = wait(
-              in_.clock->now_s() + s.timeout_s,
-              [&] {
-                Result<TableAxisState> a = t->state(s.axis);
-                if (a) end_deg = a->position_deg;
-                return a && a->flags.in_position;
-              },
-              "the move");
-        }
-        // A move the controller cut short (a watchdog, a fault cleared) is not done.
-        if (st && std::abs(end_deg - target) > 0.01) {
-          st = watch_table();  // the cause, when the controller says it (an interlock, a fault)
-          if (st) {
-            st = Error::fault(s.where + ": the move stopped at " + fmt(end_deg, 7) + " deg, not at its target " +
-                              fmt(target, 7) + " deg");
-          }
-        }
+  drivers::MotionSupervisor* t = in_.table;
+  switch (s.kind) {
+    case StepKind::kHome:
+      st = t->home(s.axis);
+      if (st) {
+        in_.clock->sleep_for_s(0.05);
+        st = wait(
+            in_.clock->now_s() + s.timeout_s,
+            [&] {
+              return axis_is(s.axis, [](const TableAxisState& a) { return a.flags.homed && a.flags.in_position; });
+            },
+            "homing");
+      }
+      break;
+    case StepKind::kMove: {
+      Result<TableAxisState> start = t->state(s.axis);
+      if (!start) {
+        st = start.error();
         break;
       }
-      case StepKind::kRate:
-        st = t->constant_rate(s.axis, s.rate_degps, s.accel_degps2);
+      const double target = s.to_deg ? *s.to_deg : start->position_deg + *s.by_deg;
+      st = s.to_deg ? t->move_absolute(s.axis, *s.to_deg, s.rate_degps, s.accel_degps2)
+                    : t->move_relative(s.axis, *s.by_deg, s.rate_degps, s.accel_degps2);
+      double end_deg = target;
+      if (st) {
+        in_.clock->sleep_for_s(0.05);
+        st = wait(
+            in_.clock->now_s() + s.timeout_s,
+            [&] {
+              Result<TableAxisState> a = t->state(s.axis);
+              if (a) end_deg = a->position_deg;
+              return a && a->flags.in_position;
+            },
+            "the move");
+      }
+      // A move the controller cut short (a watchdog, a fault cleared) is not done.
+      if (st && std::abs(end_deg - target) > 0.01) {
+        st = watch_table();  // the cause, when the controller says it (an interlock, a fault)
         if (st) {
-          st = wait(
-              in_.clock->now_s() + s.timeout_s,
-              [&] { return axis_is(s.axis, [](const TableAxisState& a) { return a.flags.at_rate; }); },
-              "reaching rate");
+          st = Error::fault(s.where + ": the move stopped at " + fmt(end_deg, 7) + " deg, not at its target " +
+                            fmt(target, 7) + " deg");
         }
-        break;
-      case StepKind::kStop:
-        for (int k = 0; k < t->axes() && st; ++k) {
-          if (s.axis < 0 || s.axis == k) st = t->stop(k);
-        }
-        if (st) {
-          st = wait(
-              in_.clock->now_s() + s.timeout_s,
-              [&] { return all_axes([](const TableAxisState& a) { return !a.flags.moving; }); }, "stopping");
-        }
-        break;
-      case StepKind::kSettle:
-        st = settle(s);
-        break;
-      case StepKind::kRecord:
-        st = record(s);
-        break;
-      case StepKind::kPower:
-        st = power(s);
-        break;
-      case StepKind::kPrompt:
-        st = prompt(s);
-        break;
-      case StepKind::kGroup:
-        st = group(s);
-        break;
-      case StepKind::kEstimate:
-        st = estimate(s);
-        break;
-      case StepKind::kReport:
-        st = report(s);
-        break;
+      }
+      break;
     }
-  if (id) (void)store_.end_step(*id, st ? "done" : "failed", st ? "" : json{{"error", st.error().message}}.dump());
+    case StepKind::kRate:
+      st = t->constant_rate(s.axis, s.rate_degps, s.accel_degps2);
+      if (st) {
+        st = wait(
+            in_.clock->now_s() + s.timeout_s,
+            [&] { return axis_is(s.axis, [](const TableAxisState& a) { return a.flags.at_rate; }); }, "reaching rate");
+      }
+      break;
+    case StepKind::kStop:
+      for (int k = 0; k < t->axes() && st; ++k) {
+        if (s.axis < 0 || s.axis == k) st = t->stop(k);
+      }
+      if (st) {
+        st = wait(
+            in_.clock->now_s() + s.timeout_s,
+            [&] { return all_axes([](const TableAxisState& a) { return !a.flags.moving; }); }, "stopping");
+      }
+      break;
+    case StepKind::kSettle:
+      st = settle(s);
+      break;
+    case StepKind::kRecord:
+      st = record(s);
+      break;
+    case StepKind::kPower:
+      st = power(s);
+      break;
+    case StepKind::kPrompt:
+      st = prompt(s);
+      break;
+    case StepKind::kGroup:
+      st = group(s);
+      break;
+    case StepKind::kEstimate:
+      st = estimate(s);
+      break;
+    case StepKind::kReport:
+      st = report(s);
+      break;
+  }
+  if (id)
+    (void)store_.end_step(
+        *id, st ? "done" : "failed",
+        st ? "" : json{{"error", st.error().message}}.dump(-1, ' ', false, json::error_handler_t::replace));
   return st;
 }
 
@@ -302,11 +292,20 @@ Status Runner::group(const Step& s) {
       if (st) break;
       const bool stop = o_.stop_requested && o_.stop_requested();
       if (attempt >= s.retry || stop || st.error().exit_code() != 3) return st;
-      event("retry", s.where + ": " + st.error().message);
-      // Start the group again from a known state: table stopped, trial closed.
+      // Start the group again from a known state: the table at rest first.
       if (in_.table) {
-        for (int k = 0; k < in_.table->axes(); ++k) (void)in_.table->stop(k);
+        if (Status rest = in_.table->stop_all(); !rest) return rest;
       }
+      if (st.error().motion_fault) {
+        // An interlock, an e-stop, a controller fault or a tripped watchdog
+        // needs a person: no retry without an acknowledgement (--yes aborts).
+        const std::string ask =
+            s.where + ": " + st.error().message + ". The table is at rest. Clear the cause, then acknowledge to retry";
+        if (!o_.ask || !o_.ask(ask, "")) return st;
+        event("acknowledged", ask);
+        if (in_.table) RB_CHECK(in_.table->acknowledge());
+      }
+      event("retry", s.where + ": " + st.error().message);
       if (trial_id_) RB_CHECK(end_trial("aborted"));
       if (in_.power && powered_) {
         RB_CHECK(in_.power->set(false));
@@ -516,22 +515,16 @@ Status Runner::watch_table() {
   for (int k = 0; k < in_.table->axes(); ++k) {
     RB_TRY(st, in_.table->state(k));
     if (k == 0) table_deg_ = st.position_deg;
-    if (st.flags.fault) return Error::fault("table axis " + std::to_string(k + 1) + " reports a controller fault");
-    if (st.flags.interlock_open) return Error::fault("the table's interlock is open");
-    if (st.flags.estop) return Error::fault("the table's emergency stop is pressed");
+    RB_CHECK(drivers::check_axis_flags(k, st));
   }
-  return Status::success();
+  return in_.table->keep_alive();  // the supervisor's watchdog feed is healthy
 }
 
 Status Runner::wait(double t_end_s, const std::function<bool()>& done, const char* what) {
   for (;;) {
     const double now = in_.clock->now_s();
-    if (o_.stop_requested && o_.stop_requested()) return Error::fault("stopped by the operator");
+    if (o_.stop_requested && o_.stop_requested()) return stopped();
     RB_CHECK(pump());
-    if (in_.table && now - last_keepalive_s_ >= 0.5) {
-      RB_CHECK(in_.table->keep_alive());
-      last_keepalive_s_ = now;
-    }
     if (now - last_watch_s_ >= 0.25) {
       RB_CHECK(watch_table());
       last_watch_s_ = now;

@@ -13,10 +13,6 @@ int main(int argc, char** argv) {
   if (argc != 2) return 2;
   ModbusTableConfig c;
   c.port = std::atoi(argv[1]);
-  AxisLimits l;
-  l.max_rate_degps = 50.0;
-  l.max_accel_degps2 = 100.0;
-  c.limits = {l};
   auto t = ModbusRateTable::connect(c);
   if (!t) {
     std::fprintf(stderr, "%s\n", t.error().message.c_str());

@@ -74,6 +74,19 @@ void SimModbusServer::stop() {
 
 void SimModbusServer::answer(const uint8_t* query, int n) {
   publish_(*mapping_);
+  const int h = modbus_get_header_length(mb(ctx_));
+  if (apply_then_drop_ > 0 && n > h + 6 && query[h] == MODBUS_FC_WRITE_MULTIPLE_REGISTERS) {
+    // The write takes effect and its reply is lost: the client sees a
+    // timeout for a command the controller has carried out.
+    --apply_then_drop_;
+    const int address = query[h + 1] << 8 | query[h + 2], count = query[h + 3] << 8 | query[h + 4];
+    for (int i = 0; i < count && address + i < mapping_->nb_registers && h + 6 + 2 * i + 1 < n; ++i) {
+      mapping_->tab_registers[address + i] =
+          static_cast<uint16_t>(query[h + 6 + 2 * i] << 8 | query[h + 6 + 2 * i + 1]);
+    }
+    apply_(*mapping_);
+    return;
+  }
   if (drop_replies_ > 0) {
     --drop_replies_;  // no reply: the client times out
   } else if (const int e = exception_next_.exchange(0); e != 0) {

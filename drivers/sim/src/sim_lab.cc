@@ -1,5 +1,7 @@
 #include "ratebench/drivers_sim/sim_lab.h"
 
+#include <unistd.h>
+
 #include <modbus/modbus.h>
 
 #include <chrono>
@@ -306,6 +308,15 @@ void SimLab::fault_loop() {
           case FaultKind::kInterlock:
             table_.set_interlock_open(true);
             break;
+          case FaultKind::kEstop:
+            table_.set_estop(true);
+            break;
+          case FaultKind::kWatchdogTrip:
+            table_.trip_watchdog();
+            break;
+          case FaultKind::kTableGarbage:
+            ascii_.set_garbage(true);
+            break;
           case FaultKind::kPowerDisconnect:
             relay_.set_silent(true);
             break;
@@ -327,6 +338,12 @@ void SimLab::fault_loop() {
             break;
           case FaultKind::kInterlock:
             table_.set_interlock_open(false);
+            break;
+          case FaultKind::kEstop:
+            table_.set_estop(false);
+            break;
+          case FaultKind::kTableGarbage:
+            ascii_.set_garbage(false);
             break;
           case FaultKind::kPowerDisconnect:
             relay_.set_silent(false);
@@ -355,7 +372,8 @@ std::string SimLab::bench_yaml(BenchTable pick) const {
     << "#   modbus tcp 127.0.0.1:" << modbus_tcp_.port() << "   modbus rtu " << modbus_rtu_.device() << "   ascii "
     << (ascii_.device().empty() ? "127.0.0.1:" + std::to_string(ascii_.port()) : ascii_.device()) << "\n"
     << "bench: simulated-lab\nsimulated: true\n"
-    << "clock: {speed: " << o_.speed << ", origin_ns: " << clock_.origin_monotonic_ns() << "}\n";
+    << "clock: {speed: " << o_.speed << ", origin_ns: " << clock_.origin_monotonic_ns() << ", pid: " << ::getpid()
+    << "}\n";
   char lat[64];
   std::snprintf(lat, sizeof lat, "%.6f deg", o_.latitude_deg);
   y << "site: {latitude: " << lat << ", height_m: " << o_.height_m << "}\n";

@@ -48,6 +48,8 @@ void SimModbusTable::publish(uint16_t* r) {
     if (s.flags.homed) b |= kHomed;
     if (s.flags.fault) b |= kFaultBit;
     if (s.flags.interlock_open) b |= kInterlockOpen;
+    if (s.flags.estop) b |= kEstop;
+    if (s.flags.watchdog_tripped) b |= kWatchdogTripped;
     base[kStatus] = b;
     base[kFault] = table_.fault_code(k);
   }

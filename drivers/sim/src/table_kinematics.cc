@@ -43,7 +43,10 @@ void TableKinematics::advance() {
     if (watchdog_timeout_ms_ > 0 &&
         static_cast<double>(last_ns_ - watchdog_fed_ns_) > watchdog_timeout_ms_ * 1e6 * watchdog_speed_) {
       for (auto& a : axes_) {
-        if (a.mode != AxisMode::kIdle) a.mode = AxisMode::kIdle, a.stopping = true;  // the host went quiet: stop
+        if (a.mode != AxisMode::kIdle || a.rate != 0.0) {
+          a.mode = AxisMode::kIdle, a.stopping = true;  // the host went quiet: stop
+          watchdog_tripped_ = true;
+        }
       }
     }
   }
@@ -54,6 +57,7 @@ bool TableKinematics::move_absolute(int axis, double position, double rate, doub
   advance();
   Axis& a = axes_[static_cast<size_t>(axis)];
   if (blocked(a)) return false;
+  watchdog_tripped_ = false;
   a.target = position, a.vmax = std::abs(rate), a.accel = std::max(1e-6, accel);
   a.mode = AxisMode::kPosition, a.stopping = false;
   return true;
@@ -74,6 +78,7 @@ bool TableKinematics::constant_rate(int axis, double rate, double accel) {
   advance();
   Axis& a = axes_[static_cast<size_t>(axis)];
   if (blocked(a)) return false;
+  watchdog_tripped_ = false;
   a.rate_cmd = rate, a.accel = std::max(1e-6, accel);
   a.mode = AxisMode::kRate, a.stopping = false;
   return true;
@@ -84,6 +89,7 @@ bool TableKinematics::home(int axis) {
   advance();
   Axis& a = axes_[static_cast<size_t>(axis)];
   if (blocked(a)) return false;
+  watchdog_tripped_ = false;
   a.target = 0.0, a.vmax = kHomeRate_degps, a.accel = kHomeAccel_degps2;
   a.mode = AxisMode::kHoming, a.stopping = false;
   return true;
@@ -112,6 +118,7 @@ void TableKinematics::set_watchdog_timeout_ms(int ms) {
   advance();
   watchdog_timeout_ms_ = ms;
   watchdog_fed_ns_ = last_ns_;
+  watchdog_tripped_ = false;  // armed anew: the host is back
 }
 
 void TableKinematics::set_interlock_open(bool open) {
@@ -120,6 +127,22 @@ void TableKinematics::set_interlock_open(bool open) {
   interlock_open_ = open;
   if (open) {
     for (auto& a : axes_) a.mode = AxisMode::kIdle, a.stopping = true;  // an open door stops the table
+  }
+}
+
+void TableKinematics::trip_watchdog() {
+  std::lock_guard<std::mutex> l(mu_);
+  advance();
+  for (auto& a : axes_) a.mode = AxisMode::kIdle, a.stopping = true;
+  watchdog_tripped_ = true;
+}
+
+void TableKinematics::set_estop(bool pressed) {
+  std::lock_guard<std::mutex> l(mu_);
+  advance();
+  estop_ = pressed;
+  if (pressed) {
+    for (auto& a : axes_) a.mode = AxisMode::kIdle, a.stopping = true;  // e-stop: every axis to rest
   }
 }
 
@@ -152,6 +175,8 @@ TableAxisState TableKinematics::state(int axis) {
   s.flags.homed = a.homed;
   s.flags.fault = a.fault != 0;
   s.flags.interlock_open = interlock_open_;
+  s.flags.estop = estop_;
+  s.flags.watchdog_tripped = watchdog_tripped_;
   return s;
 }
 

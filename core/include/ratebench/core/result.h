@@ -20,9 +20,14 @@ enum class ErrorKind {
 struct Error {
   ErrorKind kind = ErrorKind::kBadInput;
   std::string message;
+  // An interlock, an e-stop, a controller fault or a tripped watchdog: the
+  // table stopped for a reason a person must look at, so a procedure group's
+  // `retry` does not repeat it without an operator's acknowledgement.
+  bool motion_fault = false;
 
   static Error bad_input(std::string message) { return {ErrorKind::kBadInput, std::move(message)}; }
   static Error fault(std::string message) { return {ErrorKind::kFault, std::move(message)}; }
+  static Error motion(std::string message) { return {ErrorKind::kFault, std::move(message), true}; }
   int exit_code() const { return static_cast<int>(kind); }
 };
 

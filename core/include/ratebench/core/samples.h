@@ -36,6 +36,7 @@ struct AxisFlags {
   bool fault = false;
   bool interlock_open = false;
   bool estop = false;
+  bool watchdog_tripped = false;  // the controller stopped because the host went quiet
 };
 
 enum class AxisMode : uint8_t { kIdle = 0, kPosition = 1, kRate = 2, kHoming = 3 };

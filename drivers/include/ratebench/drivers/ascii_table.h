@@ -12,11 +12,15 @@
 //   HOM a / STO a       home / stop                                 -> "OK"
 //   STA a               status word (bits as the Modbus map's status register)
 //   MCO a tol           1 when the motion is complete within tol deg, else 0
+//   WDT ms              host-loss watchdog: stop every axis when no KAL came
+//                       for ms milliseconds (0 = off)                -> "OK"
+//   KAL                 keep-alive (feeds the watchdog)               -> "OK"
 //   PPO a / PVE a       position (deg) / velocity (deg/s)
 //   errors              -> "ERR <code> <text>"
 // Every command but JOG answers one response line and then the prompt line
 // ">". After JOG the driver sends STA and reads up to its prompt, which
-// resynchronises the conversation (as public drivers do).
+// resynchronises the conversation (as public drivers do). After a timeout or
+// a garbled answer the driver drains the line before the next command.
 
 #include <memory>
 #include <string>
@@ -30,7 +34,6 @@ namespace ratebench::drivers {
 struct AsciiTableConfig {
   int axes = 1;
   int timeout_ms = 500;
-  std::vector<AxisLimits> limits;
 };
 
 class AsciiRateTable final : public RateTable {
@@ -49,6 +52,8 @@ class AsciiRateTable final : public RateTable {
   Status constant_rate(int axis, double rate_degps, double accel_degps2) override;
   Status stop(int axis) override;
   Status keep_alive() override;
+  Status arm_watchdog(double timeout_s) override;
+  std::string endpoint() const override { return link_->name(); }
 
   // One command and its response line (the prompt consumed), for tools.
   Result<std::string> transact(const std::string& command);
@@ -56,6 +61,8 @@ class AsciiRateTable final : public RateTable {
  private:
   AsciiRateTable(std::unique_ptr<ByteStream> link, const AsciiTableConfig& c) : link_(std::move(link)), c_(c) {}
   Status send(const std::string& command);
+  Result<std::string> exchange(const std::string& command);
+  void resync();
   Result<std::string> expect_ok(const std::string& command);
   Status check_axis(int axis) const;
 

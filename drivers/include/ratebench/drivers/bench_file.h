@@ -34,6 +34,12 @@ struct TableSpec {
   AsciiTableConfig ascii;
   std::vector<std::string> axis_names;
   std::vector<AxisLimits> limits;
+  // The controller's host-loss stop, s of wall time; 0: the table has none
+  // (`watchdog: none`, allowed on a real bench only with
+  // allow_unguarded_motion for constant rate and slip-ring moves).
+  double watchdog_s = 2.0;
+  bool allow_unguarded_motion = false;
+  bool simulated = false;  // the bench file says so: the table must identify as simulated
 };
 
 struct LevelSpec {

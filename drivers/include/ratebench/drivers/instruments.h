@@ -42,6 +42,14 @@ class RateTable {
   virtual Status stop(int axis) = 0;
   // Keeps the controller's watchdog from stopping the table.
   virtual Status keep_alive() = 0;
+  // Arms the controller's host-loss stop: when keep_alive() has not been
+  // called for timeout_s of wall time, the controller stops every axis and
+  // reports it (AxisFlags::watchdog_tripped). 0 disarms. Only the process
+  // that commands motion arms it (MotionSupervisor); looking never does.
+  virtual Status arm_watchdog(double timeout_s) = 0;
+  // Where the controller is ("tcp 127.0.0.1:1502 unit 1"), for messages and
+  // the bench lock.
+  virtual std::string endpoint() const = 0;
 };
 
 class Level {

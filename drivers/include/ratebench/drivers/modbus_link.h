@@ -42,6 +42,7 @@ class ModbusLink {
   const std::string& name() const { return name_; }  // "modbus tcp 127.0.0.1:502 unit 1"
 
  private:
+  void bound_sends();
   explicit ModbusLink(const ModbusLinkConfig& c);
   Status attempt(const std::function<bool()>& request, const char* verb, const std::string& what);
 

@@ -10,7 +10,7 @@
 //     +0  position, deg (float, read)      +2  rate, deg/s (float, read)
 //     +4  mode (0 idle, 1 position, 2 rate, 3 homing)
 //     +5  status bits: 0 in-position, 1 at-rate, 2 moving, 3 homed,
-//         4 fault, 5 interlock open, 6 e-stop
+//         4 fault, 5 interlock open, 6 e-stop, 7 watchdog tripped
 //     +6  fault code (0 = none)
 //     +10 target position, deg (float)     +12 rate for moves / constant rate, deg/s (float)
 //     +14 acceleration, deg/s^2 (float)
@@ -55,7 +55,8 @@ enum StatusBit : uint16_t {
   kHomed = 1 << 3,
   kFaultBit = 1 << 4,
   kInterlockOpen = 1 << 5,
-  kEstop = 1 << 6
+  kEstop = 1 << 6,
+  kWatchdogTripped = 1 << 7
 };
 const char* register_name(int address);  // "axis 1 status", for messages
 }  // namespace modbus_map
@@ -67,8 +68,6 @@ float get_float(const uint16_t* regs, WordOrder order);
 
 struct ModbusTableConfig : ModbusLinkConfig {
   WordOrder word_order = WordOrder::kHighWordFirst;
-  std::vector<AxisLimits> limits;  // one per axis, from the bench file
-  int watchdog_timeout_ms = 2000;  // 0 = off
 };
 
 class ModbusRateTable final : public RateTable {
@@ -85,13 +84,15 @@ class ModbusRateTable final : public RateTable {
   Status constant_rate(int axis, double rate_degps, double accel_degps2) override;
   Status stop(int axis) override;
   Status keep_alive() override;
+  Status arm_watchdog(double timeout_s) override;
+  std::string endpoint() const override { return link_->name(); }
 
  private:
   explicit ModbusRateTable(const ModbusTableConfig& c) : c_(c) {}
   Status read(int address, int count, uint16_t* out);
   Status write(int address, int count, const uint16_t* in);
   Status check_axis(int axis) const;
-  Status check_motion(int axis, double rate_degps, double accel_degps2) const;
+  Status check_float(int axis, const char* what, double v) const;
   Status command(int axis, uint16_t cmd);
 
   ModbusTableConfig c_;

@@ -87,8 +87,13 @@ Result<Procedure> parse_procedure(const std::string& text, const std::string& fi
 struct BenchCapabilities {
   std::vector<drivers::AxisLimits> limits;  // empty: no table
   bool has_level = false, has_imu = false, has_power = false;
-  double imu_boot_s = 0.5;  // counted into the duration estimate
+  double imu_boot_s = 0.5;   // counted into the duration estimate
+  double imu_rate_hz = 0.0;  // 0: unknown (the estimate window is then not checked)
 };
+
+// Limits that keep a procedure's plan and its estimate windows in memory.
+inline constexpr double kMaxExpandedSteps = 1e6;   // steps, nested repeats expanded
+inline constexpr double kMaxWindowSamples = 16e6;  // IMU samples in one estimate's window (about 1 GB)
 
 struct Plan {
   std::vector<std::string> lines;  // the dry run, one per step, indented by group

@@ -19,13 +19,16 @@
 #include "ratebench/core/clock.h"
 #include "ratebench/db/store.h"
 #include "ratebench/drivers/instruments.h"
+#include "ratebench/drivers/motion_supervisor.h"
 #include "ratebench/procedures/procedure.h"
 
 namespace ratebench::procedures {
 
 struct Instruments {
   Clock* clock = nullptr;
-  drivers::RateTable* table = nullptr;
+  // The table behind its motion supervisor: the one owner of motion, which
+  // stops it on every way out of the run.
+  drivers::MotionSupervisor* table = nullptr;
   drivers::Level* level = nullptr;
   drivers::Imu* imu = nullptr;
   drivers::PowerSwitch* power = nullptr;
@@ -53,6 +56,7 @@ struct RunOptions {
   double height_m = 0.0;
   bool yes = false;  // answer prompts that need only a confirmation
   std::function<bool()> stop_requested;
+  std::function<std::string()> stop_reason;  // "SIGTERM", for the run's record
   // Asks the operator; returns false to abort. Unset: prompts need --yes.
   std::function<bool(const std::string& message, const std::string& image)> ask;
   // Carries out a remount prompt (`mount: +x`) where no person is needed:
@@ -61,7 +65,6 @@ struct RunOptions {
   std::function<void(const Progress&)> on_progress;      // every half second of wall time or so
   std::function<void(const std::string& line)> on_line;  // step starts, measurements, events
   std::string report_path;                               // where a report step writes (HTML)
-  double teardown_timeout_s = 60.0;                      // bench seconds for the table to stop
 };
 
 struct RunResult {

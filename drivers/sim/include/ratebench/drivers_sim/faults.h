@@ -22,6 +22,9 @@ enum class FaultKind {
   kTableDisconnect,  // the table answers nothing on any protocol
   kTableFault,       // the controller latches a fault; VALUE = code (default 12)
   kInterlock,        // the interlock opens (closes again after DURATION)
+  kEstop,            // the emergency stop is pressed (released after DURATION)
+  kWatchdogTrip,     // the controller's host-loss watchdog trips, as if the host went quiet
+  kTableGarbage,     // the ASCII table answers non-UTF-8 garbage (its commands still act)
   kImuDisconnect,    // the IMU link goes silent (TCP: the connection drops)
   kImuGarbage,       // random bytes between frames; VALUE = probability per frame
   kImuCrc,           // a corrupted byte; VALUE = probability per frame

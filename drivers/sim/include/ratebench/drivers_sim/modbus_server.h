@@ -34,6 +34,8 @@ class SimModbusServer {
 
   void reply_exception_next(int code) { exception_next_ = code; }
   void drop_replies(int n) { drop_replies_ = n; }
+  // The next n register writes are carried out, but their replies are lost.
+  void apply_then_drop_replies(int n) { apply_then_drop_ = n; }
   void drop_connections() { drop_connections_ = true; }
   // While set, nothing is answered (a device that went away).
   void set_silent(bool silent) { silent_ = silent; }
@@ -49,7 +51,7 @@ class SimModbusServer {
   Hook publish_, apply_;
   std::thread thread_;
   std::atomic<bool> running_{false}, drop_connections_{false}, silent_{false};
-  std::atomic<int> exception_next_{0}, drop_replies_{0};
+  std::atomic<int> exception_next_{0}, drop_replies_{0}, apply_then_drop_{0};
   int port_ = 0, listen_fd_ = -1;
   std::unique_ptr<SimEndpoint> pty_;
   void* ctx_ = nullptr;  // modbus_t*

@@ -4,6 +4,7 @@
 // TableKinematics shared with the other front ends.
 
 #include <atomic>
+#include <mutex>
 #include <string>
 #include <thread>
 
@@ -23,6 +24,12 @@ class SimAsciiTable {
   int port() const { return link_.port(); }
   const std::string& device() const { return link_.device(); }
   SimEndpoint& link() { return link_; }
+  // Faults a real controller shows: the next answer comes late (after ms of
+  // wall time), or is replaced by these bytes (its prompt still follows).
+  void delay_next_answer_ms(int ms) { delay_next_ms_ = ms; }
+  void answer_next_with(const std::string& bytes);
+  // While set, every answer is non-UTF-8 garbage (the commands still act).
+  void set_garbage(bool on) { garbage_ = on; }
 
  private:
   void serve();
@@ -34,6 +41,10 @@ class SimAsciiTable {
   std::atomic<bool> running_{false};
   SimEndpoint link_;
   std::vector<double> vel_, acl_;
+  std::atomic<int> delay_next_ms_{0};
+  std::atomic<bool> garbage_{false};
+  std::mutex next_mu_;
+  std::string next_answer_;  // with next_mu_; empty: none
 };
 
 }  // namespace ratebench::sim

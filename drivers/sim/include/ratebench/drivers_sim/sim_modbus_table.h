@@ -34,6 +34,7 @@ class SimModbusTable {
 
   void reply_exception_next(int code) { server_.reply_exception_next(code); }
   void drop_replies(int n) { server_.drop_replies(n); }
+  void apply_then_drop_replies(int n) { server_.apply_then_drop_replies(n); }
 
  private:
   void publish(uint16_t* r);

@@ -5,7 +5,8 @@
 // up to the clock's now, in 1 ms steps: the rate ramps at the commanded
 // acceleration; position moves and homing follow a trapezoid; a stop
 // decelerates to rest; an open interlock or a fault stops the table and
-// blocks motion commands; a watchdog that is not fed stops every axis.
+// blocks motion commands; a watchdog that is not fed stops every axis and
+// says so (watchdog_tripped, cleared by the next motion command).
 // Thread-safe.
 
 #include <cstdint>
@@ -37,6 +38,8 @@ class TableKinematics {
   // bench time (1 for a real-time table).
   void set_watchdog_speed(double speed) { watchdog_speed_ = speed; }
   void set_interlock_open(bool open);
+  void set_estop(bool pressed);
+  void trip_watchdog();  // as if the host had gone quiet (fault injection)
   void set_fault(uint16_t code);
 
   TableAxisState state(int axis);
@@ -55,7 +58,7 @@ class TableKinematics {
   };
   void advance();  // with mu_ held
   void step(Axis& a, double dt);
-  bool blocked(const Axis& a) const { return interlock_open_ || a.fault != 0; }
+  bool blocked(const Axis& a) const { return interlock_open_ || estop_ || a.fault != 0; }
 
   Clock& clock_;
   std::mutex mu_;
@@ -65,6 +68,8 @@ class TableKinematics {
   int watchdog_timeout_ms_ = 0;
   double watchdog_speed_ = 1.0;
   bool interlock_open_ = false;
+  bool estop_ = false;
+  bool watchdog_tripped_ = false;
 };
 
 }  // namespace ratebench::sim
