@@ -9,6 +9,8 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 option(RATEBENCH_WERROR "Treat compiler warnings as errors" OFF)
 option(RATEBENCH_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(RATEBENCH_TSAN "Build with ThreadSanitizer" OFF)
+option(RATEBENCH_FUZZ "Build the libFuzzer targets (clang; ASan and UBSan)" OFF)
 option(RATEBENCH_BUILD_TESTS "Build the test suite" ON)
 option(RATEBENCH_BUILD_BENCHMARKS "Build the Google Benchmark targets" ON)
 
@@ -41,12 +43,20 @@ add_subdirectory(db)
 add_subdirectory(procedures)
 add_subdirectory(bench)
 
+# The helpers that tests and benchmarks share (simulated trials in a store;
+# with the tests, the gtest utilities): benchmarks build without the tests.
+if(RATEBENCH_BUILD_TESTS OR RATEBENCH_BUILD_BENCHMARKS)
+  add_subdirectory(tests/util)
+endif()
 if(RATEBENCH_BUILD_TESTS)
   add_subdirectory(tests)
 endif()
 if(RATEBENCH_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)
   add_subdirectory(benchmarks)
+endif()
+if(RATEBENCH_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()
 
 # The module graph is part of the design: a link that points the wrong way

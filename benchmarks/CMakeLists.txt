@@ -1,12 +1,12 @@
 # Benchmarks: figures, not assertions (run: build/release/benchmarks/ratebench_benchmarks).
-add_executable(ratebench_benchmarks csv_log_benchmark.cc estimation_benchmark.cc imu_frames_benchmark.cc)
-target_link_libraries(ratebench_benchmarks PRIVATE ratebench::log ratebench::estimation ratebench::drivers ratebench::drivers_sim
-  benchmark::benchmark benchmark::benchmark_main)
+# The asan preset compiles them too, so CI keeps them building; it never runs them.
+# The store benchmarks' simulated trials come from ratebench::testsim
+# (tests/util), which is built with or without the test suite.
+add_executable(ratebench_benchmarks csv_log_benchmark.cc estimation_benchmark.cc imu_frames_benchmark.cc
+  store_benchmark.cc)
+target_link_libraries(ratebench_benchmarks PRIVATE ratebench::log ratebench::estimation ratebench::drivers
+  ratebench::drivers_sim ratebench::procedures ratebench::testsim benchmark::benchmark benchmark::benchmark_main)
 ratebench_warnings(ratebench_benchmarks)
-if(TARGET ratebench_testsim)
-  target_sources(ratebench_benchmarks PRIVATE store_benchmark.cc)
-  target_link_libraries(ratebench_benchmarks PRIVATE ratebench::procedures ratebench_testsim)
-endif()
 
 # A one-hour, 400 Hz, six-channel log for measuring `ratebench analyze`'s
 # peak resident size (see docs/estimation.md): make_big_log OUT.csv

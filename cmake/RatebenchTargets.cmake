@@ -16,9 +16,12 @@ set(RATEBENCH_MODULES core log config estimation drivers drivers_sim db procedur
 # Third-party libraries estimation may link: it is pure numerics.
 set(RATEBENCH_ESTIMATION_EXTERNAL "Eigen3::Eigen;Ceres::ceres")
 
+# The same warnings for every target the project compiles: the modules, the
+# CLI, the tests and their libraries, the tools, the benchmarks and the fuzz
+# targets. C++-only flags are kept off C sources (the pty shim).
 function(ratebench_warnings target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wshadow
-    -Wnon-virtual-dtor -Wconversion -Wno-sign-conversion)
+    $<$<COMPILE_LANGUAGE:CXX>:-Wnon-virtual-dtor> -Wconversion -Wno-sign-conversion)
   # GCC 12 reports std::string concatenation as an overlapping memcpy (GCC bug
   # 105329, a false positive fixed in later releases).
   if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
@@ -29,10 +32,40 @@ function(ratebench_warnings target)
   endif()
 endfunction()
 
+# Sanitizers: AddressSanitizer with UndefinedBehaviorSanitizer (the asan
+# preset), ThreadSanitizer (the tsan preset), or, with clang, ASan and UBSan
+# with libFuzzer's coverage (the fuzz preset; only the fuzz targets link
+# libFuzzer itself). One at a time: TSan does not combine with ASan.
+if((RATEBENCH_SANITIZE AND (RATEBENCH_TSAN OR RATEBENCH_FUZZ)) OR (RATEBENCH_TSAN AND RATEBENCH_FUZZ))
+  message(FATAL_ERROR "RATEBENCH_SANITIZE, RATEBENCH_TSAN and RATEBENCH_FUZZ are exclusive: one build tree each")
+endif()
 if(RATEBENCH_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer
     -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
+elseif(RATEBENCH_TSAN)
+  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=thread)
+elseif(RATEBENCH_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "RATEBENCH_FUZZ needs clang (libFuzzer): cmake --preset fuzz")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer
+    -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+# A sanitizer build is a test build: its asserts stay on. CMake's
+# RelWithDebInfo and Release add -DNDEBUG, so the presets override those flags;
+# a build that still defines NDEBUG stops here.
+if(RATEBENCH_SANITIZE OR RATEBENCH_TSAN OR RATEBENCH_FUZZ)
+  string(TOUPPER "${CMAKE_BUILD_TYPE}" _rb_config)
+  foreach(_rb_flags CMAKE_CXX_FLAGS CMAKE_CXX_FLAGS_${_rb_config} CMAKE_C_FLAGS CMAKE_C_FLAGS_${_rb_config})
+    if("${${_rb_flags}}" MATCHES "NDEBUG")
+      message(FATAL_ERROR "${_rb_flags} (${${_rb_flags}}) defines NDEBUG: a sanitizer build keeps its asserts")
+    endif()
+  endforeach()
+  add_compile_definitions(RATEBENCH_ASSERTS_REQUIRED)
 endif()
 
 # ratebench_module(NAME SOURCES...) -> static library ratebench_NAME with the
@@ -84,13 +117,20 @@ function(ratebench_check_module_graph)
   endforeach()
 endfunction()
 
-# ratebench_test(NAME SOURCES... [LIBS ...]) -> one gtest executable registered
-# with ctest test by test.
+# ratebench_test(NAME SOURCES... [LIBS ...] [LABELS ...] [RUN_SERIAL]) -> one
+# gtest executable registered with ctest test by test, each test carrying the
+# labels (unit, sim, ...; see tests/CMakeLists.txt).
 function(ratebench_test name)
-  cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(T "RUN_SERIAL" "" "SOURCES;LIBS;LABELS" ${ARGN})
+  if(NOT T_LABELS)
+    message(FATAL_ERROR "ratebench_test(${name}): give its LABELS")
+  endif()
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE ratebench::testutil ${T_LIBS} GTest::gtest_main GTest::gmock)
   ratebench_warnings(${name})
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
-    PROPERTIES ENVIRONMENT "RATEBENCH_FIXTURES=${PROJECT_SOURCE_DIR}/fixtures")
+  set(props LABELS "${T_LABELS}" ENVIRONMENT "RATEBENCH_FIXTURES=${PROJECT_SOURCE_DIR}/fixtures")
+  if(T_RUN_SERIAL)
+    list(APPEND props RUN_SERIAL TRUE)
+  endif()
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 120 PROPERTIES ${props})
 endfunction()

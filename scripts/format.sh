@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Formats every C++ source in place with the project's .clang-format.
+# Formats every C and C++ source in place with the project's .clang-format:
+# the same files the format_check test checks (cmake/CheckFormat.cmake).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-find core log estimation drivers db procedures bench tests benchmarks -name '*.h' -o -name '*.cc' |
-  grep -v '^tests/data/' | xargs clang-format -i
+clang_format=$(command -v clang-format-14 || command -v clang-format)
+cmake -DSOURCE_DIR="$PWD" -DCLANG_FORMAT="$clang_format" -DFIX=ON -P cmake/CheckFormat.cmake

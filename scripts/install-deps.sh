@@ -1,16 +1,45 @@
 #!/usr/bin/env bash
 # Installs every Debian 12 package ratebench builds, tests and benchmarks with.
 # Idempotent: packages already present are skipped, so a second run is quick.
+# Packages are installed without their "Recommends", so every package a test
+# runs or imports is named here, even when another one usually pulls it in.
+# One package a line, so that additions merge cleanly.
 set -euo pipefail
 
 packages=(
-  build-essential cmake ninja-build pkg-config git
-  libeigen3-dev libceres-dev libmodbus-dev libserialport-dev libsqlite3-dev sqlite3
-  libgtest-dev libgmock-dev libbenchmark-dev
-  libyaml-cpp-dev nlohmann-json3-dev libcli11-dev libfast-float-dev
-  clang clang-format libclang-rt-14-dev
-  mbpoll python3-pymodbus
-  chromium
+  # the build
+  build-essential
+  cmake
+  ninja-build
+  pkg-config
+  git                  # the version stamp (cmake/GitVersion.cmake)
+  ccache               # optional compiler launcher (scripts/stress-test.sh uses it when present)
+  # libraries
+  libeigen3-dev
+  libceres-dev
+  libmodbus-dev
+  libserialport-dev
+  libsqlite3-dev
+  libyaml-cpp-dev
+  nlohmann-json3-dev
+  libcli11-dev
+  libfast-float-dev
+  # tests and benchmarks
+  libgtest-dev
+  libgmock-dev
+  libbenchmark-dev
+  libasan8             # the asan preset's runtimes (g++ pulls them in; named because the tests need them)
+  libubsan1
+  libtsan2             # the tsan preset
+  sqlite3              # the sqlite3 shell, to read a trial store by hand
+  clang                # the libFuzzer targets (cmake --preset fuzz)
+  libclang-rt-14-dev   # libFuzzer and clang's sanitizer runtimes
+  clang-format         # the format_check test (clang-format-14)
+  mbpoll               # modbus_peers: an independent Modbus master
+  python3
+  python3-pymodbus     # modbus_peers: an independent Modbus server
+  python3-serial       # pymodbus imports it; only a Recommends of python3-pymodbus
+  chromium             # report_renders_in_chromium (headless)
 )
 
 missing=()

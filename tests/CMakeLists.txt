@@ -1,91 +1,107 @@
+# The test suite, by area. Every test carries labels, so that a part of the
+# suite can be run alone (`ctest --preset asan -L unit` is the quick loop):
+#   unit     pure code and in-process checks: seconds, no simulated time
+#   sim      the simulated lab and the real drivers on loopback and ptys
+#   cli      the ratebench command as a user runs it
+#   peer     ratebench against independent implementations (mbpoll, pymodbus)
+#   browser  the HTML report rendered by a real browser
+#   slow     a minute or more (`ctest -LE slow` leaves them out)
+#   tsan     also built and run under ThreadSanitizer (cmake --preset tsan)
+# RUN_SERIAL marks tests that need the whole machine: they run alone.
 include(GoogleTest)
 
-add_library(ratebench_testutil STATIC util/src/testutil.cc)
-add_library(ratebench::testutil ALIAS ratebench_testutil)
-target_include_directories(ratebench_testutil PUBLIC util/include)
-target_compile_definitions(ratebench_testutil PRIVATE RATEBENCH_FIXTURES_DEFAULT="${PROJECT_SOURCE_DIR}/fixtures")
-target_link_libraries(ratebench_testutil PUBLIC GTest::gtest Eigen3::Eigen)
-
-ratebench_test(core_test SOURCES core_test.cc LIBS ratebench::core)
-ratebench_test(csv_log_test SOURCES csv_log_test.cc LIBS ratebench::log)
-ratebench_test(sim_truth_test SOURCES sim_truth_test.cc LIBS ratebench::drivers_sim)
-ratebench_test(coarse_alignment_test SOURCES coarse_alignment_test.cc LIBS ratebench::estimation ratebench::drivers_sim)
-
-# The command-line contract: --help, --version, exit codes, log check.
-add_test(NAME cli_test COMMAND ${CMAKE_COMMAND}
-  -DRATEBENCH=$<TARGET_FILE:ratebench_cli> -DFIXTURES=${PROJECT_SOURCE_DIR}/fixtures
-  -DWORK=${CMAKE_CURRENT_BINARY_DIR}/cli_test -P ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.cmake)
-
-# Estimation includes no I/O, driver or database header; no module includes
-# a module above it. The link graph is checked at configure time.
-add_test(NAME module_includes COMMAND ${CMAKE_COMMAND}
-  -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -P ${PROJECT_SOURCE_DIR}/cmake/CheckModuleIncludes.cmake)
-
-# Formatting is part of the build's contract.
-find_program(CLANG_FORMAT NAMES clang-format-14 clang-format)
-if(CLANG_FORMAT)
-  add_test(NAME format_check COMMAND ${CMAKE_COMMAND}
-    -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DCLANG_FORMAT=${CLANG_FORMAT} -P ${PROJECT_SOURCE_DIR}/cmake/CheckFormat.cmake)
-endif()
-add_test(NAME module_includes_rejects_violation COMMAND ${CMAKE_COMMAND}
-  -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/data/bad_tree -P ${PROJECT_SOURCE_DIR}/cmake/CheckModuleIncludes.cmake)
-set_tests_properties(module_includes_rejects_violation PROPERTIES
-  PASS_REGULAR_EXPRESSION "module graph violations:.*bad.cc: estimation")
+# --- core, the log, estimation: unit tests --------------------------------
+ratebench_test(core_test SOURCES core_test.cc LIBS ratebench::core LABELS unit)
+ratebench_test(csv_log_test SOURCES csv_log_test.cc LIBS ratebench::log LABELS unit)
+ratebench_test(sim_truth_test SOURCES sim_truth_test.cc LIBS ratebench::drivers_sim LABELS unit)
+ratebench_test(coarse_alignment_test SOURCES coarse_alignment_test.cc
+  LIBS ratebench::estimation ratebench::drivers_sim LABELS unit)
+ratebench_test(allan_test SOURCES allan_test.cc LIBS ratebench::estimation LABELS unit)
+ratebench_test(chebyshev_test SOURCES chebyshev_test.cc LIBS ratebench::estimation LABELS unit)
+ratebench_test(gauss_markov_test SOURCES gauss_markov_test.cc LIBS ratebench::estimation LABELS unit)
+ratebench_test(static_detection_test SOURCES static_detection_test.cc
+  LIBS ratebench::estimation ratebench::drivers_sim LABELS unit)
+ratebench_test(rotation_method_test SOURCES rotation_method_test.cc
+  LIBS ratebench::estimation ratebench::drivers_sim LABELS unit)
+ratebench_test(fine_alignment_test SOURCES fine_alignment_test.cc
+  LIBS ratebench::estimation ratebench::drivers_sim LABELS unit)
+ratebench_test(multiposition_test SOURCES multiposition_test.cc
+  LIBS ratebench::estimation ratebench::drivers_sim LABELS unit)
+ratebench_test(statistics_test SOURCES statistics_test.cc LIBS ratebench::estimation LABELS unit)
 
 # Regenerates fixtures/logs (see the comments in the program).
 add_executable(make_fixtures tools/make_fixtures.cc)
 target_link_libraries(make_fixtures PRIVATE ratebench::drivers_sim ratebench::log)
 ratebench_warnings(make_fixtures)
+
+# --- the build's own contracts: unit --------------------------------------
+# Estimation includes no I/O, driver or database header; no module includes
+# a module above it; each check is also fed a violation it must reject. The
+# link graph is checked at configure time.
+add_test(NAME module_includes COMMAND ${CMAKE_COMMAND}
+  -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -P ${PROJECT_SOURCE_DIR}/cmake/CheckModuleIncludes.cmake)
+add_test(NAME module_includes_rejects_violation COMMAND ${CMAKE_COMMAND}
+  -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/data/bad_tree -P ${PROJECT_SOURCE_DIR}/cmake/CheckModuleIncludes.cmake)
+set_tests_properties(module_includes_rejects_violation PROPERTIES
+  PASS_REGULAR_EXPRESSION "module graph violation: [^\n]*bad\\.cc: estimation does no I/O")
 add_test(NAME module_graph_rejects_violation COMMAND ${CMAKE_COMMAND}
   -S ${CMAKE_CURRENT_SOURCE_DIR}/data/bad_graph -B ${CMAKE_CURRENT_BINARY_DIR}/bad_graph
   -DRATEBENCH_CMAKE_DIR=${PROJECT_SOURCE_DIR}/cmake)
 set_tests_properties(module_graph_rejects_violation PROPERTIES
   PASS_REGULAR_EXPRESSION "module graph: estimation must not depend on db")
+set_tests_properties(module_includes module_includes_rejects_violation module_graph_rejects_violation
+  PROPERTIES LABELS unit)
+# Formatting is part of the build's contract (every source folder).
+find_program(CLANG_FORMAT NAMES clang-format-14 clang-format)
+if(CLANG_FORMAT)
+  add_test(NAME format_check COMMAND ${CMAKE_COMMAND}
+    -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DCLANG_FORMAT=${CLANG_FORMAT} -P ${PROJECT_SOURCE_DIR}/cmake/CheckFormat.cmake)
+  set_tests_properties(format_check PROPERTIES LABELS unit)
+endif()
 
-ratebench_test(allan_test SOURCES allan_test.cc LIBS ratebench::estimation)
-ratebench_test(chebyshev_test SOURCES chebyshev_test.cc LIBS ratebench::estimation)
-ratebench_test(gauss_markov_test SOURCES gauss_markov_test.cc LIBS ratebench::estimation)
-ratebench_test(static_detection_test SOURCES static_detection_test.cc LIBS ratebench::estimation ratebench::drivers_sim)
-ratebench_test(rotation_method_test SOURCES rotation_method_test.cc LIBS ratebench::estimation ratebench::drivers_sim)
-ratebench_test(fine_alignment_test SOURCES fine_alignment_test.cc LIBS ratebench::estimation ratebench::drivers_sim)
-ratebench_test(multiposition_test SOURCES multiposition_test.cc LIBS ratebench::estimation ratebench::drivers_sim)
-
+# --- the store and the reports ---------------------------------------------
 add_executable(store_writer tools/store_writer.cc)
 target_link_libraries(store_writer PRIVATE ratebench::db)
 ratebench_warnings(store_writer)
-ratebench_test(store_test SOURCES store_test.cc LIBS ratebench::db SQLite::SQLite3)
+ratebench_test(store_test SOURCES store_test.cc LIBS ratebench::db SQLite::SQLite3 LABELS unit)
 target_compile_definitions(store_test PRIVATE RATEBENCH_STORE_WRITER="$<TARGET_FILE:store_writer>")
 add_dependencies(store_test store_writer)
-ratebench_test(statistics_test SOURCES statistics_test.cc LIBS ratebench::estimation)
-
-# Simulated turn-ons in a store, for report tests and benchmarks.
-add_library(ratebench_testsim STATIC util/src/sim_trials.cc)
-target_include_directories(ratebench_testsim PUBLIC util/include)
-target_link_libraries(ratebench_testsim PUBLIC ratebench::db PRIVATE ratebench::drivers_sim ratebench::estimation
-  nlohmann_json::nlohmann_json)
+# Simulated turn-ons in a store (ratebench::testsim, tests/util).
 add_executable(make_trials tools/make_trials.cc)
-target_link_libraries(make_trials PRIVATE ratebench_testsim)
+target_link_libraries(make_trials PRIVATE ratebench::testsim)
 ratebench_warnings(make_trials)
-ratebench_test(repeatability_test SOURCES repeatability_test.cc LIBS ratebench::procedures ratebench_testsim nlohmann_json::nlohmann_json)
-
+ratebench_test(repeatability_test SOURCES repeatability_test.cc
+  LIBS ratebench::procedures ratebench::testsim nlohmann_json::nlohmann_json LABELS unit)
 # The HTML report rendered by a real browser (Debian's chromium, headless).
 find_program(CHROMIUM NAMES chromium chromium-browser)
 add_test(NAME report_renders_in_chromium COMMAND ${CMAKE_COMMAND}
   -DRATEBENCH=$<TARGET_FILE:ratebench_cli> -DMAKE_TRIALS=$<TARGET_FILE:make_trials> -DCHROMIUM=${CHROMIUM}
   -DWORK=${CMAKE_CURRENT_BINARY_DIR}/report_test -P ${CMAKE_CURRENT_SOURCE_DIR}/report_browser_test.cmake)
-ratebench_test(imu_frames_test SOURCES imu_frames_test.cc LIBS ratebench::drivers)
+set_tests_properties(report_renders_in_chromium PROPERTIES LABELS "browser;slow" RUN_SERIAL TRUE TIMEOUT 600)
 
-# Bounded libFuzzer runs of every frame and line decoder (clang, ASan, UBSan).
+# --- wire formats: decoders, unit tests and bounded fuzzing ---------------
+ratebench_test(imu_frames_test SOURCES imu_frames_test.cc LIBS ratebench::drivers LABELS unit)
+ratebench_test(level_protocols_test SOURCES level_protocols_test.cc LIBS ratebench::drivers LABELS unit)
+ratebench_test(bench_file_test SOURCES bench_file_test.cc LIBS ratebench::drivers LABELS unit)
+# Bounded libFuzzer runs of every frame and line decoder: scripts/fuzz.sh
+# builds the fuzz preset (clang; tests/fuzz) and runs each target 15 s. It
+# compiles with every core, so it runs alone.
 find_program(CLANGXX NAMES clang++-14 clang++)
 if(CLANGXX)
   add_test(NAME fuzz_decoders COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/fuzz.sh 15 ${CMAKE_CURRENT_BINARY_DIR}/fuzz
            WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
-  set_tests_properties(fuzz_decoders PROPERTIES TIMEOUT 300 ENVIRONMENT "ASAN_OPTIONS=detect_leaks=1")
+  set_tests_properties(fuzz_decoders PROPERTIES LABELS slow RUN_SERIAL TRUE TIMEOUT 1200
+    ENVIRONMENT "ASAN_OPTIONS=detect_leaks=1")
 endif()
-ratebench_test(level_protocols_test SOURCES level_protocols_test.cc LIBS ratebench::drivers)
-ratebench_test(modbus_table_test SOURCES modbus_table_test.cc LIBS ratebench::drivers ratebench::drivers_sim PkgConfig::MODBUS)
 
-# The register map against independent peers: mbpoll and python3-pymodbus.
+# --- table drivers against the simulated tables on loopback: sim ----------
+ratebench_test(modbus_table_test SOURCES modbus_table_test.cc
+  LIBS ratebench::drivers ratebench::drivers_sim PkgConfig::MODBUS LABELS "sim;tsan")
+ratebench_test(ascii_table_test SOURCES ascii_table_test.cc
+  LIBS ratebench::drivers ratebench::drivers_sim LABELS "sim;tsan")
+
+# --- the register map against independent peers: peer ---------------------
+# mbpoll and python3-pymodbus.
 add_executable(sim_table_server tools/sim_table_server.cc)
 target_link_libraries(sim_table_server PRIVATE ratebench::drivers_sim)
 ratebench_warnings(sim_table_server)
@@ -94,30 +110,61 @@ target_link_libraries(table_probe PRIVATE ratebench::drivers)
 ratebench_warnings(table_probe)
 add_test(NAME modbus_peers COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/modbus_peers_test.sh $<TARGET_FILE:sim_table_server>
          $<TARGET_FILE:table_probe> ${CMAKE_CURRENT_SOURCE_DIR}/pymodbus_table_server.py ${CMAKE_CURRENT_BINARY_DIR}/modbus_peers)
-set_tests_properties(modbus_peers PROPERTIES TIMEOUT 120)
-ratebench_test(ascii_table_test SOURCES ascii_table_test.cc LIBS ratebench::drivers ratebench::drivers_sim)
+set_tests_properties(modbus_peers PROPERTIES LABELS peer TIMEOUT 300)
 
-# The simulated lab through the real drivers: once with the serial
-# instruments on TCP, once on pseudo-terminals opened by the real
-# libserialport with the test-only shim preloaded (tests/pty_shim).
+# --- the simulated lab through the real drivers: sim ----------------------
+# Every case twice: with the serial instruments on TCP (tcp.*), and on
+# pseudo-terminals opened by the real libserialport (pty.*) with the
+# test-only shim preloaded (tests/pty_shim). The shim is preloaded by name
+# from its folder: LD_PRELOAD splits on spaces, and a checkout path may hold one.
 add_library(ratebench_pty_shim SHARED pty_shim/pty_shim.c)
 set_target_properties(ratebench_pty_shim PROPERTIES LINKER_LANGUAGE C)
 target_link_libraries(ratebench_pty_shim PRIVATE dl)
 # Preloaded before the sanitizer runtime, so built without it.
 set_property(TARGET ratebench_pty_shim PROPERTY COMPILE_OPTIONS "")
 set_property(TARGET ratebench_pty_shim PROPERTY LINK_OPTIONS "")
+ratebench_warnings(ratebench_pty_shim)
 add_executable(sim_lab_test sim_lab_test.cc)
 target_link_libraries(sim_lab_test PRIVATE ratebench::drivers_sim ratebench::drivers GTest::gtest_main GTest::gmock)
 ratebench_warnings(sim_lab_test)
-add_test(NAME sim_lab_over_tcp COMMAND sim_lab_test)
-add_test(NAME sim_lab_over_pty COMMAND sim_lab_test)
-set_tests_properties(sim_lab_over_pty PROPERTIES ENVIRONMENT
-  "RATEBENCH_SIM_LINK=pty;LD_PRELOAD=$<TARGET_FILE:ratebench_pty_shim>;ASAN_OPTIONS=verify_asan_link_order=0")
 add_dependencies(sim_lab_test ratebench_pty_shim)
-ratebench_test(bench_file_test SOURCES bench_file_test.cc LIBS ratebench::drivers)
+gtest_discover_tests(sim_lab_test TEST_PREFIX tcp. TEST_LIST sim_lab_tcp_tests DISCOVERY_TIMEOUT 120
+  PROPERTIES LABELS "sim;tsan" ENVIRONMENT RATEBENCH_SIM_LINK=tcp)
+gtest_discover_tests(sim_lab_test TEST_PREFIX pty. TEST_LIST sim_lab_pty_tests DISCOVERY_TIMEOUT 120
+  PROPERTIES LABELS "sim;tsan" ENVIRONMENT RATEBENCH_SIM_LINK=pty)
+# gtest_discover_tests passes one value a property: the pty cases' other
+# variables are set by a script ctest reads after the discovered tests.
+file(GENERATE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/sim_lab_pty_env.cmake CONTENT
+"if(sim_lab_pty_tests)
+  set_tests_properties(\${sim_lab_pty_tests} PROPERTIES
+    ENVIRONMENT \"RATEBENCH_SIM_LINK=pty;LD_PRELOAD=$<TARGET_FILE_NAME:ratebench_pty_shim>\"
+    ENVIRONMENT_MODIFICATION \"LD_LIBRARY_PATH=path_list_prepend:$<TARGET_FILE_DIR:ratebench_pty_shim>;ASAN_OPTIONS=string_append::verify_asan_link_order=0\")
+endif()
+")
+set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES ${CMAKE_CURRENT_BINARY_DIR}/sim_lab_pty_env.cmake)
+
+# --- procedures and the runner ----------------------------------------------
+# The format and validation are unit tests; the runner drives the simulated lab.
+add_executable(procedure_test procedure_test.cc)
+target_link_libraries(procedure_test PRIVATE ratebench::testutil ratebench::procedures ratebench::drivers_sim
+  GTest::gtest_main GTest::gmock)
+ratebench_warnings(procedure_test)
+gtest_discover_tests(procedure_test TEST_FILTER "-Runner.*" DISCOVERY_TIMEOUT 120
+  PROPERTIES LABELS "unit;tsan" ENVIRONMENT "RATEBENCH_FIXTURES=${PROJECT_SOURCE_DIR}/fixtures")
+gtest_discover_tests(procedure_test TEST_FILTER "Runner.*" DISCOVERY_TIMEOUT 120
+  PROPERTIES LABELS "sim;tsan" ENVIRONMENT "RATEBENCH_FIXTURES=${PROJECT_SOURCE_DIR}/fixtures")
+
+# --- the command line: cli ---------------------------------------------------
+# The contract: --help, --version, exit codes, log check, analyze, db, report.
+add_test(NAME cli_test COMMAND ${CMAKE_COMMAND}
+  -DRATEBENCH=$<TARGET_FILE:ratebench_cli> -DFIXTURES=${PROJECT_SOURCE_DIR}/fixtures
+  -DWORK=${CMAKE_CURRENT_BINARY_DIR}/cli_test -P ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.cmake)
+set_tests_properties(cli_test PROPERTIES LABELS cli)
+# `ratebench sim` and the inspection commands against it, in two processes.
 add_test(NAME sim_cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sim_cli_test.sh $<TARGET_FILE:ratebench_cli>
   ${CMAKE_CURRENT_BINARY_DIR}/sim_cli_test ${PROJECT_SOURCE_DIR})
-ratebench_test(procedure_test SOURCES procedure_test.cc LIBS ratebench::procedures ratebench::drivers_sim)
+set_tests_properties(sim_cli PROPERTIES LABELS "cli;sim" TIMEOUT 600)
 # Every standard procedure on the embedded simulated lab, through the CLI.
 add_test(NAME standard_procedures COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/standard_procedures_test.sh
   $<TARGET_FILE:ratebench_cli> ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/standard_procedures)
+set_tests_properties(standard_procedures PROPERTIES LABELS "cli;sim;slow" TIMEOUT 1200)

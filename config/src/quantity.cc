@@ -19,18 +19,14 @@ struct UnitFactor {
 
 const std::vector<UnitFactor>& units_of(Dimension d) {
   using namespace units;
-  static const std::vector<UnitFactor> angle{{"deg", 1.0},
-                                             {"rad", kDegPerRad},
-                                             {"mrad", 1e-3 * kDegPerRad},
-                                             {"urad", 1e-6 * kDegPerRad},
-                                             {"arcmin", 1.0 / 60.0},
-                                             {"arcsec", 1.0 / 3600.0}};
+  static const std::vector<UnitFactor> angle{
+      {"deg", 1.0},           {"rad", kDegPerRad},     {"mrad", 1e-3 * kDegPerRad}, {"urad", 1e-6 * kDegPerRad},
+      {"arcmin", 1.0 / 60.0}, {"arcsec", 1.0 / 3600.0}};
   static const std::vector<UnitFactor> rate{
       {"deg/s", 1.0}, {"deg/h", 1.0 / 3600.0}, {"rad/s", kDegPerRad}, {"rpm", 6.0}};
   static const std::vector<UnitFactor> accel{{"deg/s^2", 1.0}, {"deg/s2", 1.0}, {"rad/s^2", kDegPerRad}};
   static const std::vector<UnitFactor> time{{"s", 1.0}, {"ms", 1e-3}, {"min", 60.0}, {"h", 3600.0}};
-  static const std::vector<UnitFactor> gyro_bias{
-      {"deg/h", degph_to_radps(1.0)}, {"deg/s", kRadPerDeg}, {"rad/s", 1.0}};
+  static const std::vector<UnitFactor> gyro_bias{{"deg/h", degph_to_radps(1.0)}, {"deg/s", kRadPerDeg}, {"rad/s", 1.0}};
   static const std::vector<UnitFactor> accel_bias{
       {"ug", ug_to_mps2(1.0)}, {"mg", ug_to_mps2(1e3)}, {"g", kStandardGravity_mps2}, {"m/s^2", 1.0}};
   static const std::vector<UnitFactor> ratio{{"ppm", 1e-6}, {"%", 1e-2}, {"", 1.0}};
@@ -112,16 +108,16 @@ Result<double> parse_quantity(std::string_view text, Dimension d) {
     return list.empty() ? std::string("a bare number") : list;
   };
   if (r.ec != std::errc() || !std::isfinite(v)) {
-    return Error::bad_input("\"" + std::string(s) + "\" is not " + dimension_name(d) + " (write a number and one of: " +
-                            accepted() + ")");
+    return Error::bad_input("\"" + std::string(s) + "\" is not " + dimension_name(d) +
+                            " (write a number and one of: " + accepted() + ")");
   }
   const std::string_view unit = trim(std::string_view(r.ptr, static_cast<size_t>(s.data() + s.size() - r.ptr)));
   for (const UnitFactor& u : units_of(d)) {
     if (unit == u.name) return v * u.factor;
   }
   if (unit.empty()) {
-    return Error::bad_input("\"" + std::string(s) + "\" has no unit: " + dimension_name(d) + " needs one of: " +
-                            accepted());
+    return Error::bad_input("\"" + std::string(s) + "\" has no unit: " + dimension_name(d) +
+                            " needs one of: " + accepted());
   }
   return Error::bad_input("unit \"" + std::string(unit) + "\" is not a unit of " + dimension_name(d) +
                           " (accepted: " + accepted() + ")");

@@ -5,6 +5,12 @@
 #include <random>
 #include <sstream>
 
+// Every test links this library: a sanitizer build (the test build) that
+// defines NDEBUG, and so tests code with its asserts compiled out, fails here.
+#if defined(RATEBENCH_ASSERTS_REQUIRED) && defined(NDEBUG)
+#error "a sanitizer build keeps its asserts: NDEBUG must not be defined (see CMakePresets.json)"
+#endif
+
 namespace ratebench::testutil {
 
 ::testing::AssertionResult near(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b, double tol) {
