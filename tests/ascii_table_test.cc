@@ -33,17 +33,24 @@ struct Bench {
     AsciiTableConfig c;
     c.axes = 2;
     c.limits = {limits(), limits()};
+    c.timeout_ms = 5000;  // wall time: a loaded machine may answer late
     auto link = open_tcp({"127.0.0.1", ascii.port()});
     EXPECT_TRUE(link) << link.error().message;
     auto d = AsciiRateTable::connect(std::move(*link), c);
     EXPECT_TRUE(d) << d.error().message;
     if (d) driver = std::move(*d);
   }
-  TableAxisState settle(int axis, double sim_s) {
-    const double until = clock.now_s() + sim_s;
+  // Polls until the axis is in position. The bound is wall time and
+  // generous: the simulated move is short, a loaded machine may be slow.
+  TableAxisState settle(int axis) {
+    MonotonicClock wall;
+    const double until = wall.now_s() + 120.0;
     TableAxisState st;
-    while (clock.now_s() < until) {
-      st = *driver->state(axis);
+    while (wall.now_s() < until) {
+      auto s = driver->state(axis);
+      EXPECT_TRUE(s) << s.error().message;
+      if (!s) break;
+      st = *s;
       if (st.flags.in_position) break;
       clock.sleep_for_s(0.05);
     }
@@ -59,13 +66,13 @@ TEST(AsciiTable, IdentifiesAndMovesBothAxes) {
   EXPECT_EQ(id->model, "RB-SIM-1291");
   EXPECT_EQ(id->serial, "SIM0001");
   ASSERT_TRUE(b.driver->move_absolute(1, -45.0, 30.0, 60.0));
-  const auto st = b.settle(1, 60.0);
+  const auto st = b.settle(1);
   EXPECT_TRUE(st.flags.in_position);
   EXPECT_NEAR(st.position_deg, -45.0, 1e-4);
   EXPECT_EQ(b.physics.state(0).position_deg, 0.0);  // the other axis stayed put
   EXPECT_EQ(*b.driver->transact("MCO 2 0.01"), "1");
   ASSERT_TRUE(b.driver->move_relative(1, 15.0, 30.0, 60.0));
-  EXPECT_NEAR(b.settle(1, 60.0).position_deg, -30.0, 1e-4);
+  EXPECT_NEAR(b.settle(1).position_deg, -30.0, 1e-4);
 }
 
 TEST(AsciiTable, JogAnswersNoPromptAndStaResynchronises) {
@@ -114,7 +121,7 @@ TEST(SimulatedTable, OneTableAnswersTheSameOverAsciiAndModbus) {
   auto m = ModbusRateTable::connect(mc);
   ASSERT_TRUE(m) << m.error().message;
   ASSERT_TRUE(b.driver->move_absolute(0, 33.0, 20.0, 40.0));  // commanded over ASCII
-  b.settle(0, 60.0);
+  b.settle(0);
   auto via_modbus = (*m)->state(0);
   ASSERT_TRUE(via_modbus);
   EXPECT_NEAR(via_modbus->position_deg, 33.0, 1e-4);  // seen over Modbus

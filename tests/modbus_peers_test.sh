@@ -11,7 +11,16 @@ rm -rf "$work" && mkdir -p "$work"
 pids=()
 cleanup() { for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done; }
 trap cleanup EXIT
-wait_for() { for _ in $(seq 100); do [ -s "$1" ] && return 0; sleep 0.1; done; echo "timeout waiting for $1"; exit 1; }
+# Waits for a condition, polling, bounded by a generous wall-time deadline
+# (a loaded machine starts python and pymodbus slowly): until SECONDS COMMAND...
+until_true() {
+  local deadline=$((SECONDS + $1)); shift
+  until "$@"; do
+    [ "$SECONDS" -lt "$deadline" ] || return 1
+    sleep 0.1
+  done
+}
+wait_for() { until_true 120 test -s "$1" || { echo "timeout waiting for $1"; exit 1; }; }
 
 # 1. mbpoll against the simulated table (10 x speed).
 "$server" "$work/sim.port" 10 & pids+=($!)
@@ -24,11 +33,14 @@ axes=$("${mb[@]}" -t 4 -r 100 -c 1 127.0.0.1 | grep -E '^\[100\]' | awk '{print 
 "${mb[@]}" -t 4:float -B -r 12 127.0.0.1 30 >/dev/null     # rate
 "${mb[@]}" -t 4:float -B -r 14 127.0.0.1 60 >/dev/null     # acceleration
 "${mb[@]}" -t 4 -r 16 127.0.0.1 1 >/dev/null               # move absolute
-sleep 1.5                                                  # 15 s of simulated time
+# The move takes about 3.5 s of simulated time: poll until in position.
+in_position() {
+  status=$("${mb[@]}" -t 4 -r 5 -c 1 127.0.0.1 | grep -E '^\[5\]' | awk '{print $2}')
+  [ -n "$status" ] && [ $((status & 1)) -eq 1 ]
+}
+until_true 120 in_position || { echo "status ${status:-none}: not in position"; exit 1; }
 pos=$("${mb[@]}" -t 4:float -B -r 0 -c 1 127.0.0.1 | grep -E '^\[0\]' | awk '{print $2}')
 awk -v p="$pos" 'BEGIN { exit !(p > 89.99 && p < 90.01) }' || { echo "mbpoll read position $pos, expected 90"; exit 1; }
-status=$("${mb[@]}" -t 4 -r 5 -c 1 127.0.0.1 | grep -E '^\[5\]' | awk '{print $2}')
-[ $((status & 1)) -eq 1 ] || { echo "status $status: not in position"; exit 1; }
 echo "mbpoll: axes=$axes position=$pos status=$status"
 
 # 2. ratebench's driver against pymodbus.

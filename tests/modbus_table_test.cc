@@ -36,17 +36,22 @@ struct Bench {
     c.word_order = order;
     c.limits = {limits()};
     c.watchdog_timeout_ms = watchdog_ms;
-    c.timeout_ms = 200;
+    c.timeout_ms = 1000;  // wall time: a loaded machine may answer late
     auto d = ModbusRateTable::connect(c);
     EXPECT_TRUE(d) << d.error().message;
     if (d) driver = std::move(*d);
   }
-  // Polls until the axis is in position (or the simulated timeout passes).
-  TableAxisState settle(double sim_timeout_s) {
-    const double until = clock.now_s() + sim_timeout_s;
+  // Polls until the axis is in position. The bound is wall time and
+  // generous: the simulated move is short, a loaded machine may be slow.
+  TableAxisState settle() {
+    MonotonicClock wall;
+    const double until = wall.now_s() + 120.0;
     TableAxisState st;
-    while (clock.now_s() < until) {
-      st = *driver->state(0);
+    while (wall.now_s() < until) {
+      auto s = driver->state(0);
+      EXPECT_TRUE(s) << s.error().message;
+      if (!s) break;
+      st = *s;
       if (st.flags.in_position) break;
       clock.sleep_for_s(0.05);
     }
@@ -71,12 +76,12 @@ TEST_P(WordOrders, MovesToAnAbsolutePositionAndSettles) {
   Bench b(GetParam());
   ASSERT_TRUE(b.driver);
   ASSERT_TRUE(b.driver->move_absolute(0, 90.0, 20.0, 50.0));
-  const TableAxisState st = b.settle(60.0);
+  const TableAxisState st = b.settle();
   EXPECT_TRUE(st.flags.in_position);
   EXPECT_NEAR(st.position_deg, 90.0, 1e-3);
   EXPECT_NEAR(b.physics.state(0).position_deg, 90.0, 1e-3);
   ASSERT_TRUE(b.driver->move_relative(0, -30.0, 20.0, 50.0));
-  EXPECT_NEAR(b.settle(60.0).position_deg, 60.0, 1e-3);
+  EXPECT_NEAR(b.settle().position_deg, 60.0, 1e-3);
 }
 
 INSTANTIATE_TEST_SUITE_P(Orders, WordOrders, ::testing::Values(WordOrder::kHighWordFirst, WordOrder::kLowWordFirst));
@@ -128,9 +133,10 @@ TEST(ModbusTable, RefusesMovesBeyondTravelLimits) {
 }
 
 TEST(ModbusTable, WatchdogStopsTheTableWhenTheHostGoesQuiet) {
-  // At 5 x speed the 2 s timeout is 0.4 s of wall time: a loaded machine
-  // pausing this thread between keep-alives does not trip it.
-  Bench b(WordOrder::kHighWordFirst, 2000, 5.0);
+  // At 2 x speed the 1.8 s between the last keep-alive and the 2 s timeout
+  // is 0.9 s of wall time: a loaded machine pausing this thread between
+  // keep-alives does not trip it.
+  Bench b(WordOrder::kHighWordFirst, 2000, 2.0);
   ASSERT_TRUE(b.driver->constant_rate(0, 10.0, 20.0));
   for (int i = 0; i < 20; ++i) {  // kept alive: keeps turning
     ASSERT_TRUE(b.driver->keep_alive());

@@ -139,9 +139,9 @@ struct Rig {
   std::unique_ptr<drivers::Level> level;
   testutil::TempDir dir;
   std::optional<db::Store> store;
-  explicit Rig(const std::string& faults = "") {
+  explicit Rig(const std::string& faults = "", double speed = 100.0) {
     sim::SimLabOptions o;
-    o.speed = 100.0;
+    o.speed = speed;
     if (!faults.empty()) o.faults = *sim::parse_faults(faults);
     lab = std::move(sim::SimLab::start(o).value());
     bench = drivers::parse_bench(lab->bench_yaml(), "sim").value();
@@ -200,19 +200,22 @@ TEST(Runner, AnOpenInterlockAbortsStopsTheTableAndKeepsWhatWasRecorded) {
 }
 
 TEST(Runner, AStopRequestMidMoveBringsTheTableToRest) {
-  Rig r;
+  // The operator asks for the stop once the table is under way: at 2 deg/s
+  // the 180 deg move lasts 90 s, 4.5 s of wall time at 20 x, so the stop
+  // comes mid-move however loaded the machine is.
+  Rig r("", 20.0);
   const std::string slow = with("rate: 20 deg/s", "rate: 2 deg/s");
-  auto p = parse_procedure(slow, "p.yaml", {{"hold", "5 s"}});
+  auto p = parse_procedure(slow, "p.yaml", {{"hold", "5 s"}, {"turn", "180 deg"}});
   ASSERT_TRUE(p) << p.error().message;
   RunOptions o;
-  o.stop_requested = [&r] { return r.clock->now_s() > 15.0; };  // during the 45 s move
+  o.stop_requested = [&r] { return r.lab->table().state(0).position_deg > 5.0; };
   RunResult res = r.run(*p, o);
   EXPECT_EQ(res.exit_code, 3);
   EXPECT_THAT(res.reason, HasSubstr("stopped by the operator"));
   const TableAxisState s = r.lab->table().state(0);
   EXPECT_EQ(s.rate_degps, 0.0);
-  EXPECT_GT(s.position_deg, 1.0);
-  EXPECT_LT(s.position_deg, 89.0);
+  EXPECT_GT(s.position_deg, 5.0);
+  EXPECT_LT(s.position_deg, 179.0);
   EXPECT_EQ((*r.store->runs())[0].outcome, "aborted");
 }
 

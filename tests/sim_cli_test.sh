@@ -20,7 +20,9 @@ expect_rc() {  # expect_rc RC COMMAND...
 
 "$RB" sim --bench-out bench.yaml --speed 20 --seed 7 &
 SIM=$!
-for _ in $(seq 100); do [ -f bench.yaml ] && break; sleep 0.1; done
+# Polls for the bench file, bounded by a generous wall-time deadline.
+deadline=$((SECONDS + 120))
+until [ -f bench.yaml ] || [ "$SECONDS" -ge "$deadline" ]; do sleep 0.1; done
 [ -f bench.yaml ] || fail "no bench file"
 grep -q "127.0.0.1" bench.yaml || fail "bench file does not point at loopback"
 

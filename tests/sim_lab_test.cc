@@ -4,6 +4,11 @@
 // serial instruments serve on TCP, or on pseudo-terminals opened through the
 // real libserialport when RATEBENCH_SIM_LINK=pty (ctest preloads the test
 // shim for that run: tests/pty_shim).
+//
+// The lab runs on a scaled wall clock, so a loaded machine delays its
+// threads by seconds of bench time. The tests wait on conditions (samples
+// received, an axis in position), bounded generously in wall time, and
+// leave every fault window seconds of wall time around the checks made in it.
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -27,6 +32,9 @@ LinkKind link_under_test() {
   const char* v = std::getenv("RATEBENCH_SIM_LINK");
   return v && std::string(v) == "pty" ? LinkKind::kPty : LinkKind::kTcp;
 }
+
+// The bound on every wait for a condition: far beyond what any case needs.
+constexpr double kWallDeadline_s = 120.0;
 
 struct Lab {
   std::unique_ptr<SimLab> lab;
@@ -57,13 +65,16 @@ struct Lab {
     EXPECT_TRUE(p) << p.error().message;
     return p ? std::move(*p) : nullptr;
   }
-  // Streams `seconds` of bench time; the first error ends it.
+  // Streams until `seconds` of samples (at the IMU's rate) have arrived;
+  // the first error ends it, and so does the wall deadline (with what came).
   // Feeds the table's watchdog meanwhile when given one.
   Result<std::vector<ImuSample>> stream(drivers::Imu& imu, double seconds, drivers::RateTable* table = nullptr) {
     std::vector<ImuSample> out;
-    const double end = clock->now_s() + seconds;
-    while (clock->now_s() < end) {
-      Result<size_t> n = imu.poll(out, 1 << 20);
+    const auto want = static_cast<size_t>(seconds * bench.imu->config.rate_hz);
+    MonotonicClock wall;
+    const double until = wall.now_s() + kWallDeadline_s;
+    while (out.size() < want && wall.now_s() < until) {
+      Result<size_t> n = imu.poll(out, want - out.size());
       if (!n) return n.error();
       if (table) (void)table->keep_alive();
       clock->sleep_for_s(0.02);
@@ -76,11 +87,12 @@ struct Lab {
   }
   // Waits for in-position; an IMU, when given, is read and discarded meanwhile
   // (a stream nobody reads backs up, as a real one does).
-  bool settle(drivers::RateTable& t, int axis, double timeout_s = 60.0, drivers::Imu* imu = nullptr) {
-    const double end = clock->now_s() + timeout_s;
+  bool settle(drivers::RateTable& t, int axis, drivers::Imu* imu = nullptr) {
+    MonotonicClock wall;
+    const double until = wall.now_s() + kWallDeadline_s;
     clock->sleep_for_s(0.05);
     std::vector<ImuSample> discard;
-    while (clock->now_s() < end) {
+    while (wall.now_s() < until) {
       if (imu) (void)imu->poll(discard, 1 << 20), discard.clear();
       auto s = t.state(axis);
       if (s && s->flags.in_position) return true;
@@ -111,8 +123,13 @@ TEST(SimLab, TheBenchFileItWritesParsesAndNamesEveryInstrument) {
   ASSERT_TRUE(l.bench.table && l.bench.imu && l.bench.level && l.bench.power);
   EXPECT_EQ(l.bench.table->limits.size(), 2u);
   EXPECT_NEAR(l.bench.latitude_deg, 47.92, 1e-9);
-  // This process's clock agrees with the lab's: one bench time.
-  EXPECT_NEAR(l.clock->now_s(), l.lab->clock().now_s(), 0.05);
+  // This process's clock agrees with the lab's: one bench time, read
+  // between two readings of the lab's.
+  const double before = l.lab->clock().now_s();
+  const double mine = l.clock->now_s();
+  const double after = l.lab->clock().now_s();
+  EXPECT_GE(mine, before - 1e-6);
+  EXPECT_LE(mine, after + 1e-6);
 }
 
 TEST(SimLab, EveryTableFrontEndDrivesTheSameTable) {
@@ -133,7 +150,9 @@ TEST(SimLab, EveryTableFrontEndDrivesTheSameTable) {
 }
 
 TEST(SimLab, TheImuStreamsWhilePoweredAndReadsTheEarthRateOfItsAttitude) {
-  Lab l(perfect_imu());
+  SimLabOptions o = perfect_imu();
+  o.speed = 5.0;  // the stamps are compared with the clock: a second of bench time is 0.2 s of wall time
+  Lab l(o);
   auto power = l.power();
   auto imu = l.imu();
   auto table = l.table();
@@ -142,7 +161,7 @@ TEST(SimLab, TheImuStreamsWhilePoweredAndReadsTheEarthRateOfItsAttitude) {
   imu->restart();
   for (double heading : {0.0, 90.0}) {
     ASSERT_TRUE(table->move_absolute(0, heading, 60.0, 60.0));
-    ASSERT_TRUE(l.settle(*table, 0, 60.0, imu.get()));
+    ASSERT_TRUE(l.settle(*table, 0, imu.get()));
     imu->restart();                                 // what came during the move is not this record
     ASSERT_TRUE(l.stream(*imu, 1.0, table.get()));  // nor what was already on its way
     auto s = l.stream(*imu, 4.0, table.get());
@@ -184,7 +203,7 @@ TEST(SimLab, EachPowerUpDrawsANewTurnOnBiasAndSilenceWhileOffIsAFault) {
     const Eigen::Vector3d err = mean_gyro(*s) - earth_b - truths.back();
     EXPECT_LT(units::radps_to_degph(err.cwiseAbs().maxCoeff()), 5.0);
     ASSERT_TRUE(power->set(false));
-    auto off = l.stream(*imu, 30.0);  // stale after 2 s (and a quarter second of wall time) without a frame
+    auto off = l.stream(*imu, 30.0);  // stale after 2 s (and a second of wall time) without a frame
     ASSERT_FALSE(off);
     EXPECT_THAT(off.error().message, HasSubstr("no valid IMU frame"));
   }
@@ -235,7 +254,9 @@ TEST_P(LevelProtocols, TheLevelReadsThePlateTiltAndItsFaultsAreReported) {
     const bool bei = GetParam();
     SimLabOptions o = perfect_imu();
     o.level_bei = bei;
-    o.faults = *parse_faults("level.garbage=1@6s+4s,level.disconnect@12s");
+    // At 10 x: a second of wall time before the garbage, two inside it.
+    o.speed = 10.0;
+    o.faults = *parse_faults("level.garbage=1@10s+20s,level.disconnect@34s");
     Lab l(o);
     auto level = drivers::connect_level(l.bench, *l.clock);
     ASSERT_TRUE(level) << level.error().message;
@@ -244,9 +265,9 @@ TEST_P(LevelProtocols, TheLevelReadsThePlateTiltAndItsFaultsAreReported) {
     // Base tilt plus the level's bias, within its noise (and BEI's 0.001 deg).
     EXPECT_NEAR(s->tilt_x_deg, 0.012 + 0.002, 0.004);
     EXPECT_NEAR(s->tilt_y_deg, -0.008 - 0.003, 0.004);
-    l.clock->sleep_until_ns(7'000'000'000);
+    l.clock->sleep_until_ns(11'000'000'000);
     if (bei) {  // a stream's malformed lines are dropped and counted
-      l.clock->sleep_until_ns(9'000'000'000);
+      l.clock->sleep_until_ns(13'000'000'000);
       (void)(*level)->read();
       EXPECT_GT(static_cast<drivers::BeiLevel&>(**level).health().bad_lines, 5u);
     } else {  // a malformed answer is a fault
@@ -254,7 +275,7 @@ TEST_P(LevelProtocols, TheLevelReadsThePlateTiltAndItsFaultsAreReported) {
       ASSERT_FALSE(garbled);
       EXPECT_EQ(garbled.error().exit_code(), 3);
     }
-    l.clock->sleep_until_ns(13'000'000'000);
+    l.clock->sleep_until_ns(35'000'000'000);
     (void)(*level)->read();  // a stream may still hold lines sent before the cable was pulled
     auto gone = (*level)->read();
     ASSERT_FALSE(gone);
@@ -266,42 +287,42 @@ INSTANTIATE_TEST_SUITE_P(Sim, LevelProtocols, ::testing::Bool(),
                          [](const ::testing::TestParamInfo<bool>& i) { return i.param ? "bei" : "nivel"; });
 
 TEST(SimLab, ModbusTimeoutsAreReportedWithTheRegisterAndTheTableRecovers) {
-  // Protocol timeouts are wall time (500 ms, two retries): at 2x the window
-  // of lost replies outlasts them.
+  // Protocol timeouts are wall time (500 ms, two retries: 1.5 s, 3 s of
+  // bench time at 2x). The window of lost replies outlasts them by seconds
+  // of wall time, and each fault is checked a second of wall time after it.
   SimLabOptions o = perfect_imu();
   o.speed = 2.0;
-  o.faults = *parse_faults("modbus.timeout@3s+7s,modbus.exception=2@12s,modbus.drop@13s");
+  o.faults = *parse_faults("modbus.timeout@3s+12s,modbus.exception=2@18s,modbus.drop@21s");
   Lab l(o);
   auto t = l.table();
   ASSERT_TRUE(t && t->state(0));
-  l.clock->sleep_until_ns(3'500'000'000);
+  l.clock->sleep_until_ns(5'000'000'000);
   auto lost = t->state(0);
   ASSERT_FALSE(lost);
   EXPECT_THAT(lost.error().message, HasSubstr("register"));
   EXPECT_THAT(lost.error().message, HasSubstr("attempts"));
-  EXPECT_LT(l.clock->now_s(), 10.0);
-  l.clock->sleep_until_ns(11'000'000'000);
+  l.clock->sleep_until_ns(16'000'000'000);
   EXPECT_TRUE(t->state(0));  // the window has passed
-  l.clock->sleep_until_ns(12'200'000'000);
+  l.clock->sleep_until_ns(20'000'000'000);
   auto exc = t->state(0);
   ASSERT_FALSE(exc);
   EXPECT_THAT(exc.error().message, HasSubstr("exception 2"));
   EXPECT_THAT(exc.error().message, HasSubstr("axis 0 position (register 0)"));
-  l.clock->sleep_until_ns(13'500'000'000);
+  l.clock->sleep_until_ns(23'000'000'000);
   auto after_drop = t->state(0);  // reconnects by itself
   EXPECT_TRUE(after_drop) << after_drop.error().message;
 }
 
 TEST(SimLab, ATableThatStopsAnsweringIsAFaultOnEveryProtocol) {
   SimLabOptions o = perfect_imu();
-  o.speed = 2.0;  // protocol timeouts are wall time
-  o.faults = *parse_faults("table.disconnect@1s");
+  o.speed = 2.0;                                    // protocol timeouts are wall time
+  o.faults = *parse_faults("table.disconnect@4s");  // two seconds of wall time to connect first
   Lab l(o);
   auto modbus = l.table();
   auto ascii_bench = drivers::parse_bench(l.lab->bench_yaml(BenchTable::kAscii), "sim-bench.yaml");
   auto ascii = drivers::connect_table(*ascii_bench);
   ASSERT_TRUE(modbus && ascii);
-  l.clock->sleep_until_ns(1'500'000'000);
+  l.clock->sleep_until_ns(6'000'000'000);
   auto m = modbus->state(0);
   ASSERT_FALSE(m);
   EXPECT_THAT(m.error().message, HasSubstr("attempts"));
@@ -311,8 +332,10 @@ TEST(SimLab, ATableThatStopsAnsweringIsAFaultOnEveryProtocol) {
 }
 
 TEST(SimLab, AnOpenInterlockAndATableFaultStopTheTable) {
+  // At 5 x, with every check at least 0.6 s of wall time inside its window.
   SimLabOptions o = perfect_imu();
-  o.faults = *parse_faults("interlock@4s+6s,table.fault=12@16s");
+  o.speed = 5.0;
+  o.faults = *parse_faults("interlock@4s+10s,table.fault=12@20s");
   Lab l(o);
   auto t = l.table();
   ASSERT_TRUE(t->constant_rate(0, 20.0, 20.0));
@@ -328,11 +351,11 @@ TEST(SimLab, AnOpenInterlockAndATableFaultStopTheTable) {
   ASSERT_TRUE(t->constant_rate(0, 10.0, 10.0));
   l.idle_until(l.clock->now_s() + 1.0, *t);
   EXPECT_EQ(l.lab->table().state(0).rate_degps, 0.0);
-  l.idle_until(11.0, *t);
+  l.idle_until(15.0, *t);
   ASSERT_TRUE(t->constant_rate(0, 10.0, 10.0));
   l.idle_until(l.clock->now_s() + 2.0, *t);
   EXPECT_NEAR(l.lab->table().state(0).rate_degps, 10.0, 1e-6);
-  l.idle_until(17.0, *t);
+  l.idle_until(21.0, *t);
   l.idle_until(l.clock->now_s() + 2.0, *t);
   auto fault = t->state(0);
   ASSERT_TRUE(fault);
@@ -342,12 +365,13 @@ TEST(SimLab, AnOpenInterlockAndATableFaultStopTheTable) {
 
 TEST(SimLab, ARelayModuleThatStopsAnsweringIsAFault) {
   SimLabOptions o = perfect_imu();
-  o.faults = *parse_faults("power.disconnect@3s");
+  o.speed = 5.0;  // two seconds of wall time to switch on before the relay goes quiet
+  o.faults = *parse_faults("power.disconnect@10s");
   Lab l(o);
   auto p = l.power();
   ASSERT_TRUE(p->set(true));
   EXPECT_TRUE(l.lab->power());
-  l.clock->sleep_until_ns(4'000'000'000);
+  l.clock->sleep_until_ns(11'000'000'000);
   Status s = p->set(false);
   ASSERT_FALSE(s);
   EXPECT_THAT(s.error().message, HasSubstr("power coil 0"));
@@ -377,7 +401,14 @@ TEST(SimLab, StimFramesCarryTheSameTruthAndTheSeedReproducesTheTurnOnBias) {
   auto l3 = SimLab::start(a);
   ASSERT_TRUE(l1 && l2 && l3);
   for (auto* lab : {&*l1, &*l2, &*l3}) (*lab)->set_power(true);
-  (*l1)->clock().sleep_for_s(0.5);
+  // Each lab draws its turn-on biases when its IMU thread sees the power,
+  // before the first frame it sends.
+  MonotonicClock wall;
+  const double until = wall.now_s() + kWallDeadline_s;
+  for (auto* lab : {&*l1, &*l2, &*l3}) {
+    while ((*lab)->stats().imu_frames_sent == 0 && wall.now_s() < until) (*lab)->clock().sleep_for_s(0.05);
+    ASSERT_GT((*lab)->stats().imu_frames_sent, 0u);
+  }
   EXPECT_EQ((*l1)->gyro_turn_on_bias(), (*l2)->gyro_turn_on_bias());
   EXPECT_EQ((*l1)->accel_turn_on_bias(), (*l2)->accel_turn_on_bias());
   EXPECT_NE((*l1)->gyro_turn_on_bias(), (*l3)->gyro_turn_on_bias());

@@ -1,21 +1,40 @@
 #include "ratebench/drivers/stream_instruments.h"
 
 #include <algorithm>
-#include <chrono>
 #include <cstdio>
 
 namespace ratebench::drivers {
 
-StreamImu::StreamImu(std::unique_ptr<ByteStream> link, const StreamImuConfig& c, Clock& clock)
-    : link_(std::move(link)), c_(c), clock_(clock), buf_(64 * 1024) {
-  if (c.format == ImuFormat::kKvh) {
-    decoder_ = std::make_unique<KvhDecoder>(c.kvh);
-    modulus_ = 128;
-  } else {
-    decoder_ = std::make_unique<StimDecoder>(c.stim);
-    modulus_ = 256;
-  }
+namespace {
+ImuHealth& operator+=(ImuHealth& a, const ImuHealth& b) {
+  a.frames += b.frames;
+  a.checksum_errors += b.checksum_errors;
+  a.counter_gaps += b.counter_gaps;
+  a.resyncs += b.resyncs;
+  a.bytes_discarded += b.bytes_discarded;
+  return a;
+}
+}  // namespace
+
+StreamImu::StreamImu(std::unique_ptr<ByteStream> link, const StreamImuConfig& c, Clock& clock, Clock* wall)
+    : link_(std::move(link)),
+      c_(c),
+      clock_(clock),
+      own_wall_(wall ? nullptr : std::make_unique<MonotonicClock>()),
+      wall_(wall ? *wall : *own_wall_),
+      buf_(64 * 1024),
+      modulus_(c.format == ImuFormat::kKvh ? 128 : 256) {
   restart();
+}
+
+std::unique_ptr<FrameDecoder> StreamImu::make_decoder() const {
+  if (c_.format == ImuFormat::kKvh) return std::make_unique<KvhDecoder>(c_.kvh);
+  return std::make_unique<StimDecoder>(c_.stim);
+}
+
+ImuHealth StreamImu::health() const {
+  ImuHealth h = earlier_;
+  return h += decoder_->health();
 }
 
 void StreamImu::restart() {
@@ -23,14 +42,20 @@ void StreamImu::restart() {
   seen_frame_ = false;
   last_counter_ = -1;
   restarted_s_ = clock_.now_s();
-  restarted_wall_ = std::chrono::steady_clock::now();
+  restarted_wall_s_ = wall_.now_s();
   link_->flush_input();
+  // The flush cut the stream anywhere: a fresh decoder holds no partial
+  // frame and no last counter, so the discarded frames are neither a
+  // checksum error nor a gap. Its counts add to the earlier records'.
+  if (decoder_) earlier_ += decoder_->health();
+  decoder_ = make_decoder();
+  decoded_.clear();
 }
 
-bool StreamImu::silent_for(double now_s, double bench_s, std::chrono::milliseconds wall) const {
+bool StreamImu::silent_for(double now_s, double bench_s, double wall_s) const {
   const double since_s = now_s - (seen_frame_ ? last_frame_clock_s_ : restarted_s_);
-  const auto since_wall = std::chrono::steady_clock::now() - (seen_frame_ ? last_frame_wall_ : restarted_wall_);
-  return since_s > bench_s && since_wall > wall;
+  const double since_wall_s = wall_.now_s() - (seen_frame_ ? last_frame_wall_s_ : restarted_wall_s_);
+  return since_s > bench_s && since_wall_s > wall_s;
 }
 
 Result<size_t> StreamImu::poll(std::vector<ImuSample>& out, size_t max) {
@@ -46,7 +71,7 @@ Result<size_t> StreamImu::poll(std::vector<ImuSample>& out, size_t max) {
   const double dt_s = 1.0 / c_.rate_hz;
   if (decoded_.empty()) {
     const double silent_s = now_s - (seen_frame_ ? last_frame_clock_s_ : restarted_s_);
-    if (silent_for(now_s, c_.stale_s, std::chrono::milliseconds(250))) {
+    if (silent_for(now_s, c_.stale_s, kStaleWall_s)) {
       char b[128];
       std::snprintf(b, sizeof b, ": no valid IMU frame for %.1f s", silent_s);
       return Error::fault(link_->name() + b);
@@ -69,7 +94,7 @@ Result<size_t> StreamImu::poll(std::vector<ImuSample>& out, size_t max) {
   // Frames that merely arrive late, in bursts, keep their slots: at a high
   // simulated speed a few milliseconds of delivery are seconds of bench time.
   const double last_t = anchor_t_s_ + static_cast<double>(k) * dt_s;
-  const bool silence = seen_frame_ && silent_for(now_s, 1.0, std::chrono::milliseconds(500));
+  const bool silence = seen_frame_ && silent_for(now_s, 1.0, kReanchorWall_s);
   if (!anchored_ || silence || last_t - now_s > 0.5) {
     anchored_ = true;
     anchor_t_s_ = now_s - static_cast<double>(k) * dt_s;
@@ -83,7 +108,7 @@ Result<size_t> StreamImu::poll(std::vector<ImuSample>& out, size_t max) {
   decoded_.erase(decoded_.begin(), decoded_.begin() + static_cast<long>(take));
   seen_frame_ = true;
   last_frame_clock_s_ = now_s;
-  last_frame_wall_ = std::chrono::steady_clock::now();
+  last_frame_wall_s_ = wall_.now_s();
   return take;
 }
 
@@ -100,7 +125,9 @@ Result<LevelSample> NivelLevel::read() {
 }
 
 Result<LevelSample> BeiLevel::read() {
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(c_.timeout_ms);
+  // The answer timeout is the protocol's, in wall time (as the link's reads).
+  MonotonicClock wall;
+  const int64_t deadline_ns = wall.now_ns() + int64_t{c_.timeout_ms} * 1'000'000;
   got_.clear();
   uint8_t b[1024];
   for (;;) {
@@ -113,12 +140,11 @@ Result<LevelSample> BeiLevel::read() {
     }
     if (!got_.empty()) break;
     // ... or wait for the next line of the stream.
-    const auto left =
-        std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
-    if (left.count() <= 0) {
+    const int64_t left_ms = (deadline_ns - wall.now_ns()) / 1'000'000;
+    if (left_ms <= 0) {
       return Error::fault(link_->name() + ": no level reading within " + std::to_string(c_.timeout_ms) + " ms");
     }
-    Result<size_t> n = link_->read(b, static_cast<int>(left.count()));
+    Result<size_t> n = link_->read(b, static_cast<int>(left_ms));
     if (!n) return n.error();
     parser_.feed(std::string_view(reinterpret_cast<const char*>(b), *n), got_);
   }

@@ -70,14 +70,17 @@ void SimEndpoint::drop_client() {
 }
 
 bool SimEndpoint::has_client() {
-  if (disconnected_) return false;
+  if (disconnected_) {
+    if (kind_ == LinkKind::kTcp) drop_client();
+    return false;
+  }
   return kind_ == LinkKind::kPty || accept_client(0);
 }
 
-void SimEndpoint::set_disconnected(bool refuse) {
-  disconnected_ = refuse;
-  if (refuse && kind_ == LinkKind::kTcp) drop_client();
-}
+// Only the flag: the client's descriptor belongs to the instrument's thread,
+// which drops the client at its next read or write (closing it here, from
+// the fault thread, raced with that thread's poll on it).
+void SimEndpoint::set_disconnected(bool refuse) { disconnected_ = refuse; }
 
 size_t SimEndpoint::read(uint8_t* out, size_t n, int timeout_ms) {
   if (disconnected_) {

@@ -5,8 +5,13 @@
 // only a counter, so the driver stamps frames at the device's rate from an
 // anchor on the bench clock, counting missing frames by the counter, and
 // re-anchors after a silence (a power cycle).
+//
+// A silence is judged on two clocks: the bench clock, and a wall clock (the
+// OS monotonic clock unless a caller gives another, as a test may). On a
+// simulated bench running faster than the wall clock, a loaded machine that
+// delays delivery for a few milliseconds spans seconds of bench time; only
+// a silence long on both counts is the IMU's.
 
-#include <chrono>
 #include <memory>
 #include <string>
 
@@ -31,20 +36,30 @@ struct StreamImuConfig {
 
 class StreamImu final : public Imu {
  public:
-  StreamImu(std::unique_ptr<ByteStream> link, const StreamImuConfig& config, Clock& clock);
+  // `wall` (when given) outlives the driver; by default a MonotonicClock.
+  StreamImu(std::unique_ptr<ByteStream> link, const StreamImuConfig& config, Clock& clock, Clock* wall = nullptr);
   Result<Identity> identify() override { return c_.identity; }
   Result<size_t> poll(std::vector<ImuSample>& out, size_t max) override;
-  ImuHealth health() const override { return decoder_->health(); }
+  // Over the driver's life: every record's decoder counts added up.
+  ImuHealth health() const override;
+  // A new record: what is in flight is flushed, and the frames it held are
+  // not counted as gaps (the counter restarts its continuity here).
   void restart() override;
 
+  // No frame for bench_s of bench time and for wall_s of wall time.
+  static constexpr double kStaleWall_s = 1.0;     // before a silence is a fault
+  static constexpr double kReanchorWall_s = 0.5;  // before a silence re-anchors the stamps
+
  private:
-  // No frame for bench_s of bench time and for `wall` of wall time (at a
-  // high simulated speed a busy machine must not look like a silent IMU).
-  bool silent_for(double now_s, double bench_s, std::chrono::milliseconds wall) const;
+  bool silent_for(double now_s, double bench_s, double wall_s) const;
+  std::unique_ptr<FrameDecoder> make_decoder() const;
   std::unique_ptr<ByteStream> link_;
   StreamImuConfig c_;
   Clock& clock_;
+  std::unique_ptr<Clock> own_wall_;
+  Clock& wall_;
   std::unique_ptr<FrameDecoder> decoder_;
+  ImuHealth earlier_;  // the counts of the records before this one
   std::vector<ImuSample> decoded_;
   std::vector<uint8_t> buf_;
   int modulus_;
@@ -55,7 +70,7 @@ class StreamImu final : public Imu {
   double last_frame_clock_s_ = 0.0;
   bool seen_frame_ = false;
   double restarted_s_ = 0.0;
-  std::chrono::steady_clock::time_point last_frame_wall_, restarted_wall_;
+  double last_frame_wall_s_ = 0.0, restarted_wall_s_ = 0.0;
 };
 
 struct LevelConfig {

@@ -39,7 +39,9 @@ class SimEndpoint {
   bool write(const std::string& s) { return write(reinterpret_cast<const uint8_t*>(s.data()), s.size()); }
   bool has_client();
   // A pulled cable: the TCP client is dropped and none accepted while
-  // `refuse` holds; on a pty nothing is read or sent meanwhile.
+  // `refuse` holds; on a pty nothing is read or sent meanwhile. Any thread
+  // may call it; the descriptors are touched only by the thread that reads
+  // and writes (the drop happens at its next read, write or has_client).
   void set_disconnected(bool refuse);
   uint64_t bytes_dropped() const { return dropped_; }
 
