@@ -132,5 +132,6 @@ function(ratebench_test name)
   if(T_RUN_SERIAL)
     list(APPEND props RUN_SERIAL TRUE)
   endif()
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 120 PROPERTIES ${props})
+  # NO_PRETTY_VALUES: unnamed parameters are numbered (their printed values may coincide).
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 120 NO_PRETTY_VALUES PROPERTIES ${props})
 endfunction()

@@ -81,6 +81,20 @@ struct Lab {
     }
     return out;
   }
+  // Reads the stream until it is caught up (a poll finds under 20 ms of
+  // frames), so that what a restart flushes is all that was in flight: a
+  // reader held up on a loaded machine finds seconds of frames queued.
+  void drain(drivers::Imu& imu) {
+    std::vector<ImuSample> discard;
+    const auto caught_up = static_cast<size_t>(0.02 * bench.imu->config.rate_hz);
+    MonotonicClock wall;
+    const double until = wall.now_s() + kWallDeadline_s;
+    do {
+      discard.clear();
+      clock->sleep_for_s(0.01);
+      ASSERT_TRUE(imu.poll(discard, 1 << 20));
+    } while (discard.size() > caught_up && wall.now_s() < until);
+  }
   // Waits on the bench clock, feeding the table's watchdog as the runner does.
   void idle_until(double t_s, drivers::RateTable& t) {
     while (clock->now_s() < t_s) (void)t.keep_alive(), clock->sleep_for_s(0.2);
@@ -162,15 +176,24 @@ TEST(SimLab, TheImuStreamsWhilePoweredAndReadsTheEarthRateOfItsAttitude) {
   for (double heading : {0.0, 90.0}) {
     ASSERT_TRUE(table->move_absolute(0, heading, 60.0, 60.0));
     ASSERT_TRUE(l.settle(*table, 0, imu.get()));
+    l.drain(*imu);
+    const double restarted_s = l.clock->now_s();
     imu->restart();                                 // what came during the move is not this record
     ASSERT_TRUE(l.stream(*imu, 1.0, table.get()));  // nor what was already on its way
     auto s = l.stream(*imu, 4.0, table.get());
     ASSERT_TRUE(s) << s.error().message;
-    ASSERT_GT(s->size(), 1000u);
-    // Frames at the device's rate, stamped on the bench clock.
+    ASSERT_EQ(s->size(), 1600u);
+    // Frames at the device's rate, stamped on the bench clock: after the
+    // restart, and never ahead of the clock (by more than the driver's
+    // half-second allowance). How far behind depends on the machine's load.
     const double span = s->back().t_s - s->front().t_s;
-    EXPECT_NEAR(static_cast<double>(s->size() - 1) / span, 400.0, 1e-6);
-    EXPECT_NEAR(s->back().t_s, l.clock->now_s(), 1.0);
+    const auto why = [&] {
+      return "heading " + std::to_string(heading) + ", counter gaps " + std::to_string(imu->health().counter_gaps) +
+             ", bytes the lab could not send " + std::to_string(l.lab->stats().imu_bytes_unsent);
+    };
+    EXPECT_NEAR(static_cast<double>(s->size() - 1) / span, 400.0, 1e-6) << why();
+    EXPECT_GE(s->front().t_s, restarted_s) << why();
+    EXPECT_LE(s->back().t_s, l.clock->now_s() + 0.5) << why();
     // A perfect IMU reads C_b_n times the earth's rate: physics and the
     // protocol end to end (float32 frames: 1e-7 relative).
     const Eigen::Vector3d truth =

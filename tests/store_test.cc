@@ -8,6 +8,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstring>
 #include <random>
 
@@ -229,6 +230,12 @@ TEST(Store, AWriterKilledWithSigkillLosesAtMostTheOpenChunk) {
   ASSERT_EQ(kill(pid, SIGKILL), 0);
   int status = 0;
   waitpid(pid, &status, 0);
+  // The writer ran on until the signal came (however late a loaded machine
+  // delivers it): the last commit it reported is the one to compare with.
+  while (fgets(line, sizeof line, f)) {
+    long long later = 0;
+    if (std::sscanf(line, "committed %lld", &later) == 1) committed = std::max(committed, later);
+  }
   fclose(f);
   ASSERT_TRUE(WIFSIGNALED(status));
   ASSERT_GE(committed, 15 * 400);

@@ -82,20 +82,26 @@ Result<size_t> StreamImu::poll(std::vector<ImuSample>& out, size_t max) {
   // Count frames by the device counter, so a missing frame keeps its slot
   // (held in t_s until the anchor is known).
   int64_t k = frames_since_anchor_;
+  int first_step = 1;
   for (size_t i = 0; i < take; ++i) {
     const int c = static_cast<int>(decoded_[i].counter % static_cast<uint32_t>(modulus_));
     const int step = last_counter_ < 0 ? 1 : (c - last_counter_ + modulus_) % modulus_;
+    if (i == 0) first_step = step;
     k += std::max(step, 1);
     decoded_[i].t_s = static_cast<double>(k);
     last_counter_ = c;
   }
-  // Anchor (again) at the first frame, after a silence (a power cycle the
-  // caller did not announce), or when stamps would run ahead of the clock.
-  // Frames that merely arrive late, in bursts, keep their slots: at a high
-  // simulated speed a few milliseconds of delivery are seconds of bench time.
+  // Anchor (again) at the first frame, after a power cycle the caller did
+  // not announce, or when stamps would run ahead of the clock. Frames that
+  // merely arrive late, in bursts, keep their slots: at a high simulated
+  // speed a few milliseconds of delivery are seconds of bench time, and a
+  // loaded machine may hold up the reader or the device's sender for longer.
+  // So a silence alone does not re-anchor: frames after it that continue the
+  // counter were queued; a power cycle restarts the counter (it continues
+  // by chance once in `modulus_` cycles: those stamps then stay behind).
   const double last_t = anchor_t_s_ + static_cast<double>(k) * dt_s;
-  const bool silence = seen_frame_ && silent_for(now_s, 1.0, kReanchorWall_s);
-  if (!anchored_ || silence || last_t - now_s > 0.5) {
+  const bool power_cycled = seen_frame_ && first_step != 1 && silent_for(now_s, 1.0, kReanchorWall_s);
+  if (!anchored_ || power_cycled || last_t - now_s > 0.5) {
     anchored_ = true;
     anchor_t_s_ = now_s - static_cast<double>(k) * dt_s;
   }

@@ -19,12 +19,16 @@
 
 static const char kPtsDir[] = "/sys/class/tty/pts/";
 
+/* dlsym returns an object pointer; POSIX's way to make it a function
+   pointer, which ISO C does not allow by a cast. */
+#define RESOLVE(fn, name) memcpy(&(fn), &(void*){dlsym(RTLD_NEXT, name)}, sizeof(fn))
+
 static int is_pts_entry(const char* path) { return path && strncmp(path, kPtsDir, sizeof kPtsDir - 1) == 0; }
 
 /* glibc 2.36's libserialport binary calls the versioned __lxstat. */
 int __lxstat(int ver, const char* path, struct stat* st) {
   static int (*real)(int, const char*, struct stat*);
-  if (!real) real = (int (*)(int, const char*, struct stat*))dlsym(RTLD_NEXT, "__lxstat");
+  if (!real) RESOLVE(real, "__lxstat");
   if (is_pts_entry(path)) {
     memset(st, 0, sizeof *st);
     st->st_mode = S_IFLNK | 0777;
@@ -35,7 +39,7 @@ int __lxstat(int ver, const char* path, struct stat* st) {
 
 ssize_t readlink(const char* path, char* buf, size_t size) {
   static ssize_t (*real)(const char*, char*, size_t);
-  if (!real) real = (ssize_t(*)(const char*, char*, size_t))dlsym(RTLD_NEXT, "readlink");
+  if (!real) RESOLVE(real, "readlink");
   if (is_pts_entry(path)) {
     static const char target[] = "../../devices/virtual/tty/pts";
     size_t n = sizeof target - 1;
@@ -48,7 +52,7 @@ ssize_t readlink(const char* path, char* buf, size_t size) {
 
 int ioctl(int fd, unsigned long request, ...) {
   static int (*real)(int, unsigned long, void*);
-  if (!real) real = (int (*)(int, unsigned long, void*))dlsym(RTLD_NEXT, "ioctl");
+  if (!real) RESOLVE(real, "ioctl");
   va_list ap;
   va_start(ap, request);
   void* arg = va_arg(ap, void*);

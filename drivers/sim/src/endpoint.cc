@@ -10,6 +10,7 @@
 #include <termios.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstring>
 
@@ -116,7 +117,9 @@ bool SimEndpoint::write(const uint8_t* p, size_t n) {
   if (!has_client()) return dropped_ += n, false;
   const int fd = kind_ == LinkKind::kTcp ? client_fd_ : master_fd_;
   size_t off = 0;
-  for (int waits = 0; off < n && waits < 200;) {
+  MonotonicClock wall;
+  const int64_t give_up_ns = wall.now_ns() + int64_t{kSlowClientWait_ms} * 1'000'000;
+  while (off < n) {
     const ssize_t w = kind_ == LinkKind::kTcp ? ::send(fd, p + off, n - off, MSG_NOSIGNAL | MSG_DONTWAIT)
                                               : ::write(fd, p + off, n - off);
     if (w > 0) {
@@ -127,9 +130,10 @@ bool SimEndpoint::write(const uint8_t* p, size_t n) {
       if (kind_ == LinkKind::kTcp) drop_client();
       break;
     }
+    const int64_t left_ms = (give_up_ns - wall.now_ns()) / 1'000'000;
+    if (left_ms <= 0) break;  // the client does not keep up: drop the rest
     pollfd q{fd, POLLOUT, 0};
-    poll(&q, 1, 5);  // the client is slow: wait up to a second, then drop
-    ++waits;
+    poll(&q, 1, static_cast<int>(std::min<int64_t>(left_ms, 50)));
   }
   dropped_ += n - off;
   return off == n;

@@ -4,7 +4,8 @@
 // interfaces. Sample times come from the bench clock: an IMU frame carries
 // only a counter, so the driver stamps frames at the device's rate from an
 // anchor on the bench clock, counting missing frames by the counter, and
-// re-anchors after a silence (a power cycle).
+// re-anchors after a power cycle (a silence, then a counter that does not
+// continue).
 //
 // A silence is judged on two clocks: the bench clock, and a wall clock (the
 // OS monotonic clock unless a caller gives another, as a test may). On a
@@ -48,7 +49,7 @@ class StreamImu final : public Imu {
 
   // No frame for bench_s of bench time and for wall_s of wall time.
   static constexpr double kStaleWall_s = 1.0;     // before a silence is a fault
-  static constexpr double kReanchorWall_s = 0.5;  // before a silence re-anchors the stamps
+  static constexpr double kReanchorWall_s = 0.5;  // before a silence may be a power cycle
 
  private:
   bool silent_for(double now_s, double bench_s, double wall_s) const;

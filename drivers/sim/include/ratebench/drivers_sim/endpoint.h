@@ -3,13 +3,16 @@
 // 127.0.0.1 (one client at a time, as a serial device server allows), or a
 // pseudo-terminal whose slave side a driver opens as a serial port. The
 // instrument thread reads requests and writes its output through here;
-// output that a client does not take within a second is dropped and
-// counted, as a real device's transmit buffer overflows.
+// output that a client does not take within kSlowClientWait_ms of wall time
+// is dropped and counted, as a real device's transmit buffer overflows. The
+// wait is long: a reader on a loaded machine may be held up for a second or
+// more, and a test of the drivers must not see that as the device's loss.
 
 #include <atomic>
 #include <cstdint>
 #include <string>
 
+#include "ratebench/core/clock.h"
 #include "ratebench/core/result.h"
 
 namespace ratebench::sim {
@@ -18,6 +21,7 @@ enum class LinkKind { kTcp, kPty };
 
 class SimEndpoint {
  public:
+  static constexpr int kSlowClientWait_ms = 10'000;
   explicit SimEndpoint(LinkKind kind) : kind_(kind) {}
   ~SimEndpoint();
   SimEndpoint(const SimEndpoint&) = delete;
