@@ -182,9 +182,17 @@ TEST(Runner, RecordsEveryTrialAndMeasurementAndPasses) {
 }
 
 TEST(Runner, AnOpenInterlockAbortsStopsTheTableAndKeepsWhatWasRecorded) {
-  Rig r("interlock@40s");
+  // The door opens once the table is under way, after the first 30 s record
+  // (as the lab's interlock fault does; a fault at a fixed simulated time
+  // would land anywhere on a loaded machine). The runner polls this hook.
+  Rig r;
   auto p = parse_procedure(kGood, "p.yaml", {{"hold", "30 s"}});
-  RunResult res = r.run(*p);
+  RunOptions o;
+  o.stop_requested = [&r] {
+    if (r.lab->table().state(0).position_deg > 5.0) r.lab->table().set_interlock_open(true);
+    return false;
+  };
+  RunResult res = r.run(*p, o);
   EXPECT_EQ(res.exit_code, 3);
   EXPECT_EQ(res.outcome, "aborted");
   EXPECT_THAT(res.reason, HasSubstr("interlock"));

@@ -57,7 +57,7 @@ Result<std::vector<Eigen::Vector3d>> add_simulated_trials(db::Store& st, const S
         block.values[4 + static_cast<size_t>(i)].push_back(s.f_b_mps2[i]);
       }
       if (block.rows() >= 4096 || imu.done()) {
-        if (Status s = w->append(block); !s) return s.error();
+        if (Status st_append = w->append(block); !st_append) return st_append.error();
         block.clear();
       }
     }
@@ -65,10 +65,10 @@ Result<std::vector<Eigen::Vector3d>> add_simulated_trials(db::Store& st, const S
     biases.push_back(imu.gyro_turn_on_bias());
     (void)store->end_trial(trial, "complete");
     if (align) {
-      estimation::FineAlignmentOptions o;
-      o.lat_rad = site.lat_rad;
-      o.g_mps2 = site.gravity_mps2();
-      auto r = estimation::fine_align(all, o);
+      estimation::FineAlignmentOptions fo;
+      fo.lat_rad = site.lat_rad;
+      fo.g_mps2 = site.gravity_mps2();
+      auto r = estimation::fine_align(all, fo);
       if (r) {
         const double v[3] = {r->euler.roll_rad, r->euler.pitch_rad, wrap_two_pi(r->euler.yaw_rad)};
         const char* names[3] = {"roll_deg", "pitch_deg", "yaw_deg"};
