@@ -10,8 +10,9 @@
 #include <unistd.h>
 
 #include <cerrno>
-#include <chrono>
 #include <cstring>
+
+#include "ratebench/core/clock.h"
 
 namespace ratebench::drivers {
 
@@ -161,7 +162,9 @@ Result<std::unique_ptr<ByteStream>> open_serial(const SerialConfig& c) {
 }
 
 Result<std::string> read_line(ByteStream& s, std::string& pending, int timeout_ms) {
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(timeout_ms);
+  // The answer timeout is the protocol's, in wall time (as the link's reads).
+  MonotonicClock wall;
+  const int64_t deadline_ns = wall.now_ns() + int64_t{timeout_ms} * 1'000'000;
   for (;;) {
     if (const size_t nl = pending.find('\n'); nl != std::string::npos) {
       std::string line = pending.substr(0, nl);
@@ -169,13 +172,12 @@ Result<std::string> read_line(ByteStream& s, std::string& pending, int timeout_m
       if (!line.empty() && line.back() == '\r') line.pop_back();
       return line;
     }
-    const auto left =
-        std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
-    if (left.count() <= 0) {
+    const int64_t left_ms = (deadline_ns - wall.now_ns()) / 1'000'000;
+    if (left_ms <= 0) {
       return Error::fault(s.name() + ": no complete answer within " + std::to_string(timeout_ms) + " ms");
     }
     uint8_t b[512];
-    Result<size_t> n = s.read(b, static_cast<int>(left.count()));
+    Result<size_t> n = s.read(b, static_cast<int>(left_ms));
     if (!n) return n.error();
     pending.append(reinterpret_cast<const char*>(b), *n);
     if (pending.size() > 65536) return Error::fault(s.name() + ": a line longer than 64 KiB: not this protocol");
