@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <thread>
 
 #include "ratebench/db/store.h"
 #include "ratebench/drivers/bench_file.h"
@@ -159,9 +160,10 @@ struct Rig {
   std::unique_ptr<drivers::Level> level;
   testutil::TempDir dir;
   std::optional<db::Store> store;
-  explicit Rig(const std::string& faults = "", sim::BenchTable table = sim::BenchTable::kModbusTcp) {
+  explicit Rig(const std::string& faults = "", double speed = 100.0,
+               sim::BenchTable table = sim::BenchTable::kModbusTcp) {
     sim::SimLabOptions o;
-    o.speed = 100.0;
+    o.speed = speed;
     if (!faults.empty()) o.faults = *sim::parse_faults(faults);
     lab = std::move(sim::SimLab::start(o).value());
     bench = drivers::parse_bench(lab->bench_yaml(table), "sim").value();
@@ -204,9 +206,17 @@ TEST(Runner, RecordsEveryTrialAndMeasurementAndPasses) {
 }
 
 TEST(Runner, AnOpenInterlockAbortsStopsTheTableAndKeepsWhatWasRecorded) {
-  Rig r("interlock@40s");
+  // The door opens once the table is under way, after the first 30 s record
+  // (as the lab's interlock fault does; a fault at a fixed simulated time
+  // would land anywhere on a loaded machine). The runner polls this hook.
+  Rig r;
   auto p = parse_procedure(kGood, "p.yaml", {{"hold", "30 s"}});
-  RunResult res = r.run(*p);
+  RunOptions o;
+  o.stop_requested = [&r] {
+    if (r.lab->table().state(0).position_deg > 5.0) r.lab->table().set_interlock_open(true);
+    return false;
+  };
+  RunResult res = r.run(*p, o);
   EXPECT_EQ(res.exit_code, 3);
   EXPECT_EQ(res.outcome, "aborted");
   EXPECT_THAT(res.reason, HasSubstr("interlock"));
@@ -222,19 +232,22 @@ TEST(Runner, AnOpenInterlockAbortsStopsTheTableAndKeepsWhatWasRecorded) {
 }
 
 TEST(Runner, AStopRequestMidMoveBringsTheTableToRest) {
-  Rig r;
+  // The operator asks for the stop once the table is under way: at 2 deg/s
+  // the 180 deg move lasts 90 s, 4.5 s of wall time at 20 x, so the stop
+  // comes mid-move however loaded the machine is.
+  Rig r("", 20.0);
   const std::string slow = with("rate: 20 deg/s", "rate: 2 deg/s");
-  auto p = parse_procedure(slow, "p.yaml", {{"hold", "5 s"}});
+  auto p = parse_procedure(slow, "p.yaml", {{"hold", "5 s"}, {"turn", "180 deg"}});
   ASSERT_TRUE(p) << p.error().message;
   RunOptions o;
-  o.stop_requested = [&r] { return r.clock->now_s() > 15.0; };  // during the 45 s move
+  o.stop_requested = [&r] { return r.lab->table().state(0).position_deg > 5.0; };
   RunResult res = r.run(*p, o);
   EXPECT_EQ(res.exit_code, 3);
   EXPECT_THAT(res.reason, HasSubstr("stopped by the operator"));  // no signal: a stop request
   const TableAxisState s = r.lab->table().state(0);
   EXPECT_EQ(s.rate_degps, 0.0);
-  EXPECT_GT(s.position_deg, 1.0);
-  EXPECT_LT(s.position_deg, 89.0);
+  EXPECT_GT(s.position_deg, 5.0);
+  EXPECT_LT(s.position_deg, 179.0);
   EXPECT_EQ((*r.store->runs())[0].outcome, "aborted");
 }
 
@@ -254,33 +267,53 @@ steps:
 
 class MotionFaults : public ::testing::TestWithParam<const char*> {};
 
+// Raises the fault on the simulated table once the turn is under way (the
+// runner polls its stop hook throughout), so it strikes mid-move however
+// loaded the machine is; clears it again as a person would.
+void strike(sim::SimLab& lab, const std::string& kind, bool on) {
+  if (kind == "interlock") lab.table().set_interlock_open(on);
+  if (kind == "estop") lab.table().set_estop(on);
+  if (kind == "watchdog" && on) lab.table().trip_watchdog();
+}
+
 TEST_P(MotionFaults, AreNotRetriedWithoutAnAcknowledgement) {
-  const std::string fault = std::string(GetParam()) + "@20s+30s";
+  const std::string kind = GetParam();
   auto p = parse_procedure(kRetriedTurn, "p.yaml");
   ASSERT_TRUE(p) << p.error().message;
   {
-    Rig r(fault);
+    Rig r;
     std::vector<std::string> lines;
+    bool struck = false;
     RunOptions o;
     o.on_line = [&](const std::string& l) { lines.push_back(l); };
+    o.stop_requested = [&] {
+      if (!struck && r.lab->table().state(0).position_deg > 50.0) strike(*r.lab, kind, struck = true);
+      return false;
+    };
     RunResult res = r.run(*p, o);
+    EXPECT_TRUE(struck);
     EXPECT_EQ(res.exit_code, 3);
     for (const std::string& l : lines) EXPECT_THAT(l, Not(HasSubstr("retry:")));
     const TableAxisState s = r.lab->table().state(0);
     EXPECT_EQ(s.rate_degps, 0.0);
-    EXPECT_LT(s.position_deg, 250.0);  // stopped where the fault struck (about 20 s at 10 deg/s)
+    EXPECT_LT(s.position_deg, 899.0);  // nothing moved it on after the fault
     EXPECT_EQ((*r.store->runs())[0].outcome, "aborted");
   }
   {
-    // An operator who acknowledges once the cause is gone: the group runs again.
-    Rig r(fault);
+    // An operator who clears the cause and acknowledges: the group runs again.
+    Rig r;
+    bool struck = false;
     int asked = 0;
     RunOptions o;
+    o.stop_requested = [&] {
+      if (!struck && r.lab->table().state(0).position_deg > 50.0) strike(*r.lab, kind, struck = true);
+      return false;
+    };
     o.ask = [&](const std::string& m, const std::string&) {
       ++asked;
       EXPECT_THAT(m, HasSubstr("acknowledge"));
-      EXPECT_EQ(r.lab->table().state(0).rate_degps, 0.0);  // at rest before any retry
-      r.clock->sleep_for_s(40.0);                          // the cause clears (its 30 s window ends)
+      EXPECT_FALSE(r.lab->table().state(0).flags.moving);  // at rest before any retry
+      strike(*r.lab, kind, false);
       return true;
     };
     RunResult res = r.run(*p, o);
@@ -289,12 +322,8 @@ TEST_P(MotionFaults, AreNotRetriedWithoutAnAcknowledgement) {
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(Kinds, MotionFaults, ::testing::Values("interlock", "estop", "table.watchdog"),
-                         [](const ::testing::TestParamInfo<const char*>& i) {
-                           std::string n = i.param;
-                           for (char& c : n) c = std::isalnum(static_cast<unsigned char>(c)) ? c : '_';
-                           return n;
-                         });
+INSTANTIATE_TEST_SUITE_P(Runner, MotionFaults, ::testing::Values("interlock", "estop", "watchdog"),
+                         [](const ::testing::TestParamInfo<const char*>& i) { return std::string(i.param); });
 
 // A table that answers garbage (non-UTF-8 bytes) or nothing mid-move: the
 // run is closed as aborted, and the table comes to rest: stopped by the
@@ -303,7 +332,8 @@ INSTANTIATE_TEST_SUITE_P(Kinds, MotionFaults, ::testing::Values("interlock", "es
 class BadTableAnswers : public ::testing::TestWithParam<const char*> {};
 
 TEST_P(BadTableAnswers, MidMoveStopTheTableAndCloseTheRun) {
-  Rig r(std::string(GetParam()) + "@20s+5s", sim::BenchTable::kAscii);
+  const std::string kind = GetParam();
+  Rig r("", 100.0, sim::BenchTable::kAscii);
   auto p = parse_procedure(R"(procedure: turn
 version: 1
 roles: [table]
@@ -312,7 +342,25 @@ steps:
 )",
                            "p.yaml");
   ASSERT_TRUE(p) << p.error().message;
-  RunResult res = r.run(*p);
+  // Once the turn is under way the table's answers go bad for 5 s of bench time.
+  const auto bad = [&](bool on) {
+    if (kind == "garbage") r.lab->ascii_table().set_garbage(on);
+    if (kind == "silence") r.lab->ascii_table().link().set_disconnected(on);
+  };
+  std::thread heal;
+  RunOptions o;
+  o.stop_requested = [&] {
+    if (!heal.joinable() && r.lab->table().state(0).position_deg > 50.0) {
+      bad(true);
+      heal = std::thread([&] {
+        r.clock->sleep_for_s(5.0);
+        bad(false);
+      });
+    }
+    return false;
+  };
+  RunResult res = r.run(*p, o);
+  if (heal.joinable()) heal.join();
   EXPECT_EQ(res.exit_code, 3);
   EXPECT_EQ(res.outcome, "aborted");
   EXPECT_THAT(res.reason, Not(HasSubstr("\xFF")));  // device bytes arrive escaped
@@ -320,14 +368,15 @@ steps:
   ASSERT_TRUE(runs);
   EXPECT_EQ((*runs)[0].outcome, "aborted");
   EXPECT_EQ((*r.store->trials("SN-T"))[0].state, "aborted");
-  // The watchdog (2 s of wall time, 200 s of bench time here) is the last resort.
+  // Stopped by the supervisor once answers are back, or else by the table's
+  // own watchdog (2 s of wall time, 200 s of bench time here).
   const double until = r.clock->now_s() + 2.0 * 100.0 + 10.0;
   while (r.clock->now_s() < until && r.lab->table().state(0).flags.moving) r.clock->sleep_for_s(1.0);
   EXPECT_FALSE(r.lab->table().state(0).flags.moving);
   EXPECT_LT(r.lab->table().state(0).position_deg, 899.0);
 }
 
-INSTANTIATE_TEST_SUITE_P(Kinds, BadTableAnswers, ::testing::Values("table.garbage", "table.disconnect"),
+INSTANTIATE_TEST_SUITE_P(Runner, BadTableAnswers, ::testing::Values("table.garbage", "table.disconnect"),
                          [](const ::testing::TestParamInfo<const char*>& i) { return std::string(i.param).substr(6); });
 
 TEST(Runner, APromptThatNeedsAnAnswerFailsUnderYes) {

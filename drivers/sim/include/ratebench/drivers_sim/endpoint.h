@@ -3,13 +3,16 @@
 // 127.0.0.1 (one client at a time, as a serial device server allows), or a
 // pseudo-terminal whose slave side a driver opens as a serial port. The
 // instrument thread reads requests and writes its output through here;
-// output that a client does not take within a second is dropped and
-// counted, as a real device's transmit buffer overflows.
+// output that a client does not take within kSlowClientWait_ms of wall time
+// is dropped and counted, as a real device's transmit buffer overflows. The
+// wait is long: a reader on a loaded machine may be held up for a second or
+// more, and a test of the drivers must not see that as the device's loss.
 
 #include <atomic>
 #include <cstdint>
 #include <string>
 
+#include "ratebench/core/clock.h"
 #include "ratebench/core/result.h"
 
 namespace ratebench::sim {
@@ -18,6 +21,7 @@ enum class LinkKind { kTcp, kPty };
 
 class SimEndpoint {
  public:
+  static constexpr int kSlowClientWait_ms = 10'000;
   explicit SimEndpoint(LinkKind kind) : kind_(kind) {}
   ~SimEndpoint();
   SimEndpoint(const SimEndpoint&) = delete;
@@ -39,7 +43,9 @@ class SimEndpoint {
   bool write(const std::string& s) { return write(reinterpret_cast<const uint8_t*>(s.data()), s.size()); }
   bool has_client();
   // A pulled cable: the TCP client is dropped and none accepted while
-  // `refuse` holds; on a pty nothing is read or sent meanwhile.
+  // `refuse` holds; on a pty nothing is read or sent meanwhile. Any thread
+  // may call it; the descriptors are touched only by the thread that reads
+  // and writes (the drop happens at its next read, write or has_client).
   void set_disconnected(bool refuse);
   uint64_t bytes_dropped() const { return dropped_; }
 

@@ -73,6 +73,7 @@ class SimLab {
 
   ScaledClock& clock() { return clock_; }
   TableKinematics& table() { return table_; }
+  SimAsciiTable& ascii_table() { return ascii_; }  // the ASCII front end, for fault tests
   bool power() const { return power_; }
   void set_power(bool on);
   SimLabStats stats() const;
