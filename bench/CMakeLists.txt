@@ -10,6 +10,7 @@ add_custom_target(ratebench_version
 
 add_executable(ratebench_cli
   src/main.cc
+  src/app.cc
   src/analysis_input.cc
   src/cmd_analyze.cc
   src/cmd_db.cc
@@ -18,6 +19,7 @@ add_executable(ratebench_cli
   src/cmd_sim.cc
   src/cmd_run.cc
   src/cmd_instruments.cc
+  src/cli_reference.cc
   src/signals.cc
   ${CMAKE_CURRENT_BINARY_DIR}/version.cc)
 add_dependencies(ratebench_cli ratebench_version)

@@ -102,8 +102,7 @@ void BM_StoreSize2kHz(benchmark::State& state) {
     {
       auto s = db::Store::open(path);
       record(*s, 600.0, 2000.0, 1);
-      (void)s->exec("PRAGMA wal_checkpoint(TRUNCATE)");
-    }
+    }  // closing the store folds its write-ahead log into the file
     const double raw = 600.0 * 2000.0 * 7 * sizeof(double);
     state.counters["stored/raw"] = static_cast<double>(std::filesystem::file_size(path)) / raw;
     std::filesystem::remove(path);

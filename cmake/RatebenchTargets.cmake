@@ -37,18 +37,11 @@ endif()
 
 # ratebench_module(NAME SOURCES...) -> static library ratebench_NAME with the
 # alias ratebench::NAME and public headers in include/.
-# A module without sources yet (headers only) is an INTERFACE library.
 function(ratebench_module name)
-  if(ARGN)
-    add_library(ratebench_${name} STATIC ${ARGN})
-    target_include_directories(ratebench_${name} PUBLIC
-      $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
-    ratebench_warnings(ratebench_${name})
-  else()
-    add_library(ratebench_${name} INTERFACE)
-    target_include_directories(ratebench_${name} INTERFACE
-      $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
-  endif()
+  add_library(ratebench_${name} STATIC ${ARGN})
+  target_include_directories(ratebench_${name} PUBLIC
+    $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+  ratebench_warnings(ratebench_${name})
   add_library(ratebench::${name} ALIAS ratebench_${name})
 endfunction()
 

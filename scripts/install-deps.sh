@@ -8,6 +8,7 @@ packages=(
   libeigen3-dev libceres-dev libmodbus-dev libserialport-dev libsqlite3-dev sqlite3
   libgtest-dev libgmock-dev libbenchmark-dev
   libyaml-cpp-dev nlohmann-json3-dev libcli11-dev libfast-float-dev
+  libssl-dev
   clang clang-format libclang-rt-14-dev
   mbpoll python3-pymodbus
   chromium

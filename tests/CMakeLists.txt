@@ -121,3 +121,12 @@ ratebench_test(procedure_test SOURCES procedure_test.cc LIBS ratebench::procedur
 # Every standard procedure on the embedded simulated lab, through the CLI.
 add_test(NAME standard_procedures COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/standard_procedures_test.sh
   $<TARGET_FILE:ratebench_cli> ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/standard_procedures)
+
+# Docs that must follow the code: the module folders named in docs/architecture.md, and
+# docs/cli.md generated from the command line (ratebench help-reference).
+add_test(NAME architecture_doc COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+  -P ${CMAKE_CURRENT_SOURCE_DIR}/check_architecture_doc.cmake)
+add_test(NAME cli_reference COMMAND ${CMAKE_COMMAND} -DRATEBENCH=$<TARGET_FILE:ratebench_cli>
+  -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/check_cli_reference.cmake)
+set_tests_properties(architecture_doc PROPERTIES LABELS unit)
+set_tests_properties(cli_reference PROPERTIES LABELS cli)

@@ -39,7 +39,7 @@ expect("${err}" "bad.csv:3:2 \\(gx\\): non-numeric value")
 run(2 log check --csv ${WORK}/missing.csv)
 expect("${err}" "missing.csv: cannot open")
 
-# ratebench analyze: every method on its bundled fixture, the product.md keys.
+# ratebench analyze: every method on its bundled fixture, the keys of docs/contracts.md.
 set(L ${FIXTURES}/logs)
 run(0 analyze --help)
 foreach(m align rotation multipos positions allan gm)

@@ -1,5 +1,5 @@
 // Coarse alignment recovers a known attitude, to the physical limits of
-// estimation-notes.md, across latitudes, headings and grades.
+// docs/estimation.md, across latitudes, headings and grades.
 
 #include <gtest/gtest.h>
 
@@ -36,7 +36,7 @@ TEST(CoarseAlignment, AccelBiasTiltsByBiasOverG) {
   sim::ImuSimulator imu(sim::Site{deg_to_rad(45.0)}, sc, m, 100.0, 1);
   const auto s = imu.all();
   const CoarseAlignment a = coarse_align(s, {deg_to_rad(45.0)});
-  // 100 micro-g gives about 20 arcsec (estimation-notes.md).
+  // 100 micro-g gives about 20 arcsec (docs/estimation.md).
   EXPECT_NEAR(std::abs(units::rad_to_arcsec(a.euler.roll_rad)), 20.6, 0.5);
 }
 

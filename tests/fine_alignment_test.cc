@@ -1,5 +1,5 @@
 // Fine alignment: recovery of a known attitude, Monte Carlo error at the
-// white-noise floor of estimation-notes.md, and reported sigmas that agree
+// white-noise floor of docs/estimation.md, and reported sigmas that agree
 // with the Monte Carlo spread.
 
 #include <gtest/gtest.h>
@@ -139,7 +139,7 @@ TEST(FineAlignment, MonteCarloAtTheWhiteNoiseFloor) {
 
 TEST(FineAlignment, MonteCarloSigmaIsConsistentWithTurnOnBiases) {
   // Turn-on biases drawn from the priors the filter is given: the azimuth is
-  // then limited by the east gyro bias (estimation-notes.md), and the filter
+  // then limited by the east gyro bias (docs/estimation.md), and the filter
   // must say so in its sigma.
   const double lat = deg_to_rad(47.92);
   sim::ImuErrorModel m = white_only();

@@ -1,5 +1,5 @@
 // Gauss-Markov identification recovers a known time constant within the
-// record-length limit sqrt(2 tau / T) of estimation-notes.md.
+// record-length limit sqrt(2 tau / T) of docs/estimation.md.
 
 #include <gtest/gtest.h>
 

@@ -11,6 +11,7 @@
 
 #include "ratebench/db/store.h"
 #include "ratebench/drivers/bench_file.h"
+#include "ratebench/drivers/factory.h"
 #include "ratebench/drivers_sim/sim_lab.h"
 #include "ratebench/procedures/procedure.h"
 #include "ratebench/procedures/runner.h"

@@ -70,7 +70,7 @@ INSTANTIATE_TEST_SUITE_P(Cases, RotationRecovery,
                                            Case{0.0, 45.0, 90.0}));
 
 TEST(RotationMethod, UncompensatedTiltWouldLeakVerticalEarthRate) {
-  // The size of the effect the compensation removes (estimation-notes.md):
+  // The size of the effect the compensation removes (docs/estimation.md):
   // 0.3 deg of tilt times the vertical earth rate at 47.92 deg.
   const double leak = deg_to_rad(0.3) * earth::kRate_radps * std::sin(deg_to_rad(47.92));
   EXPECT_NEAR(units::radps_to_degph(leak), 0.058, 0.002);

@@ -15,6 +15,7 @@
 #include "ratebench/core/earth.h"
 #include "ratebench/core/units.h"
 #include "ratebench/drivers/bench_file.h"
+#include "ratebench/drivers/factory.h"
 #include "ratebench/drivers_sim/sim_lab.h"
 
 namespace ratebench::sim {

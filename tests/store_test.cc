@@ -21,6 +21,33 @@ namespace {
 using log::Column;
 using ::testing::HasSubstr;
 
+// A connection of the test's own, as another SQLite client would open, for
+// what the store's API rightly does not show (pragmas, stored columns).
+class RawDb {
+ public:
+  explicit RawDb(const std::string& path) { EXPECT_EQ(sqlite3_open(path.c_str(), &db_), SQLITE_OK); }
+  RawDb(const RawDb&) = delete;
+  RawDb& operator=(const RawDb&) = delete;
+  ~RawDb() { sqlite3_close(db_); }
+  void exec(const std::string& sql) {
+    EXPECT_EQ(sqlite3_exec(db_, sql.c_str(), nullptr, nullptr, nullptr), SQLITE_OK) << sqlite3_errmsg(db_);
+  }
+  // The first column of the first row, as text ("" when there is none).
+  std::string text(const std::string& sql) {
+    sqlite3_stmt* st = nullptr;
+    EXPECT_EQ(sqlite3_prepare_v2(db_, sql.c_str(), -1, &st, nullptr), SQLITE_OK) << sqlite3_errmsg(db_);
+    std::string out;
+    if (sqlite3_step(st) == SQLITE_ROW && sqlite3_column_text(st, 0)) {
+      out = reinterpret_cast<const char*>(sqlite3_column_text(st, 0));
+    }
+    sqlite3_finalize(st);
+    return out;
+  }
+
+ private:
+  sqlite3* db_ = nullptr;
+};
+
 TEST(Store, CreatesTheSchemaAndReopens) {
   testutil::TempDir dir;
   const std::string path = dir.file("s.sqlite");
@@ -33,12 +60,9 @@ TEST(Store, CreatesTheSchemaAndReopens) {
   auto s = Store::open(path);
   ASSERT_TRUE(s);
   EXPECT_EQ(s->schema_version(), kSchemaVersion);
-  // WAL mode, readable by the sqlite3 tool.
-  sqlite3_stmt* st = nullptr;
-  sqlite3_prepare_v2(s->handle(), "PRAGMA journal_mode", -1, &st, nullptr);
-  ASSERT_EQ(sqlite3_step(st), SQLITE_ROW);
-  EXPECT_STREQ(reinterpret_cast<const char*>(sqlite3_column_text(st, 0)), "wal");
-  sqlite3_finalize(st);
+  // WAL mode, readable by the sqlite3 tool (here, a connection of its own).
+  RawDb raw(path);
+  EXPECT_EQ(raw.text("PRAGMA journal_mode"), "wal");
 }
 
 TEST(Store, RefusesANewerSchemaAndNonDatabases) {
@@ -46,7 +70,10 @@ TEST(Store, RefusesANewerSchemaAndNonDatabases) {
   {
     auto s = Store::open(dir.file("new.sqlite"));
     ASSERT_TRUE(s);
-    ASSERT_TRUE(s->exec("PRAGMA user_version=99"));
+  }
+  {
+    RawDb raw(dir.file("new.sqlite"));  // a newer ratebench's store
+    raw.exec("PRAGMA user_version=99");
   }
   auto s = Store::open(dir.file("new.sqlite"));
   ASSERT_FALSE(s);
@@ -161,15 +188,12 @@ TEST(Store, RunsKeepTheProcedureTextAndItsSha256) {
   r.procedure_name = "p";
   r.procedure_text = "abc";
   const int64_t run = *s->begin_run(r);
-  sqlite3_stmt* st = nullptr;
-  sqlite3_prepare_v2(s->handle(), "SELECT procedure_text, procedure_sha256 FROM runs WHERE id = ?1", -1, &st, nullptr);
-  sqlite3_bind_int64(st, 1, run);
-  ASSERT_EQ(sqlite3_step(st), SQLITE_ROW);
-  EXPECT_STREQ(reinterpret_cast<const char*>(sqlite3_column_text(st, 0)), "abc");
+  RawDb raw(s->path());
+  const std::string id = std::to_string(run);
+  EXPECT_EQ(raw.text("SELECT procedure_text FROM runs WHERE id = " + id), "abc");
   // FIPS 180-4's example digest of "abc".
-  EXPECT_STREQ(reinterpret_cast<const char*>(sqlite3_column_text(st, 1)),
-               "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
-  sqlite3_finalize(st);
+  EXPECT_EQ(raw.text("SELECT procedure_sha256 FROM runs WHERE id = " + id),
+            "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
 }
 
 TEST(Store, MeasurementsAndEventsAreKept) {
@@ -203,6 +227,22 @@ TEST(Store, MeasurementsAndEventsAreKept) {
   EXPECT_EQ(*(*ms)[0].sigma, 0.5);
   m.verdict = "MAYBE";
   EXPECT_FALSE(s->add_measurement(m));  // the schema checks verdicts
+
+  // A batch is stored whole or not at all.
+  Measurement a = m, b = m;
+  a.name = "roll";
+  a.verdict = "INFO";
+  b.name = "pitch";
+  b.verdict = "INFO";
+  auto ids = s->add_measurements({a, b});
+  ASSERT_TRUE(ids) << ids.error().message;
+  EXPECT_EQ(ids->size(), 2u);
+  EXPECT_EQ(s->measurements(trial)->size(), 3u);
+  b.verdict = "MAYBE";
+  EXPECT_FALSE(s->add_measurements({a, b}));
+  EXPECT_EQ(s->measurements(trial)->size(), 3u);
+  EXPECT_TRUE(s->add_measurements({a}));  // no transaction was left open
+  EXPECT_EQ(s->measurements(trial)->size(), 4u);
 }
 
 TEST(Store, AWriterKilledWithSigkillLosesAtMostTheOpenChunk) {

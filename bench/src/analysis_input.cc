@@ -165,14 +165,12 @@ int finish(const AnalysisArgs& args, const AnalysisInput&, const nlohmann::json&
     if (!store) return report(store.error());
     std::vector<db::Measurement> ms;
     collect(j, method, "", ms);
-    if (Status s = store->exec("BEGIN IMMEDIATE"); !s) return report(s.error());
     for (auto& m : ms) {
       m.trial_id = args.trial;
       m.estimator = "analyze " + method;
       m.estimator_version = version();
-      if (Result<int64_t> id = store->add_measurement(m); !id) return report(id.error());
     }
-    if (Status s = store->exec("COMMIT"); !s) return report(s.error());
+    if (Result<std::vector<int64_t>> ids = store->add_measurements(ms); !ids) return report(ids.error());
     std::cerr << "ratebench: stored " << ms.size() << " measurements in trial " << args.trial << " of " << args.db
               << "\n";
   }

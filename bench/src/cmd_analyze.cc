@@ -1,6 +1,6 @@
 // `ratebench analyze METHOD --csv FILE`: the estimation methods on a
 // canonical CSV log. Human-readable output in a technician's units by
-// default; with --json one object with the keys of product.md (SI units
+// default; with --json one object with the keys of docs/contracts.md (SI units
 // unless a key names its unit).
 
 #include <cmath>

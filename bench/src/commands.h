@@ -1,17 +1,25 @@
 #pragma once
 // Composition root: each command registers itself on the CLI11 app and says
 // what to run once the arguments are parsed. Commands return the process exit
-// code (product.md: 0 ok, 1 a limit failed, 2 bad input, 3 a fault).
+// code (docs/contracts.md: 0 ok, 1 a limit failed, 2 bad input, 3 a fault).
 
 #include <CLI/CLI.hpp>
 #include <functional>
+#include <memory>
 #include <string>
 
 #include "ratebench/core/result.h"
+// The composition root wires instruments from bench files: every command that
+// connects one gets the driver factory from here.
+#include "ratebench/drivers/factory.h"
 
 namespace ratebench::cli {
 
 using Action = std::function<int()>;
+
+// The whole command line (bench/src/app.cc): every command registered on one
+// app, so main() and the generated reference (docs/cli.md) see the same tree.
+std::unique_ptr<CLI::App> make_app(Action& action);
 
 // Each add_* registers one command and stores what it runs in `action`.
 void add_log_command(CLI::App& app, Action& action);
@@ -21,6 +29,8 @@ void add_report_command(CLI::App& app, Action& action);
 void add_sim_command(CLI::App& app, Action& action);
 void add_instrument_commands(CLI::App& app, Action& action);
 void add_run_commands(CLI::App& app, Action& action);
+// `ratebench help-reference` (hidden): writes docs/cli.md from `app`'s tree.
+void add_help_reference_command(CLI::App& app, Action& action);
 
 // Prints an error the way every command does and returns its exit code.
 int report(const Error& error);

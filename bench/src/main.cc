@@ -1,5 +1,6 @@
 #include <cstdio>
 #include <iostream>
+#include <memory>
 
 #include "commands.h"
 
@@ -14,21 +15,9 @@ int report(const Error& error) {
 
 int main(int argc, char** argv) {
   using namespace ratebench::cli;
-  CLI::App app{
-      "ratebench: controller for IMU calibration and test benches.\n"
-      "Runs scripted procedures on a rate table, a digital level and the IMU under test,\n"
-      "fits sensor errors and keeps every turn-on trial. Exit codes: 0 ok, 1 a limit\n"
-      "failed, 2 bad input or usage, 3 an instrument or I/O fault."};
-  app.set_version_flag("--version", std::string("ratebench ") + version());
-  app.require_subcommand(1);
   Action action;
-  add_analyze_command(app, action);
-  add_db_command(app, action);
-  add_log_command(app, action);
-  add_report_command(app, action);
-  add_sim_command(app, action);
-  add_instrument_commands(app, action);
-  add_run_commands(app, action);
+  const std::unique_ptr<CLI::App> app_owner = make_app(action);
+  CLI::App& app = *app_owner;
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

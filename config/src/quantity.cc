@@ -96,8 +96,6 @@ const char* dimension_name(Dimension d) {
   return "a quantity";
 }
 
-const char* internal_unit(Dimension d) { return units_of(d).front().name; }
-
 Result<double> parse_quantity(std::string_view text, Dimension d) {
   const std::string_view s = trim(text);
   double v = 0.0;

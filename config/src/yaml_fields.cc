@@ -3,8 +3,6 @@
 #include <fast_float/fast_float.h>
 
 #include <cmath>
-#include <fstream>
-#include <sstream>
 
 namespace ratebench::config {
 
@@ -23,14 +21,6 @@ Result<YAML::Node> Fields::load_text(const std::string& text, const std::string&
   } catch (const YAML::Exception& e) {
     return Error::bad_input(at(name, e.mark) + ": " + e.msg);
   }
-}
-
-Result<YAML::Node> Fields::load_file(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) return Error::bad_input(path + ": cannot open the file");
-  std::ostringstream text;
-  text << in.rdbuf();
-  return load_text(text.str(), path);
 }
 
 std::string Fields::where(const YAML::Node& n) const {

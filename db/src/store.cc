@@ -1,9 +1,11 @@
 #include "ratebench/db/store.h"
 
+#include <openssl/evp.h>
 #include <signal.h>
 #include <sqlite3.h>
 #include <unistd.h>
 
+#include <cassert>
 #include <cerrno>
 #include <cstring>
 #include <ctime>
@@ -11,11 +13,28 @@
 #include <nlohmann/json.hpp>
 
 #include "schema.h"
-#include "sha256.h"
 
 namespace ratebench::db {
 
 namespace {
+
+// SHA-256 of a string as lowercase hex (libcrypto): the hash that identifies
+// a procedure's text in the runs table.
+std::string sha256_hex(const std::string& data) {
+  unsigned char md[EVP_MAX_MD_SIZE];
+  unsigned int n = 0;
+  const int ok = EVP_Digest(data.data(), data.size(), md, &n, EVP_sha256(), nullptr);
+  assert(ok == 1 && n == 32);  // SHA-256 is always available in libcrypto
+  (void)ok;
+  static constexpr char kHex[] = "0123456789abcdef";
+  std::string hex;
+  hex.reserve(2 * n);
+  for (unsigned int i = 0; i < n; ++i) {
+    hex += kHex[md[i] >> 4];
+    hex += kHex[md[i] & 0xf];
+  }
+  return hex;
+}
 
 // A prepared statement that finalizes itself.
 class Stmt {
@@ -304,6 +323,25 @@ Result<int64_t> Store::add_measurement(const Measurement& m) {
   return sqlite3_last_insert_rowid(db_);
 }
 
+Result<std::vector<int64_t>> Store::add_measurements(const std::vector<Measurement>& ms) {
+  if (Status s = exec("BEGIN IMMEDIATE"); !s) return s.error();
+  std::vector<int64_t> ids;
+  ids.reserve(ms.size());
+  for (const Measurement& m : ms) {
+    Result<int64_t> id = add_measurement(m);
+    if (!id) {
+      (void)exec("ROLLBACK");
+      return id.error();
+    }
+    ids.push_back(*id);
+  }
+  if (Status s = exec("COMMIT"); !s) {
+    (void)exec("ROLLBACK");
+    return s.error();
+  }
+  return ids;
+}
+
 Status Store::add_event(std::optional<int64_t> run_id, std::optional<int64_t> trial_id, const std::string& kind,
                         const std::string& message) {
   Stmt st(db_, "INSERT INTO events(run_id, trial_id, t_utc, kind, message) VALUES (?1, ?2, ?3, ?4, ?5)");
@@ -588,7 +626,7 @@ Status StreamWriter::append(const log::LogData& data) {
 Status StreamWriter::write_chunk() {
   const size_t n = pending_.rows();
   if (n == 0) return Status::success();
-  sqlite3* db = store_->handle();
+  sqlite3* db = store_->db_;
   if (uncommitted_chunks_ == 0) {
     if (Status s = store_->exec("BEGIN IMMEDIATE"); !s) return s;
   }

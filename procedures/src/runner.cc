@@ -677,7 +677,13 @@ Status Runner::estimate(const Step& s) {
       }
     }
     if (!s.calibration_file.empty()) {
-      std::ofstream out(s.calibration_file);
+      // A relative calibration path is taken from the store's folder: a run's output lands beside its store.
+      const std::string& db = store_.path();
+      const size_t slash = db.rfind('/');
+      const std::string cal_path = s.calibration_file.front() == '/' || slash == std::string::npos
+                                       ? s.calibration_file
+                                       : db.substr(0, slash + 1) + s.calibration_file;
+      std::ofstream out(cal_path);
       const auto triad = [&out](const char* name, const estimation::TriadCalibration& c, const char* unit) {
         out << name << ":\n  # corrected = matrix * (raw - bias); bias in " << unit << "\n  bias: [" << c.bias[0]
             << ", " << c.bias[1] << ", " << c.bias[2] << "]\n  bias_sigma: [" << c.sigma_bias[0] << ", "
@@ -696,8 +702,8 @@ Status Runner::estimate(const Step& s) {
           << ")\nimu: " << o_.imu_serial << "\n";
       triad("accel", a.accel, "m/s^2");
       if (a.gyro.fitted) triad("gyro", a.gyro, "rad/s");
-      if (!out) return Error::bad_input(s.where + ": cannot write " + s.calibration_file);
-      event("calibration", "written to " + s.calibration_file);
+      if (!out) return Error::bad_input(s.where + ": cannot write " + cal_path);
+      event("calibration", "written to " + cal_path);
     }
   } else if (s.method == "rate") {
     // Records labelled "rate:R" (deg/s): gz = (1 + k) R + b, least squares.

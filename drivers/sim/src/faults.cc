@@ -33,13 +33,6 @@ const Named kFaults[] = {
 };
 }  // namespace
 
-const char* fault_name(FaultKind k) {
-  for (const Named& n : kFaults) {
-    if (n.kind == k) return n.name;
-  }
-  return "?";
-}
-
 Result<std::vector<Fault>> parse_faults(const std::string& spec) {
   std::vector<Fault> out;
   std::stringstream in(spec);

@@ -26,8 +26,6 @@ enum class Dimension {
 };
 
 const char* dimension_name(Dimension d);
-// The unit a dimension is stored in, as people read it.
-const char* internal_unit(Dimension d);
 
 // Parses "VALUE UNIT" (or a bare number where the dimension allows one) into
 // the dimension's internal unit. The error says what units are accepted.

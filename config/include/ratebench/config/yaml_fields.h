@@ -17,8 +17,7 @@ namespace ratebench::config {
 
 class Fields {
  public:
-  // Loads a whole file; a syntax error names its line and column.
-  static Result<YAML::Node> load_file(const std::string& path);
+  // Parses a whole file's text; a syntax error names `name`, line and column.
   static Result<YAML::Node> load_text(const std::string& text, const std::string& name);
 
   Fields(std::string file, YAML::Node node) : file_(std::move(file)), node_(std::move(node)) {}

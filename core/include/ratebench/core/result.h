@@ -2,7 +2,7 @@
 // Errors as values. Bad user input and instrument faults are not exceptions:
 // a function that can meet them returns Result<T>, whose error says what went
 // wrong in terms the user can act on (file, line, column, register, field).
-// The kind maps one to one onto the process exit codes of product.md.
+// The kind is the process's exit status (docs/contracts.md).
 
 #include <cassert>
 #include <string>
@@ -11,10 +11,11 @@
 
 namespace ratebench {
 
+// A failed test or limit (exit status 1) is a measured FAIL, a result and not
+// an error, so it has no kind here.
 enum class ErrorKind {
-  kLimitFailed = 1,  // a test or limit failed (a measured FAIL, not a crash)
-  kBadInput = 2,     // bad input or usage: a file, a field, an argument
-  kFault = 3,        // an instrument, protocol or I/O fault
+  kBadInput = 2,  // bad input or usage: a file, a field, an argument
+  kFault = 3,     // an instrument, protocol or I/O fault
 };
 
 struct Error {

@@ -153,6 +153,9 @@ class Store {
                            const std::string& kind);
   Status end_step(int64_t step_id, const std::string& outcome, const std::string& detail_json = "");
   Result<int64_t> add_measurement(const Measurement& m);
+  // All of `ms` in one transaction: every one is stored, or none is.
+  // Returns their ids, in order.
+  Result<std::vector<int64_t>> add_measurements(const std::vector<Measurement>& ms);
   Status add_event(std::optional<int64_t> run_id, std::optional<int64_t> trial_id, const std::string& kind,
                    const std::string& message);
 
@@ -175,13 +178,11 @@ class Store {
   Result<std::vector<Measurement>> measurements(int64_t trial_id);
   Result<std::string> integrity_check();
 
-  // Plumbing for StreamWriter and tests.
-  sqlite3* handle() { return db_; }
+ private:
+  friend class StreamWriter;
+  Store() = default;
   Status exec(const std::string& sql);
   Error sql_error(const std::string& what) const;
-
- private:
-  Store() = default;
   Status migrate();
   Result<log::LogHeader> trial_header(int64_t trial_id, int64_t* stream, std::vector<log::Column>* cols);
   Status mark_interrupted();

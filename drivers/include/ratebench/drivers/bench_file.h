@@ -70,14 +70,6 @@ struct BenchConfig {
 Result<BenchConfig> load_bench_file(const std::string& path);
 Result<BenchConfig> parse_bench(const std::string& text, const std::string& name);
 
-// The bench's clock: the OS monotonic clock, or the simulated lab's scaled
-// clock with its origin, so this process and the lab agree on bench time.
-std::unique_ptr<Clock> make_clock(const BenchConfig& bench);
-
-Result<std::unique_ptr<ByteStream>> open_link(const LinkSpec& link);
-Result<std::unique_ptr<RateTable>> connect_table(const BenchConfig& bench);
-Result<std::unique_ptr<Level>> connect_level(const BenchConfig& bench, Clock& clock);
-Result<std::unique_ptr<Imu>> connect_imu(const BenchConfig& bench, Clock& clock);
-Result<std::unique_ptr<PowerSwitch>> connect_power(const BenchConfig& bench);
+// Connecting the instruments a bench file names is drivers/factory.h.
 
 }  // namespace ratebench::drivers

@@ -1,5 +1,5 @@
 #pragma once
-// Digital level protocols (instruments.md): line-level encoders and parsers,
+// Digital level protocols (docs/wire-formats.md): line-level encoders and parsers,
 // shared by the drivers and the simulated lab.
 //
 // Leica Nivel210/220 (RS-232/RS-485, request/response): the request for

@@ -8,7 +8,7 @@
 // omega_b equals Rz(yaw)^T omega_ie_n = Omega [cos L cos yaw, -cos L sin yaw,
 // -sin L], so yaw = atan2(-omega_l.y, omega_l.x).
 //
-// Errors (estimation-notes.md): an accelerometer bias b tilts by b / g; an east
+// Errors (docs/estimation.md): an accelerometer bias b tilts by b / g; an east
 // gyro bias eps_E turns the azimuth by eps_E / (Omega cos L). The sigmas
 // reported here are the white-noise part (the sample spread over sqrt(n))
 // plus, when given, the bias priors in quadrature.

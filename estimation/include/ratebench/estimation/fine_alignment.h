@@ -36,7 +36,7 @@
 // Adaptive R (Sage-Husa with forgetting b): R_k = (1 - d) R + d (nu nu^T -
 // H P- H^T - H S - S^T H^T), d = (1 - b) / (1 - b^k), on the diagonal only,
 // each term clamped to [0.01, 100] x its initial value, so R stays symmetric
-// positive definite (estimation-notes.md). The rate rows adapt upwards only:
+// positive definite (docs/estimation.md). The rate rows adapt upwards only:
 // their white part is the gyro noise shared with the attitude propagation,
 // and below it the joint covariance [P S; S^T R] would be indefinite.
 //

@@ -12,7 +12,7 @@
 // (sigma^2, beta), started from a log-linear fit.
 //
 // Uncertainty: from a record of length T no estimator does better than about
-// sqrt(2 tau / T) relative (estimation-notes.md); that limit is reported as
+// sqrt(2 tau / T) relative (docs/estimation.md); that limit is reported as
 // tau_sigma_limit_s. The autocorrelation fit itself scatters more: Monte
 // Carlo at T = 200 tau shows a median error near 10 % and an rms near 4 to 5
 // times the limit, from occasional records whose autocorrelation wanders

@@ -3,7 +3,7 @@
 // misalignment with their covariance and residuals. The calibration maps raw
 // readings (any unit: SI or raw counts) to SI:
 //   corrected = matrix * (raw - bias)
-// (product.md's `multipos` and `positions` contract).
+// (the `multipos` and `positions` contract of docs/contracts.md).
 //
 // (a) Orientation-free (the gravity-norm method). Static intervals are found
 //     automatically. Accelerometers: in every static interval the corrected

@@ -1,5 +1,5 @@
 #pragma once
-// The canonical CSV log (product.md, "Contracts"): the format every other
+// The canonical CSV log (docs/contracts.md): the format every other
 // tool reads and writes, so it is kept exactly.
 //
 //   # free-text comment            lines before the header starting with '#'

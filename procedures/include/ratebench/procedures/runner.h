@@ -35,7 +35,7 @@ struct Instruments {
 struct Progress {
   std::string step;  // the step's text
   int step_index = 0, steps = 0;
-  int trial = 0, trials = 0;
+  int trial = 0;  // the turn-on under way, from 1 (0: none yet)
   double bench_s = 0.0, left_s = 0.0;
   drivers::ImuHealth imu;
   double table_deg = 0.0;

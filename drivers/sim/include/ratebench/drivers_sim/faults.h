@@ -41,6 +41,5 @@ struct Fault {
 
 // Errors name the item and say what is accepted (exit status 2).
 Result<std::vector<Fault>> parse_faults(const std::string& spec);
-const char* fault_name(FaultKind k);
 
 }  // namespace ratebench::sim
