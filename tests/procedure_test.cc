@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <filesystem>
 
 #include "ratebench/db/store.h"
 #include "ratebench/drivers/bench_file.h"
@@ -226,6 +227,17 @@ TEST(Runner, APromptThatNeedsAnAnswerFailsUnderYes) {
   RunResult res = r.run(*p);
   EXPECT_EQ(res.exit_code, 3);
   EXPECT_THAT(res.reason, HasSubstr("--yes cannot answer it"));
+}
+
+TEST(Runner, ARelativeCalibrationFileLandsBesideTheStore) {
+  Rig r;
+  auto p = load_procedure(testutil::fixture_path("../procedures/library/six-position.yaml"),
+                          {{"warmup", "5 s"}, {"static", "10 s"}});
+  ASSERT_TRUE(p) << p.error().message;
+  RunResult res = r.run(*p);
+  EXPECT_EQ(res.exit_code, 0) << res.reason;
+  // The default, six-position-calibration.yaml, is run output: never in the working directory.
+  EXPECT_TRUE(std::filesystem::exists(r.dir.path() / "six-position-calibration.yaml"));
 }
 
 TEST(Runner, AFailedLimitIsExitOne) {

@@ -12,6 +12,8 @@ std::unique_ptr<CLI::App> make_app(Action& action) {
       "failed, 2 bad input or usage, 3 an instrument or I/O fault.");
   app->set_version_flag("--version", std::string("ratebench ") + version());
   app->require_subcommand(1);
+  // Every option shows its default (in --help and docs/cli.md); subcommands inherit this.
+  app->option_defaults()->always_capture_default();
   add_analyze_command(*app, action);
   add_db_command(*app, action);
   add_log_command(*app, action);

@@ -43,15 +43,16 @@ void write_options(std::ostream& out, const CLI::App& app) {
   const CLI::Option* help = app.get_help_ptr();
   const auto options = app.get_options([help](const CLI::Option* o) { return o != help && !o->get_group().empty(); });
   if (options.empty()) return;
-  out << "| option | value | default | |\n|---|---|---|---|\n";
+  out << "| option | value | default | description |\n|---|---|---|---|\n";
   for (const CLI::Option* o : options) {
-    std::string name = o->nonpositional() ? o->get_name(false, true) : o->get_name(true);
-    std::string value = o->get_type_size_max() > 0 ? o->get_type_name() : "";
+    const std::string name = o->nonpositional() ? o->get_name(false, true) : o->get_name(true);
+    const bool flag = o->get_type_size_max() == 0;
+    std::string value = flag ? "" : o->get_type_name();
+    const std::string def = flag ? "" : o->get_default_str();
     if (o->get_items_expected_max() > 1 && !value.empty()) value += " ...";
     std::string note = o->get_description();
     if (o->get_required()) note = "required. " + note;
-    out << "| `" << cell(name) << "` | " << cell(value) << " | " << cell(o->get_default_str()) << " | " << cell(note)
-        << " |\n";
+    out << "| `" << cell(name) << "` | " << cell(value) << " | " << cell(def) << " | " << cell(note) << " |\n";
   }
   out << "\n";
 }
