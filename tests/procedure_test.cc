@@ -234,6 +234,7 @@ TEST(Runner, ARelativeCalibrationFileLandsBesideTheStore) {
   auto p = load_procedure(testutil::fixture_path("../procedures/library/six-position.yaml"),
                           {{"warmup", "5 s"}, {"static", "10 s"}});
   ASSERT_TRUE(p) << p.error().message;
+  r.level.reset();  // not one of its roles: the plate turns the level beyond its range
   RunResult res = r.run(*p);
   EXPECT_EQ(res.exit_code, 0) << res.reason;
   // The default, six-position-calibration.yaml, is run output: never in the working directory.

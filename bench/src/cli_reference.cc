@@ -48,7 +48,8 @@ void write_options(std::ostream& out, const CLI::App& app) {
     const std::string name = o->nonpositional() ? o->get_name(false, true) : o->get_name(true);
     const bool flag = o->get_type_size_max() == 0;
     std::string value = flag ? "" : o->get_type_name();
-    const std::string def = flag ? "" : o->get_default_str();
+    std::string def = flag ? "" : o->get_default_str();
+    if (def == "[]") def.clear();  // an empty list
     if (o->get_items_expected_max() > 1 && !value.empty()) value += " ...";
     std::string note = o->get_description();
     if (o->get_required()) note = "required. " + note;
