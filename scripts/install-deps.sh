@@ -24,6 +24,7 @@ packages=(
   nlohmann-json3-dev
   libcli11-dev
   libfast-float-dev
+  libssl-dev           # SHA-256 of procedures (libcrypto)
   # tests and benchmarks
   libgtest-dev
   libgmock-dev

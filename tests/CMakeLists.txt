@@ -183,3 +183,12 @@ set_tests_properties(safety PROPERTIES TIMEOUT 900 LABELS "cli;sim;slow"
   ENVIRONMENT "LD_PRELOAD=$<TARGET_FILE_NAME:ratebench_pty_shim>;RATEBENCH_LOCK_DIR=${CMAKE_CURRENT_BINARY_DIR}"
   ENVIRONMENT_MODIFICATION
   "LD_LIBRARY_PATH=path_list_prepend:$<TARGET_FILE_DIR:ratebench_pty_shim>;ASAN_OPTIONS=string_append::verify_asan_link_order=0")
+
+# Docs that must follow the code: the module folders named in docs/architecture.md, and
+# docs/cli.md generated from the command line (ratebench help-reference).
+add_test(NAME architecture_doc COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+  -P ${CMAKE_CURRENT_SOURCE_DIR}/check_architecture_doc.cmake)
+add_test(NAME cli_reference COMMAND ${CMAKE_COMMAND} -DRATEBENCH=$<TARGET_FILE:ratebench_cli>
+  -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/check_cli_reference.cmake)
+set_tests_properties(architecture_doc PROPERTIES LABELS unit)
+set_tests_properties(cli_reference PROPERTIES LABELS cli)

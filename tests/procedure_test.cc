@@ -8,10 +8,12 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <filesystem>
 #include <thread>
 
 #include "ratebench/db/store.h"
 #include "ratebench/drivers/bench_file.h"
+#include "ratebench/drivers/factory.h"
 #include "ratebench/drivers_sim/sim_lab.h"
 #include "ratebench/procedures/procedure.h"
 #include "ratebench/procedures/runner.h"
@@ -388,6 +390,18 @@ TEST(Runner, APromptThatNeedsAnAnswerFailsUnderYes) {
   RunResult res = r.run(*p);
   EXPECT_EQ(res.exit_code, 3);
   EXPECT_THAT(res.reason, HasSubstr("--yes cannot answer it"));
+}
+
+TEST(Runner, ARelativeCalibrationFileLandsBesideTheStore) {
+  Rig r;
+  auto p = load_procedure(testutil::fixture_path("../procedures/library/six-position.yaml"),
+                          {{"warmup", "5 s"}, {"static", "10 s"}});
+  ASSERT_TRUE(p) << p.error().message;
+  r.level.reset();  // not one of its roles: the plate turns the level beyond its range
+  RunResult res = r.run(*p);
+  EXPECT_EQ(res.exit_code, 0) << res.reason;
+  // The default, six-position-calibration.yaml, is run output: never in the working directory.
+  EXPECT_TRUE(std::filesystem::exists(r.dir.path() / "six-position-calibration.yaml"));
 }
 
 TEST(Runner, AFailedLimitIsExitOne) {

@@ -26,6 +26,7 @@
 
 #include "ratebench/db/store.h"
 #include "ratebench/drivers/bench_file.h"
+#include "ratebench/drivers/factory.h"
 #include "ratebench/testutil/testutil.h"
 
 namespace ratebench {
