@@ -17,6 +17,36 @@ namespace {
 
 using ::testing::HasSubstr;
 
+TEST(Repeatability, TrialsFromTheSimulatedLabAreLeftOutUnlessAskedFor) {
+  testutil::TempDir dir;
+  auto store = db::Store::open(dir.file("r.sqlite"));
+  ASSERT_TRUE(store);
+  testutil::SimTrialsOptions so;
+  so.serial = "SN1";
+  so.trials = 3;
+  so.seconds = 60.0;
+  ASSERT_TRUE(testutil::add_simulated_trials(*store, so));
+  so.trials = 4;
+  so.seed = 7;
+  so.mark_simulated = true;
+  ASSERT_TRUE(testutil::add_simulated_trials(*store, so));
+  RepeatabilityOptions o;
+  o.imu_serial = "SN1";
+  o.convergence = false;
+  auto r = build_repeatability(*store, o);
+  ASSERT_TRUE(r) << r.error().message;
+  EXPECT_EQ(r->trials.size(), 3u);
+  EXPECT_EQ(r->simulated_left_out, 4);
+  ASSERT_FALSE(r->notes.empty());
+  EXPECT_THAT(r->notes, ::testing::Contains(HasSubstr("4 trial(s) recorded on the simulated lab left out")));
+  EXPECT_EQ(nlohmann::json::parse(render_json(*r))["simulated_left_out"], 4);
+  o.include_simulated = true;
+  r = build_repeatability(*store, o);
+  ASSERT_TRUE(r) << r.error().message;
+  EXPECT_EQ(r->trials.size(), 7u);
+  EXPECT_EQ(r->simulated_left_out, 0);
+}
+
 TEST(Repeatability, TrialMeansAreTheRawMeansAndTurnOnStdFollowsTheTruth) {
   testutil::TempDir dir;
   auto store = db::Store::open(dir.file("r.sqlite"));

@@ -17,6 +17,7 @@ namespace {
 struct ReportArgs {
   std::string db, imu, from, to, format = "html", out;
   double skip_s = 0.0, window_s = 10.0;
+  bool include_simulated = false;
 };
 
 // "2026-12-01" or "2026-12-01T08:00:00Z" -> an ISO 8601 UTC bound; a bare
@@ -51,6 +52,7 @@ int run_report(const ReportArgs& a) {
   o.to_utc = *to;
   o.skip_s = a.skip_s;
   o.window_s = a.window_s;
+  o.include_simulated = a.include_simulated;
   o.software_version = version();
   o.convergence = a.format == "html";
   Result<procedures::RepeatabilityReport> r = procedures::build_repeatability(*store, o);
@@ -93,6 +95,8 @@ void add_report_command(CLI::App& app, Action& action) {
   c->add_option("--to", a->to, "Last power-on time (ISO 8601 UTC)");
   c->add_option("--skip", a->skip_s, "Warm-up to leave out of every trial, s")->check(CLI::NonNegativeNumber);
   c->add_option("--window", a->window_s, "Window for in-run stability, s")->check(CLI::PositiveNumber);
+  c->add_flag("--include-simulated", a->include_simulated,
+              "Include trials recorded on the simulated lab (left out, and counted, by default)");
   c->add_option("--format", a->format, "html, md, csv or json")->check(CLI::IsMember({"html", "md", "csv", "json"}));
   c->add_option("-o,--output", a->out, "Output file (default: stdout)");
   c->callback([&action, a] { action = [a] { return run_report(*a); }; });

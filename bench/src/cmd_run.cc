@@ -141,6 +141,9 @@ int run_run(const RunArgs& a) {
   o.height_m = bench.height_m;
   o.g_mps2 = bench.g_mps2;
   o.yes = a.yes;
+  // Marked simulated only when the bench says so and the table identified as
+  // the simulated lab's (checked by the motion supervisor).
+  o.simulated = bench.simulated;
   o.report_path = a.report;
   o.stop_requested = [] { return stop_requested(); };
   o.stop_reason = [] { return stop_reason(); };

@@ -6,7 +6,7 @@
 
 namespace ratebench::db {
 
-inline constexpr std::array<const char*, 1> kMigrations = {
+inline constexpr std::array<const char*, 2> kMigrations = {
     R"sql(
 CREATE TABLE benches (
   id INTEGER PRIMARY KEY,
@@ -119,6 +119,11 @@ CREATE TABLE events (
   kind TEXT NOT NULL,
   message TEXT NOT NULL
 );
+)sql",
+    // 2: trials recorded on a simulated lab say so; reports leave them out
+    // unless asked (ratebench report --include-simulated).
+    R"sql(
+ALTER TABLE trials ADD COLUMN simulated INTEGER NOT NULL DEFAULT 0;
 )sql",
 };
 

@@ -275,12 +275,13 @@ Status Store::end_run(int64_t run_id, const std::string& outcome, const std::str
 
 Result<int64_t> Store::begin_trial(const TrialInfo& t) {
   Stmt st(db_,
-          "INSERT INTO trials(run_id, imu_id, seq, power_on_utc, off_before_s, warmup_s, temp_c, source, header_json) "
-          "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)");
+          "INSERT INTO trials(run_id, imu_id, seq, power_on_utc, off_before_s, warmup_s, temp_c, source, header_json, "
+          "simulated) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10)");
   st.bind(1, t.run_id).bind(2, t.imu_id).bind(3, static_cast<int64_t>(t.seq));
   st.bind(4, t.power_on_utc.empty() ? utc_now() : t.power_on_utc);
   st.bind(5, t.off_before_s).bind(6, t.warmup_s).bind(7, t.temp_c).bind(8, t.source);
   st.bind(9, t.header_json.empty() ? std::string("{}") : t.header_json);
+  st.bind(10, static_cast<int64_t>(t.simulated ? 1 : 0));
   if (st.step() != SQLITE_DONE) return sql_error("beginning trial");
   return sqlite3_last_insert_rowid(db_);
 }
@@ -499,7 +500,7 @@ Result<std::vector<TrialRow>> Store::trials(const std::string& imu_serial, const
       "(SELECT COALESCE(SUM(c.n), 0) FROM chunks c JOIN streams s ON c.stream_id = s.id "
       "  WHERE s.trial_id = t.id AND s.kind IN ('log', 'imu')), "
       "(SELECT COALESCE(MAX(c.t1_s) - MIN(c.t0_s), 0) FROM chunks c JOIN streams s ON c.stream_id = s.id "
-      "  WHERE s.trial_id = t.id AND s.kind IN ('log', 'imu')) "
+      "  WHERE s.trial_id = t.id AND s.kind IN ('log', 'imu')), t.simulated "
       "FROM trials t JOIN imus i ON t.imu_id = i.id JOIN runs r ON t.run_id = r.id "
       "WHERE (?1 = '' OR i.serial = ?1) AND (?2 = '' OR t.power_on_utc >= ?2) AND (?3 = '' OR t.power_on_utc <= ?3) "
       "ORDER BY t.power_on_utc, t.id");
@@ -518,6 +519,7 @@ Result<std::vector<TrialRow>> Store::trials(const std::string& imu_serial, const
     r.procedure_name = st.text(8);
     r.samples = st.i64(9);
     r.duration_s = st.f64(10);
+    r.simulated = st.i64(11) != 0;
     out.push_back(r);
   }
   return out;

@@ -84,12 +84,24 @@ Result<RepeatabilityReport> build_repeatability(db::Store& store, const Repeatab
   Result<std::vector<db::TrialRow>> trials = store.trials(o.imu_serial, o.from_utc, o.to_utc);
   if (!trials) return trials.error();
   for (const auto& t : *trials) {
-    if (t.state == "complete" && t.samples > 0) r.trials.push_back(t);
+    if (t.state != "complete" || t.samples == 0) continue;
+    if (t.simulated && !o.include_simulated) {
+      ++r.simulated_left_out;
+      continue;
+    }
+    r.trials.push_back(t);
+  }
+  if (r.simulated_left_out > 0) {
+    r.notes.push_back(std::to_string(r.simulated_left_out) +
+                      " trial(s) recorded on the simulated lab left out (report --include-simulated includes them)");
   }
   if (r.trials.size() < 2) {
     return Error::bad_input(store.path() + ": " + std::to_string(r.trials.size()) + " complete trial(s)" +
-                            (o.imu_serial.empty() ? "" : " of IMU " + o.imu_serial) +
-                            " in the period: a repeatability report needs at least 2 turn-ons (10 or more are usual)");
+                            (o.imu_serial.empty() ? "" : " of IMU " + o.imu_serial) + " in the period" +
+                            (r.simulated_left_out ? " (" + std::to_string(r.simulated_left_out) +
+                                                        " simulated left out: --include-simulated)"
+                                                  : std::string()) +
+                            ": a repeatability report needs at least 2 turn-ons (10 or more are usual)");
   }
   // Per trial and channel: window means from the chunk summaries.
   std::map<Column, std::vector<std::vector<double>>> windows;
@@ -270,6 +282,7 @@ std::string render_json(const RepeatabilityReport& r) {
   j["trials"] = r.trials.size();
   j["imu"] = r.options.imu_serial;
   j["generated_utc"] = r.generated_utc;
+  j["simulated_left_out"] = r.simulated_left_out;
   j["method"] = {{"skip_s", r.options.skip_s},
                  {"window_s", r.options.window_s},
                  {"text", method_text(r)},

@@ -326,6 +326,7 @@ Status Runner::begin_trial(std::optional<double> off_before_s) {
   // power_on_utc left empty: the store stamps the turn-on with its clock.
   t.off_before_s = off_before_s;
   t.source = "live";
+  t.simulated = o_.simulated;
   json header;
   header["comments"] = json::array({"recorded by ratebench run " + p_.name});
   char lat[32];
@@ -756,6 +757,7 @@ Status Runner::report(const Step& s) {
   RepeatabilityOptions ro;
   ro.imu_serial = o_.imu_serial;
   ro.software_version = o_.software_version;
+  ro.include_simulated = o_.simulated;  // a run on the simulated lab reports its own trials
   Result<RepeatabilityReport> rep = build_repeatability(store_, ro);
   if (!rep) return Error::bad_input(s.where + ": " + rep.error().message);
   const std::string path = o_.report_path.empty()

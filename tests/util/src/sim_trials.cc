@@ -41,6 +41,7 @@ Result<std::vector<Eigen::Vector3d>> add_simulated_trials(db::Store& st, const S
     std::snprintf(when, sizeof when, "2026-12-%02dT%02d:00:00Z", 1 + k / 24 % 28, k % 24);
     t.power_on_utc = when;
     t.source = "simulated";
+    t.simulated = o.mark_simulated;
     t.header_json = header.dump();
     const int64_t trial = *store->begin_trial(t);
     auto w = store->open_stream(trial, "log",

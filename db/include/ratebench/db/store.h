@@ -53,6 +53,7 @@ struct TrialInfo {
   std::optional<double> temp_c;
   std::string source;       // "live", or the imported file
   std::string header_json;  // the CSV log's comments and metadata
+  bool simulated = false;   // recorded on the simulated lab (its instruments said so)
 };
 
 struct Measurement {
@@ -78,6 +79,7 @@ struct TrialRow {
   std::string procedure_name;
   int64_t samples = 0;
   double duration_s = 0.0;
+  bool simulated = false;
 };
 
 struct RunRow {

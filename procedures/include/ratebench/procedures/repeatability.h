@@ -33,6 +33,8 @@ struct RepeatabilityOptions {
   double window_s = 10.0;
   bool convergence = true;  // rerun the alignment of one trial for the convergence plot
   std::string software_version;
+  // Trials from the simulated lab are left out (and counted) unless asked for.
+  bool include_simulated = false;
 };
 
 struct ChannelRepeatability {
@@ -70,6 +72,7 @@ struct RepeatabilityReport {
   std::vector<ConvergencePoint> convergence;  // one trial's fine alignment, if any trial was aligned
   int64_t convergence_trial = 0;
   std::vector<std::string> notes;
+  int simulated_left_out = 0;
 };
 
 Result<RepeatabilityReport> build_repeatability(db::Store& store, const RepeatabilityOptions& options);

@@ -54,7 +54,8 @@ struct RunOptions {
   double lat_deg = 0.0;
   double g_mps2 = 0.0;  // 0: normal gravity
   double height_m = 0.0;
-  bool yes = false;  // answer prompts that need only a confirmation
+  bool yes = false;        // answer prompts that need only a confirmation
+  bool simulated = false;  // the instruments are the simulated lab's: trials are marked so
   std::function<bool()> stop_requested;
   std::function<std::string()> stop_reason;  // "SIGTERM", for the run's record
   // Asks the operator; returns false to abort. Unset: prompts need --yes.

@@ -21,6 +21,9 @@ struct SimTrialsOptions {
   double rate_hz = 20.0;
   bool align = false;
   uint64_t seed = 42;
+  // Marked as recorded on the simulated lab, as `ratebench run` on it marks
+  // them; unmarked, they stand for a real bench's trials in report tests.
+  bool mark_simulated = false;
 };
 
 // Returns the true total gyro bias (rad/s) of every trial, in order.
