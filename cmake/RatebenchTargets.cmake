@@ -14,7 +14,7 @@ set(RATEBENCH_ALLOWED_procedures "core;log;config;estimation;drivers;db")
 set(RATEBENCH_ALLOWED_ratebench_cli "core;log;config;estimation;drivers;drivers_sim;db;procedures")
 set(RATEBENCH_MODULES core log config estimation drivers drivers_sim db procedures ratebench_cli)
 # Third-party libraries estimation may link: it is pure numerics.
-set(RATEBENCH_ESTIMATION_EXTERNAL "Eigen3::Eigen;Ceres::ceres")
+set(RATEBENCH_ESTIMATION_EXTERNAL "Eigen3::Eigen;Ceres::ceres;Boost::headers")
 
 function(ratebench_warnings target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wshadow
@@ -77,7 +77,7 @@ function(ratebench_check_module_graph)
             "(allowed: ${RATEBENCH_ALLOWED_${module}}); see docs/architecture.md")
         endif()
       elseif(module STREQUAL "estimation" AND NOT lib IN_LIST RATEBENCH_ESTIMATION_EXTERNAL)
-        message(FATAL_ERROR "module graph: estimation links only Eigen and Ceres "
+        message(FATAL_ERROR "module graph: estimation links only Eigen, Ceres and Boost headers "
           "(and ratebench::core), not ${lib}")
       endif()
     endforeach()

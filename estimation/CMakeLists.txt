@@ -1,5 +1,6 @@
 # estimation: pure numerics on samples. No I/O, no driver or database
-# headers; links Eigen, Ceres and the pure ratebench::core only (checked by
+# headers; links Eigen, Ceres, the header-only Boost (Math's distributions)
+# and the pure ratebench::core only (checked by
 # ratebench_check_module_graph and the module_includes test).
 ratebench_module(estimation
   src/allan.cc
@@ -12,4 +13,5 @@ ratebench_module(estimation
   src/static_detection.cc
   src/statistics.cc
 )
-target_link_libraries(ratebench_estimation PUBLIC ratebench::core Eigen3::Eigen Ceres::ceres)
+find_package(Boost 1.74 REQUIRED)
+target_link_libraries(ratebench_estimation PUBLIC ratebench::core Eigen3::Eigen Ceres::ceres Boost::headers)

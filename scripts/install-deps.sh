@@ -11,6 +11,7 @@ packages=(
   clang clang-format libclang-rt-14-dev
   mbpoll python3-pymodbus
   chromium
+  libboost-math-dev
 )
 
 missing=()

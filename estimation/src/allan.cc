@@ -4,83 +4,295 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <thread>
+
+#include "ratebench/estimation/statistics.h"
 
 namespace ratebench::estimation {
 
-bool AllanOptions::IsValid(std::string* why) const {
-  if (per_octave < 1 || per_octave > 64 || stride_fraction < 0.0 || stride_fraction > 1.0 || min_clusters < 2) {
-    if (why) *why = "Allan options: per_octave in 1..64, stride_fraction in 0..1, min_clusters >= 2";
+bool parse_allan_kind(const std::string& name, AllanKind* kind) {
+  if (name == "adev") {
+    *kind = AllanKind::adev;
+  } else if (name == "mdev") {
+    *kind = AllanKind::mdev;
+  } else if (name == "tdev" || name == "totdev") {
+    *kind = AllanKind::tdev;
+  } else {
     return false;
   }
   return true;
 }
 
-namespace {
-
-// Inverse of the standard normal CDF (Acklam's rational approximation,
-// relative error below 1.2e-9).
-double normal_quantile(double p) {
-  static const double a[] = {-3.969683028665376e+01, 2.209460984245205e+02,  -2.759285104469687e+02,
-                             1.383577518672690e+02,  -3.066479806614716e+01, 2.506628277459239e+00};
-  static const double b[] = {-5.447609879822406e+01, 1.615858368580409e+02, -1.556989798598866e+02,
-                             6.680131188771972e+01, -1.328068155288572e+01};
-  static const double c[] = {-7.784894002430293e-03, -3.223964580411365e-01, -2.400758277161838e+00,
-                             -2.549732539343734e+00, 4.374664141464968e+00,  2.938163982698783e+00};
-  static const double d[] = {7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e+00,
-                             3.754408661907416e+00};
-  const double plow = 0.02425;
-  if (p < plow) {
-    const double q = std::sqrt(-2 * std::log(p));
-    return (((((c[0] * q + c[1]) * q + c[2]) * q + c[3]) * q + c[4]) * q + c[5]) /
-           ((((d[0] * q + d[1]) * q + d[2]) * q + d[3]) * q + 1);
+const char* allan_kind_name(AllanKind kind) {
+  switch (kind) {
+    case AllanKind::adev:
+      return "adev";
+    case AllanKind::mdev:
+      return "mdev";
+    case AllanKind::tdev:
+      return "tdev";
   }
-  if (p > 1 - plow) return -normal_quantile(1 - p);
-  const double q = p - 0.5, r = q * q;
-  return (((((a[0] * r + a[1]) * r + a[2]) * r + a[3]) * r + a[4]) * r + a[5]) * q /
-         (((((b[0] * r + b[1]) * r + b[2]) * r + b[3]) * r + b[4]) * r + 1);
+  return "adev";
 }
 
-// Sum over j in [b0, b1), j a multiple of stride, of
-// (th[j+2m] - 2 th[j+m] + th[j])^2; adds the number of terms to *count. Four
-// independent accumulators let the adds pipeline and vectorise (the order of
-// a floating-point sum is fixed, so the compiler will not do this itself).
-double second_difference_sum(const double* th, size_t m, size_t stride, size_t b0, size_t b1, size_t* count) {
-  size_t j = (b0 + stride - 1) / stride * stride;
-  if (j >= b1) return 0.0;
-  *count += (b1 - j + stride - 1) / stride;
-  double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
-  if (stride == 1) {
-    for (; j + 4 <= b1; j += 4) {
-      const double d0 = th[j + 2 * m] - 2.0 * th[j + m] + th[j];
-      const double d1 = th[j + 1 + 2 * m] - 2.0 * th[j + 1 + m] + th[j + 1];
-      const double d2 = th[j + 2 + 2 * m] - 2.0 * th[j + 2 + m] + th[j + 2];
-      const double d3 = th[j + 3 + 2 * m] - 2.0 * th[j + 3 + m] + th[j + 3];
-      s0 += d0 * d0;
-      s1 += d1 * d1;
-      s2 += d2 * d2;
-      s3 += d3 * d3;
+bool AllanOptions::IsValid(std::string* why) const {
+  if (per_octave < 1 || per_octave > 64 || min_clusters < 3 || !(confidence > 0.0 && confidence < 1.0) ||
+      threads < 0 || threads > 64) {
+    if (why) *why = "Allan options: per_octave in 1..64, min_clusters >= 3, confidence in (0, 1), threads in 0..64";
+    return false;
+  }
+  for (size_t m : cluster_sizes) {
+    if (m == 0) {
+      if (why) *why = "Allan options: cluster sizes must be >= 1";
+      return false;
     }
   }
-  for (; j < b1; j += stride) {
-    const double d = th[j + 2 * m] - 2.0 * th[j + m] + th[j];
+  return true;
+}
+
+double chi_square_quantile(double p, double nu) { return chi_square_quantile_exact(p, nu); }
+
+namespace {
+
+// Sum over start points j in [b0, b1) of (th[j+2m] - 2 th[j+m] + th[j])^2.
+// Four independent accumulators let the adds pipeline and vectorise (the
+// order of a floating-point sum is fixed, so the compiler will not do this).
+double second_difference_sum(const double* th, size_t m, size_t b0, size_t b1) {
+  size_t j = b0;
+  double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+  const double* a = th;
+  const double* b = th + m;
+  const double* c = th + 2 * m;
+  for (; j + 4 <= b1; j += 4) {
+    const double d0 = (c[j] + a[j]) - 2.0 * b[j];
+    const double d1 = (c[j + 1] + a[j + 1]) - 2.0 * b[j + 1];
+    const double d2 = (c[j + 2] + a[j + 2]) - 2.0 * b[j + 2];
+    const double d3 = (c[j + 3] + a[j + 3]) - 2.0 * b[j + 3];
+    s0 += d0 * d0;
+    s1 += d1 * d1;
+    s2 += d2 * d2;
+    s3 += d3 * d3;
+  }
+  for (; j < b1; ++j) {
+    const double d = (c[j] + a[j]) - 2.0 * b[j];
     s0 += d * d;
   }
   return (s0 + s1) + (s2 + s3);
 }
 
-// NIST SP 1065 Table 5, overlapping Allan variance, white FM; N phase points.
-double edf_white_fm(double N, double m) {
-  const double e = (3.0 * (N - 1.0) / (2.0 * m) - 2.0 * (N - 2.0) / N) * 4.0 * m * m / (4.0 * m * m + 5.0);
-  return std::max(1.0, e);
+// Runs fn(begin, end, slot) on `threads` contiguous parts of [0, n).
+template <typename Fn>
+void parallel_parts(size_t n, int threads, Fn fn) {
+  if (threads <= 1) {
+    fn(size_t{0}, n, 0);
+    return;
+  }
+  std::vector<std::thread> pool;
+  for (int t = 1; t < threads; ++t) {
+    const size_t b = n * static_cast<size_t>(t) / static_cast<size_t>(threads);
+    const size_t e = n * static_cast<size_t>(t + 1) / static_cast<size_t>(threads);
+    pool.emplace_back([=] { fn(b, e, t); });
+  }
+  fn(size_t{0}, n / static_cast<size_t>(threads), 0);
+  for (auto& th : pool) th.join();
+}
+
+// Fully overlapping Allan sums: sums[i] = sum_k d_k^2 at ms[i], k = 0 .. n - 2 m.
+std::vector<double> adev_sums(const std::vector<double>& theta, const std::vector<size_t>& ms, int threads) {
+  const size_t n = theta.size() - 1;
+  const double* th = theta.data();
+  constexpr size_t kBlock = 8192;
+  constexpr size_t kBlockedM = 4096;
+  size_t n_blocked = 0;
+  while (n_blocked < ms.size() && ms[n_blocked] <= kBlockedM) ++n_blocked;
+  std::vector<std::vector<double>> part(static_cast<size_t>(std::max(1, threads)), std::vector<double>(ms.size(), 0.0));
+  parallel_parts(n, threads, [&](size_t p0, size_t p1, int slot) {
+    std::vector<double>& sums = part[static_cast<size_t>(slot)];
+    // Short clusters block by block: the block and the 2m after it stay in cache for all of them.
+    for (size_t b0 = p0; b0 < p1; b0 += kBlock) {
+      const size_t b1 = std::min(p1, b0 + kBlock);
+      for (size_t i = 0; i < n_blocked; ++i) {
+        const size_t end = n - 2 * ms[i] + 1;  // start points 0 .. n - 2m
+        if (b0 >= end) continue;
+        sums[i] += second_difference_sum(th, ms[i], b0, std::min(b1, end));
+      }
+    }
+    for (size_t i = n_blocked; i < ms.size(); ++i) {
+      const size_t end = std::min(p1, n - 2 * ms[i] + 1);
+      if (p0 < end) sums[i] += second_difference_sum(th, ms[i], p0, end);
+    }
+  });
+  std::vector<double> sums(ms.size(), 0.0);
+  for (const auto& p : part) {
+    for (size_t i = 0; i < ms.size(); ++i) sums[i] += p[i];
+  }
+  return sums;
+}
+
+// Modified Allan sums: sum_j (sum_{i=j}^{j+m-1} d_i)^2, j = 0 .. n - 3m + 1
+// (N - 3m + 1 terms). The inner sum slides; it is recomputed from scratch
+// every kRefresh steps so rounding cannot accumulate.
+double mdev_sum(const double* th, size_t m, size_t j0, size_t j1) {
+  const auto d = [th, m](size_t k) { return (th[k + 2 * m] + th[k]) - 2.0 * th[k + m]; };
+  const size_t refresh = std::max<size_t>(65536, 4 * m);
+  double total = 0.0;
+  for (size_t a = j0; a < j1; a += refresh) {
+    const size_t b = std::min(j1, a + refresh);
+    double s = 0.0;
+    for (size_t i = a; i < a + m; ++i) s += d(i);
+    double acc = s * s;
+    for (size_t j = a + 1; j < b; ++j) {
+      s += d(j + m - 1) - d(j - 1);
+      acc += s * s;
+    }
+    total += acc;
+  }
+  return total;
+}
+
+// Total variance sums over i = 1 .. N-2 of (x*_{i-m} - 2 x_i + x*_{i+m})^2.
+double tdev_sum(const std::vector<double>& x, size_t m, size_t i0, size_t i1) {
+  const size_t N = x.size();
+  const auto xs = [&x, N](long j) {
+    if (j < 0) return 2.0 * x[0] - x[static_cast<size_t>(-j)];
+    if (j > static_cast<long>(N - 1)) return 2.0 * x[N - 1] - x[static_cast<size_t>(2 * static_cast<long>(N - 1) - j)];
+    return x[static_cast<size_t>(j)];
+  };
+  double s = 0.0;
+  const long lm = static_cast<long>(m);
+  for (size_t i = i0; i < i1; ++i) {
+    const long li = static_cast<long>(i);
+    double d;
+    if (i >= m && i + m <= N - 1) {
+      d = (x[i - m] + x[i + m]) - 2.0 * x[i];
+    } else {
+      d = (xs(li - lm) + xs(li + lm)) - 2.0 * x[i];
+    }
+    s += d * d;
+  }
+  return s;
+}
+
+// edf of a mean of M squares of s_k = sum_j g_j w_{k+j}, w white.
+double edf_from_filter(const std::vector<double>& g, double M) {
+  const size_t L = g.size();
+  std::vector<double> C(L, 0.0);
+  for (size_t l = 0; l < L; ++l) {
+    double s = 0.0;
+    for (size_t j = 0; j + l < L; ++j) s += g[j] * g[j + l];
+    C[l] = s;
+  }
+  if (!(C[0] > 0.0)) return 1.0;
+  double sum = 1.0;  // l = 0
+  for (size_t l = 1; l < L && static_cast<double>(l) < M; ++l) {
+    const double r = C[l] / C[0];
+    sum += 2.0 * (1.0 - static_cast<double>(l) / M) * r * r;
+  }
+  return M / sum;
+}
+
+// The filter on y of one term, then on the noise's generating white sequence.
+double edf_integer_type(AllanKind kind, int alpha, size_t m, double M) {
+  std::vector<double> h;
+  for (size_t i = 0; i < m; ++i) h.push_back(-1.0);
+  for (size_t i = 0; i < m; ++i) h.push_back(1.0);
+  if (kind == AllanKind::mdev) {  // box of m over the second differences
+    std::vector<double> hm(h.size() + m - 1, 0.0);
+    for (size_t i = 0; i < h.size(); ++i) {
+      for (size_t k = 0; k < m; ++k) hm[i + k] += h[i];
+    }
+    h = hm;
+  }
+  std::vector<double> g;
+  if (alpha == 2) {  // y = first difference of white phase
+    g.assign(h.size() + 1, 0.0);
+    for (size_t j = 0; j <= h.size(); ++j) g[j] = (j > 0 ? h[j - 1] : 0.0) - (j < h.size() ? h[j] : 0.0);
+  } else if (alpha == 0) {
+    g = h;
+  } else {  // alpha == -2: y = running sum of white steps; g the tail sums of h (zero-sum, so finite)
+    g.assign(h.size(), 0.0);
+    double tail = 0.0;
+    for (size_t j = h.size(); j-- > 0;) {
+      tail += h[j];
+      g[j] = tail;
+    }
+  }
+  return edf_from_filter(g, M);
+}
+
+double edf_tdev(int alpha, size_t m, size_t n) {
+  double b = 1.50, c = 0.0;  // white FM (and the PM types)
+  if (alpha == -1) b = 1.168, c = 0.222;
+  if (alpha <= -2) b = 0.927, c = 0.358;
+  return std::max(0.5, b * static_cast<double>(n) / static_cast<double>(m) - c);
 }
 
 }  // namespace
 
-double chi_square_quantile(double p, double nu) {
-  const double z = normal_quantile(p);
-  const double h = 2.0 / (9.0 * nu);
-  const double v = 1.0 - h + z * std::sqrt(h);
-  return nu * std::max(0.0, v * v * v);
+double allan_edf(AllanKind kind, int alpha, size_t m, size_t N) {
+  const size_t n = N - 1;
+  if (kind == AllanKind::tdev) return edf_tdev(alpha, m, n);
+  const double M = kind == AllanKind::adev ? static_cast<double>(N - 2 * m) : static_cast<double>(N - 3 * m + 1);
+  constexpr size_t kExactM = 128;
+  size_t mm = m;
+  double MM = M;
+  if (m > kExactM) {  // continuous limit: rho depends on l / m only
+    mm = kExactM;
+    MM = M * static_cast<double>(kExactM) / static_cast<double>(m);
+  }
+  alpha = std::clamp(alpha, -2, 2);
+  if (alpha == 1 || alpha == -1) {
+    return std::sqrt(edf_integer_type(kind, alpha + 1, mm, MM) * edf_integer_type(kind, alpha - 1, mm, MM));
+  }
+  return edf_integer_type(kind, alpha, mm, MM);
+}
+
+namespace {
+
+// The m-averages of the rate from the phase (the differences of theta; a
+// common factor does not change an autocorrelation).
+bool identify_noise_phase(const std::vector<double>& theta, size_t m, int* alpha) {
+  const size_t K = (theta.size() - 1) / m;
+  if (K < 30) return false;
+  std::vector<double> z(K, 0.0);
+  for (size_t j = 0; j < K; ++j) z[j] = theta[(j + 1) * m] - theta[j * m];
+  // Remove a straight line (a rate ramp would read as random walk).
+  {
+    double st = 0, sz = 0, stt = 0, stz = 0;
+    const double k = static_cast<double>(K);
+    for (size_t j = 0; j < K; ++j) {
+      const double t = static_cast<double>(j);
+      st += t, sz += z[j], stt += t * t, stz += t * z[j];
+    }
+    const double slope = (k * stz - st * sz) / (k * stt - st * st), icpt = (sz - slope * st) / k;
+    for (size_t j = 0; j < K; ++j) z[j] -= icpt + slope * static_cast<double>(j);
+  }
+  for (int d = 0;; ++d) {
+    double mean = 0.0;
+    for (double v : z) mean += v;
+    mean /= static_cast<double>(z.size());
+    double num = 0.0, den = 0.0;
+    for (size_t i = 0; i < z.size(); ++i) {
+      den += (z[i] - mean) * (z[i] - mean);
+      if (i + 1 < z.size()) num += (z[i] - mean) * (z[i + 1] - mean);
+    }
+    const double r1 = den > 0.0 ? num / den : 0.0;
+    const double rho = r1 / (1.0 + r1);
+    if (rho < 0.25 || d >= 2) {
+      *alpha = std::clamp(static_cast<int>(-std::lround(2.0 * rho)) - 2 * d, -2, 2);
+      return true;
+    }
+    for (size_t i = 0; i + 1 < z.size(); ++i) z[i] = z[i + 1] - z[i];
+    z.pop_back();
+  }
+}
+
+}  // namespace
+
+bool identify_noise(std::span<const double> y, size_t m, int* alpha) {
+  std::vector<double> theta(y.size() + 1, 0.0);
+  for (size_t i = 0; i < y.size(); ++i) theta[i + 1] = theta[i] + y[i];
+  return identify_noise_phase(theta, m, alpha);
 }
 
 Result<AllanCurve> allan_deviation(std::span<const double> rate, double tau0, const AllanOptions& o) {
@@ -103,48 +315,91 @@ Result<AllanCurve> allan_deviation(std::span<const double> rate, double tau0, co
     acc += (rate[i] - mean) * tau0;
     theta[i + 1] = acc;
   }
-  AllanCurve out;
-  const size_t m_max = n / o.min_clusters;  // at least min_clusters spans of tau... 2m <= n - (M-1)
-  // The cluster sizes, and their start-point strides.
-  std::vector<size_t> ms, strides;
-  for (int k = 0;; ++k) {
-    const size_t m = static_cast<size_t>(std::floor(std::pow(2.0, static_cast<double>(k) / o.per_octave)));
-    if (m > m_max || 2 * m > n) break;
-    if (!ms.empty() && m == ms.back()) continue;
-    ms.push_back(m);
-    strides.push_back(std::max<size_t>(1, static_cast<size_t>(static_cast<double>(m) * o.stride_fraction)));
-  }
-  std::vector<double> sums(ms.size(), 0.0);
-  std::vector<size_t> counts(ms.size(), 0);
-  const double* th = theta.data();
-  // Each cluster size reads all of theta. Up to kBlockedM, run them block by
-  // block so that each block (and the 2m after it) is read from cache rather
-  // than from memory once per cluster size; beyond, strides are long and the
-  // passes short.
-  constexpr size_t kBlock = 16384;
-  constexpr size_t kBlockedM = 4096;
-  size_t n_blocked = 0;
-  while (n_blocked < ms.size() && ms[n_blocked] <= kBlockedM) ++n_blocked;
-  for (size_t b0 = 0; b0 < n; b0 += kBlock) {
-    for (size_t i = 0; i < n_blocked; ++i) {
-      const size_t last = n - 2 * ms[i];  // start points 0 .. last (theta has n + 1 points)
-      if (b0 > last) continue;
-      sums[i] += second_difference_sum(th, ms[i], strides[i], b0, std::min(last + 1, b0 + kBlock), &counts[i]);
+  const size_t m_max = n / o.min_clusters;
+  std::vector<size_t> ms;
+  if (!o.cluster_sizes.empty()) {
+    ms = o.cluster_sizes;
+    std::sort(ms.begin(), ms.end());
+    ms.erase(std::unique(ms.begin(), ms.end()), ms.end());
+    if (ms.back() > m_max) {
+      return Error::bad_input("cluster size " + std::to_string(ms.back()) + " too long for " + std::to_string(n) +
+                              " samples (at most " + std::to_string(m_max) + ")");
+    }
+  } else {
+    for (int k = 0;; ++k) {
+      const size_t m = static_cast<size_t>(std::floor(std::pow(2.0, static_cast<double>(k) / o.per_octave)));
+      if (m > m_max) break;
+      if (!ms.empty() && m == ms.back()) continue;
+      ms.push_back(m);
     }
   }
-  for (size_t i = n_blocked; i < ms.size(); ++i) {
-    sums[i] = second_difference_sum(th, ms[i], strides[i], 0, n - 2 * ms[i] + 1, &counts[i]);
+  int threads = o.threads;
+  if (threads == 0) threads = static_cast<int>(std::clamp(std::thread::hardware_concurrency(), 1u, 2u));
+  if (static_cast<double>(n) * static_cast<double>(ms.size()) < 4e6) threads = 1;  // not worth a thread
+
+  const size_t N = n + 1;  // phase points
+  std::vector<double> sums(ms.size(), 0.0);
+  std::vector<size_t> terms(ms.size(), 0);
+  if (o.kind == AllanKind::adev) {
+    sums = adev_sums(theta, ms, threads);
+    for (size_t i = 0; i < ms.size(); ++i) terms[i] = N - 2 * ms[i];
+  } else {
+    for (size_t i = 0; i < ms.size(); ++i) {
+      const size_t m = ms[i];
+      const size_t count = o.kind == AllanKind::mdev ? N - 3 * m + 1 : N - 2;
+      terms[i] = count;
+      std::vector<double> part(static_cast<size_t>(threads), 0.0);
+      parallel_parts(count, threads, [&](size_t b, size_t e, int slot) {
+        part[static_cast<size_t>(slot)] =
+            o.kind == AllanKind::mdev ? mdev_sum(theta.data(), m, b, e) : tdev_sum(theta, m, b + 1, e + 1);
+      });
+      for (double p : part) sums[i] += p;
+    }
+  }
+
+  AllanCurve out;
+  out.kind = o.kind;
+  // Noise type per tau: identified where 30 averages exist, else the median
+  // of the last octave that was identified.
+  std::vector<int> alpha(ms.size(), 0);
+  std::vector<bool> known(ms.size(), false);
+  for (size_t i = 0; i < ms.size(); ++i) known[i] = identify_noise_phase(theta, ms[i], &alpha[i]);
+  size_t last_known = ms.size();
+  for (size_t k = 0; k < ms.size(); ++k) {
+    if (known[k]) last_known = k;
+  }
+  int carried = 0;  // nothing identifiable (a very short record): white FM
+  if (last_known < ms.size()) {
+    std::vector<int> tail;
+    for (size_t k = 0; k <= last_known; ++k) {
+      if (known[k] && 2 * ms[k] >= ms[last_known]) tail.push_back(alpha[k]);
+    }
+    std::sort(tail.begin(), tail.end());
+    carried = tail[tail.size() / 2];
   }
   for (size_t i = 0; i < ms.size(); ++i) {
-    const double tau = static_cast<double>(ms[i]) * tau0;
-    const double avar = sums[i] / (2.0 * tau * tau * static_cast<double>(counts[i]));
-    const double edf = edf_white_fm(static_cast<double>(n + 1), static_cast<double>(ms[i]));
+    if (!known[i]) alpha[i] = carried;
+  }
+  const double p_lo = 0.5 * (1.0 - o.confidence), p_hi = 1.0 - p_lo;
+  for (size_t i = 0; i < ms.size(); ++i) {
+    const double m = static_cast<double>(ms[i]);
+    const double tau = m * tau0;
+    double var = 0.0;
+    if (o.kind == AllanKind::mdev) {
+      var = sums[i] / (2.0 * m * m * tau * tau * static_cast<double>(terms[i]));
+    } else {
+      var = sums[i] / (2.0 * tau * tau * static_cast<double>(terms[i]));
+    }
+    const double edf = std::max(1e-3, allan_edf(o.kind, alpha[i], ms[i], N));
     out.tau_s.push_back(tau);
     out.m.push_back(ms[i]);
-    out.adev.push_back(std::sqrt(avar));
+    out.adev.push_back(std::sqrt(var));
     out.edf.push_back(edf);
-    out.adev_lo.push_back(std::sqrt(avar * edf / chi_square_quantile(0.8415, edf)));
-    out.adev_hi.push_back(std::sqrt(avar * edf / std::max(1e-300, chi_square_quantile(0.1585, edf))));
+    out.alpha.push_back(alpha[i]);
+    out.alpha_identified.push_back(known[i]);
+    out.terms.push_back(terms[i]);
+    out.adev_lo.push_back(std::sqrt(var * edf / chi_square_quantile_exact(p_hi, edf)));
+    out.adev_hi.push_back(std::sqrt(var * edf / chi_square_quantile_exact(p_lo, edf)));
   }
   return out;
 }

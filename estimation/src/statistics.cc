@@ -1,90 +1,141 @@
 #include "ratebench/estimation/statistics.h"
 
+#include <unsupported/Eigen/FFT>
 #include <algorithm>
+#include <boost/math/distributions/chi_squared.hpp>
+#include <boost/math/distributions/fisher_f.hpp>
+#include <boost/math/distributions/normal.hpp>
+#include <boost/math/distributions/students_t.hpp>
+#include <boost/math/special_functions/beta.hpp>
 #include <cassert>
 #include <cmath>
+#include <complex>
+#include <limits>
 
 namespace ratebench::estimation {
 
-TriadMean triad_mean(std::span<const ImuSample> samples, bool gyro, int batches) {
-  assert(batches >= 2);
-  TriadMean out;
-  out.n = samples.size();
-  if (samples.empty()) return out;
-  const auto get = [gyro](const ImuSample& s) -> const Eigen::Vector3d& { return gyro ? s.omega_b_radps : s.f_b_mps2; };
-  for (const auto& s : samples) out.mean += get(s);
-  const double n = static_cast<double>(samples.size());
-  out.mean /= n;
-  Eigen::Vector3d ss = Eigen::Vector3d::Zero();
-  for (const auto& s : samples) ss += (get(s) - out.mean).cwiseAbs2();
-  out.std = (ss / std::max(1.0, n - 1.0)).cwiseSqrt();
-  const size_t per = samples.size() / static_cast<size_t>(batches);
-  if (per < 2) {
-    out.sigma_mean = out.std / std::sqrt(n);
-    return out;
-  }
-  // Batch means over the first batches*per samples.
-  Eigen::Vector3d sum = Eigen::Vector3d::Zero(), sum2 = Eigen::Vector3d::Zero();
-  for (int b = 0; b < batches; ++b) {
-    Eigen::Vector3d m = Eigen::Vector3d::Zero();
-    for (size_t i = static_cast<size_t>(b) * per; i < static_cast<size_t>(b + 1) * per; ++i) m += get(samples[i]);
-    m /= static_cast<double>(per);
-    sum += m;
-    sum2 += m.cwiseAbs2();
-  }
-  const double B = batches;
-  const Eigen::Vector3d var_batch = ((sum2 - sum.cwiseAbs2() / B) / (B - 1.0)).cwiseMax(0.0);
-  // Scale from batch-mean variance to the variance of the mean of all n samples.
-  out.sigma_mean = (var_batch / B * (B * static_cast<double>(per) / n)).cwiseSqrt();
-  return out;
-}
-
 namespace {
 
-double beta_continued_fraction(double a, double b, double x) {
-  constexpr int kMaxIter = 300;
-  constexpr double kEps = 1e-15, kTiny = 1e-300;
-  const double qab = a + b, qap = a + 1.0, qam = a - 1.0;
-  double c = 1.0, d = 1.0 - qab * x / qap;
-  if (std::abs(d) < kTiny) d = kTiny;
-  d = 1.0 / d;
-  double h = d;
-  for (int m = 1; m <= kMaxIter; ++m) {
-    const double m2 = 2.0 * m;
-    double aa = m * (b - m) * x / ((qam + m2) * (a + m2));
-    d = 1.0 + aa * d;
-    if (std::abs(d) < kTiny) d = kTiny;
-    c = 1.0 + aa / c;
-    if (std::abs(c) < kTiny) c = kTiny;
-    d = 1.0 / d;
-    h *= d * c;
-    aa = -(a + m) * (qab + m) * x / ((a + m2) * (qap + m2));
-    d = 1.0 + aa * d;
-    if (std::abs(d) < kTiny) d = kTiny;
-    c = 1.0 + aa / c;
-    if (std::abs(c) < kTiny) c = kTiny;
-    d = 1.0 / d;
-    const double del = d * c;
-    h *= del;
-    if (std::abs(del - 1.0) < kEps) break;
+// Sokal's windowed integrated autocorrelation time, rho from an FFT of the
+// zero-padded, mean-removed series (O(n log n)).
+double tau_int(const std::vector<double>& x) {
+  const size_t n = x.size();
+  if (n < 4) return 1.0;
+  double mean = 0.0;
+  for (double v : x) mean += v;
+  mean /= static_cast<double>(n);
+  size_t nfft = 1;
+  while (nfft < 2 * n) nfft <<= 1;
+  std::vector<double> buf(nfft, 0.0);
+  for (size_t i = 0; i < n; ++i) buf[i] = x[i] - mean;
+  Eigen::FFT<double> fft;
+  std::vector<std::complex<double>> spec;
+  fft.fwd(spec, buf);
+  for (auto& c : spec) c = std::complex<double>(std::norm(c), 0.0);
+  std::vector<double> acf;
+  fft.inv(acf, spec);
+  if (!(acf[0] > 0.0)) return 1.0;
+  double t = 1.0;
+  for (size_t l = 1; l < n / 2; ++l) {
+    t += 2.0 * acf[l] / acf[0];
+    if (static_cast<double>(l) >= 5.0 * t) break;
   }
-  return h;
+  return std::max(1.0, t);
+}
+
+SeriesMean batch_mean(const std::vector<double>& x, int batches) {
+  SeriesMean out;
+  const size_t n = x.size();
+  if (n == 0) return out;
+  for (double v : x) out.mean += v;
+  out.mean /= static_cast<double>(n);
+  double ss = 0.0;
+  for (double v : x) ss += (v - out.mean) * (v - out.mean);
+  out.std = std::sqrt(ss / std::max(1.0, static_cast<double>(n) - 1.0));
+  size_t B = static_cast<size_t>(std::max(0, batches));
+  if (batches == 0) {
+    out.correlation_samples = tau_int(x);
+    const size_t len = static_cast<size_t>(std::ceil(10.0 * out.correlation_samples));
+    B = n / std::max<size_t>(1, len);
+    if (B < 2) {
+      B = 2;
+      out.sigma_reliable = false;
+    }
+    B = std::min<size_t>(B, 1000);  // more batches add nothing once they are independent
+  }
+  const size_t per = n / B;
+  out.batches = static_cast<int>(B);
+  if (per < 2) {
+    out.sigma_mean = out.std / std::sqrt(static_cast<double>(n));
+    return out;
+  }
+  // Batch means over the first B * per samples.
+  double sum = 0.0, sum2 = 0.0;
+  for (size_t b = 0; b < B; ++b) {
+    double m = 0.0;
+    for (size_t i = b * per; i < (b + 1) * per; ++i) m += x[i];
+    m /= static_cast<double>(per);
+    sum += m;
+    sum2 += m * m;
+  }
+  const double Bd = static_cast<double>(B);
+  const double var_batch = std::max(0.0, (sum2 - sum * sum / Bd) / (Bd - 1.0));
+  // From the variance of a batch mean (per samples) to that of the mean of all n.
+  out.sigma_mean = std::sqrt(var_batch * static_cast<double>(per) / static_cast<double>(n));
+  return out;
 }
 
 }  // namespace
 
+double integrated_correlation_samples(std::span<const double> x) {
+  return tau_int(std::vector<double>(x.begin(), x.end()));
+}
+
+SeriesMean series_mean(std::span<const double> x) { return batch_mean(std::vector<double>(x.begin(), x.end()), 0); }
+
+TriadMean triad_mean(std::span<const ImuSample> samples, bool gyro, int batches) {
+  assert(batches == 0 || batches >= 2);
+  TriadMean out;
+  out.n = samples.size();
+  if (samples.empty()) return out;
+  out.batches_min = std::numeric_limits<int>::max();
+  std::vector<double> x(samples.size());
+  for (int a = 0; a < 3; ++a) {
+    for (size_t i = 0; i < samples.size(); ++i) x[i] = gyro ? samples[i].omega_b_radps[a] : samples[i].f_b_mps2[a];
+    const SeriesMean m = batch_mean(x, batches);
+    out.mean[a] = m.mean;
+    out.sigma_mean[a] = m.sigma_mean;
+    out.std[a] = m.std;
+    out.correlation_samples[a] = m.correlation_samples;
+    out.batches_min = std::min(out.batches_min, m.batches);
+    out.sigma_reliable = out.sigma_reliable && m.sigma_reliable;
+  }
+  return out;
+}
+
+double normal_quantile(double p) { return boost::math::quantile(boost::math::normal_distribution<double>(), p); }
+
+double chi_square_quantile_exact(double p, double nu) {
+  return boost::math::quantile(boost::math::chi_squared_distribution<double>(nu), p);
+}
+
+double student_t_quantile(double p, double nu) {
+  return boost::math::quantile(boost::math::students_t_distribution<double>(nu), p);
+}
+
+double f_quantile(double p, double d1, double d2) {
+  return boost::math::quantile(boost::math::fisher_f_distribution<double>(d1, d2), p);
+}
+
 double incomplete_beta(double a, double b, double x) {
   if (x <= 0.0) return 0.0;
   if (x >= 1.0) return 1.0;
-  const double lbeta = std::lgamma(a + b) - std::lgamma(a) - std::lgamma(b) + a * std::log(x) + b * std::log1p(-x);
-  const double front = std::exp(lbeta);
-  if (x < (a + 1.0) / (a + b + 2.0)) return front * beta_continued_fraction(a, b, x) / a;
-  return 1.0 - front * beta_continued_fraction(b, a, 1.0 - x) / b;
+  return boost::math::ibeta(a, b, x);
 }
 
 double f_survival(double f, double d1, double d2) {
   if (!(f > 0.0)) return 1.0;
-  return incomplete_beta(0.5 * d2, 0.5 * d1, d2 / (d2 + d1 * f));
+  return boost::math::cdf(boost::math::complement(boost::math::fisher_f_distribution<double>(d1, d2), f));
 }
 
 Anova one_way_anova(const std::vector<std::vector<double>>& groups) {
@@ -122,19 +173,15 @@ Anova one_way_anova(const std::vector<std::vector<double>>& groups) {
 }
 
 Interval95 std_interval(double s, size_t n, double confidence) {
-  // chi-square quantiles by Wilson-Hilferty (as in allan.cc, within 1 % for n >= 3).
   Interval95 out;
-  if (n < 2) return out;
+  if (n < 2 || !(confidence > 0.0 && confidence < 1.0)) {
+    out.hi = std::numeric_limits<double>::infinity();
+    return out;
+  }
   const double nu = static_cast<double>(n - 1);
-  const auto chi2 = [nu](double z) {
-    const double h = 2.0 / (9.0 * nu);
-    const double v = 1.0 - h + z * std::sqrt(h);
-    return nu * std::max(1e-12, v * v * v);
-  };
-  // z for the two tails: 1.959964 for 95 %.
-  const double z = confidence >= 0.95 ? 1.959963984540054 : 1.0;
-  out.lo = s * std::sqrt(nu / chi2(z));
-  out.hi = s * std::sqrt(nu / chi2(-z));
+  const double tail = 0.5 * (1.0 - confidence);
+  out.lo = s * std::sqrt(nu / chi_square_quantile_exact(1.0 - tail, nu));
+  out.hi = s * std::sqrt(nu / chi_square_quantile_exact(tail, nu));
   return out;
 }
 

@@ -1,26 +1,59 @@
 #pragma once
-// Overlapping Allan deviation and the IEEE Std 952 noise terms.
+// Allan, modified Allan and total deviation (NIST SP 1065), exactly, at
+// every reported tau; per-tau noise identification and calibrated
+// confidence intervals; the IEEE Std 952 noise terms.
 //
-// For a rate y sampled every tau0, with theta the cumulative sum of
-// (y - mean) * tau0 (removing the mean changes no Allan variance and keeps
-// theta small, so the second differences keep their precision), cluster size
-// m and tau = m tau0:
-//   avar(tau) = sum_k (theta[k+2m] - 2 theta[k+m] + theta[k])^2 / (2 tau^2 (M))
-// over the M start points k used. Start points are every `stride` samples,
-// stride = max(1, floor(m * stride_fraction)): 1 (fully overlapping) for
-// stride_fraction = 0; the default 1/8 keeps 7/8 overlap, loses almost no
-// statistical efficiency, and makes long records O(N) per octave.
-// Cluster sizes are log-spaced, `per_octave` per factor of two, up to N/3.
+// Estimators. For a rate y_i sampled every tau0 (n samples), the phase (the
+// integrated rate) is x_0 = 0, x_{i+1} = x_i + (y_i - mean(y)) tau0, N = n + 1
+// points (removing the mean adds a linear phase trend, which every one of
+// these second-difference estimators cancels, and keeps x small so the
+// differences keep their precision). With cluster size m, tau = m tau0 and
+// d_k = x_{k+2m} - 2 x_{k+m} + x_k:
+//   adev (fully overlapping): avar = sum_{k=0}^{N-2m-1} d_k^2 / (2 tau^2 (N-2m))
+//   mdev: mvar = sum_{j=0}^{N-3m} (sum_{i=j}^{j+m-1} d_i)^2 / (2 m^2 tau^2 (N-3m+1))
+//   tdev (TOTAL deviation, SP 1065 eq. 25, not the time deviation):
+//         totvar = sum_{i=1}^{N-2} (x*_{i-m} - 2 x_i + x*_{i+m})^2 / (2 tau^2 (N-2)),
+//         x* the phase reflected about both ends (x*_{-j} = 2 x_0 - x_j,
+//         x*_{N-1+j} = 2 x_{N-1} - x_{N-1-j}).
+// Every start point is used: no stride, no decimation. Each tau costs O(N)
+// (three loads and two multiply-adds per term); cluster sizes up to a few
+// thousand run block by block over x so that a block is read from cache once
+// for all of them, and the start points are split between `threads` threads
+// (each sums its own range; the partial sums are added in a fixed order, so
+// a result depends on the thread count only in the last bits).
+// Cluster sizes are log-spaced, `per_octave` per factor of two (floor of
+// 2^(k/per_octave), duplicates dropped), m <= n / min_clusters; or exactly
+// the list given in `cluster_sizes`.
 //
-// Confidence: the equivalent degrees of freedom for white FM noise (NIST SP
-// 1065, Table 5, overlapping estimator) and a chi-square interval (Wilson-
-// Hilferty quantiles) at 68.3 % (1 sigma).
+// Confidence. At each tau the dominant power-law noise (S_y(f) ~ f^alpha:
+// 2 white PM, 1 flicker PM, 0 white FM, -1 flicker FM, -2 random-walk FM) is
+// identified by the lag-1 autocorrelation method (Riley and Greenhall 2004)
+// on the non-overlapping m-averages of y, linearly detrended, differenced
+// until rho = r1 / (1 + r1) < 0.25 (at most twice); alpha = -round(2 rho) -
+// 2 d. That needs 30 averages or more; at longer tau the median alpha of the
+// last octave that could be identified is carried on (a limit: a noise type
+// that only appears beyond N/30 samples is not seen).
+// Equivalent degrees of freedom: each estimator is a mean of M squares of a
+// stationary Gaussian sequence s_k = sum_i g_i w_{k+i} (w white; g the
+// estimator's filter applied to the noise's generating white sequence:
+// differenced once for white PM, as is for white FM, summed once for
+// random-walk FM). Then var(avar^) = 2/M^2 sum_{j,k} C(j-k)^2 exactly, and
+// edf = 2 E^2 / var = M / sum_{|l|<M} (1 - |l|/M) rho(l)^2 with rho = C/C(0)
+// (this is the quantity Greenhall's algorithm evaluates). rho has support
+// |l| < filter length; for m > 128 it is evaluated at m' = 128 with M scaled
+// by m'/m (the continuous limit; the error is O(1/m')). Flicker types take
+// the geometric mean of the two neighbouring integer types' edf. The total
+// deviation uses SP 1065's edf = b (T/tau) - c (white FM 1.50, 0; flicker FM
+// 1.17, 0.22; random-walk FM 0.93, 0.36; PM types as white FM). Interval:
+// var * edf / chi2_{(1+c)/2}(edf) .. var * edf / chi2_{(1-c)/2}(edf), exact
+// chi-square quantiles (Boost.Math), c = `confidence` (68.27 % = 1 sigma).
+// Tested by Monte Carlo (tests/allan_test.cc) for white and random-walk FM.
 //
 // Noise terms from a weighted non-negative least-squares fit of
 //   avar(tau) = N^2 / tau + (2 ln 2 / pi) B^2 + K^2 tau / 3
-// in relative residuals. With the channel in `unit` (rad/s, m/s^2): N the
-// angle (velocity) random walk in unit*sqrt(s), B the bias instability in
-// unit, K the rate random walk in unit/sqrt(s).
+// in relative residuals (always on the Allan variance). With the channel in
+// `unit` (rad/s, m/s^2): N the angle (velocity) random walk in unit*sqrt(s),
+// B the bias instability in unit, K the rate random walk in unit/sqrt(s).
 
 #include <span>
 #include <string>
@@ -30,20 +63,33 @@
 
 namespace ratebench::estimation {
 
+enum class AllanKind { adev, mdev, tdev };
+
+// "adev", "mdev", "tdev" (total deviation); false if unknown.
+bool parse_allan_kind(const std::string& name, AllanKind* kind);
+const char* allan_kind_name(AllanKind kind);
+
 struct AllanOptions {
   int per_octave = 4;
-  double stride_fraction = 0.125;
-  size_t min_clusters = 3;  // avar(tau) needs at least this many 2 tau spans
+  AllanKind kind = AllanKind::adev;
+  size_t min_clusters = 3;           // m <= n / min_clusters
+  std::vector<size_t> cluster_sizes;  // if not empty: exactly these m (each in 1 .. n / min_clusters)
+  double confidence = 0.6826894921370859;  // two-sided, of the interval (1 sigma)
+  int threads = 0;                         // 0: up to 2 (the hardware's count), for long records only
   bool IsValid(std::string* why) const;
 };
 
 struct AllanCurve {
+  AllanKind kind = AllanKind::adev;
   std::vector<double> tau_s;
   std::vector<size_t> m;
-  std::vector<double> adev;
-  std::vector<double> adev_lo;  // 68.3 % interval
+  std::vector<double> adev;     // the deviation of `kind` (named adev for the callers' sake)
+  std::vector<double> adev_lo;  // `confidence` interval
   std::vector<double> adev_hi;
   std::vector<double> edf;
+  std::vector<int> alpha;       // noise type used for the edf (2 .. -2, see above)
+  std::vector<bool> alpha_identified;  // false: carried on from shorter tau
+  std::vector<size_t> terms;    // number of squares summed
 };
 
 struct NoiseTerms {
@@ -52,13 +98,23 @@ struct NoiseTerms {
   double K = 0.0;  // rate random walk: unit / sqrt(s)
 };
 
-// Allan deviation of one channel sampled at a constant interval tau0_s.
+// The deviation of one channel sampled at a constant interval tau0_s.
 Result<AllanCurve> allan_deviation(std::span<const double> rate, double tau0_s, const AllanOptions& options = {});
 
+// Fit to an adev curve (the Allan variance model; not meaningful for mdev or tdev curves).
 NoiseTerms fit_noise_terms(const AllanCurve& curve);
 
-// The chi-square quantile of nu degrees of freedom at probability p
-// (Wilson-Hilferty), exposed for tests.
+// Equivalent degrees of freedom of the overlapping (kind adev) or modified
+// (mdev) estimator at cluster size m over N phase points for noise type
+// alpha; exposed for tests.
+double allan_edf(AllanKind kind, int alpha, size_t m, size_t N);
+
+// Lag-1 autocorrelation noise identification of the rate y averaged over m
+// samples: alpha in 2 .. -2, or false (fewer than 30 averages).
+bool identify_noise(std::span<const double> rate, size_t m, int* alpha);
+
+// The chi-square quantile of nu degrees of freedom at probability p (exact,
+// Boost.Math); kept here for callers of the earlier interface.
 double chi_square_quantile(double p, double nu);
 
 }  // namespace ratebench::estimation

@@ -1,10 +1,20 @@
 #pragma once
-// Means with honest uncertainties. A sensor's noise is rarely white over a
-// whole record (bias drift, Gauss-Markov states), so the sigma of a mean is
-// taken from batch means: the record is cut into B equal batches and the
-// spread of their means gives sigma_mean = std(batch means) / sqrt(B). For
-// white noise this equals std / sqrt(n); for correlated noise it does not
-// pretend the samples are independent.
+// Means with honest uncertainties, and the distributions behind the reports.
+// A sensor's noise is rarely white over a whole record (bias drift,
+// Gauss-Markov states), so the sigma of a mean is taken from batch means: the
+// record is cut into B equal batches and the spread of their means gives
+// sigma_mean = std(batch means) / sqrt(B). The batches are sized from the
+// data's own correlation: the integrated autocorrelation time tau_int =
+// 1 + 2 sum_l rho(l) (samples; Sokal's window, the smallest W >= 5 tau_int(W),
+// rho by FFT), batch length 10 tau_int (rounded up), so that batch means are
+// close to independent (for a Gauss-Markov process the batch-means variance
+// is then low by about 5 %). For white noise this is std / sqrt(n); for
+// correlated noise it does not pretend the samples are independent. A record
+// shorter than 20 tau_int leaves the sigma poorly determined (fewer than two
+// batches of that length): it is still given, from 2 batches, and flagged.
+//
+// Quantiles and tail probabilities are Boost.Math's (exact to double
+// precision), not approximations.
 
 #include <Eigen/Core>
 #include <span>
@@ -19,14 +29,37 @@ struct TriadMean {
   Eigen::Vector3d sigma_mean = Eigen::Vector3d::Zero();  // 1-sigma of the mean, per axis
   Eigen::Vector3d std = Eigen::Vector3d::Zero();         // sample standard deviation
   size_t n = 0;
+  Eigen::Vector3d correlation_samples = Eigen::Vector3d::Ones();  // tau_int per axis, samples
+  int batches_min = 0;         // fewest batches used on any axis
+  bool sigma_reliable = true;  // false: the record is shorter than 20 tau_int on some axis
 };
 
 // Mean and its sigma of the gyro (gyro = true) or accelerometer triad of the
-// samples; `batches` >= 2 (fewer samples than batches falls back to std/sqrt(n)).
-TriadMean triad_mean(std::span<const ImuSample> samples, bool gyro, int batches = 20);
+// samples. batches = 0: sized from the correlation time (above); batches >= 2:
+// that many equal batches (fewer than 2 samples per batch falls back to
+// std/sqrt(n)).
+TriadMean triad_mean(std::span<const ImuSample> samples, bool gyro, int batches = 0);
 
-// Regularised incomplete beta I_x(a, b) (continued fraction, Numerical
-// Recipes' Lentz form), for the F and t distributions below.
+// Integrated autocorrelation time of x in samples (>= 1 for positively
+// correlated data; Sokal's automatic window, c = 5).
+double integrated_correlation_samples(std::span<const double> x);
+
+// Mean of one series with its batch-means sigma (batches sized as above).
+struct SeriesMean {
+  double mean = 0.0, sigma_mean = 0.0, std = 0.0, correlation_samples = 1.0;
+  int batches = 0;
+  bool sigma_reliable = true;
+};
+SeriesMean series_mean(std::span<const double> x);
+
+// Exact quantiles (Boost.Math): standard normal, chi-square with nu degrees
+// of freedom, Student t with nu, F with (d1, d2); p in (0, 1).
+double normal_quantile(double p);
+double chi_square_quantile_exact(double p, double nu);
+double student_t_quantile(double p, double nu);
+double f_quantile(double p, double d1, double d2);
+
+// Regularised incomplete beta I_x(a, b) (Boost.Math's ibeta).
 double incomplete_beta(double a, double b, double x);
 
 // P(F > f) for F with (d1, d2) degrees of freedom.
@@ -46,8 +79,12 @@ struct Anova {
 };
 Anova one_way_anova(const std::vector<std::vector<double>>& groups);
 
-// Two-sided confidence interval of a standard deviation s from n samples.
-struct Interval95 {
+// Two-sided confidence interval, at `confidence`, of the standard deviation
+// of a normal population from the sample standard deviation s of n >= 2
+// samples: s sqrt(nu / chi2_{(1+c)/2}(nu)) .. s sqrt(nu / chi2_{(1-c)/2}(nu)),
+// nu = n - 1, exact quantiles (n = 2 at 95 %: 0.446 s .. 31.9 s). n < 2:
+// lo = 0, hi = infinity (nothing is known).
+struct Interval95 {  // the name is historical: the level is the caller's
   double lo = 0.0, hi = 0.0;
 };
 Interval95 std_interval(double s, size_t n, double confidence = 0.95);
