@@ -3,8 +3,12 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <map>
+#include <mutex>
 #include <numbers>
 #include <thread>
+#include <tuple>
 
 #include "ratebench/estimation/statistics.h"
 
@@ -36,8 +40,8 @@ const char* allan_kind_name(AllanKind kind) {
 }
 
 bool AllanOptions::IsValid(std::string* why) const {
-  if (per_octave < 1 || per_octave > 64 || min_clusters < 3 || !(confidence > 0.0 && confidence < 1.0) ||
-      threads < 0 || threads > 64) {
+  if (per_octave < 1 || per_octave > 64 || min_clusters < 3 || !(confidence > 0.0 && confidence < 1.0) || threads < 0 ||
+      threads > 64) {
     if (why) *why = "Allan options: per_octave in 1..64, min_clusters >= 3, confidence in (0, 1), threads in 0..64";
     return false;
   }
@@ -173,26 +177,49 @@ double tdev_sum(const std::vector<double>& x, size_t m, size_t i0, size_t i1) {
   return s;
 }
 
-// edf of a mean of M squares of s_k = sum_j g_j w_{k+j}, w white.
-double edf_from_filter(const std::vector<double>& g, double M) {
-  const size_t L = g.size();
-  std::vector<double> C(L, 0.0);
-  for (size_t l = 0; l < L; ++l) {
+// Cumulants of Q = mean of M squares of s_k = sum_j g_j w_{k+j} (w white),
+// over its expectation: kappa1 = 1, kappa2 = 2/M^2 sum_{j,k} rho(j-k)^2 (=
+// 2 / edf), kappa3 = 8/M^3 sum_{i,j,k} rho(i-j) rho(j-k) rho(k-i); rho has
+// support |l| < g.size(). M may be fractional (the scaled continuous limit).
+struct Cumulants {
+  double k2 = 0.0, k3 = 0.0;
+};
+
+Cumulants cumulants_from_filter(const std::vector<double>& g, double M) {
+  const long L = static_cast<long>(g.size());
+  std::vector<double> C(g.size(), 0.0);
+  for (long l = 0; l < L; ++l) {
     double s = 0.0;
-    for (size_t j = 0; j + l < L; ++j) s += g[j] * g[j + l];
-    C[l] = s;
+    for (long j = 0; j + l < L; ++j) s += g[static_cast<size_t>(j)] * g[static_cast<size_t>(j + l)];
+    C[static_cast<size_t>(l)] = s;
   }
-  if (!(C[0] > 0.0)) return 1.0;
-  double sum = 1.0;  // l = 0
-  for (size_t l = 1; l < L && static_cast<double>(l) < M; ++l) {
-    const double r = C[l] / C[0];
-    sum += 2.0 * (1.0 - static_cast<double>(l) / M) * r * r;
+  Cumulants out;
+  if (!(C[0] > 0.0)) return out;
+  const auto rho = [&](long l) {
+    l = l < 0 ? -l : l;
+    return l < L ? C[static_cast<size_t>(l)] / C[0] : 0.0;
+  };
+  double s2 = 0.0;
+  for (long l = -(L - 1); l < L; ++l) s2 += std::max(0.0, M - static_cast<double>(l < 0 ? -l : l)) * rho(l) * rho(l);
+  double s3 = 0.0;
+  for (long a = -(L - 1); a < L; ++a) {
+    const double ra = rho(a);
+    if (ra == 0.0) continue;
+    for (long b = -(L - 1); b < L; ++b) {
+      const long c = a + b;
+      if (c <= -L || c >= L) continue;
+      const long hi = std::max({0L, a, c}), lo = std::min({0L, a, c});
+      const double count = M - static_cast<double>(hi - lo);
+      if (count > 0.0) s3 += count * ra * rho(b) * rho(c);
+    }
   }
-  return M / sum;
+  out.k2 = 2.0 * s2 / (M * M);
+  out.k3 = 8.0 * s3 / (M * M * M);
+  return out;
 }
 
 // The filter on y of one term, then on the noise's generating white sequence.
-double edf_integer_type(AllanKind kind, int alpha, size_t m, double M) {
+Cumulants cumulants_integer_type(AllanKind kind, int alpha, size_t m, double M) {
   std::vector<double> h;
   for (size_t i = 0; i < m; ++i) h.push_back(-1.0);
   for (size_t i = 0; i < m; ++i) h.push_back(1.0);
@@ -217,7 +244,7 @@ double edf_integer_type(AllanKind kind, int alpha, size_t m, double M) {
       g[j] = tail;
     }
   }
-  return edf_from_filter(g, M);
+  return cumulants_from_filter(g, M);
 }
 
 double edf_tdev(int alpha, size_t m, size_t n) {
@@ -229,9 +256,11 @@ double edf_tdev(int alpha, size_t m, size_t n) {
 
 }  // namespace
 
-double allan_edf(AllanKind kind, int alpha, size_t m, size_t N) {
-  const size_t n = N - 1;
-  if (kind == AllanKind::tdev) return edf_tdev(alpha, m, n);
+namespace {
+
+// The distribution of avar^ / avar for noise type alpha: its cumulants
+// (flicker types: geometric means of the neighbouring integer types').
+Cumulants estimator_cumulants(AllanKind kind, int alpha, size_t m, size_t N) {
   const double M = kind == AllanKind::adev ? static_cast<double>(N - 2 * m) : static_cast<double>(N - 3 * m + 1);
   constexpr size_t kExactM = 128;
   size_t mm = m;
@@ -241,10 +270,35 @@ double allan_edf(AllanKind kind, int alpha, size_t m, size_t N) {
     MM = M * static_cast<double>(kExactM) / static_cast<double>(m);
   }
   alpha = std::clamp(alpha, -2, 2);
-  if (alpha == 1 || alpha == -1) {
-    return std::sqrt(edf_integer_type(kind, alpha + 1, mm, MM) * edf_integer_type(kind, alpha - 1, mm, MM));
+  // The same record length and cluster size recur (channels of one log,
+  // Monte Carlo): remember the last few thousand.
+  static std::mutex mutex;
+  static std::map<std::tuple<int, int, size_t, double>, Cumulants> memo;
+  const auto key = std::make_tuple(static_cast<int>(kind), alpha, mm, MM);
+  {
+    std::lock_guard<std::mutex> lock(mutex);
+    if (auto it = memo.find(key); it != memo.end()) return it->second;
   }
-  return edf_integer_type(kind, alpha, mm, MM);
+  Cumulants out;
+  if (alpha == 1 || alpha == -1) {
+    const Cumulants a = cumulants_integer_type(kind, alpha + 1, mm, MM);
+    const Cumulants b = cumulants_integer_type(kind, alpha - 1, mm, MM);
+    out = {std::sqrt(a.k2 * b.k2), std::sqrt(a.k3 * b.k3)};
+  } else {
+    out = cumulants_integer_type(kind, alpha, mm, MM);
+  }
+  std::lock_guard<std::mutex> lock(mutex);
+  if (memo.size() > 4096) memo.clear();
+  memo.emplace(key, out);
+  return out;
+}
+
+}  // namespace
+
+double allan_edf(AllanKind kind, int alpha, size_t m, size_t N) {
+  if (kind == AllanKind::tdev) return edf_tdev(alpha, m, N - 1);
+  const Cumulants c = estimator_cumulants(kind, alpha, m, N);
+  return c.k2 > 0.0 ? 2.0 / c.k2 : 1.0;
 }
 
 namespace {
@@ -390,7 +444,21 @@ Result<AllanCurve> allan_deviation(std::span<const double> rate, double tau0, co
     } else {
       var = sums[i] / (2.0 * tau * tau * static_cast<double>(terms[i]));
     }
-    const double edf = std::max(1e-3, allan_edf(o.kind, alpha[i], ms[i], N));
+    // var^ / var ~ a + b chi2(nu), its first three cumulants matched (a
+    // plain chi-square with edf matches two; at a few degrees of freedom the
+    // third matters: long-tau intervals of random-walk noise came out 5 %
+    // too wide without it). The total deviation keeps SP 1065's chi-square.
+    double edf = 1.0, a = 0.0, b = 1.0, nu = 1.0;
+    if (o.kind == AllanKind::tdev) {
+      edf = nu = edf_tdev(alpha[i], ms[i], n);
+      b = 1.0 / edf;
+    } else {
+      const Cumulants c = estimator_cumulants(o.kind, alpha[i], ms[i], N);
+      edf = 2.0 / c.k2;
+      b = c.k3 / (4.0 * c.k2);
+      nu = 8.0 * c.k2 * c.k2 * c.k2 / (c.k3 * c.k3);
+      a = 1.0 - b * nu;
+    }
     out.tau_s.push_back(tau);
     out.m.push_back(ms[i]);
     out.adev.push_back(std::sqrt(var));
@@ -398,8 +466,10 @@ Result<AllanCurve> allan_deviation(std::span<const double> rate, double tau0, co
     out.alpha.push_back(alpha[i]);
     out.alpha_identified.push_back(known[i]);
     out.terms.push_back(terms[i]);
-    out.adev_lo.push_back(std::sqrt(var * edf / chi_square_quantile_exact(p_hi, edf)));
-    out.adev_hi.push_back(std::sqrt(var * edf / chi_square_quantile_exact(p_lo, edf)));
+    const double q_hi = a + b * chi_square_quantile_exact(p_hi, nu);
+    const double q_lo = a + b * chi_square_quantile_exact(p_lo, nu);
+    out.adev_lo.push_back(std::sqrt(var / q_hi));
+    out.adev_hi.push_back(q_lo > 0.0 ? std::sqrt(var / q_lo) : std::numeric_limits<double>::infinity());
   }
   return out;
 }

@@ -1,6 +1,5 @@
 #include "ratebench/estimation/statistics.h"
 
-#include <unsupported/Eigen/FFT>
 #include <algorithm>
 #include <boost/math/distributions/chi_squared.hpp>
 #include <boost/math/distributions/fisher_f.hpp>
@@ -11,6 +10,7 @@
 #include <cmath>
 #include <complex>
 #include <limits>
+#include <unsupported/Eigen/FFT>
 
 namespace ratebench::estimation {
 

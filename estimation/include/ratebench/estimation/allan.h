@@ -72,8 +72,8 @@ const char* allan_kind_name(AllanKind kind);
 struct AllanOptions {
   int per_octave = 4;
   AllanKind kind = AllanKind::adev;
-  size_t min_clusters = 3;           // m <= n / min_clusters
-  std::vector<size_t> cluster_sizes;  // if not empty: exactly these m (each in 1 .. n / min_clusters)
+  size_t min_clusters = 3;                 // m <= n / min_clusters
+  std::vector<size_t> cluster_sizes;       // if not empty: exactly these m (each in 1 .. n / min_clusters)
   double confidence = 0.6826894921370859;  // two-sided, of the interval (1 sigma)
   int threads = 0;                         // 0: up to 2 (the hardware's count), for long records only
   bool IsValid(std::string* why) const;
@@ -87,9 +87,9 @@ struct AllanCurve {
   std::vector<double> adev_lo;  // `confidence` interval
   std::vector<double> adev_hi;
   std::vector<double> edf;
-  std::vector<int> alpha;       // noise type used for the edf (2 .. -2, see above)
+  std::vector<int> alpha;              // noise type used for the edf (2 .. -2, see above)
   std::vector<bool> alpha_identified;  // false: carried on from shorter tau
-  std::vector<size_t> terms;    // number of squares summed
+  std::vector<size_t> terms;           // number of squares summed
 };
 
 struct NoiseTerms {

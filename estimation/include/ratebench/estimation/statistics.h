@@ -30,7 +30,7 @@ struct TriadMean {
   Eigen::Vector3d std = Eigen::Vector3d::Zero();         // sample standard deviation
   size_t n = 0;
   Eigen::Vector3d correlation_samples = Eigen::Vector3d::Ones();  // tau_int per axis, samples
-  int batches_min = 0;         // fewest batches used on any axis
+  int batches_min = 0;                                            // fewest batches used on any axis
   bool sigma_reliable = true;  // false: the record is shorter than 20 tau_int on some axis
 };
 
