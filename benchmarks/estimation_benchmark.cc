@@ -1,6 +1,7 @@
 // Estimation throughput: the figures issue-level requirements ask for.
 //   BM_FineAlignment:  one hour at 400 Hz (1.44 M samples), filter + smoother
 //   BM_AllanDeviation: 10 M samples, six channels, 4 cluster sizes per octave
+//   BM_AllanOtherKinds: mdev and tdev, one 10 M-sample channel
 //   BM_MultiposOrientationFree: 40 positions at 100 Hz
 
 #include <benchmark/benchmark.h>
@@ -35,6 +36,9 @@ void BM_FineAlignment(benchmark::State& state) {
 }
 BENCHMARK(BM_FineAlignment)->Unit(benchmark::kMillisecond)->Iterations(3);
 
+// Fully overlapping Allan deviation (every start point at every tau), 10 M
+// samples x 6 channels, 4 cluster sizes per octave (81 of them), with the
+// per-tau noise identification and intervals; Arg = threads (1: one core).
 void BM_AllanDeviation(benchmark::State& state) {
   const size_t n = 10'000'000;
   std::vector<std::vector<double>> ch(6, std::vector<double>(n));
@@ -43,16 +47,38 @@ void BM_AllanDeviation(benchmark::State& state) {
   for (auto& c : ch) {
     for (auto& v : c) v = g(rng);
   }
+  estimation::AllanOptions o;
+  o.threads = static_cast<int>(state.range(0));
+  size_t taus = 0;
   for (auto _ : state) {
     for (const auto& c : ch) {
-      auto r = estimation::allan_deviation(c, 0.0025, {});
+      auto r = estimation::allan_deviation(c, 0.0025, o);
       benchmark::DoNotOptimize(r.ok());
+      taus = r->m.size();
     }
   }
+  state.counters["taus"] = static_cast<double>(taus);
   state.counters["samples/s"] =
       benchmark::Counter(static_cast<double>(state.iterations() * n * 6), benchmark::Counter::kIsRate);
 }
-BENCHMARK(BM_AllanDeviation)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_AllanDeviation)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->Iterations(3)->UseRealTime();
+
+// The modified and total deviations on one 10 M-sample channel, one core.
+void BM_AllanOtherKinds(benchmark::State& state) {
+  const size_t n = 10'000'000;
+  std::vector<double> c(n);
+  std::mt19937_64 rng(2);
+  std::normal_distribution<double> g(0.0, 1.0);
+  for (auto& v : c) v = g(rng);
+  estimation::AllanOptions o;
+  o.threads = 1;
+  o.kind = state.range(0) == 0 ? estimation::AllanKind::mdev : estimation::AllanKind::tdev;
+  for (auto _ : state) {
+    auto r = estimation::allan_deviation(c, 0.0025, o);
+    benchmark::DoNotOptimize(r.ok());
+  }
+}
+BENCHMARK(BM_AllanOtherKinds)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations(1);
 
 void BM_MultiposOrientationFree(benchmark::State& state) {
   const sim::Scenario sc = sim::tumble(40, 8.0, 3.0, 3, false);

@@ -1,6 +1,8 @@
-// Statistics behind the reports: batch-means sigma, incomplete beta and the
-// F distribution against closed forms, one-way ANOVA's size under the null
-// and its variance components, standard-deviation intervals, line fits.
+// Statistics behind the reports: quantiles against published tables,
+// batch-means sigma on correlated (Gauss-Markov) noise, incomplete beta and
+// the F distribution against closed forms, one-way ANOVA's size under the
+// null and its variance components, standard-deviation intervals (tables and
+// Monte Carlo at several levels), line fits.
 
 #include <gtest/gtest.h>
 
@@ -62,6 +64,133 @@ TEST(Statistics, StdIntervalCoversAsClaimed) {
     covered += ci.lo <= 1.0 && 1.0 <= ci.hi;
   }
   EXPECT_NEAR(covered / 1000.0, 0.95, 0.025);
+}
+
+TEST(Statistics, QuantilesMatchPublishedTables) {
+  // Normal: z(0.975) = 1.959964, z(0.8413447) = 1.
+  EXPECT_NEAR(normal_quantile(0.975), 1.959964, 1e-6);
+  EXPECT_NEAR(normal_quantile(0.8413447460685429), 1.0, 1e-9);
+  // Chi-square (e.g. NIST/SEMATECH e-Handbook Table 1.3.6.7.4).
+  EXPECT_NEAR(chi_square_quantile_exact(0.025, 1), 0.000982, 5e-7);
+  EXPECT_NEAR(chi_square_quantile_exact(0.975, 1), 5.024, 5e-4);
+  EXPECT_NEAR(chi_square_quantile_exact(0.025, 2), 0.0506, 5e-5);
+  EXPECT_NEAR(chi_square_quantile_exact(0.975, 2), 7.378, 5e-4);
+  EXPECT_NEAR(chi_square_quantile_exact(0.025, 4), 0.484, 5e-4);
+  EXPECT_NEAR(chi_square_quantile_exact(0.975, 4), 11.143, 5e-4);
+  EXPECT_NEAR(chi_square_quantile_exact(0.025, 9), 2.700, 5e-4);
+  EXPECT_NEAR(chi_square_quantile_exact(0.975, 9), 19.023, 5e-4);
+  EXPECT_NEAR(chi_square_quantile_exact(0.05, 9), 3.325, 5e-4);
+  EXPECT_NEAR(chi_square_quantile_exact(0.95, 9), 16.919, 5e-4);
+  // Student t: t(0.975; 10) = 2.228, t(0.995; 3) = 5.841.
+  EXPECT_NEAR(student_t_quantile(0.975, 10), 2.228, 5e-4);
+  EXPECT_NEAR(student_t_quantile(0.995, 3), 5.841, 5e-4);
+  // F: F(0.95; 5, 10) = 3.326, F(0.99; 2, 20) = 5.849.
+  EXPECT_NEAR(f_quantile(0.95, 5, 10), 3.326, 5e-4);
+  EXPECT_NEAR(f_quantile(0.99, 2, 20), 5.849, 5e-4);
+  EXPECT_NEAR(f_survival(f_quantile(0.95, 5, 10), 5, 10), 0.05, 1e-12);
+}
+
+TEST(Statistics, StdIntervalMatchesChiSquareTables) {
+  // sigma in [s sqrt(nu / chi2_{0.975}), s sqrt(nu / chi2_{0.025})], nu = n - 1,
+  // from the table values above: n = 2: 0.446 .. 31.9; n = 3: 0.521 .. 6.29;
+  // n = 5: 0.599 .. 2.87; n = 10: 0.688 .. 1.83.
+  struct Row {
+    size_t n;
+    double lo, hi;
+  };
+  for (const Row& r :
+       {Row{2, std::sqrt(1 / 5.024), std::sqrt(1 / 0.000982)}, Row{3, std::sqrt(2 / 7.378), std::sqrt(2 / 0.0506)},
+        Row{5, std::sqrt(4 / 11.143), std::sqrt(4 / 0.484)}, Row{10, std::sqrt(9 / 19.023), std::sqrt(9 / 2.700)}}) {
+    const Interval95 ci = std_interval(2.0, r.n, 0.95);
+    EXPECT_NEAR(ci.lo / 2.0 / r.lo, 1.0, 1e-3) << r.n;  // the tables carry 4 digits
+    EXPECT_NEAR(ci.hi / 2.0 / r.hi, 1.0, 1e-3) << r.n;
+  }
+  EXPECT_NEAR(std_interval(1.0, 2, 0.95).hi, 31.9, 0.05);  // the figure
+  // The level is honoured: 90 % at n = 10 from chi2(0.05; 9), chi2(0.95; 9).
+  const Interval95 ci90 = std_interval(1.0, 10, 0.90);
+  EXPECT_NEAR(ci90.lo, std::sqrt(9 / 16.919), 1e-3);
+  EXPECT_NEAR(ci90.hi, std::sqrt(9 / 3.325), 1e-3);
+  EXPECT_TRUE(std::isinf(std_interval(1.0, 1, 0.95).hi));  // one sample: nothing known
+}
+
+TEST(Statistics, StdIntervalCoversAtEveryLevelAndFewSamples) {
+  // Binomial bands: 4000 records give sd sqrt(p (1-p) / 4000) <= 0.8 %; 3.5 sd allowed.
+  std::mt19937_64 rng(4);
+  std::normal_distribution<double> g(0.0, 1.0);
+  const int records = 4000;
+  for (size_t k : {2u, 3u, 5u}) {
+    for (double level : {0.683, 0.9, 0.95}) {
+      int covered = 0;
+      for (int r = 0; r < records; ++r) {
+        std::vector<double> x(k);
+        double m = 0;
+        for (auto& v : x) v = g(rng), m += v;
+        m /= static_cast<double>(k);
+        double ss = 0;
+        for (double v : x) ss += (v - m) * (v - m);
+        const Interval95 ci = std_interval(std::sqrt(ss / static_cast<double>(k - 1)), k, level);
+        covered += ci.lo <= 1.0 && 1.0 <= ci.hi;
+      }
+      const double sd = std::sqrt(level * (1 - level) / records);
+      EXPECT_NEAR(covered / static_cast<double>(records), level, 3.5 * sd) << "n " << k << " level " << level;
+    }
+  }
+}
+
+// An AR(1) (sampled Gauss-Markov) process of unit variance with correlation
+// time tau samples, on top of white noise of sd w.
+std::vector<double> gauss_markov(size_t n, double tau, double w, std::mt19937_64& rng) {
+  std::normal_distribution<double> g(0.0, 1.0);
+  const double phi = std::exp(-1.0 / tau), q = std::sqrt(1 - phi * phi);
+  std::vector<double> x(n);
+  double s = g(rng);
+  for (auto& v : x) {
+    s = phi * s + q * g(rng);
+    v = s + w * g(rng);
+  }
+  return x;
+}
+
+TEST(Statistics, BatchMeansSigmaHoldsOnGaussMarkovNoise) {
+  // tau = 20 samples: tau_int = (1 + phi) / (1 - phi) = 39 samples for the
+  // Gauss-Markov part. 8000 samples hold 200 tau_int; the batches come out
+  // about 400 samples long (20 of them).
+  std::mt19937_64 rng(5);
+  const int records = 600;
+  int covered = 0, unreliable = 0;
+  double sum_z2 = 0.0, sum_tau = 0.0;
+  for (int r = 0; r < records; ++r) {
+    const auto x = gauss_markov(8000, 20.0, 0.3, rng);
+    const SeriesMean m = series_mean(x);
+    unreliable += !m.sigma_reliable;
+    const double z = m.mean / m.sigma_mean;  // the truth is 0
+    covered += std::abs(z) <= 1.0;
+    sum_z2 += z * z;
+    sum_tau += m.correlation_samples;
+  }
+  const double phi = std::exp(-1.0 / 20.0);
+  const double tau_true = (1.0 * (1 + phi) / (1 - phi) + 0.09) / 1.09;  // the white part dilutes it
+  std::printf(
+      "batch means on Gauss-Markov noise: |z| <= 1 in %.1f %% of %d records, rms z %.3f, tau_int %.1f (true %.1f), "
+      "%d flagged\n",
+      100.0 * covered / records, records, std::sqrt(sum_z2 / records), sum_tau / records, tau_true, unreliable);
+  // A sigma from ~20 batches is t-distributed with ~19 dof: P(|t| <= 1) = 0.670;
+  // binomial sd over 600 records 1.9 %, band 3.5 sd.
+  EXPECT_NEAR(covered / static_cast<double>(records), 0.670, 0.067);
+  EXPECT_NEAR(sum_tau / records / tau_true, 1.0, 0.15);
+  EXPECT_LT(unreliable, records / 50);  // 200 tau_int is plenty: rarely flagged
+  // The naive std / sqrt(n) would claim sqrt(39) = 6 times too small a sigma.
+  const auto x = gauss_markov(8000, 20.0, 0.3, rng);
+  const SeriesMean m = series_mean(x);
+  EXPECT_GT(m.sigma_mean / (m.std / std::sqrt(8000.0)), 4.0);
+}
+
+TEST(Statistics, BatchMeansFlagsARecordTooShortForItsCorrelation) {
+  std::mt19937_64 rng(6);
+  const auto x = gauss_markov(2000, 200.0, 0.0, rng);  // 5 correlation times
+  const SeriesMean m = series_mean(x);
+  EXPECT_FALSE(m.sigma_reliable);
+  EXPECT_LT(m.batches, 10);
 }
 
 TEST(Statistics, LineFitRecoversSlopeWithItsSigma) {

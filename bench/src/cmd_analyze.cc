@@ -364,17 +364,46 @@ int run_rotation(const AnalysisArgs& args, double threshold_deg, double min_turn
 
 // --------------------------------------------------------------------- allan
 
-int run_allan(const AnalysisArgs& args, int per_octave) {
+const char* noise_type_name(int alpha) {
+  switch (alpha) {
+    case 2:
+      return "white PM";
+    case 1:
+      return "flicker PM";
+    case 0:
+      return "white FM";
+    case -1:
+      return "flicker FM";
+    default:
+      return "random-walk FM";
+  }
+}
+
+// The Allan deviation always (the noise terms and the `adev` key come from
+// it); with --kind mdev or tdev that curve beside it under its own key.
+int run_allan(const AnalysisArgs& args, int per_octave, const std::string& kind_name) {
   Result<AnalysisInput> in = load_analysis_input(args, 0, "allan");
   if (!in) return report(in.error());
   if (Status s = check_uniform(*in, "allan"); !s) return report(s.error());
+  estimation::AllanKind kind = estimation::AllanKind::adev;
+  if (!estimation::parse_allan_kind(kind_name, &kind)) {
+    return report(Error::bad_input("--kind " + kind_name + ": use adev, mdev or tdev"));
+  }
   estimation::AllanOptions o;
   o.per_octave = per_octave;
   json j;
+  j["kind"] = estimation::allan_kind_name(kind);
   json& adev = j["adev"];
   json& lo = j["adev_lo"];
   json& hi = j["adev_hi"];
+  json& edf = j["edf"];
+  json& types = j["noise_type"];
   json& noise = j["noise"];
+  const auto finite_or_null = [](const std::vector<double>& v) {
+    json a = json::array();
+    for (double x : v) a.push_back(std::isfinite(x) ? json(x) : json(nullptr));
+    return a;
+  };
   std::vector<std::pair<Channel, estimation::NoiseTerms>> terms;
   for (const Channel& ch : channels_of(in->log.header)) {
     const auto& x = in->log.data[ch.column];
@@ -384,13 +413,33 @@ int run_allan(const AnalysisArgs& args, int per_octave) {
     j["tau_s"] = c->tau_s;
     adev[name] = c->adev;
     lo[name] = c->adev_lo;
-    hi[name] = c->adev_hi;
-    const estimation::NoiseTerms t = estimation::fit_noise_terms(*c);
-    noise[name] = {{"N", t.N}, {"B", t.B}, {"K", t.K}};
-    terms.emplace_back(ch, t);
+    hi[name] = finite_or_null(c->adev_hi);  // null: no upper bound at this confidence
+    edf[name] = c->edf;
+    json t = json::array();
+    for (int a : c->alpha) t.push_back(noise_type_name(a));
+    types[name] = t;
+    if (kind != estimation::AllanKind::adev) {
+      estimation::AllanOptions ok = o;
+      ok.kind = kind;
+      Result<estimation::AllanCurve> k = estimation::allan_deviation(x, 1.0 / in->rate_hz, ok);
+      if (!k) return report(Error::bad_input(in->log.header.source + ": " + k.error().message));
+      const std::string key = estimation::allan_kind_name(kind);
+      j[key][name] = k->adev;
+      j[key + "_lo"][name] = k->adev_lo;
+      j[key + "_hi"][name] = finite_or_null(k->adev_hi);
+      j[key + "_edf"][name] = k->edf;
+    }
+    const estimation::NoiseTerms nt = estimation::fit_noise_terms(*c);
+    noise[name] = {{"N", nt.N}, {"B", nt.B}, {"K", nt.K}};
+    terms.emplace_back(ch, nt);
   }
   {
-    j["confidence"] = "68.3 % (white FM edf, NIST SP 1065)";
+    j["confidence"] =
+        "68.3 % (edf from the noise type identified at each tau, lag-1 autocorrelation; NIST SP 1065; exact "
+        "chi-square quantiles)";
+    j["estimator"] =
+        "fully overlapping (every start point); mdev: modified Allan deviation; tdev: total deviation (SP 1065 eq. "
+        "25)";
     if (int rc = finish(args, *in, j, "allan"); rc >= 0) return rc;
   }
   std::printf("Allan deviation of %s: %zu samples at %.2f Hz, %zu cluster sizes from %.4g to %.4g s\n",
@@ -519,14 +568,21 @@ void add_analyze_command(CLI::App& app, Action& action) {
   {
     auto args = std::make_shared<AnalysisArgs>();
     auto per_octave = std::make_shared<int>(4);
-    CLI::App* cmd =
-        analyze->add_subcommand("allan",
-                                "Overlapping Allan deviation of every channel with 68 % confidence intervals, and the\n"
-                                "IEEE 952 noise terms N (random walk), B (bias instability), K (rate random walk).");
+    CLI::App* cmd = analyze->add_subcommand(
+        "allan",
+        "Fully overlapping Allan deviation of every channel with 68 % confidence intervals (edf\n"
+        "for the noise type found at each tau), optionally the modified or total deviation, and\n"
+        "the IEEE 952 noise terms N (random walk), B (bias instability), K (rate random walk).");
     add_analysis_args(*cmd, *args);
+    auto kind = std::make_shared<std::string>("adev");
     cmd->add_option("--per-octave", *per_octave, "Cluster sizes per octave")->check(CLI::Range(1, 64));
-    cmd->callback(
-        [&action, args, per_octave] { action = [args, per_octave] { return run_allan(*args, *per_octave); }; });
+    cmd->add_option("--kind", *kind,
+                    "adev (fully overlapping Allan), mdev (modified Allan) or tdev (total deviation, NIST SP 1065;\n"
+                    "not the time deviation); the Allan deviation and the noise terms are always given")
+        ->check(CLI::IsMember({"adev", "mdev", "tdev"}));
+    cmd->callback([&action, args, per_octave, kind] {
+      action = [args, per_octave, kind] { return run_allan(*args, *per_octave, *kind); };
+    });
   }
   {
     auto args = std::make_shared<AnalysisArgs>();

@@ -57,10 +57,10 @@ SeriesMean batch_mean(const std::vector<double>& x, int batches) {
     out.correlation_samples = tau_int(x);
     const size_t len = static_cast<size_t>(std::ceil(10.0 * out.correlation_samples));
     B = n / std::max<size_t>(1, len);
-    if (B < 2) {
-      B = 2;
-      out.sigma_reliable = false;
-    }
+    // Fewer than 10 independent batches: the sigma itself is uncertain by
+    // more than 25 %, and a short record underestimates tau_int too.
+    out.sigma_reliable = B >= 10;
+    B = std::max<size_t>(B, 2);
     B = std::min<size_t>(B, 1000);  // more batches add nothing once they are independent
   }
   const size_t per = n / B;

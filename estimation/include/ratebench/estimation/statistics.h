@@ -10,8 +10,8 @@
 // close to independent (for a Gauss-Markov process the batch-means variance
 // is then low by about 5 %). For white noise this is std / sqrt(n); for
 // correlated noise it does not pretend the samples are independent. A record
-// shorter than 20 tau_int leaves the sigma poorly determined (fewer than two
-// batches of that length): it is still given, from 2 batches, and flagged.
+// shorter than 100 tau_int (fewer than 10 batches) leaves the sigma poorly
+// determined: it is still given (from 2 batches at least), and flagged.
 //
 // Quantiles and tail probabilities are Boost.Math's (exact to double
 // precision), not approximations.
@@ -31,7 +31,7 @@ struct TriadMean {
   size_t n = 0;
   Eigen::Vector3d correlation_samples = Eigen::Vector3d::Ones();  // tau_int per axis, samples
   int batches_min = 0;                                            // fewest batches used on any axis
-  bool sigma_reliable = true;  // false: the record is shorter than 20 tau_int on some axis
+  bool sigma_reliable = true;  // false: the record is shorter than 100 tau_int on some axis
 };
 
 // Mean and its sigma of the gyro (gyro = true) or accelerometer triad of the
