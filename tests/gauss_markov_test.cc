@@ -1,5 +1,7 @@
 // Gauss-Markov identification recovers a known time constant within the
-// record-length limit sqrt(2 tau / T) of estimation-notes.md.
+// record-length limit sqrt(2 tau / T) of estimation-notes.md; a channel with
+// nothing to identify is a result (identified = false, a reason), not an
+// error; only unusable input is an error.
 
 #include <gtest/gtest.h>
 
@@ -34,6 +36,7 @@ TEST(GaussMarkov, RecoversTimeConstantNearTheRecordLengthLimit) {
     const auto y = gm_plus_white(tau, sigma, 20 * sigma, fs, T, 10 + static_cast<uint64_t>(r));
     const auto fit = fit_gauss_markov(y, fs, {});
     ASSERT_TRUE(fit) << fit.error().message;
+    ASSERT_TRUE(fit->identified) << fit->reason;
     EXPECT_NEAR(fit->tau_sigma_limit_s / fit->tau_s, std::sqrt(2 * fit->tau_s / T), 1e-12);
     EXPECT_NEAR(fit->sigma / sigma, 1.0, 0.6) << r;
     rel.push_back(std::abs(fit->tau_s / tau - 1.0));
@@ -59,6 +62,26 @@ TEST(GaussMarkov, RejectsRecordsTooShort) {
   ASSERT_FALSE(fit);
   EXPECT_EQ(fit.error().kind, ErrorKind::kBadInput);
   EXPECT_NE(fit.error().message.find("record"), std::string::npos);
+}
+
+TEST(GaussMarkov, AChannelWithoutDriftIsNotIdentifiedAndSaysWhy) {
+  // White noise only: a usable record, nothing to identify. Not an error.
+  std::mt19937_64 rng(21);
+  std::normal_distribution<double> g(0.0, 1e-5);
+  std::vector<double> y(40000);
+  for (auto& v : y) v = g(rng);
+  const auto fit = fit_gauss_markov(y, 20.0, {});
+  ASSERT_TRUE(fit) << fit.error().message;
+  EXPECT_FALSE(fit->identified);
+  EXPECT_FALSE(fit->reason.empty());
+  EXPECT_TRUE(std::isnan(fit->tau_s));  // undetermined, not 0
+  EXPECT_TRUE(std::isnan(fit->sigma));
+  // A drift beside it, in the same record length, is identified.
+  const auto drift = gm_plus_white(100.0, 1e-6, 5e-6, 20.0, 2000.0, 22);
+  const auto ok = fit_gauss_markov(drift, 20.0, {});
+  ASSERT_TRUE(ok) << ok.error().message;
+  EXPECT_TRUE(ok->identified) << ok->reason;
+  EXPECT_GT(ok->tau_s, 0.0);
 }
 
 }  // namespace

@@ -3,6 +3,7 @@
 // default; with --json one object with the keys of product.md (SI units
 // unless a key names its unit).
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <memory>
@@ -461,19 +462,42 @@ int run_allan(const AnalysisArgs& args, int per_octave, const std::string& kind_
 
 // ------------------------------------------------------------------------ gm
 
-int run_gm(const AnalysisArgs& args, double stopband_hz) {
+// Every channel (or those of --channels) is reported; one whose drift cannot
+// be identified says so and why, and does not fail the others. Exit 2 only
+// for unusable input (no such channel, non-uniform sampling, a record too
+// short for the low-pass).
+int run_gm(const AnalysisArgs& args, double stopband_hz, const std::vector<std::string>& only) {
   Result<AnalysisInput> in = load_analysis_input(args, 0, "gm");
   if (!in) return report(in.error());
   if (Status s = check_uniform(*in, "gm"); !s) return report(s.error());
+  std::vector<Channel> chans;
+  for (const Channel& ch : channels_of(in->log.header)) {
+    const std::string name(log::column_name(ch.column));
+    if (only.empty() || std::find(only.begin(), only.end(), name) != only.end()) chans.push_back(ch);
+  }
+  for (const std::string& want : only) {
+    bool found = false;
+    for (const Channel& ch : chans) found = found || want == log::column_name(ch.column);
+    if (!found) {
+      return report(Error::bad_input(in->log.header.source + ": --channels " + want +
+                                     ": no such channel in the log (gx gy gz ax ay az that the header names)"));
+    }
+  }
+  if (chans.empty()) return report(Error::bad_input(in->log.header.source + ": no gyro or accelerometer channels"));
   estimation::GaussMarkovOptions o;
   o.lowpass_stopband_hz = stopband_hz;
   json j;
   std::vector<std::pair<Channel, estimation::GaussMarkovFit>> fits;
-  for (const Channel& ch : channels_of(in->log.header)) {
+  for (const Channel& ch : chans) {
     Result<estimation::GaussMarkovFit> f = estimation::fit_gauss_markov(in->log.data[ch.column], in->rate_hz, o);
     const std::string name(log::column_name(ch.column));
     if (!f) return report(Error::bad_input(in->log.header.source + ": channel " + name + ": " + f.error().message));
-    j[name] = {{"tau_s", f->tau_s}, {"sigma", f->sigma}, {"tau_sigma_limit_s", f->tau_sigma_limit_s}};
+    if (f->identified) {
+      j[name] = {
+          {"identified", true}, {"tau_s", f->tau_s}, {"sigma", f->sigma}, {"tau_sigma_limit_s", f->tau_sigma_limit_s}};
+    } else {
+      j[name] = {{"identified", false}, {"reason", f->reason}, {"tau_s", nullptr}, {"sigma", nullptr}};
+    }
     fits.emplace_back(ch, *f);
   }
   if (int rc = finish(args, *in, j, "gm"); rc >= 0) return rc;
@@ -481,7 +505,9 @@ int run_gm(const AnalysisArgs& args, double stopband_hz) {
               stopband_hz);
   for (const auto& [ch, f] : fits) {
     const std::string name(log::column_name(ch.column));
-    if (ch.gyro) {
+    if (!f.identified) {
+      std::printf("  %-4s not identified: %s\n", name.c_str(), f.reason.c_str());
+    } else if (ch.gyro) {
       std::printf("  %-4s tau %9.1f s (limit +-%.1f s)  sigma %10.5f deg/h\n", name.c_str(), f.tau_s,
                   f.tau_sigma_limit_s, radps_to_degph(f.sigma));
     } else {
@@ -590,11 +616,18 @@ void add_analyze_command(CLI::App& app, Action& action) {
     CLI::App* cmd = analyze->add_subcommand(
         "gm",
         "Gauss-Markov time constant and sigma per channel: 6-pole Chebyshev II low-pass, autocorrelation,\n"
-        "fit of sigma^2 exp(-|tau|/T) (the paper's Section 3).");
+        "fit of sigma^2 exp(-|tau|/T) (the paper's Section 3). A channel whose drift cannot be identified\n"
+        "is reported with identified: false and the reason; the others keep their fit.");
     add_analysis_args(*cmd, *args);
+    auto only = std::make_shared<std::vector<std::string>>();
     cmd->add_option("--stopband", *stopband, "Low-pass stopband edge, Hz (well above 1/(2 pi tau))")
         ->check(CLI::PositiveNumber);
-    cmd->callback([&action, args, stopband] { action = [args, stopband] { return run_gm(*args, *stopband); }; });
+    cmd->add_option("--channels", *only, "Only these channels, e.g. gx,gy (default: every one in the log)")
+        ->delimiter(',')
+        ->check(CLI::IsMember({"gx", "gy", "gz", "ax", "ay", "az"}));
+    cmd->callback([&action, args, stopband, only] {
+      action = [args, stopband, only] { return run_gm(*args, *stopband, *only); };
+    });
   }
 }
 

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "ratebench/estimation/chebyshev.h"
 
@@ -37,6 +38,13 @@ struct ExpResidual {
     return true;
   }
 };
+
+GaussMarkovFit not_identified(GaussMarkovFit f, std::string reason) {
+  f.identified = false;
+  f.reason = std::move(reason);
+  f.tau_s = f.sigma = f.tau_sigma_limit_s = std::numeric_limits<double>::quiet_NaN();
+  return f;
+}
 
 }  // namespace
 
@@ -95,19 +103,22 @@ Result<GaussMarkovFit> fit_gauss_markov(std::span<const double> x, double fs, co
   // that the estimate is mostly noise, and a wandering tail would drag the fit.
   const size_t first = std::min(out.lag_s.size() - 1, static_cast<size_t>(std::ceil(period / dt)));
   const double r0 = out.autocorrelation[first];
-  if (!(r0 > 0.0))
-    return Error::bad_input(
-        "no correlated noise stands above the white noise left in the low-pass band: the drift is too weak to "
-        "identify from this record (record longer, or lower the stopband)");
+  if (!(r0 > 0.0)) {
+    return not_identified(std::move(out),
+                          "no correlated noise stands above the white noise left in the low-pass band: the drift is "
+                          "too weak to identify from this record (record longer, or lower the stopband)");
+  }
   size_t e_fold = first + 1;
   while (e_fold < out.lag_s.size() && out.autocorrelation[e_fold] > r0 / std::exp(1.0)) ++e_fold;
   if (e_fold >= out.lag_s.size()) {
-    return Error::bad_input("the correlation does not decay within the record: record longer (5 to 10 time constants)");
+    return not_identified(std::move(out),
+                          "the correlation does not decay within the record: record longer (5 to 10 time constants)");
   }
   const size_t last =
       std::min(out.lag_s.size(), first + static_cast<size_t>(2.5 * static_cast<double>(e_fold - first)) + 1);
   if (last - first < 3) {
-    return Error::bad_input("the correlation dies out within one low-pass period: lower lowpass_stopband_hz");
+    return not_identified(std::move(out),
+                          "the correlation dies out within one low-pass period: lower the stopband (--stopband)");
   }
   // Start from the e-folding lag.
   const double beta0 = 1.0 / std::max(dt, out.lag_s[e_fold] - out.lag_s[first]);
@@ -122,15 +133,26 @@ Result<GaussMarkovFit> fit_gauss_markov(std::span<const double> x, double fs, co
   so.max_num_iterations = 100;
   ceres::Solver::Summary summary;
   ceres::Solve(so, &problem, &summary);
-  if (!summary.IsSolutionUsable()) return Error::bad_input("Gauss-Markov fit did not converge: " + summary.message);
+  if (!summary.IsSolutionUsable())
+    return not_identified(std::move(out), "the fit did not converge: " + summary.message);
   out.tau_s = 1.0 / std::exp(p[1]);
-  out.sigma = std::sqrt(std::exp(p[0]));
-  out.tau_sigma_limit_s = out.tau_s * std::sqrt(2.0 * out.tau_s / T);
-  if (T < 5.0 * out.tau_s) {
-    return Error::bad_input("record of " + std::to_string(T) + " s is shorter than 5 time constants (tau ~ " +
-                            std::to_string(out.tau_s) + " s): record longer to identify the Gauss-Markov process");
-  }
-  return out;
+  const double tau = out.tau_s;
+  return not_identified(std::move(out), "tau is not resolved by a record of " + std::to_string(T) +
+                                            " s (the fit trades sigma against tau; tau ~ " + std::to_string(tau) +
+                                            " s is no more than a guess): record longer (5 to 10 time constants)");
+}
+}
+out.tau_s = 1.0 / std::exp(p[1]);
+out.sigma = std::sqrt(std::exp(p[0]));
+out.tau_sigma_limit_s = out.tau_s * std::sqrt(2.0 * out.tau_s / T);
+if (!(std::isfinite(out.tau_s) && std::isfinite(out.sigma))) return not_identified(std::move(out), "the fit diverged");
+if (T < 5.0 * out.tau_s) {
+  const double tau = out.tau_s;
+  return not_identified(std::move(out), "the record of " + std::to_string(T) +
+                                            " s is shorter than 5 time constants (the fit suggests tau ~ " +
+                                            std::to_string(tau) + " s): record longer to identify it");
+}
+return out;
 }
 
 }  // namespace ratebench::estimation

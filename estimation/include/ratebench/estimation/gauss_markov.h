@@ -16,7 +16,16 @@
 // tau_sigma_limit_s. The autocorrelation fit itself scatters more: Monte
 // Carlo at T = 200 tau shows a median error near 10 % and an rms near 4 to 5
 // times the limit, from occasional records whose autocorrelation wanders
-// (tests/gauss_markov_test.cc). A record shorter than 5 tau is refused.
+// (tests/gauss_markov_test.cc).
+//
+// Errors and "not identified" are different things. Bad options, or a record
+// too short for the low-pass itself (20 stopband periods), are errors: the
+// input is unusable. A channel whose drift cannot be identified from a usable
+// record (no correlated noise above the white noise in the band, no decay
+// within the record, a record shorter than 5 tau, a fit that does not
+// converge) is a result with identified = false, the reason, and tau and
+// sigma NaN (undetermined, never 0): drift shows on some axes and not on
+// others, and one axis must not fail the rest.
 
 #include <span>
 #include <string>
@@ -35,6 +44,8 @@ struct GaussMarkovOptions {
 };
 
 struct GaussMarkovFit {
+  bool identified = true;
+  std::string reason;  // why not, when identified is false
   double tau_s = 0.0;
   double sigma = 0.0;                   // in the channel's unit
   double tau_sigma_limit_s = 0.0;       // the record-length limit on tau's 1-sigma
