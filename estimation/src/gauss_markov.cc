@@ -136,23 +136,17 @@ Result<GaussMarkovFit> fit_gauss_markov(std::span<const double> x, double fs, co
   if (!summary.IsSolutionUsable())
     return not_identified(std::move(out), "the fit did not converge: " + summary.message);
   out.tau_s = 1.0 / std::exp(p[1]);
-  const double tau = out.tau_s;
-  return not_identified(std::move(out), "tau is not resolved by a record of " + std::to_string(T) +
-                                            " s (the fit trades sigma against tau; tau ~ " + std::to_string(tau) +
-                                            " s is no more than a guess): record longer (5 to 10 time constants)");
-}
-}
-out.tau_s = 1.0 / std::exp(p[1]);
-out.sigma = std::sqrt(std::exp(p[0]));
-out.tau_sigma_limit_s = out.tau_s * std::sqrt(2.0 * out.tau_s / T);
-if (!(std::isfinite(out.tau_s) && std::isfinite(out.sigma))) return not_identified(std::move(out), "the fit diverged");
-if (T < 5.0 * out.tau_s) {
-  const double tau = out.tau_s;
-  return not_identified(std::move(out), "the record of " + std::to_string(T) +
-                                            " s is shorter than 5 time constants (the fit suggests tau ~ " +
-                                            std::to_string(tau) + " s): record longer to identify it");
-}
-return out;
+  out.sigma = std::sqrt(std::exp(p[0]));
+  out.tau_sigma_limit_s = out.tau_s * std::sqrt(2.0 * out.tau_s / T);
+  if (!(std::isfinite(out.tau_s) && std::isfinite(out.sigma)))
+    return not_identified(std::move(out), "the fit diverged");
+  if (T < 5.0 * out.tau_s) {
+    const double tau = out.tau_s;
+    return not_identified(std::move(out), "the record of " + std::to_string(T) +
+                                              " s is shorter than 5 time constants (the fit suggests tau ~ " +
+                                              std::to_string(tau) + " s): record longer to identify it");
+  }
+  return out;
 }
 
 }  // namespace ratebench::estimation
