@@ -105,7 +105,6 @@ TEST(AsciiTable, RefusesOutsideTheLimitsAndReportsControllerErrors) {
   // before anything is sent.
   SupervisorOptions o;
   o.limits = {limits(), limits()};
-  o.lock = false;
   auto t = MotionSupervisor::create(std::move(b.driver), b.clock, o);
   ASSERT_TRUE(t) << t.error().message;
   EXPECT_THAT((*t)->move_absolute(0, 10.0, 500.0, 10.0).error().message, HasSubstr("exceeds the bench limit"));

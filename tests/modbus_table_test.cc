@@ -49,7 +49,6 @@ struct Bench {
     o.limits = {l};
     o.watchdog_s = 0.0;
     o.allow_unguarded_motion = true;
-    o.lock = false;
     auto m = MotionSupervisor::create(std::move(driver), clock, o);
     EXPECT_TRUE(m) << m.error().message;
     return m ? std::move(*m) : nullptr;
@@ -213,6 +212,27 @@ TEST(ModbusTable, InterlockEstopAndFaultRefuseMotionAndShow) {
   EXPECT_TRUE(t->state(0)->flags.fault);
   EXPECT_TRUE(t->home(0).error().motion_fault);
   EXPECT_EQ(b.physics.state(0).position_deg, 0.0);
+}
+
+TEST(ModbusTable, ASimulatedBenchFileIsHonouredOnlyWhenTheTableIdentifiesAsSimulated) {
+  ScaledClock clock(10.0);
+  sim::TableKinematics physics(clock, 1);
+  sim::SimModbusTable table(physics, {WordOrder::kHighWordFirst, 1, "ACME-RT-1", "A0042", "3.1"});
+  ASSERT_TRUE(table.start());
+  ModbusTableConfig c;
+  c.port = table.port();
+  SupervisorOptions o;
+  o.limits = {limits()};
+  o.expect_simulated = true;  // the bench file says simulated: true (a faster clock)
+  auto d = ModbusRateTable::connect(c);
+  ASSERT_TRUE(d) << d.error().message;
+  auto m = MotionSupervisor::create(std::move(*d), clock, o);
+  ASSERT_FALSE(m);
+  EXPECT_EQ(m.error().exit_code(), 2);
+  EXPECT_THAT(m.error().message, HasSubstr("identifies as ACME-RT-1 A0042"));
+  Bench b;  // the simulated lab's own table identifies as such
+  o.expect_simulated = true;
+  EXPECT_TRUE(MotionSupervisor::create(std::move(b.driver), b.clock, o));
 }
 
 TEST(ModbusTable, ExceptionRepliesNameTheRegister) {

@@ -163,15 +163,14 @@ struct Rig {
   testutil::TempDir dir;
   std::optional<db::Store> store;
   explicit Rig(const std::string& faults = "", double speed = 100.0,
-               sim::BenchTable table = sim::BenchTable::kModbusTcp) {
+               sim::BenchTable front_end = sim::BenchTable::kModbusTcp) {
     sim::SimLabOptions o;
     o.speed = speed;
     if (!faults.empty()) o.faults = *sim::parse_faults(faults);
     lab = std::move(sim::SimLab::start(o).value());
-    bench = drivers::parse_bench(lab->bench_yaml(table), "sim").value();
+    bench = drivers::parse_bench(lab->bench_yaml(front_end), "sim").value();
     clock = drivers::make_clock(bench);
     drivers::SupervisorOptions so = drivers::supervisor_options(*bench.table);
-    so.lock_dir = dir.path().string();
     table = drivers::MotionSupervisor::create(drivers::connect_table(bench).value(), *clock, so).value();
     imu = drivers::connect_imu(bench, *clock).value();
     power = drivers::connect_power(bench).value();
@@ -378,8 +377,8 @@ steps:
   EXPECT_LT(r.lab->table().state(0).position_deg, 899.0);
 }
 
-INSTANTIATE_TEST_SUITE_P(Runner, BadTableAnswers, ::testing::Values("table.garbage", "table.disconnect"),
-                         [](const ::testing::TestParamInfo<const char*>& i) { return std::string(i.param).substr(6); });
+INSTANTIATE_TEST_SUITE_P(Runner, BadTableAnswers, ::testing::Values("garbage", "silence"),
+                         [](const ::testing::TestParamInfo<const char*>& i) { return std::string(i.param); });
 
 TEST(Runner, APromptThatNeedsAnAnswerFailsUnderYes) {
   Rig r;

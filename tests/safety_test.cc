@@ -220,7 +220,9 @@ void signals_stop_the_table(const std::string& table) {
     for (const Signal& sig : kSignals) {
       const Case c{command};
       SCOPED_TRACE(table + " / " + c.command + " / " + sig.name);
-      const fs::path db = dir.path() / (c.command.substr(0, 3) + "-" + sig.name + ".sqlite");
+      std::string name = c.command + "-" + sig.name;
+      for (char& ch : name) ch = ch == ' ' ? '-' : ch;
+      const fs::path db = dir.path() / (name + ".sqlite");
       const fs::path log = dir.path() / "child.log";
       const pid_t pid = spawn(command_line(c, lab, dir.path(), db), log);
       ASSERT_TRUE(lab.wait_for([&](const TableAxisState& s) { return in_motion(s, c); })) << slurp(log);
@@ -325,10 +327,15 @@ void the_bench_lock_names_its_holder(const std::string& table) {
   EXPECT_TRUE(WIFEXITED(st) && WEXITSTATUS(st) == 3) << slurp(second);
   EXPECT_THAT(slurp(second), HasSubstr("is held by ratebench table rate"));
   EXPECT_TRUE(lab.state().flags.at_rate);  // the holder's motion goes on
+  // Modbus TCP serves many clients: anyone may look and stop. A serial line
+  // (RTU) or the ASCII dialect carries one conversation: the holder's.
+  const bool shared = table == "modbus";
   const pid_t looker = spawn({RATEBENCH_BIN, "table", "status", "--bench", lab.bench_file()}, second);
-  EXPECT_EQ(wait_exit(looker), 0) << slurp(second);
+  EXPECT_EQ(wait_exit(looker), shared ? 0 : 3 << 8) << slurp(second);
+  if (!shared) EXPECT_THAT(slurp(second), HasSubstr("is held by ratebench table rate"));
   const pid_t stopper = spawn({RATEBENCH_BIN, "table", "stop", "--bench", lab.bench_file()}, second);
-  EXPECT_EQ(wait_exit(stopper), 0) << slurp(second);
+  EXPECT_EQ(wait_exit(stopper), shared ? 0 : 3 << 8) << slurp(second);
+  if (shared) EXPECT_TRUE(lab.wait_for([](const TableAxisState& s) { return !s.flags.moving; }));  // stopped
   kill(holder, SIGTERM);
   wait_exit(holder);
   EXPECT_FALSE(lab.state().flags.moving);

@@ -78,9 +78,19 @@ struct Table {
   std::unique_ptr<drivers::RateTable> table;
 };
 
-// A table opened to look at or stop: no lock, the watchdog left alone.
+// A table opened to look at or stop: no lock, the watchdog left alone. On a
+// link with room for one conversation (a serial line, the ASCII dialect) a
+// table another process holds cannot be reached: say who holds it.
 Result<Table> open_table(const Common& c) {
   RB_TRY(bench, drivers::load_bench_file(c.bench));
+  if (!bench.table) return Error::bad_input(c.bench + ": the bench file has no table");
+  const std::string lock = drivers::table_lock_name(*bench.table);
+  if (const std::string who = drivers::BenchLock::holder(lock);
+      !who.empty() && drivers::single_conversation(*bench.table)) {
+    return Error::fault("the table on " + lock + " is held by " + who +
+                        ", and its link carries one conversation: stop that process (Ctrl-C or SIGTERM stops the "
+                        "table) to reach it");
+  }
   Table t;
   t.clock = drivers::make_clock(bench);
   RB_TRY(table, drivers::connect_table(bench));
@@ -100,13 +110,17 @@ struct Motion {
 
 Result<Motion> open_motion(const Common& c, const std::string& what) {
   RB_TRY(bench, drivers::load_bench_file(c.bench));
+  if (!bench.table) return Error::bad_input(c.bench + ": the bench file has no table");
+  // The lock first: nothing reaches a table another process commands.
+  RB_TRY(lock, drivers::BenchLock::acquire(drivers::table_lock_name(*bench.table),
+                                           "ratebench table " + what + " --bench " + c.bench));
   Motion m;
   m.clock = drivers::make_clock(bench);
   RB_TRY(raw, drivers::connect_table(bench));
   drivers::SupervisorOptions o = drivers::supervisor_options(*bench.table);
   o.stop_requested = [] { return stop_requested(); };
   o.stop_reason = [] { return stop_reason(); };
-  o.holder = "ratebench table " + what + " --bench " + c.bench;
+  o.lock = lock;
   RB_TRY(sup, drivers::MotionSupervisor::create(std::move(raw), *m.clock, std::move(o)));
   m.bench = std::move(bench);
   m.table = std::move(sup);
@@ -156,7 +170,8 @@ int with_motion(const Common& c, const std::string& what, int axis, const std::f
   const Status stopped = m.table->stop_all();
   if (isatty(STDERR_FILENO) && !c.json) std::cerr << "\n";
   if (!done) {
-    const int rc = report(done.error());
+    // A signal may also interrupt a call on the wire: the signal is the cause.
+    const int rc = report(stop_requested() ? stopped_by_signal() : done.error());
     if (!stopped) report(stopped.error());
     return rc;
   }

@@ -112,11 +112,14 @@ int run_run(const RunArgs& a) {
   std::unique_ptr<drivers::PowerSwitch> power;
   for (const std::string& role : proc.roles) {
     if (role == "table") {
+      // The lock first: nothing reaches a table another process commands.
+      RB_TRY_EXIT(lock,
+                  drivers::BenchLock::acquire(drivers::table_lock_name(*bench.table), "ratebench run " + a.procedure));
       RB_TRY_EXIT(raw, drivers::connect_table(bench));
       drivers::SupervisorOptions so = drivers::supervisor_options(*bench.table);
       so.stop_requested = [] { return stop_requested(); };
       so.stop_reason = [] { return stop_reason(); };
-      so.holder = "ratebench run " + a.procedure;
+      so.lock = lock;
       RB_TRY_EXIT(t, drivers::MotionSupervisor::create(std::move(raw), *clock, std::move(so)));
       table = std::move(t);
     } else if (role == "level") {

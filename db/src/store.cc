@@ -182,6 +182,7 @@ int Store::schema_version() {
 
 Status Store::migrate() {
   const int v = schema_version();
+  static_assert(static_cast<int>(kMigrations.size()) == kSchemaVersion, "one migration per schema version");
   if (v > kSchemaVersion) {
     return Error::bad_input(path_ + ": schema version " + std::to_string(v) + " is newer than this ratebench (" +
                             std::to_string(kSchemaVersion) + "): upgrade ratebench");

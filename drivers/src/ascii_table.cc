@@ -52,20 +52,16 @@ Result<std::unique_ptr<AsciiRateTable>> AsciiRateTable::connect(std::unique_ptr<
 Status AsciiRateTable::send(const std::string& command) { return link_->write(command + "\r\n"); }
 
 Result<std::string> AsciiRateTable::transact(const std::string& command) {
-  Result<std::string> r = exchange(command);
-  // After a timeout or a garbled answer a late reply may still be on its way:
-  // drop it, so the next command's answer is its own.
-  if (!r && !r.error().motion_fault) resync();
-  return r;
-}
-
-Result<std::string> AsciiRateTable::exchange(const std::string& command) {
   if (Status s = send(command); !s) return s.error();
+  // After a timeout or a garbled answer a late reply may still be on its way:
+  // drain it, so the next command's answer is its own. An ERR answer with its
+  // prompt leaves the conversation in step.
   Result<std::string> response = read_line(*link_, pending_, c_.timeout_ms);
-  if (!response) return response.error();
+  if (!response) return resync(), response.error();
   Result<std::string> prompt = read_line(*link_, pending_, c_.timeout_ms);
-  if (!prompt) return prompt.error();
+  if (!prompt) return resync(), prompt.error();
   if (*prompt != ">") {
+    resync();
     return Error::fault("ASCII table on " + link_->name() + ": \"" + command + "\": expected the prompt, got \"" +
                         printable(*prompt) + "\"");
   }

@@ -47,8 +47,9 @@ Status ModbusLink::attempt(const std::function<bool()>& request, const char* ver
     if (request()) return Status::success();
     const int e = errno;
     // A timeout or a dropped link may pass; an exception reply will not.
-    const bool transient = e == ETIMEDOUT || e == ECONNRESET || e == EPIPE || e == EBADF || e == ECONNREFUSED ||
-                           e == EMBBADCRC || e == EMBBADDATA;
+    // EINTR: a caught signal (a stop request) cut the wait short.
+    const bool transient = e == EINTR || e == ETIMEDOUT || e == ECONNRESET || e == EPIPE || e == EBADF ||
+                           e == ECONNREFUSED || e == EMBBADCRC || e == EMBBADDATA;
     if (!transient || attempt >= c_.retries) {
       std::string msg = name_ + ": " + verb + " " + what + ": ";
       const bool exception = e > MODBUS_ENOBASE && e <= EMBXGTAR;  // the device answered with an exception code
@@ -59,7 +60,7 @@ Status ModbusLink::attempt(const std::function<bool()>& request, const char* ver
       return Error::fault(msg);
     }
     modbus_flush(ctx_);
-    if (e != ETIMEDOUT && e != EMBBADCRC && e != EMBBADDATA) {  // the link broke: connect again
+    if (e != EINTR && e != ETIMEDOUT && e != EMBBADCRC && e != EMBBADDATA) {  // the link broke: connect again
       modbus_close(ctx_);
       if (modbus_connect(ctx_) == 0) bound_sends();
     }

@@ -180,6 +180,12 @@ Status ModbusRateTable::arm_watchdog(double timeout_s) {
   }
   const auto ms = static_cast<uint16_t>(std::lround(timeout_s * 1000.0));
   if (Status s = keep_alive(); !s) return s;
+  // 0 first: a controller that acts on a change of the register sees a
+  // fresh arm (which clears a trip) even when the timeout is the same.
+  const uint16_t off = 0;
+  if (ms != 0) {
+    if (Status s = write(kWatchdogTimeout, 1, &off); !s) return s;
+  }
   return write(kWatchdogTimeout, 1, &ms);
 }
 

@@ -76,7 +76,6 @@ Result<std::unique_ptr<MotionSupervisor>> MotionSupervisor::create(std::unique_p
     }
   }
   std::unique_ptr<MotionSupervisor> m(new MotionSupervisor(std::move(table), clock, std::move(o)));
-  if (m->o_.lock) RB_CHECK(m->take_lock());
   {
     std::lock_guard<std::mutex> l(g_live_mu);
     live().insert(m.get());
@@ -107,35 +106,59 @@ MotionSupervisor::~MotionSupervisor() {
     std::lock_guard<std::timed_mutex> l(table_mu_);
     (void)table_->arm_watchdog(0.0);  // at rest: a quiet host is no longer a hazard
   }
-  if (lock_fd_ >= 0) ::close(lock_fd_);  // releases the bench lock
+  // o_.lock (the bench lock) is released with the supervisor.
 }
 
-Status MotionSupervisor::take_lock() {
-  std::string dir = o_.lock_dir;
-  if (dir.empty()) dir = std::getenv("RATEBENCH_LOCK_DIR") ? std::getenv("RATEBENCH_LOCK_DIR") : "/tmp";
-  const std::string path = dir + "/" + lock_file_name(endpoint_);
+namespace {
+std::string lock_path(const std::string& name) {
+  const char* dir = std::getenv("RATEBENCH_LOCK_DIR");
+  return std::string(dir && *dir ? dir : "/tmp") + "/" + lock_file_name(name);
+}
+
+std::string read_holder(int fd) {
+  char buf[512] = {};
+  const ssize_t n = ::pread(fd, buf, sizeof buf - 1, 0);
+  std::string holder = n > 0 ? std::string(buf, static_cast<size_t>(n)) : "another process";
+  while (!holder.empty() && (holder.back() == '\n' || holder.back() == '\r')) holder.pop_back();
+  return holder;
+}
+}  // namespace
+
+Result<std::shared_ptr<BenchLock>> BenchLock::acquire(const std::string& name, const std::string& holder) {
+  const std::string path = lock_path(name);
   const int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0666);
   if (fd < 0) return Error::fault("bench lock " + path + ": " + std::strerror(errno));
   if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
-    char buf[512] = {};
-    const ssize_t n = ::pread(fd, buf, sizeof buf - 1, 0);
+    const std::string who = read_holder(fd);
     ::close(fd);
-    std::string holder = n > 0 ? std::string(buf, static_cast<size_t>(n)) : "another process";
-    while (!holder.empty() && (holder.back() == '\n' || holder.back() == '\r')) holder.pop_back();
-    return Error::fault("the table on " + endpoint_ + " is held by " + holder +
-                        "; it may be looked at (table status) and stopped (table stop), not commanded");
+    return Error::fault("the table on " + name + " is held by " + who +
+                        ": only that process may command it (stop it with Ctrl-C or SIGTERM, which stops the table)");
   }
   char when[32];
   const std::time_t now = std::time(nullptr);
-  std::strftime(when, sizeof when, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&now));
-  const std::string text = (o_.holder.empty() ? std::string("ratebench") : o_.holder) + " (pid " +
+  std::tm utc{};
+  gmtime_r(&now, &utc);
+  std::strftime(when, sizeof when, "%Y-%m-%dT%H:%M:%SZ", &utc);
+  const std::string text = (holder.empty() ? std::string("ratebench") : holder) + " (pid " +
                            std::to_string(::getpid()) + ", since " + when + ")\n";
   if (::ftruncate(fd, 0) != 0 || ::pwrite(fd, text.data(), text.size(), 0) < 0) {
     ::close(fd);
     return Error::fault("bench lock " + path + ": " + std::strerror(errno));
   }
-  lock_fd_ = fd;
-  return Status::success();
+  return std::shared_ptr<BenchLock>(new BenchLock(fd));
+}
+
+std::string BenchLock::holder(const std::string& name) {
+  const int fd = ::open(lock_path(name).c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return "";
+  std::string who;
+  if (::flock(fd, LOCK_SH | LOCK_NB) != 0) who = read_holder(fd);  // someone holds it
+  ::close(fd);
+  return who;
+}
+
+BenchLock::~BenchLock() {
+  if (fd_ >= 0) ::close(fd_);  // releases the lock
 }
 
 void MotionSupervisor::feeder() {
@@ -340,6 +363,15 @@ SupervisorOptions supervisor_options(const TableSpec& t) {
   o.allow_unguarded_motion = t.allow_unguarded_motion;
   o.expect_simulated = t.simulated;
   return o;
+}
+
+std::string table_lock_name(const TableSpec& t) {
+  return t.link.describe() +
+         (t.protocol == TableSpec::Protocol::kModbus ? " unit " + std::to_string(t.modbus.unit_id) : "");
+}
+
+bool single_conversation(const TableSpec& t) {
+  return t.link.kind == LinkSpec::Kind::kSerial || t.protocol == TableSpec::Protocol::kAscii;
 }
 
 }  // namespace ratebench::drivers

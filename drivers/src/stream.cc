@@ -25,10 +25,14 @@ class TcpStream final : public ByteStream {
 
   Result<size_t> read(std::span<uint8_t> out, int timeout_ms) override {
     pollfd p{fd_, POLLIN, 0};
+    // A caught signal (a stop request) interrupts the wait: not a fault; the
+    // caller sees 0 bytes and its stop request.
     const int r = poll(&p, 1, timeout_ms);
+    if (r < 0 && errno == EINTR) return size_t{0};
     if (r < 0) return Error::fault(name_ + ": " + std::strerror(errno));
     if (r == 0) return size_t{0};
-    const ssize_t n = recv(fd_, out.data(), out.size(), 0);
+    ssize_t n = recv(fd_, out.data(), out.size(), 0);
+    while (n < 0 && errno == EINTR) n = recv(fd_, out.data(), out.size(), 0);
     if (n == 0) return Error::fault(name_ + ": the instrument closed the connection");
     if (n < 0) return Error::fault(name_ + ": " + std::strerror(errno));
     return static_cast<size_t>(n);
@@ -38,6 +42,7 @@ class TcpStream final : public ByteStream {
     size_t off = 0;
     while (off < bytes.size()) {
       const ssize_t n = send(fd_, bytes.data() + off, bytes.size() - off, MSG_NOSIGNAL);
+      if (n < 0 && errno == EINTR) continue;
       if (n <= 0) return Error::fault(name_ + ": sending: " + std::strerror(errno));
       off += static_cast<size_t>(n);
     }

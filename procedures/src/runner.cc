@@ -142,6 +142,11 @@ RunResult Runner::run() {
     const Status stopped = teardown();
     result_.exit_code = s.error().exit_code() == 1 ? 1 : 3;
     result_.reason = s.error().message;
+    // A signal may also interrupt a call on the wire: the signal is the cause.
+    if (o_.stop_requested && o_.stop_requested() && o_.stop_reason && !o_.stop_reason().empty() &&
+        result_.reason.find(o_.stop_reason()) == std::string::npos) {
+      result_.reason = stopped().message + " (" + result_.reason + ")";
+    }
     if (!stopped) result_.reason += "; " + stopped.error().message;
     event("abort", result_.reason);
     result_.outcome = "aborted";

@@ -61,7 +61,6 @@ class AsciiRateTable final : public RateTable {
  private:
   AsciiRateTable(std::unique_ptr<ByteStream> link, const AsciiTableConfig& c) : link_(std::move(link)), c_(c) {}
   Status send(const std::string& command);
-  Result<std::string> exchange(const std::string& command);
   void resync();
   Result<std::string> expect_ok(const std::string& command);
   Status check_axis(int axis) const;

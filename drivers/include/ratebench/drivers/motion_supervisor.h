@@ -51,12 +51,28 @@ struct SupervisorOptions {
   // Polled by the supervisor's thread every few milliseconds: a signal-safe flag.
   std::function<bool()> stop_requested;
   std::function<std::string()> stop_reason;  // "SIGTERM", for messages
-  // The bench lock: taken at create() unless lock is false. The file lives
-  // in lock_dir (default $RATEBENCH_LOCK_DIR, else /tmp), named after the
-  // table's endpoint; holder says who holds it, for another process's message.
-  bool lock = true;
-  std::string lock_dir;
-  std::string holder;
+  // The bench lock, taken before the table was connected; held as long as
+  // the supervisor lives. Null: no lock (unit tests).
+  std::shared_ptr<class BenchLock> lock;
+};
+
+// The bench lock: one process commands a table. A file lock (released by
+// the kernel when the process dies, however it dies) in $RATEBENCH_LOCK_DIR
+// (default /tmp), named after the table's endpoint, holding who holds it.
+// It is taken before the table is connected: a serial line has room for one
+// master only.
+class BenchLock {
+ public:
+  static Result<std::shared_ptr<BenchLock>> acquire(const std::string& name, const std::string& holder);
+  // Who holds it ("ratebench run p.yaml (pid 42, since ...)"); empty when free.
+  static std::string holder(const std::string& name);
+  ~BenchLock();
+  BenchLock(const BenchLock&) = delete;
+  BenchLock& operator=(const BenchLock&) = delete;
+
+ private:
+  explicit BenchLock(int fd) : fd_(fd) {}
+  int fd_;
 };
 
 // Whether an identity is the simulated lab's (its models start "RB-SIM").
@@ -106,7 +122,6 @@ class MotionSupervisor final : public RateTable {
 
  private:
   MotionSupervisor(std::unique_ptr<RateTable> table, Clock& clock, SupervisorOptions o);
-  Status take_lock();
   Status before_motion(int axis, double rate_degps, double accel_degps2);
   Status send_stops();
   void feeder();
@@ -120,7 +135,6 @@ class MotionSupervisor final : public RateTable {
   std::atomic<bool> may_move_{false};
   std::atomic<bool> armed_{false};
   std::atomic<bool> stop_sent_{false};
-  int lock_fd_ = -1;
 
   std::mutex feed_mu_;
   std::condition_variable feed_cv_;
@@ -131,7 +145,12 @@ class MotionSupervisor final : public RateTable {
 
 struct TableSpec;
 // Limits and watchdog from the bench file's table; the caller adds the stop
-// request, the holder and the lock.
+// request and the lock.
 SupervisorOptions supervisor_options(const TableSpec& table);
+// The bench lock's name for a bench file's table: its link.
+std::string table_lock_name(const TableSpec& table);
+// Whether the table's link carries one conversation only (a serial line,
+// or the ASCII dialect, served one client at a time).
+bool single_conversation(const TableSpec& table);
 
 }  // namespace ratebench::drivers
