@@ -38,7 +38,8 @@ packages=(
   mbpoll               # modbus_peers: an independent Modbus master
   python3
   python3-pymodbus     # modbus_peers: an independent Modbus server
-  python3-serial       # pymodbus imports it; only a Recommends of python3-pymodbus
+  python3-serial-asyncio  # pymodbus.server imports it (a Recommends of python3-pymodbus)
+  python3-serial       # serial_asyncio imports it
   chromium             # report_renders_in_chromium (headless)
 )
 

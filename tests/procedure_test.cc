@@ -128,7 +128,17 @@ TEST(Procedure, AnOverrideOutsideItsBoundsOrUnknownIsRejected) {
   EXPECT_THAT(parse_procedure(kGood, "p.yaml", {{"spin", "3"}}).error().message, HasSubstr("no such parameter"));
 }
 
-// The runner on the in-process simulated lab, through the bench file.
+// The runner on the in-process simulated lab, through the bench file. The
+// lab's IMU thread computes every frame from the truth model: at 400 Hz and
+// 25 x that is 10,000 frames a second of wall time, which a loaded machine
+// (or ThreadSanitizer's slower code) must keep up with, or the IMU falls
+// silent. Faster speeds leave it no margin.
+#ifdef __SANITIZE_THREAD__
+constexpr double kRigSpeed = 10.0;
+#else
+constexpr double kRigSpeed = 25.0;
+#endif
+
 struct Rig {
   std::unique_ptr<sim::SimLab> lab;
   drivers::BenchConfig bench;
@@ -139,7 +149,7 @@ struct Rig {
   std::unique_ptr<drivers::Level> level;
   testutil::TempDir dir;
   std::optional<db::Store> store;
-  explicit Rig(const std::string& faults = "", double speed = 100.0) {
+  explicit Rig(const std::string& faults = "", double speed = kRigSpeed) {
     sim::SimLabOptions o;
     o.speed = speed;
     if (!faults.empty()) o.faults = *sim::parse_faults(faults);
@@ -209,9 +219,9 @@ TEST(Runner, AnOpenInterlockAbortsStopsTheTableAndKeepsWhatWasRecorded) {
 
 TEST(Runner, AStopRequestMidMoveBringsTheTableToRest) {
   // The operator asks for the stop once the table is under way: at 2 deg/s
-  // the 180 deg move lasts 90 s, 4.5 s of wall time at 20 x, so the stop
-  // comes mid-move however loaded the machine is.
-  Rig r("", 20.0);
+  // the 180 deg move lasts 90 s, seconds of wall time, so the stop comes
+  // mid-move however loaded the machine is.
+  Rig r;
   const std::string slow = with("rate: 20 deg/s", "rate: 2 deg/s");
   auto p = parse_procedure(slow, "p.yaml", {{"hold", "5 s"}, {"turn", "180 deg"}});
   ASSERT_TRUE(p) << p.error().message;

@@ -13,6 +13,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <thread>
 
@@ -35,6 +36,14 @@ LinkKind link_under_test() {
 
 // The bound on every wait for a condition: far beyond what any case needs.
 constexpr double kWallDeadline_s = 120.0;
+// The fastest lab a case runs: the lab's IMU thread computes every frame
+// from the truth model (400 Hz x speed frames a second of wall time), which
+// a loaded machine, or ThreadSanitizer's slower code, must keep up with.
+#ifdef __SANITIZE_THREAD__
+constexpr double kMaxSpeed = 10.0;
+#else
+constexpr double kMaxSpeed = 25.0;
+#endif
 
 struct Lab {
   std::unique_ptr<SimLab> lab;
@@ -42,6 +51,7 @@ struct Lab {
   std::unique_ptr<Clock> clock;
   explicit Lab(SimLabOptions o = {}, BenchTable table = BenchTable::kModbusTcp) {
     o.serial_link = link_under_test();
+    o.speed = std::min(o.speed, kMaxSpeed);
     auto l = SimLab::start(o);
     EXPECT_TRUE(l) << l.error().message;
     lab = std::move(*l);
@@ -133,7 +143,7 @@ Eigen::Vector3d mean_gyro(const std::vector<ImuSample>& s) {
 TEST(SimLab, TheBenchFileItWritesParsesAndNamesEveryInstrument) {
   Lab l;
   EXPECT_TRUE(l.bench.simulated);
-  EXPECT_DOUBLE_EQ(l.bench.clock_speed, 50.0);
+  EXPECT_DOUBLE_EQ(l.bench.clock_speed, std::min(SimLabOptions{}.speed, kMaxSpeed));
   ASSERT_TRUE(l.bench.table && l.bench.imu && l.bench.level && l.bench.power);
   EXPECT_EQ(l.bench.table->limits.size(), 2u);
   EXPECT_NEAR(l.bench.latitude_deg, 47.92, 1e-9);
