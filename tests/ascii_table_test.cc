@@ -40,8 +40,11 @@ struct Bench {
     EXPECT_TRUE(d) << d.error().message;
     if (d) driver = std::move(*d);
   }
-  // Polls until the axis is in position. The bound is wall time and
-  // generous: the simulated move is short, a loaded machine may be slow.
+  // Polls until the axis is in position, then reads it once more: the
+  // driver's reading is several requests, and one taken as the axis came to
+  // rest may pair the final flags with a position read a moment before. The
+  // bound is wall time and generous: the move is short, a loaded machine
+  // may be slow.
   TableAxisState settle(int axis) {
     MonotonicClock wall;
     const double until = wall.now_s() + 120.0;
@@ -51,7 +54,11 @@ struct Bench {
       EXPECT_TRUE(s) << s.error().message;
       if (!s) break;
       st = *s;
-      if (st.flags.in_position) break;
+      if (st.flags.in_position) {
+        auto at_rest = driver->state(axis);
+        EXPECT_TRUE(at_rest) << at_rest.error().message;
+        return at_rest ? *at_rest : st;
+      }
       clock.sleep_for_s(0.05);
     }
     return st;
