@@ -117,6 +117,17 @@ function(ratebench_check_module_graph)
   endforeach()
 endfunction()
 
+# ratebench_discovered_labels(LIST_VAR LABELS...): gives the tests that
+# gtest_discover_tests listed in LIST_VAR (its TEST_LIST) their labels.
+# gtest_discover_tests flattens a property's list value (LABELS "a;b" would
+# become LABELS a and a stray property b), so the labels are set by a script
+# ctest reads after the discovered tests.
+function(ratebench_discovered_labels list_var)
+  set(script ${CMAKE_CURRENT_BINARY_DIR}/${list_var}_labels.cmake)
+  file(WRITE ${script} "if(${list_var})\n  set_tests_properties(\${${list_var}} PROPERTIES LABELS \"${ARGN}\")\nendif()\n")
+  set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES ${script})
+endfunction()
+
 # ratebench_test(NAME SOURCES... [LIBS ...] [LABELS ...] [RUN_SERIAL]) -> one
 # gtest executable registered with ctest test by test, each test carrying the
 # labels (unit, sim, ...; see tests/CMakeLists.txt).
@@ -128,10 +139,11 @@ function(ratebench_test name)
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE ratebench::testutil ${T_LIBS} GTest::gtest_main GTest::gmock)
   ratebench_warnings(${name})
-  set(props LABELS "${T_LABELS}" ENVIRONMENT "RATEBENCH_FIXTURES=${PROJECT_SOURCE_DIR}/fixtures")
+  set(props ENVIRONMENT "RATEBENCH_FIXTURES=${PROJECT_SOURCE_DIR}/fixtures")
   if(T_RUN_SERIAL)
     list(APPEND props RUN_SERIAL TRUE)
   endif()
   # NO_PRETTY_VALUES: unnamed parameters are numbered (their printed values may coincide).
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 120 NO_PRETTY_VALUES PROPERTIES ${props})
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 120 NO_PRETTY_VALUES TEST_LIST ${name}_tests PROPERTIES ${props})
+  ratebench_discovered_labels(${name}_tests ${T_LABELS})
 endfunction()

@@ -129,9 +129,11 @@ target_link_libraries(sim_lab_test PRIVATE ratebench::drivers_sim ratebench::dri
 ratebench_warnings(sim_lab_test)
 add_dependencies(sim_lab_test ratebench_pty_shim)
 gtest_discover_tests(sim_lab_test TEST_PREFIX tcp. TEST_LIST sim_lab_tcp_tests DISCOVERY_TIMEOUT 120
-  PROPERTIES LABELS "sim;tsan" ENVIRONMENT RATEBENCH_SIM_LINK=tcp)
+  PROPERTIES ENVIRONMENT RATEBENCH_SIM_LINK=tcp)
 gtest_discover_tests(sim_lab_test TEST_PREFIX pty. TEST_LIST sim_lab_pty_tests DISCOVERY_TIMEOUT 120
-  PROPERTIES LABELS "sim;tsan" ENVIRONMENT RATEBENCH_SIM_LINK=pty)
+  PROPERTIES ENVIRONMENT RATEBENCH_SIM_LINK=pty)
+ratebench_discovered_labels(sim_lab_tcp_tests sim tsan)
+ratebench_discovered_labels(sim_lab_pty_tests sim tsan)
 # gtest_discover_tests passes one value a property: the pty cases' other
 # variables are set by a script ctest reads after the discovered tests.
 file(GENERATE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/sim_lab_pty_env.cmake CONTENT
@@ -149,10 +151,12 @@ add_executable(procedure_test procedure_test.cc)
 target_link_libraries(procedure_test PRIVATE ratebench::testutil ratebench::procedures ratebench::drivers_sim
   GTest::gtest_main GTest::gmock)
 ratebench_warnings(procedure_test)
-gtest_discover_tests(procedure_test TEST_FILTER "-Runner.*" DISCOVERY_TIMEOUT 120
-  PROPERTIES LABELS "unit;tsan" ENVIRONMENT "RATEBENCH_FIXTURES=${PROJECT_SOURCE_DIR}/fixtures")
-gtest_discover_tests(procedure_test TEST_FILTER "Runner.*" DISCOVERY_TIMEOUT 120
-  PROPERTIES LABELS "sim;tsan" ENVIRONMENT "RATEBENCH_FIXTURES=${PROJECT_SOURCE_DIR}/fixtures")
+gtest_discover_tests(procedure_test TEST_FILTER "-Runner.*" TEST_LIST procedure_unit_tests DISCOVERY_TIMEOUT 120
+  PROPERTIES ENVIRONMENT "RATEBENCH_FIXTURES=${PROJECT_SOURCE_DIR}/fixtures")
+gtest_discover_tests(procedure_test TEST_FILTER "Runner.*" TEST_LIST procedure_sim_tests DISCOVERY_TIMEOUT 120
+  PROPERTIES ENVIRONMENT "RATEBENCH_FIXTURES=${PROJECT_SOURCE_DIR}/fixtures")
+ratebench_discovered_labels(procedure_unit_tests unit tsan)
+ratebench_discovered_labels(procedure_sim_tests sim tsan)
 
 # --- the command line: cli ---------------------------------------------------
 # The contract: --help, --version, exit codes, log check, analyze, db, report.
