@@ -193,12 +193,17 @@ void print_calibration(const char* name, const estimation::TriadCalibration& c, 
               gyro ? "rad" : "ug");
 }
 
-int run_multipos(const AnalysisArgs& args, double gyro_raw_per_radps) {
+// Static detection for holds of 1 s and more (short_holds), robust to an
+// uncalibrated unit; --min-static and --init-rest adjust it.
+int run_multipos(const AnalysisArgs& args, double gyro_raw_per_radps, double min_static_s, double init_rest_s) {
   Result<AnalysisInput> in = load_analysis_input(args, kGyro | kAccel, "multipos");
   if (!in) return report(in.error());
   estimation::MultiposOptions o;
   o.g_mps2 = in->g_mps2;
   o.lat_rad = in->lat_rad;
+  o.detection = estimation::StaticDetectionOptions::short_holds();
+  o.detection.min_static_s = min_static_s;
+  o.detection.init_rest_s = init_rest_s;
   o.detection.gyro_raw_per_radps = gyro_raw_per_radps;
   Result<estimation::MultiposResult> r = estimation::multipos_orientation_free(in->samples, o);
   if (!r) return report(Error::bad_input(in->log.header.source + ": " + r.error().message));
@@ -574,12 +579,21 @@ void add_analyze_command(CLI::App& app, Action& action) {
     CLI::App* cmd = analyze->add_subcommand(
         "multipos",
         "Orientation-free multi-position calibration: static intervals found automatically (10 or more,\n"
-        "12+ recommended, 10 s rest at the start); accelerometers by the gravity norm, gyros by integrating\n"
+        "12+ recommended, holds of 1 s or more, 10 s rest at the start; the unit may be uncalibrated);\n"
+        "accelerometers by the gravity norm, gyros by integrating\n"
         "between static intervals. Bias, matrix (corrected = matrix * (raw - bias)) and 1-sigma.");
     add_analysis_args(*cmd, *args);
+    auto min_static = std::make_shared<double>(1.0);
+    auto init_rest = std::make_shared<double>(10.0);
     cmd->add_option("--gyro-raw-per-radps", *raw, "Nominal gyro unit of the log (57.2958 for deg/s)")
         ->check(CLI::PositiveNumber);
-    cmd->callback([&action, args, raw] { action = [args, raw] { return run_multipos(*args, *raw); }; });
+    cmd->add_option("--min-static", *min_static, "Shortest static hold used, s (to within half a second)")
+        ->check(CLI::Range(0.25, 3600.0));
+    cmd->add_option("--init-rest", *init_rest, "Length of the rest that starts the log, s")
+        ->check(CLI::Range(1.0, 3600.0));
+    cmd->callback([&action, args, raw, min_static, init_rest] {
+      action = [args, raw, min_static, init_rest] { return run_multipos(*args, *raw, *min_static, *init_rest); };
+    });
   }
   {
     auto args = std::make_shared<AnalysisArgs>();
