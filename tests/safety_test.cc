@@ -332,10 +332,14 @@ void the_bench_lock_names_its_holder(const std::string& table) {
   const bool shared = table == "modbus";
   const pid_t looker = spawn({RATEBENCH_BIN, "table", "status", "--bench", lab.bench_file()}, second);
   EXPECT_EQ(wait_exit(looker), shared ? 0 : 3 << 8) << slurp(second);
-  if (!shared) EXPECT_THAT(slurp(second), HasSubstr("is held by ratebench table rate"));
+  if (!shared) {
+    EXPECT_THAT(slurp(second), HasSubstr("is held by ratebench table rate"));
+  }
   const pid_t stopper = spawn({RATEBENCH_BIN, "table", "stop", "--bench", lab.bench_file()}, second);
   EXPECT_EQ(wait_exit(stopper), shared ? 0 : 3 << 8) << slurp(second);
-  if (shared) EXPECT_TRUE(lab.wait_for([](const TableAxisState& s) { return !s.flags.moving; }));  // stopped
+  if (shared) {
+    EXPECT_TRUE(lab.wait_for([](const TableAxisState& s) { return !s.flags.moving; }));  // `table stop` stopped it
+  }
   kill(holder, SIGTERM);
   wait_exit(holder);
   EXPECT_FALSE(lab.state().flags.moving);

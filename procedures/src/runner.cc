@@ -139,7 +139,7 @@ RunResult Runner::run() {
   if (!s) {
     // The table comes to rest before anything is written or printed: a
     // closed pipe or a slow store must not stand between a fault and the stop.
-    const Status stopped = teardown();
+    const Status at_rest = teardown();
     result_.exit_code = s.error().exit_code() == 1 ? 1 : 3;
     result_.reason = s.error().message;
     // A signal may also interrupt a call on the wire: the signal is the cause.
@@ -147,7 +147,7 @@ RunResult Runner::run() {
         result_.reason.find(o_.stop_reason()) == std::string::npos) {
       result_.reason = stopped().message + " (" + result_.reason + ")";
     }
-    if (!stopped) result_.reason += "; " + stopped.error().message;
+    if (!at_rest) result_.reason += "; " + at_rest.error().message;
     event("abort", result_.reason);
     result_.outcome = "aborted";
     (void)store_.end_run(run_id_, "aborted", result_.reason);
