@@ -22,6 +22,6 @@ set +e
   --report "$out/turn-on-repeatability.html"
 rc=$?
 set -e
-"$rb" report repeatability --db "$out/bench.sqlite" --imu SIM-0001 --format md -o "$out/turn-on-repeatability.md"
+"$rb" report repeatability --db "$out/bench.sqlite" --imu SIM-0001 --include-simulated --format md -o "$out/turn-on-repeatability.md"
 echo "main job: store $out/bench.sqlite, report $out/turn-on-repeatability.html (exit $rc)"
 exit $rc

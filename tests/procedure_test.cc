@@ -187,6 +187,12 @@ struct Rig {
     level = drivers::connect_level(bench, *clock).value();
     store.emplace(db::Store::open((dir.path() / "t.sqlite").string()).value());
   }
+  // As `ratebench run` connects only the procedure's roles.
+  void table_only() {
+    imu.reset();
+    power.reset();
+    level.reset();
+  }
   RunResult run(const Procedure& p, RunOptions o = {}) {
     o.imu_serial = "SN-T";
     o.lat_deg = 47.92;
@@ -293,6 +299,7 @@ TEST_P(MotionFaults, AreNotRetriedWithoutAnAcknowledgement) {
   ASSERT_TRUE(p) << p.error().message;
   {
     Rig r;
+    r.table_only();
     std::vector<std::string> lines;
     bool struck = false;
     RunOptions o;
@@ -313,6 +320,7 @@ TEST_P(MotionFaults, AreNotRetriedWithoutAnAcknowledgement) {
   {
     // An operator who clears the cause and acknowledges: the group runs again.
     Rig r;
+    r.table_only();
     bool struck = false;
     int asked = 0;
     RunOptions o;
@@ -345,6 +353,7 @@ class BadTableAnswers : public ::testing::TestWithParam<const char*> {};
 TEST_P(BadTableAnswers, MidMoveStopTheTableAndCloseTheRun) {
   const std::string kind = GetParam();
   Rig r("", kRigSpeed, sim::BenchTable::kAscii);
+  r.table_only();
   auto p = parse_procedure(R"(procedure: turn
 version: 1
 roles: [table]
@@ -353,7 +362,8 @@ steps:
 )",
                            "p.yaml");
   ASSERT_TRUE(p) << p.error().message;
-  // Once the turn is under way the table's answers go bad for 5 s of bench time.
+  // Once the turn is under way the table's answers go bad for 1 s of wall
+  // time (a window in wall time: the driver's timeouts are).
   const auto bad = [&](bool on) {
     if (kind == "garbage") r.lab->ascii_table().set_garbage(on);
     if (kind == "silence") r.lab->ascii_table().link().set_disconnected(on);
@@ -364,7 +374,7 @@ steps:
     if (!heal.joinable() && r.lab->table().state(0).position_deg > 50.0) {
       bad(true);
       heal = std::thread([&] {
-        r.clock->sleep_for_s(5.0);
+        r.clock->sleep_for_s(1.0 * kRigSpeed);
         bad(false);
       });
     }

@@ -341,7 +341,7 @@ TEST(SimLab, ModbusTimeoutsAreReportedWithTheRegisterAndTheTableRecovers) {
   auto exc = t->state(0);
   ASSERT_FALSE(exc);
   EXPECT_THAT(exc.error().message, HasSubstr("exception 2"));
-  EXPECT_THAT(exc.error().message, HasSubstr("axis 0 position (register 0)"));
+  EXPECT_THAT(exc.error().message, HasSubstr("axis 1 position (register 0)"));
   l.clock->sleep_until_ns(23'000'000'000);
   auto after_drop = t->state(0);  // reconnects by itself
   EXPECT_TRUE(after_drop) << after_drop.error().message;

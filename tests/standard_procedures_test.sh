@@ -29,7 +29,7 @@ run turn-on-repeatability 0 --yes --set trials=2 --set warmup=5s --set static=90
   --report tor.html
 grep -q '"trials":2' turn-on-repeatability.json || fail "turn-on-repeatability trials"
 [ -s tor.html ] || fail "no repeatability report"
-"$RB" report repeatability --db turn-on-repeatability.sqlite --imu SIM-turn-on-repeatability --format json -o tor.json
+"$RB" report repeatability --db turn-on-repeatability.sqlite --imu SIM-turn-on-repeatability --include-simulated --format json -o tor.json
 grep -q '"channels"' tor.json || fail "report from the run's store"
 run rotation-bias 0 --yes --set warmup=5s --set static=120s
 run gyrocompass 0 --yes --set trials=2 --set warmup=5s --set align=120s --set off_time=2s

@@ -1,8 +1,8 @@
 #include "ratebench/estimation/static_detection.h"
 
 #include <algorithm>
+#include <charconv>
 #include <cmath>
-#include <cstdio>
 
 namespace ratebench::estimation {
 
@@ -122,14 +122,17 @@ Result<std::vector<Interval>> detect_static(std::span<const ImuSample> s, const 
     const bool loud_g = o.use_gyro && med_vg > o.variance_factor * std::max(q_vg, 1e-18);
     const bool loud_a = o.use_accel && med_va > o.variance_factor * std::max(q_va, 1e-14);
     if (loud_g || loud_a || frac < 0.8) {
-      char buf[240];
-      std::snprintf(buf, sizeof buf,
-                    "the log does not start at rest: in its first %.1f s the %s variance is %.3g times that of "
-                    "the quietest tenth of the log and %.0f %% of the windows are static",
-                    o.init_rest_s, loud_a && !loud_g ? "accelerometer" : "gyro",
-                    loud_a && !loud_g ? med_va / std::max(q_va, 1e-300) : med_vg / std::max(q_vg, 1e-300),
-                    100.0 * frac);
-      return Error::bad_input(std::string(buf) + "; record at least " + std::to_string(o.init_rest_s) +
+      // Numbers as text without an I/O header (estimation does no I/O).
+      const auto g3 = [](double v) {
+        char b[32];
+        const auto r = std::to_chars(b, b + sizeof b, v, std::chars_format::general, 3);
+        return std::string(b, r.ptr);
+      };
+      const double ratio = loud_a && !loud_g ? med_va / std::max(q_va, 1e-300) : med_vg / std::max(q_vg, 1e-300);
+      return Error::bad_input("the log does not start at rest: in its first " + g3(o.init_rest_s) + " s the " +
+                              (loud_a && !loud_g ? "accelerometer" : "gyro") + " variance is " + g3(ratio) +
+                              " times that of the quietest tenth of the log and " + g3(100.0 * frac) +
+                              " % of the windows are static; record at least " + g3(o.init_rest_s) +
                               " s without touching the unit before the first move (or set the initial rest)");
     }
   }
