@@ -103,7 +103,7 @@ MotionSupervisor::~MotionSupervisor() {
     live().erase(this);
   }
   if (armed_ && !may_move_) {
-    std::lock_guard<std::timed_mutex> l(table_mu_);
+    std::lock_guard<std::mutex> l(table_mu_);
     (void)table_->arm_watchdog(0.0);  // at rest: a quiet host is no longer a hazard
   }
   // o_.lock (the bench lock) is released with the supervisor.
@@ -178,10 +178,10 @@ void MotionSupervisor::feeder() {
     std::string error;
     if (armed_ && steady_clock::now() >= next_feed) {
       next_feed = steady_clock::now() + period;
-      std::unique_lock<std::timed_mutex> t(table_mu_, std::defer_lock);
-      if (t.try_lock_for(period)) {
-        if (Status s = table_->keep_alive(); !s) error = s.error().message;
-      }
+      // Waits for a call of the control thread to end: each is bounded by
+      // its link's timeout.
+      std::lock_guard<std::mutex> t(table_mu_);
+      if (Status s = table_->keep_alive(); !s) error = s.error().message;
     }
     l.lock();
     if (!error.empty() && feed_error_.empty()) feed_error_ = "feeding the table's watchdog: " + error;
@@ -193,7 +193,7 @@ Status MotionSupervisor::send_stops() {
   for (int k = 0; k < axes_; ++k) {
     Status s = Status::success();
     for (int attempt = 0; attempt < std::max(1, o_.stop_attempts); ++attempt) {
-      std::lock_guard<std::timed_mutex> l(table_mu_);
+      std::lock_guard<std::mutex> l(table_mu_);
       s = table_->stop(k);
       if (s) break;
     }
@@ -249,12 +249,12 @@ Status MotionSupervisor::acknowledge() {
 }
 
 Result<Identity> MotionSupervisor::identify() {
-  std::lock_guard<std::timed_mutex> l(table_mu_);
+  std::lock_guard<std::mutex> l(table_mu_);
   return table_->identify();
 }
 
 Result<TableAxisState> MotionSupervisor::state(int axis) {
-  std::lock_guard<std::timed_mutex> l(table_mu_);
+  std::lock_guard<std::mutex> l(table_mu_);
   return table_->state(axis);
 }
 
@@ -265,7 +265,7 @@ Status MotionSupervisor::keep_alive() {
 }
 
 Status MotionSupervisor::arm_watchdog(double timeout_s) {
-  std::lock_guard<std::timed_mutex> l(table_mu_);
+  std::lock_guard<std::mutex> l(table_mu_);
   RB_CHECK(table_->arm_watchdog(timeout_s));
   armed_ = timeout_s > 0.0;
   return Status::success();
@@ -294,7 +294,7 @@ Status MotionSupervisor::home(int axis) {
   // Home is 0 deg: it must lie within the travel.
   RB_CHECK(check_travel(o_.limits[static_cast<size_t>(axis)], axis, 0.0));
   may_move_ = true;
-  std::lock_guard<std::timed_mutex> l(table_mu_);
+  std::lock_guard<std::mutex> l(table_mu_);
   return table_->home(axis);
 }
 
@@ -302,7 +302,7 @@ Status MotionSupervisor::move_absolute(int axis, double position_deg, double rat
   RB_CHECK(before_motion(axis, rate, accel));
   RB_CHECK(check_travel(o_.limits[static_cast<size_t>(axis)], axis, position_deg));
   may_move_ = true;  // before it is sent: the command may arrive although its answer is lost
-  std::lock_guard<std::timed_mutex> l(table_mu_);
+  std::lock_guard<std::mutex> l(table_mu_);
   return table_->move_absolute(axis, position_deg, rate, accel);
 }
 
@@ -334,12 +334,12 @@ Status MotionSupervisor::constant_rate(int axis, double rate, double accel) {
         "watchdog: none without allow_unguarded_motion: true)");
   }
   may_move_ = true;
-  std::lock_guard<std::timed_mutex> l(table_mu_);
+  std::lock_guard<std::mutex> l(table_mu_);
   return table_->constant_rate(axis, rate, accel);
 }
 
 Status MotionSupervisor::stop(int axis) {
-  std::lock_guard<std::timed_mutex> l(table_mu_);
+  std::lock_guard<std::mutex> l(table_mu_);
   return table_->stop(axis);
 }
 
@@ -348,8 +348,12 @@ void MotionSupervisor::emergency_stop_all() noexcept {
     std::unique_lock<std::mutex> g(g_live_mu, std::defer_lock);
     if (!g.try_lock()) return;
     for (MotionSupervisor* m : live()) {
-      std::unique_lock<std::timed_mutex> l(m->table_mu_, std::defer_lock);
-      if (!l.try_lock_for(std::chrono::seconds(1))) continue;
+      // The thread that holds the table's lock may be the one that failed
+      // mid-exchange: wait up to a second for it; a link still busy is left
+      // to the controller's watchdog.
+      std::unique_lock<std::mutex> l(m->table_mu_, std::defer_lock);
+      for (int i = 0; i < 100 && !l.try_lock(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+      if (!l.owns_lock()) continue;
       for (int k = 0; k < m->axes_; ++k) (void)m->table_->stop(k);
     }
   } catch (...) {

@@ -131,7 +131,7 @@ class MotionSupervisor final : public RateTable {
   SupervisorOptions o_;
   int axes_ = 0;
   std::string endpoint_;
-  std::timed_mutex table_mu_;  // every call to table_
+  std::mutex table_mu_;  // every call to table_
   std::atomic<bool> may_move_{false};
   std::atomic<bool> armed_{false};
   std::atomic<bool> stop_sent_{false};
