@@ -3,6 +3,9 @@
 #include <charconv>
 #include <cmath>
 #include <cstdio>
+#include <utility>
+
+#include "ratebench/drivers/limits.h"
 
 namespace ratebench::drivers {
 
@@ -146,10 +149,8 @@ Status AsciiRateTable::home(int axis) {
 
 Status AsciiRateTable::move_absolute(int axis, double position, double rate, double accel) {
   if (Status s = check_axis(axis); !s) return s;
-  for (double v : {position, rate, accel}) {
-    if (!(std::isfinite(v) && std::abs(v) <= 1e9)) {
-      return Error::bad_input("refused: a non-finite or oversized value for axis " + std::to_string(axis + 1));
-    }
+  for (auto [what, v] : {std::pair{"position", position}, {"rate", rate}, {"acceleration", accel}}) {
+    RB_CHECK(check_wire_value(axis, what, v, 1e9));
   }
   const std::string n = std::to_string(axis + 1);
   for (const std::string& cmd :
@@ -170,9 +171,8 @@ Status AsciiRateTable::move_relative(int axis, double delta, double rate, double
 
 Status AsciiRateTable::constant_rate(int axis, double rate, double accel) {
   if (Status s = check_axis(axis); !s) return s;
-  if (!(std::isfinite(rate) && std::isfinite(accel) && std::abs(rate) <= 1e9 && std::abs(accel) <= 1e9)) {
-    return Error::bad_input("refused: a non-finite or oversized rate for axis " + std::to_string(axis + 1));
-  }
+  RB_CHECK(check_wire_value(axis, "rate", rate, 1e9));
+  RB_CHECK(check_wire_value(axis, "acceleration", accel, 1e9));
   const std::string n = std::to_string(axis + 1);
   if (Result<std::string> r = expect_ok("ACL " + n + " " + num(accel)); !r) return r.error();
   // JOG answers no prompt: send STA and read to its prompt to resynchronise.

@@ -28,6 +28,14 @@ Status check_travel(const AxisLimits& l, int axis, double position) {
   return Status::success();
 }
 
+Status check_wire_value(int axis, const char* what, double v, double max_abs) {
+  if (!(std::isfinite(v) && std::abs(v) <= max_abs)) {
+    return Error::bad_input("refused: " + std::string(what) + " " + std::to_string(v) + " on axis " +
+                            std::to_string(axis + 1) + " is not a finite value the table's wire format carries");
+  }
+  return Status::success();
+}
+
 bool travel_limited(const AxisLimits& l) { return l.max_position_deg < 1e299 || l.min_position_deg > -1e299; }
 
 }  // namespace ratebench::drivers

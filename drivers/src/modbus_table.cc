@@ -1,5 +1,7 @@
 #include "ratebench/drivers/modbus_table.h"
 
+#include "ratebench/drivers/limits.h"
+
 #include <bit>
 #include <cmath>
 #include <cstdio>
@@ -83,14 +85,9 @@ Status ModbusRateTable::check_axis(int axis) const {
   return Status::success();
 }
 
-// Parameters must fit a 32-bit float on the wire; a value past its range is
-// refused rather than narrowed (undefined behaviour, or an infinity).
+// Parameters must fit a 32-bit float on the wire.
 Status ModbusRateTable::check_float(int axis, const char* what, double v) const {
-  if (!(std::isfinite(v) && std::abs(v) <= 1e7)) {
-    return Error::bad_input("refused: " + std::string(what) + " " + std::to_string(v) + " on axis " +
-                            std::to_string(axis + 1) + " is not a finite value the table's registers carry");
-  }
-  return Status::success();
+  return check_wire_value(axis, what, v, 1e7);
 }
 
 Status ModbusRateTable::command(int axis, uint16_t cmd) { return write(axis * kAxisStride + kCommand, 1, &cmd); }

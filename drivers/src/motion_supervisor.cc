@@ -271,7 +271,7 @@ Status MotionSupervisor::arm_watchdog(double timeout_s) {
   return Status::success();
 }
 
-Status MotionSupervisor::before_motion(int axis, double rate, double accel) {
+Status MotionSupervisor::before_motion(int axis, std::optional<std::pair<double, double>> rate_accel) {
   if (axis < 0 || axis >= axes_) {
     return Error::bad_input("axis " + std::to_string(axis + 1) + " does not exist: the table on " + endpoint_ +
                             " has " + std::to_string(axes_));
@@ -280,7 +280,9 @@ Status MotionSupervisor::before_motion(int axis, double rate, double accel) {
     return Error::fault("stopped by " + (o_.stop_reason ? o_.stop_reason() : std::string("request")) +
                         ": no further motion");
   }
-  RB_CHECK(check_rate_and_accel(o_.limits[static_cast<size_t>(axis)], axis, rate, accel));
+  if (rate_accel) {
+    RB_CHECK(check_rate_and_accel(o_.limits[static_cast<size_t>(axis)], axis, rate_accel->first, rate_accel->second));
+  }
   RB_CHECK(keep_alive());
   if (o_.watchdog_s > 0.0 && !armed_) RB_CHECK(arm_watchdog(o_.watchdog_s));
   // The controller must be ready: the driver reads interlock, e-stop and
@@ -290,7 +292,7 @@ Status MotionSupervisor::before_motion(int axis, double rate, double accel) {
 }
 
 Status MotionSupervisor::home(int axis) {
-  RB_CHECK(before_motion(axis, 0.0, o_.limits[static_cast<size_t>(std::clamp(axis, 0, axes_ - 1))].max_accel_degps2));
+  RB_CHECK(before_motion(axis, std::nullopt));
   // Home is 0 deg: it must lie within the travel.
   RB_CHECK(check_travel(o_.limits[static_cast<size_t>(axis)], axis, 0.0));
   may_move_ = true;
@@ -299,7 +301,7 @@ Status MotionSupervisor::home(int axis) {
 }
 
 Status MotionSupervisor::move_absolute(int axis, double position_deg, double rate, double accel) {
-  RB_CHECK(before_motion(axis, rate, accel));
+  RB_CHECK(before_motion(axis, std::pair{rate, accel}));
   RB_CHECK(check_travel(o_.limits[static_cast<size_t>(axis)], axis, position_deg));
   may_move_ = true;  // before it is sent: the command may arrive although its answer is lost
   std::lock_guard<std::mutex> l(table_mu_);
@@ -312,7 +314,7 @@ Status MotionSupervisor::move_relative(int axis, double delta_deg, double rate, 
                             std::to_string(axis + 1) + " (at most " + std::to_string(kMaxRelativeMove_deg) +
                             " deg in one move)");
   }
-  RB_CHECK(before_motion(axis, rate, accel));
+  RB_CHECK(before_motion(axis, std::pair{rate, accel}));
   const AxisLimits& l = o_.limits[static_cast<size_t>(axis)];
   if (!travel_limited(l) && !guarded() && !o_.allow_unguarded_motion) {
     return Error::bad_input("refused: a move on slip-ring axis " + std::to_string(axis + 1) +
@@ -324,7 +326,7 @@ Status MotionSupervisor::move_relative(int axis, double delta_deg, double rate, 
 }
 
 Status MotionSupervisor::constant_rate(int axis, double rate, double accel) {
-  RB_CHECK(before_motion(axis, rate, accel));
+  RB_CHECK(before_motion(axis, std::pair{rate, accel}));
   if (travel_limited(o_.limits[static_cast<size_t>(axis)])) {
     return Error::bad_input("refused: constant rate on axis " + std::to_string(axis + 1) + ", whose travel is limited");
   }

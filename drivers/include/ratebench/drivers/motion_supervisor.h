@@ -27,8 +27,10 @@
 #include <functional>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include "ratebench/core/clock.h"
@@ -122,7 +124,9 @@ class MotionSupervisor final : public RateTable {
 
  private:
   MotionSupervisor(std::unique_ptr<RateTable> table, Clock& clock, SupervisorOptions o);
-  Status before_motion(int axis, double rate_degps, double accel_degps2);
+  // rate_accel: the motion's rate and acceleration to check against the
+  // limits; none for a home, whose profile is the controller's.
+  Status before_motion(int axis, std::optional<std::pair<double, double>> rate_accel);
   Status send_stops();
   void feeder();
 
