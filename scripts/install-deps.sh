@@ -43,6 +43,7 @@ packages=(
   python3-serial-asyncio  # pymodbus.server imports it (a Recommends of python3-pymodbus)
   python3-serial       # serial_asyncio imports it
   chromium             # report_renders_in_chromium (headless)
+  libjs-dygraphs       # the HTML reports' charts (compiled into ratebench)
 )
 
 missing=()

@@ -71,7 +71,7 @@ add_executable(make_trials tools/make_trials.cc)
 target_link_libraries(make_trials PRIVATE ratebench::testsim)
 ratebench_warnings(make_trials)
 ratebench_test(repeatability_test SOURCES repeatability_test.cc
-  LIBS ratebench::procedures ratebench::testsim nlohmann_json::nlohmann_json LABELS unit)
+  LIBS ratebench::procedures ratebench::testsim ratebench::drivers_sim nlohmann_json::nlohmann_json LABELS unit)
 # The HTML report rendered by a real browser (Debian's chromium, headless).
 find_program(CHROMIUM NAMES chromium chromium-browser)
 add_test(NAME report_renders_in_chromium COMMAND ${CMAKE_COMMAND}

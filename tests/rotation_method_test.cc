@@ -62,12 +62,15 @@ TEST_P(RotationRecovery, PerfectDataGivesTheTruthDespiteTilt) {
   EXPECT_TRUE(r->checks.azimuth_ok);
   EXPECT_TRUE(r->checks.z_ok);
   EXPECT_NEAR(r->checks.A_rad, r->checks.B_rad, deg_to_rad(0.01));
+  // The gaps go the short way round: facing north, C and D may sit either side of 0/360 deg.
+  EXPECT_LT(r->checks.rotation_gap_rad(), deg_to_rad(0.01));
+  EXPECT_LT(r->checks.azimuth_gap_rad(), deg_to_rad(0.01));
 }
 
 INSTANTIATE_TEST_SUITE_P(Cases, RotationRecovery,
                          ::testing::Values(Case{47.92, 30.0, 90.0}, Case{47.92, 200.0, 90.0}, Case{-35.0, 310.0, 135.0},
                                            Case{10.0, 95.0, 180.0}, Case{60.0, 0.0, -120.0}, Case{30.0, 170.0, 250.0},
-                                           Case{0.0, 45.0, 90.0}));
+                                           Case{0.0, 45.0, 90.0}, Case{47.92, 359.99, 90.0}, Case{47.92, 0.01, -90.0}));
 
 TEST(RotationMethod, UncompensatedTiltWouldLeakVerticalEarthRate) {
   // The size of the effect the compensation removes (docs/estimation.md):

@@ -25,13 +25,16 @@ run() {  # run NAME EXPECTED_RC ARGS...
   echo "$name: $(cat "$name.json")"
 }
 
-run turn-on-repeatability 0 --yes --set trials=2 --set warmup=5s --set static=90s --set off_time=2s \
+# The Eq. 22 checks are noise-driven: over 12 simulated turn-ons with 180 s
+# records they scattered 2.6 deg (rotation) and 5.7 deg (azimuth) rms, 3.5
+# sigma inside the 20 deg marginal band. 360 s records make it 5 sigma (both).
+run turn-on-repeatability 0 --yes --set trials=2 --set warmup=5s --set static=360s --set off_time=2s \
   --report tor.html
 grep -q '"trials":2' turn-on-repeatability.json || fail "turn-on-repeatability trials"
 [ -s tor.html ] || fail "no repeatability report"
 "$RB" report repeatability --db turn-on-repeatability.sqlite --imu SIM-turn-on-repeatability --include-simulated --format json -o tor.json
 grep -q '"channels"' tor.json || fail "report from the run's store"
-run rotation-bias 0 --yes --set warmup=5s --set static=120s
+run rotation-bias 0 --yes --set warmup=5s --set static=360s  # the same checks: 5 sigma
 run gyrocompass 0 --yes --set trials=2 --set warmup=5s --set align=120s --set off_time=2s
 run leveling 0 --yes --set trials=1 --set warmup=5s --set static=10s
 run six-position 0 --yes --set warmup=5s --set static=20s --set calibration="$WORK/cal.yaml"

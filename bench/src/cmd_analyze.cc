@@ -214,7 +214,7 @@ int run_multipos(const AnalysisArgs& args, double gyro_raw_per_radps, double min
     j["static_intervals"] = r->statics.size();
     j["motions"] = r->motions_used;
     j["notes"] = r->notes;
-    if (int rc = finish(args, *in, j, "rotation"); rc >= 0) return rc;
+    if (int rc = finish(args, *in, j, "multipos"); rc >= 0) return rc;
   }
   std::printf("orientation-free multi-position calibration of %s: %zu static intervals, %zu motions\n",
               in->log.header.source.c_str(), r->statics.size(), r->motions_used);
@@ -277,7 +277,7 @@ int run_positions(const AnalysisArgs& args) {
     }
     j["residuals"] = res;
     j["notes"] = r->notes;
-    if (int rc = finish(args, *in, j, "multipos"); rc >= 0) return rc;
+    if (int rc = finish(args, *in, j, "positions"); rc >= 0) return rc;
   }
   std::printf("known-orientation calibration of %s: %zu labelled segments\n", in->log.header.source.c_str(),
               segs.size());
@@ -343,7 +343,7 @@ int run_rotation(const AnalysisArgs& args, double threshold_deg, double min_turn
     j["tilt_after_deg"] = {rad_to_deg(r->roll_after_rad), rad_to_deg(r->pitch_after_rad)};
     j["before_s"] = {r->before.t_begin_s, r->before.t_end_s};
     j["after_s"] = {r->after.t_begin_s, r->after.t_end_s};
-    if (int rc = finish(args, *in, j, "positions"); rc >= 0) return rc;
+    if (int rc = finish(args, *in, j, "rotation"); rc >= 0) return rc;
   }
   std::printf("rotation method on %s (latitude %.4f deg)\n", in->log.header.source.c_str(), rad_to_deg(*lat));
   std::printf("  static before %.1f..%.1f s, after %.1f..%.1f s\n", r->before.t_begin_s, r->before.t_end_s,
@@ -360,9 +360,8 @@ int run_rotation(const AnalysisArgs& args, double threshold_deg, double min_turn
   }
   std::printf("  white-noise limit on azimuth: %.4f deg\n", rad_to_deg(r->azimuth_floor_rad));
   std::printf("  Eq. 22 checks (threshold %.2f deg): |A-B| = %.3f deg %s, |C-D| = %.3f deg %s -> %s\n", threshold_deg,
-              rad_to_deg(std::abs(ck.A_rad - ck.B_rad)), ck.rotation_ok ? "ok" : "FAIL",
-              rad_to_deg(std::abs(wrap_pi(ck.C_rad - ck.D_rad))), ck.azimuth_ok ? "ok" : "FAIL",
-              ck.rotation_ok && ck.azimuth_ok ? "usable" : "NOT usable");
+              rad_to_deg(ck.rotation_gap_rad()), ck.rotation_ok ? "ok" : "FAIL", rad_to_deg(ck.azimuth_gap_rad()),
+              ck.azimuth_ok ? "ok" : "FAIL", ck.rotation_ok && ck.azimuth_ok ? "usable" : "NOT usable");
   std::printf("  z gyro change over the turn: %.4f deg/h (3-sigma %.4f) %s\n", radps_to_degph(ck.z_change_radps),
               3.0 * radps_to_degph(ck.sigma_z_change_radps), ck.z_ok ? "ok" : "FAIL");
   return 0;

@@ -41,11 +41,33 @@ int run_export(const std::string& db_path, int64_t trial, const std::string& csv
   return 0;
 }
 
-int run_list(const std::string& db_path, const std::string& what, const std::string& imu, bool json) {
+int run_list(const std::string& db_path, const std::string& what, const std::string& imu, int64_t trial, bool json) {
+  if (what == "measurements" && trial <= 0) return report(Error::bad_input("db list measurements needs --trial N"));
   Result<db::Store> store = db::Store::open(db_path);
   if (!store) return report(store.error());
   nlohmann::json j;
-  if (what == "benches") {
+  if (what == "measurements") {
+    auto r = store->measurements(trial);
+    if (!r) return report(r.error());
+    if (!json)
+      std::printf("%-36s %14s %12s  %-10s %-8s  %s\n", "name", "value", "1-sigma", "unit", "verdict", "estimator");
+    for (const db::Measurement& m : *r) {
+      if (json) {
+        nlohmann::json x = {{"name", m.name},           {"value", m.value},
+                            {"unit", m.unit},           {"verdict", m.verdict},
+                            {"estimator", m.estimator}, {"estimator_version", m.estimator_version}};
+        x["sigma"] = m.sigma ? nlohmann::json(*m.sigma) : nlohmann::json();
+        if (m.lo) x["lo"] = *m.lo;
+        if (m.hi) x["hi"] = *m.hi;
+        j.push_back(x);
+      } else {
+        char sigma[32] = "-";
+        if (m.sigma) std::snprintf(sigma, sizeof sigma, "%.4g", *m.sigma);
+        std::printf("%-36s %14.8g %12s  %-10s %-8s  %s\n", m.name.c_str(), m.value, sigma, m.unit.c_str(),
+                    m.verdict.c_str(), m.estimator.c_str());
+      }
+    }
+  } else if (what == "benches") {
     auto r = store->benches();
     if (!r) return report(r.error());
     for (const auto& [id, name] : *r) {
@@ -146,15 +168,17 @@ void add_db_command(CLI::App& app, Action& action) {
     auto db = std::make_shared<std::string>();
     auto what = std::make_shared<std::string>("trials");
     auto imu = std::make_shared<std::string>();
+    auto trial = std::make_shared<int64_t>(0);
     auto json = std::make_shared<bool>(false);
-    CLI::App* c = dbc->add_subcommand("list", "List benches, IMUs, runs or trials");
-    c->add_option("what", *what, "benches, imus, runs or trials")
-        ->check(CLI::IsMember({"benches", "imus", "runs", "trials"}));
+    CLI::App* c = dbc->add_subcommand("list", "List benches, IMUs, runs, trials or a trial's measurements");
+    c->add_option("what", *what, "benches, imus, runs, trials or measurements")
+        ->check(CLI::IsMember({"benches", "imus", "runs", "trials", "measurements"}));
     c->add_option("--db", *db, "Store file")->required()->check(CLI::ExistingFile);
     c->add_option("--imu", *imu, "Only this IMU's trials");
+    c->add_option("--trial", *trial, "The trial whose measurements to list (measurements)")->check(CLI::PositiveNumber);
     c->add_flag("--json", *json, "JSON on stdout");
-    c->callback([&action, db, what, imu, json] {
-      action = [db, what, imu, json] { return run_list(*db, *what, *imu, *json); };
+    c->callback([&action, db, what, imu, trial, json] {
+      action = [db, what, imu, trial, json] { return run_list(*db, *what, *imu, *trial, *json); };
     });
   }
 }

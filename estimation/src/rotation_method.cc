@@ -26,6 +26,9 @@ bool RotationOptions::IsValid(std::string* why) const {
   return detection.IsValid(why);
 }
 
+double RotationChecks::rotation_gap_rad() const { return std::abs(wrap_pi(A_rad - B_rad)); }
+double RotationChecks::azimuth_gap_rad() const { return std::abs(wrap_pi(C_rad - D_rad)); }
+
 namespace {
 
 constexpr double kPi = std::numbers::pi;
@@ -180,8 +183,8 @@ Result<RotationResult> rotation_method(std::span<const ImuSample> s, const Rotat
   out.checks.C_rad = wrap_two_pi(psi_C);
   out.checks.D_rad = wrap_two_pi(psi_D);
   out.checks.threshold_rad = o.check_threshold_rad;
-  out.checks.rotation_ok = std::abs(alpha - B) < o.check_threshold_rad;
-  out.checks.azimuth_ok = std::abs(wrap_pi(psi_C - psi_D)) < o.check_threshold_rad;
+  out.checks.rotation_ok = out.checks.rotation_gap_rad() < o.check_threshold_rad;
+  out.checks.azimuth_ok = out.checks.azimuth_gap_rad() < o.check_threshold_rad;
   out.checks.z_change_radps = z_change;
   out.checks.sigma_z_change_radps = std::hypot(p1.gyro.sigma_mean.z(), p2.gyro.sigma_mean.z());
   // 3 sigma, and never tighter than 0.001 deg/h (the second-order tilt terms

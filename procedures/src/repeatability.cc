@@ -3,16 +3,21 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <ctime>
 #include <map>
+#include <numeric>
+#include <span>
 #include <sstream>
 
 #include "ratebench/core/earth.h"
 #include "ratebench/core/units.h"
 #include "ratebench/estimation/allan.h"
 #include "ratebench/estimation/fine_alignment.h"
+#include "ratebench/estimation/static_detection.h"
+#include "web_assets.h"
 
 namespace ratebench::procedures {
 
@@ -61,15 +66,63 @@ std::string esc(const std::string& s) {
 
 std::string method_text(const RepeatabilityReport& r) {
   std::ostringstream m;
-  m << "Per trial, the first " << fmt(r.options.skip_s, 1)
-    << " s after the first sample are skipped (warm-up); the rest "
-    << "is cut into " << fmt(r.options.window_s, 1) << " s windows. Trial mean: mean of the samples after the skip. "
-    << "Turn-on repeatability: sample standard deviation of the trial means (95 % chi-square interval). In-run "
-    << "stability: rms over trials of the standard deviation of the window means. Operating (within) versus shutdown "
-    << "(between) instability: one-way ANOVA of the window means grouped by trial, with its F-test. Trend: "
-    << "least-squares slope of the trial means over days. Alignment repeatability: standard deviation of the stored "
-    << "'analyze align' results. Software: ratebench " << r.options.software_version << ".";
+  m << "Estimates: every measurement stored with the trials (the procedure's estimates, analyze --save), per trial "
+    << "with its stored 1-sigma; turn-on repeatability is the sample standard deviation of the trial values with its "
+    << "exact 95 % chi-square interval (azimuth and yaw on the circle). Static data: samples are grouped by their "
+    << "record label (before, after, +x up ...); samples outside a record, where the table moves and whatever the "
+    << "static detector rejects are left out, and so are the first " << fmt(r.options.skip_s, 1)
+    << " s of each trial (warm-up); a trial without labels (an imported log) is one static segment. Per label and "
+    << "channel: trial mean: mean of the trial's static samples (1-sigma from batch means). Turn-on repeatability: "
+    << "sample standard deviation of the trial means (95 % chi-square interval). In-run stability: rms over trials "
+    << "of the standard deviation of the " << fmt(r.options.window_s, 1)
+    << " s window means within the static intervals. Operating (within) versus shutdown (between) instability: "
+    << "one-way ANOVA of the window means grouped by trial, with its F-test. Trend: least-squares slope of the "
+    << "trial means over days, given only when 3 or more turn-ons span " << fmt(kMinTrendSpanDays, 0)
+    << " day or more. Allan deviation: of the longest static interval of any trial (never across a motion), with "
+    << "its 68 % interval. Software: ratebench " << r.options.software_version << ".";
   return m.str();
+}
+
+}  // namespace
+
+namespace {
+
+// One label's static data in one trial, per channel.
+struct LabelTrial {
+  std::array<std::vector<double>, 6> values;  // static samples after the skip
+  std::array<std::vector<double>, 6> window_means;
+  double static_s = 0.0, left_out_s = 0.0;
+};
+
+// The longest static interval of a label, kept for its Allan deviation.
+struct LongestStatic {
+  std::array<std::vector<double>, 6> values;
+  double dt_s = 0.0, duration_s = 0.0;
+  int64_t trial = 0;
+};
+
+struct LabelData {
+  std::string label;
+  std::map<size_t, LabelTrial> by_trial;  // trial index -> data
+  LongestStatic longest;
+};
+
+// Static intervals of a labelled trial (detected; its start is at rest); an
+// unlabelled trial (an imported log) is static throughout, as it always was.
+Result<std::vector<estimation::Interval>> static_parts(std::span<const ImuSample> s, bool labelled,
+                                                       const std::array<bool, 6>& present) {
+  if (!labelled) {
+    estimation::Interval all;
+    all.begin = 0, all.end = s.size();
+    all.t_begin_s = s.front().t_s, all.t_end_s = s.back().t_s;
+    return std::vector<estimation::Interval>{all};
+  }
+  estimation::StaticDetectionOptions d;
+  d.init_rest_s = std::clamp(0.25 * (s.back().t_s - s.front().t_s), 1.0, d.init_rest_s);
+  d.use_gyro = present[0] && present[1] && present[2];
+  d.use_accel = present[3] && present[4] && present[5];
+  if (!d.use_gyro && !d.use_accel) d.use_gyro = true;
+  return estimation::detect_static(s, d);
 }
 
 }  // namespace
@@ -103,117 +156,249 @@ Result<RepeatabilityReport> build_repeatability(db::Store& store, const Repeatab
                                                   : std::string()) +
                             ": a repeatability report needs at least 2 turn-ons (10 or more are usual)");
   }
-  // Per trial and channel: window means from the chunk summaries.
-  std::map<Column, std::vector<std::vector<double>>> windows;
-  std::map<Column, ChannelRepeatability> ch;
-  std::vector<double> days;
-  size_t longest = 0;
-  double longest_s = -1.0;
-  std::vector<std::vector<db::ChunkSummary>> all_sums;
-  std::vector<std::vector<Column>> all_cols;
-  for (size_t ti = 0; ti < r.trials.size(); ++ti) {
-    std::vector<Column> cols;
-    Result<std::vector<db::ChunkSummary>> sums = store.chunk_summaries(r.trials[ti].id, &cols);
-    if (!sums) return sums.error();
-    all_sums.push_back(std::move(*sums));
-    all_cols.push_back(cols);
-    days.push_back(days_of(r.trials[ti].power_on_utc));
-    if (r.trials[ti].duration_s > longest_s) longest_s = r.trials[ti].duration_s, longest = ti;
-  }
-  for (Column c : kChannels) {
-    ChannelRepeatability cr;
-    cr.name = std::string(log::column_name(c));
-    cr.unit = is_gyro(c) ? "deg/h" : "ug";
-    cr.to_display = is_gyro(c) ? units::radps_to_degph(1.0) : units::mps2_to_ug(1.0);
-    bool everywhere = true;
-    std::vector<std::vector<double>> groups;
-    for (size_t ti = 0; ti < r.trials.size() && everywhere; ++ti) {
-      const auto& cols = all_cols[ti];
-      const auto it = std::find(cols.begin(), cols.end(), c);
-      if (it == cols.end()) {
-        everywhere = false;
-        break;
-      }
-      const auto k = static_cast<size_t>(it - cols.begin());
-      const auto& sums = all_sums[ti];
-      const double t_start = sums.front().t0_s + o.skip_s;
-      double s = 0.0, n = 0.0;
-      std::vector<double> wsum, wn;
-      for (const auto& cs : sums) {
-        if (cs.t0_s < t_start - 1e-9) continue;
-        const auto w = static_cast<size_t>((cs.t0_s - t_start) / o.window_s);
-        if (w >= wsum.size()) wsum.resize(w + 1, 0.0), wn.resize(w + 1, 0.0);
-        wsum[w] += cs.sum[k];
-        wn[w] += static_cast<double>(cs.n);
-        s += cs.sum[k];
-        n += static_cast<double>(cs.n);
-      }
-      if (n == 0) {
-        return Error::bad_input("trial " + std::to_string(r.trials[ti].id) + " is shorter than the skip of " +
-                                fmt(o.skip_s, 1) + " s: lower --skip or leave the trial out with --from/--to");
-      }
-      std::vector<double> wm;
-      for (size_t w = 0; w < wsum.size(); ++w) {
-        if (wn[w] > 0) wm.push_back(wsum[w] / wn[w]);
-      }
-      cr.trial_means.push_back(s / n);
-      double sd = 0.0;
-      if (wm.size() > 1) {
-        double m = 0;
-        for (double v : wm) m += v;
-        m /= static_cast<double>(wm.size());
-        for (double v : wm) sd += (v - m) * (v - m);
-        sd = std::sqrt(sd / static_cast<double>(wm.size() - 1));
-      }
-      cr.trial_mean_sigmas.push_back(wm.size() > 1 ? sd / std::sqrt(static_cast<double>(wm.size())) : 0.0);
-      cr.in_run_std += sd * sd;
-      groups.push_back(wm);
+
+  // Each trial's samples: static intervals over the whole trial (its start is
+  // at rest: the warm-up), cut at label changes into static pieces per label.
+  std::vector<LabelData> labels;
+  const auto label_data = [&labels](const std::string& name) -> LabelData& {
+    for (LabelData& l : labels) {
+      if (l.label == name) return l;
     }
-    if (!everywhere) continue;
-    const size_t n = cr.trial_means.size();
-    for (double v : cr.trial_means) cr.grand_mean += v;
-    cr.grand_mean /= static_cast<double>(n);
-    for (double v : cr.trial_means) cr.turn_on_std += (v - cr.grand_mean) * (v - cr.grand_mean);
-    cr.turn_on_std = std::sqrt(cr.turn_on_std / static_cast<double>(n - 1));
-    cr.turn_on_ci = estimation::std_interval(cr.turn_on_std, n);
-    cr.in_run_std = std::sqrt(cr.in_run_std / static_cast<double>(n));
-    cr.anova = estimation::one_way_anova(groups);
-    cr.trend_per_day = estimation::fit_line(days, cr.trial_means);
-    // Allan deviation of the longest trial's one-second means.
-    {
-      const auto& cols = all_cols[longest];
-      const auto k = static_cast<size_t>(std::find(cols.begin(), cols.end(), c) - cols.begin());
-      std::vector<double> means;
-      double span = 0.0;
-      for (const auto& cs : all_sums[longest]) {
-        if (cs.n > 0) means.push_back(cs.sum[k] / static_cast<double>(cs.n));
+    labels.push_back({name, {}, {}});
+    return labels.back();
+  };
+  std::vector<std::array<bool, 6>> present(r.trials.size());
+  std::vector<double> days;
+  for (size_t ti = 0; ti < r.trials.size(); ++ti) {
+    const db::TrialRow& trial = r.trials[ti];
+    days.push_back(days_of(trial.power_on_utc));
+    std::vector<ImuSample> s;
+    std::vector<int32_t> pos;
+    std::vector<std::string> names;
+    bool labelled = false, first = true;
+    Status st = store.for_each_chunk(trial.id, [&](const log::LogHeader&, const log::LogData& d) -> Status {
+      const size_t n = d.rows();
+      if (first && n > 0) {
+        first = false;
+        labelled = !d.pos_labels.empty() && !d.pos.empty();
+        for (size_t c = 0; c < 6; ++c) present[ti][c] = d[kChannels[c]].size() == n;
       }
-      if (all_sums[longest].size() > 1) {
-        span = (all_sums[longest].back().t0_s - all_sums[longest].front().t0_s) /
-               static_cast<double>(all_sums[longest].size() - 1);
+      if (labelled) names = d.pos_labels, pos.insert(pos.end(), d.pos.begin(), d.pos.end());
+      for (size_t i = 0; i < n; ++i) {
+        ImuSample x;
+        x.t_s = d[Column::t][i];
+        for (int c = 0; c < 3; ++c) {
+          if (present[ti][static_cast<size_t>(c)]) x.omega_b_radps[c] = d[kChannels[c]][i];
+          if (present[ti][static_cast<size_t>(c) + 3]) x.f_b_mps2[c] = d[kChannels[c + 3]][i];
+        }
+        s.push_back(x);
       }
-      if (span > 0.0) {
-        auto a = estimation::allan_deviation(means, span, {});
-        if (a) {
+      return Status::success();
+    });
+    if (!st) return st.error();
+    if (s.size() < 2) continue;
+    const double dt = (s.back().t_s - s.front().t_s) / static_cast<double>(s.size() - 1);
+    const double t_skip = s.front().t_s + o.skip_s - 1e-9;
+    Result<std::vector<estimation::Interval>> statics = static_parts(s, labelled, present[ti]);
+    if (!statics) {
+      r.notes.push_back("trial " + std::to_string(trial.id) +
+                        " left out of the static statistics: " + statics.error().message);
+      continue;
+    }
+    // Of each label, the seconds recorded, to tell what was left out.
+    std::map<int32_t, double> recorded_s;
+    if (labelled) {
+      for (int32_t p : pos) recorded_s[p] += dt;
+    }
+    double static_s = 0.0;
+    for (const estimation::Interval& iv : *statics) {
+      for (size_t b = iv.begin; b < iv.end;) {
+        const int32_t p = labelled ? pos[b] : 0;
+        size_t e = b;
+        while (e < iv.end && (!labelled || pos[e] == p)) ++e;
+        size_t k0 = b;
+        while (k0 < e && s[k0].t_s < t_skip) ++k0;
+        if (p >= 0 && e - k0 >= 2) {
+          LabelData& ld = label_data(labelled ? names[static_cast<size_t>(p)] : "");
+          LabelTrial& lt = ld.by_trial[ti];
+          const double dur = static_cast<double>(e - k0) * dt;
+          lt.static_s += dur;
+          static_s += dur;
+          // Whole windows of window_s within the piece.
+          std::array<double, 6> wsum{};
+          size_t wn = 0;
+          for (size_t k = k0; k < e; ++k) {
+            for (size_t c = 0; c < 6; ++c) {
+              const double v = c < 3 ? s[k].omega_b_radps[static_cast<int>(c)] : s[k].f_b_mps2[static_cast<int>(c) - 3];
+              lt.values[c].push_back(v);
+              wsum[c] += v;
+            }
+            if (static_cast<double>(++wn) * dt >= o.window_s - 1e-9) {
+              for (size_t c = 0; c < 6; ++c) lt.window_means[c].push_back(wsum[c] / static_cast<double>(wn));
+              wsum = {};
+              wn = 0;
+            }
+          }
+          if (dur > ld.longest.duration_s) {
+            ld.longest.duration_s = dur;
+            ld.longest.dt_s = dt;
+            ld.longest.trial = trial.id;
+            for (size_t c = 0; c < 6; ++c) {
+              ld.longest.values[c].assign(lt.values[c].end() - static_cast<std::ptrdiff_t>(e - k0), lt.values[c].end());
+            }
+          }
+        }
+        b = e;
+      }
+    }
+    for (LabelData& ld : labels) {
+      const auto it = ld.by_trial.find(ti);
+      if (it == ld.by_trial.end()) continue;
+      int32_t p = 0;
+      if (labelled) p = static_cast<int32_t>(std::find(names.begin(), names.end(), ld.label) - names.begin());
+      const double rec = labelled ? recorded_s[p] : static_cast<double>(s.size()) * dt;
+      it->second.left_out_s = std::max(0.0, rec - it->second.static_s);
+    }
+    if (static_s <= 0.0) {
+      return Error::bad_input("trial " + std::to_string(trial.id) + " has no static data after the skip of " +
+                              fmt(o.skip_s, 1) +
+                              " s (it is shorter than the skip, or moves throughout): lower "
+                              "--skip or leave the trial out with --from/--to");
+    }
+  }
+
+  // Trends need time between the first and the last turn-on.
+  {
+    const auto [lo, hi] = std::minmax_element(days.begin(), days.end());
+    r.span_days = *hi - *lo;
+    r.trend_shown = r.trials.size() >= 3 && r.span_days >= kMinTrendSpanDays;
+    if (!r.trend_shown) {
+      r.notes.push_back("trend left out: the trials span " + fmt(r.span_days * 86400.0, 0) + " s (" +
+                        std::to_string(r.trials.size()) +
+                        " turn-ons); a trend per day needs 3 or more turn-ons over at least " +
+                        fmt(kMinTrendSpanDays, 0) + " day");
+    }
+  }
+
+  for (LabelData& ld : labels) {
+    LabelRepeatability lr;
+    lr.label = ld.label;
+    for (size_t ti = 0; ti < r.trials.size(); ++ti) {
+      const auto it = ld.by_trial.find(ti);
+      lr.static_s.push_back(it == ld.by_trial.end() ? 0.0 : it->second.static_s);
+      if (it != ld.by_trial.end()) lr.left_out_s += it->second.left_out_s;
+    }
+    for (size_t c = 0; c < 6; ++c) {
+      ChannelRepeatability cr;
+      cr.name = std::string(log::column_name(kChannels[c]));
+      cr.label = ld.label;
+      cr.unit = is_gyro(kChannels[c]) ? "deg/h" : "ug";
+      cr.to_display = is_gyro(kChannels[c]) ? units::radps_to_degph(1.0) : units::mps2_to_ug(1.0);
+      bool everywhere = true;
+      std::vector<std::vector<double>> groups;
+      std::vector<double> trial_days;
+      for (size_t ti = 0; ti < r.trials.size() && everywhere; ++ti) {
+        const auto it = ld.by_trial.find(ti);
+        if (!present[ti][c] || it == ld.by_trial.end() || it->second.values[c].empty()) {
+          everywhere = false;
+          break;
+        }
+        const estimation::SeriesMean m = estimation::series_mean(it->second.values[c]);
+        cr.trial_means.push_back(m.mean);
+        cr.trial_mean_sigmas.push_back(m.sigma_mean);
+        const std::vector<double>& wm = it->second.window_means[c];
+        double sd = 0.0;
+        if (wm.size() > 1) {
+          const double wbar = std::accumulate(wm.begin(), wm.end(), 0.0) / static_cast<double>(wm.size());
+          for (double v : wm) sd += (v - wbar) * (v - wbar);
+          sd = std::sqrt(sd / static_cast<double>(wm.size() - 1));
+        }
+        cr.in_run_std += sd * sd;
+        groups.push_back(wm);
+        trial_days.push_back(days[ti]);
+      }
+      if (!everywhere) continue;
+      const size_t n = cr.trial_means.size();
+      cr.grand_mean = std::accumulate(cr.trial_means.begin(), cr.trial_means.end(), 0.0) / static_cast<double>(n);
+      for (double v : cr.trial_means) cr.turn_on_std += (v - cr.grand_mean) * (v - cr.grand_mean);
+      cr.turn_on_std = std::sqrt(cr.turn_on_std / static_cast<double>(n - 1));
+      cr.turn_on_ci = estimation::std_interval(cr.turn_on_std, n);
+      cr.in_run_std = std::sqrt(cr.in_run_std / static_cast<double>(n));
+      cr.anova = estimation::one_way_anova(groups);
+      if (r.trend_shown) cr.trend_per_day = estimation::fit_line(trial_days, cr.trial_means);
+      const LongestStatic& ls = ld.longest;
+      if (ls.dt_s > 0.0 && ls.values[c].size() >= 8) {
+        // At most 2^18 points: longer records are averaged in blocks first.
+        const size_t block = std::max<size_t>(1, (ls.values[c].size() + (1u << 18) - 1) >> 18);
+        std::vector<double> x;
+        for (size_t k = 0; k + block <= ls.values[c].size(); k += block)
+          x.push_back(std::accumulate(ls.values[c].begin() + static_cast<std::ptrdiff_t>(k),
+                                      ls.values[c].begin() + static_cast<std::ptrdiff_t>(k + block), 0.0) /
+                      static_cast<double>(block));
+        if (auto a = estimation::allan_deviation(x, ls.dt_s * static_cast<double>(block), {})) {
           cr.allan_tau_s = a->tau_s;
           cr.allan_adev = a->adev;
+          cr.allan_lo = a->adev_lo;
+          cr.allan_hi = a->adev_hi;
+          cr.allan_trial = ls.trial;
+          cr.allan_record_s = ls.duration_s;
         }
       }
+      lr.channels.push_back(cr);
     }
-    ch[c] = cr;
+    if (!lr.channels.empty()) r.labels.push_back(std::move(lr));
   }
-  for (Column c : kChannels) {
-    if (ch.count(c)) r.channels.push_back(ch[c]);
-  }
-  if (r.channels.empty()) return Error::bad_input("the trials share no gyro or accelerometer channel");
+  if (r.labels.empty()) return Error::bad_input("the trials share no static gyro or accelerometer data");
+  r.channels = r.labels.front().channels;
 
-  // Alignment results stored with the trials (analyze align --save, or the
-  // runner); each trial's measurements are read once.
+  // Every measurement stored with the trials; each trial's are read once.
   std::vector<std::vector<db::Measurement>> stored;
   for (const auto& t : r.trials) {
     Result<std::vector<db::Measurement>> ms = store.measurements(t.id);
     if (!ms) return ms.error();
     stored.push_back(std::move(*ms));
+  }
+  {
+    std::map<std::string, size_t> index;
+    for (size_t ti = 0; ti < r.trials.size(); ++ti) {
+      std::map<std::string, bool> seen;  // a trial's first value of a name (a retried estimate stores again)
+      for (const db::Measurement& m : stored[ti]) {
+        if (seen[m.name]) continue;
+        seen[m.name] = true;
+        auto [it, added] = index.try_emplace(m.name, r.measurements.size());
+        if (added) {
+          MeasurementRepeatability x;
+          x.name = m.name;
+          x.unit = m.unit;
+          const auto ends = [&](const char* s) {
+            const std::string e = s;
+            return m.name.size() >= e.size() && m.name.compare(m.name.size() - e.size(), e.size(), e) == 0;
+          };
+          x.circular = m.unit == "deg" && (ends("azimuth") || ends("yaw") || ends("yaw_deg") || ends("azimuth_deg"));
+          r.measurements.push_back(x);
+        }
+        MeasurementRepeatability& x = r.measurements[it->second];
+        x.values.push_back(m.value);
+        x.sigmas.push_back(m.sigma);
+        x.trials.push_back(r.trials[ti].id);
+        (m.verdict == "PASS" ? x.pass : m.verdict == "MARGINAL" ? x.marginal : m.verdict == "FAIL" ? x.fail : x.info)++;
+      }
+    }
+    for (MeasurementRepeatability& x : r.measurements) {
+      x.n = x.values.size();
+      std::vector<double> v = x.values;
+      if (x.circular) {
+        for (double& a : v) a = v.front() + std::remainder(a - v.front(), 360.0);
+      }
+      x.mean = std::accumulate(v.begin(), v.end(), 0.0) / static_cast<double>(x.n);
+      if (x.n >= 2) {
+        double ss = 0.0;
+        for (double a : v) ss += (a - x.mean) * (a - x.mean);
+        x.std = std::sqrt(ss / static_cast<double>(x.n - 1));
+        x.std_ci95 = estimation::std_interval(*x.std, x.n);
+      }
+      if (x.circular) x.mean = std::fmod(std::fmod(x.mean, 360.0) + 360.0, 360.0);
+    }
   }
   for (const char* name : {"roll_deg", "pitch_deg", "yaw_deg"}) {
     AlignmentRepeatability a;
@@ -277,6 +462,36 @@ Result<RepeatabilityReport> build_repeatability(db::Store& store, const Repeatab
 
 // ------------------------------------------------------------------ render
 
+namespace {
+
+nlohmann::json opt(const std::optional<double>& v) { return v ? nlohmann::json(*v) : nlohmann::json(); }
+
+nlohmann::json channel_json(const ChannelRepeatability& c, bool trend_shown) {
+  nlohmann::json x;
+  x["label"] = c.label;
+  x["trial_means"] = c.trial_means;
+  x["trial_mean_sigmas"] = c.trial_mean_sigmas;
+  x["mean"] = c.grand_mean;
+  x["turn_on_std"] = c.turn_on_std;
+  x["turn_on_std_ci95"] = {c.turn_on_ci.lo, c.turn_on_ci.hi};
+  x["in_run_std"] = c.in_run_std;
+  x["operating_sigma"] = c.anova.sigma_within;
+  x["shutdown_sigma"] = c.anova.sigma_between;
+  x["F"] = std::isfinite(c.anova.F) ? c.anova.F : 1e300;
+  x["p_value"] = c.anova.p_value;
+  x["trend_per_day"] = trend_shown ? nlohmann::json(c.trend_per_day.slope) : nlohmann::json();
+  x["trend_sigma_per_day"] = trend_shown ? nlohmann::json(c.trend_per_day.sigma_slope) : nlohmann::json();
+  x["display_unit"] = c.unit;
+  x["turn_on_std_display"] = c.turn_on_std * c.to_display;
+  x["allan"] = {{"tau_s", c.allan_tau_s}, {"adev", c.allan_adev},   {"adev_lo", c.allan_lo},
+                {"adev_hi", c.allan_hi},  {"trial", c.allan_trial}, {"record_s", c.allan_record_s}};
+  return x;
+}
+
+std::string label_title(const std::string& label) { return label.empty() ? "whole trial" : "record '" + label + "'"; }
+
+}  // namespace
+
 std::string render_json(const RepeatabilityReport& r) {
   nlohmann::json j;
   j["trials"] = r.trials.size();
@@ -287,31 +502,41 @@ std::string render_json(const RepeatabilityReport& r) {
                  {"window_s", r.options.window_s},
                  {"text", method_text(r)},
                  {"software_version", r.options.software_version},
-                 {"estimator", "trial means from chunk summaries"}};
+                 {"estimator", "static samples per record label"}};
   j["trial_ids"] = nlohmann::json::array();
   j["power_on_utc"] = nlohmann::json::array();
+  j["trial_simulated"] = nlohmann::json::array();
   for (const auto& t : r.trials) {
     j["trial_ids"].push_back(t.id);
     j["power_on_utc"].push_back(t.power_on_utc);
+    j["trial_simulated"].push_back(t.simulated);
   }
-  for (const auto& c : r.channels) {
+  j["span_days"] = r.span_days;
+  j["trend_shown"] = r.trend_shown;
+  j["measurements"] = nlohmann::json::object();
+  for (const auto& m : r.measurements) {
+    nlohmann::json sig = nlohmann::json::array();
+    for (const auto& s : m.sigmas) sig.push_back(opt(s));
+    j["measurements"][m.name] = {
+        {"n", m.n},
+        {"mean", m.mean},
+        {"std", opt(m.std)},
+        {"std_ci95", m.std_ci95 ? nlohmann::json({m.std_ci95->lo, m.std_ci95->hi}) : nlohmann::json()},
+        {"unit", m.unit},
+        {"values", m.values},
+        {"sigmas", sig},
+        {"trials", m.trials},
+        {"circular", m.circular},
+        {"verdicts", {{"PASS", m.pass}, {"MARGINAL", m.marginal}, {"FAIL", m.fail}, {"INFO", m.info}}}};
+  }
+  for (const auto& c : r.channels) j["channels"][c.name] = channel_json(c, r.trend_shown);
+  j["labels"] = nlohmann::json::object();
+  for (const auto& l : r.labels) {
     nlohmann::json x;
-    x["trial_means"] = c.trial_means;
-    x["trial_mean_sigmas"] = c.trial_mean_sigmas;
-    x["mean"] = c.grand_mean;
-    x["turn_on_std"] = c.turn_on_std;
-    x["turn_on_std_ci95"] = {c.turn_on_ci.lo, c.turn_on_ci.hi};
-    x["in_run_std"] = c.in_run_std;
-    x["operating_sigma"] = c.anova.sigma_within;
-    x["shutdown_sigma"] = c.anova.sigma_between;
-    x["F"] = std::isfinite(c.anova.F) ? c.anova.F : 1e300;
-    x["p_value"] = c.anova.p_value;
-    x["trend_per_day"] = c.trend_per_day.slope;
-    x["trend_sigma_per_day"] = c.trend_per_day.sigma_slope;
-    x["display_unit"] = c.unit;
-    x["turn_on_std_display"] = c.turn_on_std * c.to_display;
-    x["allan"] = {{"tau_s", c.allan_tau_s}, {"adev", c.allan_adev}};
-    j["channels"][c.name] = x;
+    x["static_s"] = l.static_s;
+    x["left_out_s"] = l.left_out_s;
+    for (const auto& c : l.channels) x["channels"][c.name] = channel_json(c, r.trend_shown);
+    j["labels"][l.label] = x;
   }
   for (const auto& a : r.alignment) {
     j["alignment"][a.name] = {
@@ -334,22 +559,49 @@ std::string render_csv(const RepeatabilityReport& r) {
   return o.str();
 }
 
+namespace {
+
+std::string g(double v, int digits = 5) {
+  char b[48];
+  std::snprintf(b, sizeof b, "%.*g", digits, v);
+  return b;
+}
+
+std::string opt_text(const std::optional<double>& v, int digits = 4) { return v ? g(*v, digits) : "-"; }
+
+}  // namespace
+
 std::string render_markdown(const RepeatabilityReport& r) {
   std::ostringstream o;
   o << "# Turn-on repeatability" << (r.options.imu_serial.empty() ? "" : " of IMU " + r.options.imu_serial) << "\n\n";
   o << r.trials.size() << " trials, " << r.trials.front().power_on_utc << " to " << r.trials.back().power_on_utc
     << "; generated " << r.generated_utc << ".\n\n";
-  o << "| channel | mean | turn-on std (95 % CI) | in-run | operating | shutdown | F (p) | trend / day | unit |\n";
-  o << "|---|---|---|---|---|---|---|---|---|\n";
-  for (const auto& c : r.channels) {
-    const double k = c.to_display;
-    o << "| " << c.name << " | " << fmt(c.grand_mean * k) << " | " << fmt(c.turn_on_std * k) << " ("
-      << fmt(c.turn_on_ci.lo * k) << " - " << fmt(c.turn_on_ci.hi * k) << ") | " << fmt(c.in_run_std * k) << " | "
-      << fmt(c.anova.sigma_within * k) << " | " << fmt(c.anova.sigma_between * k) << " | " << fmt(c.anova.F, 2) << " ("
-      << fmt(c.anova.p_value, 4) << ") | " << fmt(c.trend_per_day.slope * k) << " | " << c.unit << " |\n";
+  if (!r.measurements.empty()) {
+    o << "## Estimates\n\n| estimate | n | mean | turn-on std (95 % CI) | unit | PASS | MARGINAL | FAIL |\n"
+      << "|---|---|---|---|---|---|---|---|\n";
+    for (const auto& m : r.measurements) {
+      o << "| " << m.name << " | " << m.n << " | " << g(m.mean, 6) << " | " << opt_text(m.std);
+      if (m.std_ci95) o << " (" << g(m.std_ci95->lo, 4) << " - " << g(m.std_ci95->hi, 4) << ")";
+      o << " | " << m.unit << " | " << m.pass << " | " << m.marginal << " | " << m.fail << " |\n";
+    }
+    o << "\n";
+  }
+  for (const auto& l : r.labels) {
+    o << "## Static data: " << label_title(l.label) << "\n\n";
+    o << "| channel | mean | turn-on std (95 % CI) | in-run | operating | shutdown | F (p) | trend / day | unit |\n";
+    o << "|---|---|---|---|---|---|---|---|---|\n";
+    for (const auto& c : l.channels) {
+      const double k = c.to_display;
+      o << "| " << c.name << " | " << fmt(c.grand_mean * k) << " | " << fmt(c.turn_on_std * k) << " ("
+        << fmt(c.turn_on_ci.lo * k) << " - " << fmt(c.turn_on_ci.hi * k) << ") | " << fmt(c.in_run_std * k) << " | "
+        << fmt(c.anova.sigma_within * k) << " | " << fmt(c.anova.sigma_between * k) << " | " << fmt(c.anova.F, 2)
+        << " (" << fmt(c.anova.p_value, 4) << ") | " << (r.trend_shown ? fmt(c.trend_per_day.slope * k) : "-") << " | "
+        << c.unit << " |\n";
+    }
+    o << "\n";
   }
   if (!r.alignment.empty()) {
-    o << "\n| alignment | mean | std | trials |\n|---|---|---|---|\n";
+    o << "| alignment | mean | std | trials |\n|---|---|---|---|\n";
     for (const auto& a : r.alignment) {
       o << "| " << a.name << " | " << fmt(a.mean) << " | " << fmt(a.std) << " | " << a.values.size() << " |\n";
     }
@@ -361,86 +613,82 @@ std::string render_markdown(const RepeatabilityReport& r) {
 
 namespace {
 
-// Minimal SVG charts: axes, ticks, points with error bars, lines, log axes.
-struct Series {
-  std::string name, color;
-  std::vector<double> x, y, err;
-  bool line = false;
+// A chart drawn by dygraphs (inlined once per page): error bars, log axes,
+// nice ticks, values on hover. `rows` are [x, y...] or, with error bars,
+// [x, [y, sigma]...]; `x_turn_on` draws integer ticks only.
+struct Chart {
+  std::string id, title, xlabel, ylabel;
+  std::vector<std::string> series;
+  nlohmann::json rows = nlohmann::json::array();
+  bool error_bars = false, log_x = false, log_y = false, x_turn_on = false, points_only = false;
 };
 
-std::string svg_chart(const std::string& title, const std::string& xlabel, const std::string& ylabel,
-                      const std::vector<Series>& series, bool logxy) {
-  constexpr double W = 640, H = 300, L = 70, R = 20, T = 30, B = 45;
-  double x0 = INFINITY, x1 = -INFINITY, y0 = INFINITY, y1 = -INFINITY;
-  const auto tx = [logxy](double v) { return logxy ? std::log10(v) : v; };
-  for (const auto& s : series) {
-    for (size_t i = 0; i < s.x.size(); ++i) {
-      if (logxy && (s.x[i] <= 0 || s.y[i] <= 0)) continue;
-      const double e = s.err.empty() ? 0.0 : s.err[i];
-      x0 = std::min(x0, tx(s.x[i]));
-      x1 = std::max(x1, tx(s.x[i]));
-      y0 = std::min(y0, logxy ? tx(s.y[i]) : s.y[i] - e);
-      y1 = std::max(y1, logxy ? tx(s.y[i]) : s.y[i] + e);
-    }
-  }
-  if (!(x1 > x0)) x0 -= 0.5, x1 += 0.5;
-  if (!(y1 > y0)) y0 -= std::max(1e-12, std::abs(y0) * 0.1), y1 += std::max(1e-12, std::abs(y1) * 0.1);
-  const double pad = 0.05 * (y1 - y0);
-  y0 -= pad;
-  y1 += pad;
-  const auto px = [&](double v) { return L + (tx(v) - x0) / (x1 - x0) * (W - L - R); };
-  const auto py = [&](double v) { return H - B - ((logxy ? tx(v) : v) - y0) / (y1 - y0) * (H - T - B); };
+std::string chart_html(const Chart& c) {
+  nlohmann::json opts = {{"title", c.title},
+                         {"xlabel", c.xlabel},
+                         {"ylabel", c.ylabel},
+                         {"labels", nlohmann::json::array()},
+                         {"errorBars", c.error_bars},
+                         {"sigma", 1.0},
+                         {"logscale", c.log_y},
+                         {"legend", "always"},
+                         {"labelsSeparateLines", true},
+                         {"drawPoints", true},
+                         {"pointSize", 3},
+                         {"strokeWidth", c.points_only ? 0.0 : 1.5},
+                         {"maxNumberWidth", 12},  // -1000330 ug, not -1.00e6 six times
+                         {"digitsAfterDecimal", 3},
+                         {"width", 620},
+                         {"height", 300}};
+  opts["labels"].push_back(c.xlabel);
+  for (const auto& s : c.series) opts["labels"].push_back(s);
   std::ostringstream o;
-  o << "<svg xmlns='http://www.w3.org/2000/svg' width='" << W << "' height='" << H << "' viewBox='0 0 " << W << " " << H
-    << "' role='img' aria-label='" << esc(title) << "'>";
-  o << "<rect width='100%' height='100%' fill='white'/>";
-  o << "<text x='" << W / 2 << "' y='18' text-anchor='middle' font-size='14' font-weight='bold'>" << esc(title)
-    << "</text>";
-  o << "<line x1='" << L << "' y1='" << H - B << "' x2='" << W - R << "' y2='" << H - B << "' stroke='black'/>";
-  o << "<line x1='" << L << "' y1='" << T << "' x2='" << L << "' y2='" << H - B << "' stroke='black'/>";
-  for (int i = 0; i <= 4; ++i) {
-    const double yv = y0 + (y1 - y0) * i / 4.0, yp = H - B - (H - T - B) * i / 4.0;
-    const double shown = logxy ? std::pow(10.0, yv) : yv;
-    o << "<line x1='" << L - 4 << "' y1='" << yp << "' x2='" << W - R << "' y2='" << yp << "' stroke='#ddd'/>";
-    char b[48];
-    // Enough digits to tell the ticks apart when the range is small against the values.
-    const double mag = std::max(std::abs(logxy ? std::pow(10.0, y1) : y1), std::abs(logxy ? std::pow(10.0, y0) : y0));
-    const double range = logxy ? mag : (y1 - y0);
-    const int digits = std::clamp(static_cast<int>(std::ceil(std::log10(std::max(1e-300, mag / range)))) + 3, 4, 12);
-    std::snprintf(b, sizeof b, "%.*g", digits, shown);
-    o << "<text x='" << L - 6 << "' y='" << yp + 4 << "' text-anchor='end' font-size='10'>" << b << "</text>";
-    const double xv = x0 + (x1 - x0) * i / 4.0, xp = L + (W - L - R) * i / 4.0;
-    std::snprintf(b, sizeof b, "%.4g", logxy ? std::pow(10.0, xv) : xv);  // x: turn-on or tau, never crowded
-    o << "<text x='" << xp << "' y='" << H - B + 14 << "' text-anchor='middle' font-size='10'>" << b << "</text>";
-  }
-  o << "<text x='" << (L + W - R) / 2 << "' y='" << H - 8 << "' text-anchor='middle' font-size='11'>" << esc(xlabel)
-    << "</text>";
-  o << "<text x='14' y='" << (T + H - B) / 2 << "' text-anchor='middle' font-size='11' transform='rotate(-90 14 "
-    << (T + H - B) / 2 << ")'>" << esc(ylabel) << "</text>";
-  int legend = 0;
-  for (const auto& s : series) {
-    std::string path;
-    for (size_t i = 0; i < s.x.size(); ++i) {
-      if (logxy && (s.x[i] <= 0 || s.y[i] <= 0)) continue;
-      const double X = px(s.x[i]), Y = py(s.y[i]);
-      if (s.line) {
-        path += (path.empty() ? "M" : "L") + fmt(X, 1) + "," + fmt(Y, 1);
-      } else {
-        if (!s.err.empty() && s.err[i] > 0) {
-          o << "<line x1='" << X << "' y1='" << py(s.y[i] - s.err[i]) << "' x2='" << X << "' y2='"
-            << py(s.y[i] + s.err[i]) << "' stroke='" << s.color << "'/>";
-        }
-        o << "<circle class='point' cx='" << X << "' cy='" << Y << "' r='3' fill='" << s.color << "'/>";
-      }
-    }
-    if (s.line && !path.empty())
-      o << "<path d='" << path << "' fill='none' stroke='" << s.color << "' stroke-width='1.5'/>";
-    o << "<text x='" << W - R - 4 << "' y='" << T + 12 + 13 * legend++ << "' text-anchor='end' font-size='10' fill='"
-      << s.color << "'>" << esc(s.name) << "</text>";
-  }
-  o << "</svg>";
+  o << "<div class='chart' id='" << esc(c.id) << "' data-title='" << esc(c.title) << "'></div><script>rbChart('"
+    << esc(c.id) << "'," << c.rows.dump() << "," << opts.dump() << "," << (c.log_x ? "true" : "false") << ","
+    << (c.x_turn_on ? "true" : "false") << ");</script>";
   return o.str();
 }
+
+// Sets up each chart: integer ticks for turn-ons, log x where asked, and a
+// marker in the DOM that the chart drew (the browser test reads it).
+constexpr const char* kChartScript = R"js(
+function rbChart(id, rows, opts, logX, turnOn) {
+  var el = document.getElementById(id);
+  opts.axes = {x: {logscale: logX}, y: {axisLabelWidth: 84}};
+  if (turnOn) {
+    opts.axes.x.ticker = function(a, b, pixels, o, d, vals) {
+      return Dygraph.numericTicks(a, b, pixels, o, d, vals).filter(function(t) { return Number.isInteger(t.v); });
+    };
+    opts.axes.x.valueFormatter = function(v) { return 'turn-on ' + v; };
+    opts.dateWindow = [0.5, rows.length + 0.5];
+  }
+  // Per-turn-on values are separate measurements: a point with a 1-sigma
+  // whisker each, never a band that joins them.
+  if (turnOn && opts.errorBars) opts.plotter = rbWhiskers;
+  opts.drawCallback = function(g, initial) { if (initial) el.setAttribute('data-drawn', rows.length); };
+  new Dygraph(el, rows, opts);
+}
+function rbWhiskers(e) {
+  var ctx = e.drawingContext, area = e.plotArea;
+  ctx.strokeStyle = e.color;
+  ctx.fillStyle = e.color;
+  ctx.lineWidth = 1.2;
+  e.points.forEach(function(p) {
+    if (isNaN(p.canvasy)) return;
+    if (!isNaN(p.y_top) && !isNaN(p.y_bottom)) {
+      var top = area.y + p.y_top * area.h, bottom = area.y + p.y_bottom * area.h;
+      ctx.beginPath();
+      ctx.moveTo(p.canvasx, top); ctx.lineTo(p.canvasx, bottom);
+      ctx.moveTo(p.canvasx - 4, top); ctx.lineTo(p.canvasx + 4, top);
+      ctx.moveTo(p.canvasx - 4, bottom); ctx.lineTo(p.canvasx + 4, bottom);
+      ctx.stroke();
+    }
+    ctx.beginPath();
+    ctx.arc(p.canvasx, p.canvasy, 3, 0, 2 * Math.PI);
+    ctx.fill();
+  });
+}
+)js";
 
 }  // namespace
 
@@ -449,46 +697,100 @@ std::string render_html(const RepeatabilityReport& r) {
   const std::string title =
       "Turn-on repeatability" + (r.options.imu_serial.empty() ? "" : " of IMU " + r.options.imu_serial);
   o << "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>" << esc(title) << "</title><style>"
-    << "body{font-family:sans-serif;margin:2em;max-width:1400px}table{border-collapse:collapse}"
-    << "td,th{border:1px solid #bbb;padding:3px 8px;text-align:right}th{background:#eee}"
-    << ".plots{display:flex;flex-wrap:wrap;gap:12px}.method{max-width:900px;color:#333}</style></head><body>";
+    << "body{font-family:sans-serif;margin:2em;max-width:1400px}table{border-collapse:collapse;margin-bottom:1em}"
+    << "td,th{border:1px solid #bbb;padding:3px 8px;text-align:right}th{background:#eee}td:first-child{text-align:left}"
+    << ".plots{display:flex;flex-wrap:wrap;gap:18px}.chart{width:620px;height:300px}"
+    << ".method{max-width:900px;color:#333}.fail{color:#b00}</style><style>"
+    << std::string_view(kDygraphCss, kDygraphCssSize) << "</style><script>"
+    << std::string_view(kDygraphJs, kDygraphJsSize) << "</script><script>" << kChartScript << "</script></head><body>";
   o << "<h1>" << esc(title) << "</h1>";
   o << "<p id='summary'>" << r.trials.size() << " trials, " << esc(r.trials.front().power_on_utc) << " to "
     << esc(r.trials.back().power_on_utc) << ". Generated " << esc(r.generated_utc) << " by ratebench "
     << esc(r.options.software_version) << ".</p>";
-  o << "<h2>Per channel</h2><table id='channels'><tr><th>channel</th><th>mean</th><th>turn-on std</th><th>95 % CI</th>"
-    << "<th>in-run</th><th>operating</th><th>shutdown</th><th>F</th><th>p</th><th>trend / day</th><th>unit</th></tr>";
-  for (const auto& c : r.channels) {
-    const double k = c.to_display;
-    o << "<tr><td>" << c.name << "</td><td>" << fmt(c.grand_mean * k) << "</td><td class='turn-on'>"
-      << fmt(c.turn_on_std * k) << "</td><td>" << fmt(c.turn_on_ci.lo * k) << " - " << fmt(c.turn_on_ci.hi * k)
-      << "</td><td>" << fmt(c.in_run_std * k) << "</td><td>" << fmt(c.anova.sigma_within * k) << "</td><td>"
-      << fmt(c.anova.sigma_between * k) << "</td><td>" << fmt(c.anova.F, 2) << "</td><td>" << fmt(c.anova.p_value, 4)
-      << "</td><td>" << fmt(c.trend_per_day.slope * k) << "</td><td>" << c.unit << "</td></tr>";
-  }
-  o << "</table>";
-  o << "<h2>Per-trial means (1-sigma from the window means)</h2><div class='plots'>";
-  for (const auto& c : r.channels) {
-    Series s{c.name, "#1f5fbf", {}, {}, {}, false};
-    for (size_t i = 0; i < c.trial_means.size(); ++i) {
-      s.x.push_back(static_cast<double>(i + 1));
-      s.y.push_back(c.trial_means[i] * c.to_display);
-      s.err.push_back(c.trial_mean_sigmas[i] * c.to_display);
+  int chart_no = 0;
+  const auto next_id = [&chart_no] { return "chart" + std::to_string(++chart_no); };
+  if (!r.measurements.empty()) {
+    o << "<h2>Estimates</h2><table id='measurements'><tr><th>estimate</th><th>n</th><th>mean</th>"
+      << "<th>turn-on std</th><th>95 % CI</th><th>unit</th><th>PASS</th><th>MARGINAL</th><th>FAIL</th></tr>";
+    for (const auto& m : r.measurements) {
+      o << "<tr><td>" << esc(m.name) << "</td><td>" << m.n << "</td><td>" << g(m.mean, 6) << "</td><td>"
+        << opt_text(m.std) << "</td><td>"
+        << (m.std_ci95 ? g(m.std_ci95->lo, 4) + " - " + g(m.std_ci95->hi, 4) : std::string("-")) << "</td><td>"
+        << esc(m.unit) << "</td><td>" << m.pass << "</td><td>" << m.marginal << "</td><td"
+        << (m.fail ? " class='fail'" : "") << ">" << m.fail << "</td></tr>";
     }
-    o << svg_chart(c.name + " per turn-on", "turn-on", c.unit, {s}, false);
+    o << "</table><div class='plots'>";
+    for (const auto& m : r.measurements) {
+      Chart c{next_id(), m.name + " per turn-on", "turn-on", m.unit, {m.name}};
+      c.error_bars = true, c.x_turn_on = true, c.points_only = true;
+      const double ref = m.values.front();
+      for (size_t i = 0; i < m.values.size(); ++i) {
+        const double v = m.circular ? ref + std::remainder(m.values[i] - ref, 360.0) : m.values[i];
+        c.rows.push_back({static_cast<double>(i + 1), {v, m.sigmas[i].value_or(0.0)}});
+      }
+      o << chart_html(c);
+    }
+    o << "</div>";
   }
-  o << "</div><h2>Allan deviation (one-second means of the longest trial)</h2><div class='plots'>";
-  std::vector<Series> gyro, acc;
-  const char* colors[] = {"#c0392b", "#27ae60", "#2c3e50"};
-  for (size_t i = 0; i < r.channels.size(); ++i) {
-    const auto& c = r.channels[i];
-    Series s{c.name, colors[i % 3], c.allan_tau_s, {}, {}, true};
-    for (double a : c.allan_adev) s.y.push_back(a * c.to_display);
-    (c.unit == "ug" ? acc : gyro).push_back(s);
+  for (const auto& l : r.labels) {
+    o << "<h2>Static data: " << esc(label_title(l.label)) << "</h2>";
+    double used = 0.0;
+    for (double s : l.static_s) used += s;
+    o << "<p>" << fmt(used, 1) << " s of static samples used over the trials; " << fmt(l.left_out_s, 1)
+      << " s of this record left out (motion, warm-up).</p>";
+    o << "<table class='channels'" << (&l == &r.labels.front() ? " id='channels'" : "")
+      << "><tr><th>channel</th><th>mean</th><th>turn-on std</th><th>95 % CI</th><th>in-run</th><th>operating</th>"
+      << "<th>shutdown</th><th>F</th><th>p</th><th>trend / day</th><th>unit</th></tr>";
+    for (const auto& c : l.channels) {
+      const double k = c.to_display;
+      o << "<tr><td>" << c.name << "</td><td>" << fmt(c.grand_mean * k) << "</td><td class='turn-on'>"
+        << fmt(c.turn_on_std * k) << "</td><td>" << fmt(c.turn_on_ci.lo * k) << " - " << fmt(c.turn_on_ci.hi * k)
+        << "</td><td>" << fmt(c.in_run_std * k) << "</td><td>" << fmt(c.anova.sigma_within * k) << "</td><td>"
+        << fmt(c.anova.sigma_between * k) << "</td><td>" << fmt(c.anova.F, 2) << "</td><td>" << fmt(c.anova.p_value, 4)
+        << "</td><td>" << (r.trend_shown ? fmt(c.trend_per_day.slope * k) : "-") << "</td><td>" << c.unit
+        << "</td></tr>";
+    }
+    o << "</table><div class='plots'>";
+    for (const auto& c : l.channels) {
+      Chart ch{next_id(), c.name + " per turn-on, " + label_title(l.label), "turn-on", c.unit, {c.name}};
+      ch.error_bars = true, ch.x_turn_on = true, ch.points_only = true;
+      for (size_t i = 0; i < c.trial_means.size(); ++i)
+        ch.rows.push_back(
+            {static_cast<double>(i + 1), {c.trial_means[i] * c.to_display, c.trial_mean_sigmas[i] * c.to_display}});
+      o << chart_html(ch);
+    }
+    // Allan deviation of the longest static interval, gyros and accelerometers apart.
+    for (const bool gyro : {true, false}) {
+      std::vector<const ChannelRepeatability*> cs;
+      for (const auto& c : l.channels) {
+        if ((c.unit == "deg/h") == gyro && !c.allan_tau_s.empty()) cs.push_back(&c);
+      }
+      if (cs.empty()) continue;
+      Chart ch{next_id(),
+               std::string(gyro ? "Gyro" : "Accelerometer") + " Allan deviation, " + label_title(l.label) + " (trial " +
+                   std::to_string(cs.front()->allan_trial) + ", " + fmt(cs.front()->allan_record_s, 0) + " s)",
+               "tau (s)",
+               gyro ? "deg/h" : "ug",
+               {}};
+      ch.log_x = true, ch.log_y = true;
+      for (const auto* c : cs) ch.series.push_back(c->name);
+      std::map<double, nlohmann::json> by_tau;
+      for (size_t k = 0; k < cs.size(); ++k) {
+        for (size_t i = 0; i < cs[k]->allan_tau_s.size(); ++i) {
+          auto& row = by_tau[cs[k]->allan_tau_s[i]];
+          if (row.is_null()) row = nlohmann::json::array({cs[k]->allan_tau_s[i]});
+          while (row.size() < k + 1) row.push_back(nullptr);
+          row.push_back(cs[k]->allan_adev[i] * cs[k]->to_display);
+        }
+      }
+      for (auto& [tau, row] : by_tau) {
+        while (row.size() < cs.size() + 1) row.push_back(nullptr);
+        ch.rows.push_back(row);
+      }
+      o << chart_html(ch);
+    }
+    o << "</div>";
   }
-  if (!gyro.empty()) o << svg_chart("Gyro Allan deviation", "tau (s)", "deg/h", gyro, true);
-  if (!acc.empty()) o << svg_chart("Accelerometer Allan deviation", "tau (s)", "ug", acc, true);
-  o << "</div>";
   if (!r.alignment.empty()) {
     o << "<h2>Alignment repeatability</h2><table id='alignment'><tr><th>angle</th><th>mean (deg)</th><th>std (deg)</th>"
       << "<th>trials</th></tr>";
@@ -496,41 +798,29 @@ std::string render_html(const RepeatabilityReport& r) {
       o << "<tr><td>" << a.name << "</td><td>" << fmt(a.mean) << "</td><td>" << fmt(a.std) << "</td><td>"
         << a.values.size() << "</td></tr>";
     }
-    o << "</table><div class='plots'>";
-    for (const auto& a : r.alignment) {
-      Series s{a.name, "#8e44ad", {}, a.values, a.sigmas, false};
-      for (size_t i = 0; i < a.values.size(); ++i) s.x.push_back(static_cast<double>(i + 1));
-      o << svg_chart(a.name + " per turn-on", "turn-on", "deg", {s}, false);
-    }
-    o << "</div>";
+    o << "</table>";
   }
   if (!r.convergence.empty()) {
     o << "<h2>Alignment convergence, trial " << r.convergence_trial
       << " (estimate and 1-sigma bounds)</h2><div class='plots'>";
-    Series yaw{"yaw", "#1f5fbf", {}, {}, {}, true}, up{"+1 sigma", "#999", {}, {}, {}, true},
-        dn{"-1 sigma", "#999", {}, {}, {}, true};
-    Series roll{"roll", "#c0392b", {}, {}, {}, true}, rup{"+1 sigma", "#999", {}, {}, {}, true},
-        rdn{"-1 sigma", "#999", {}, {}, {}, true};
+    Chart yaw{next_id(), "Yaw (filtered)", "t (s)", "deg", {"yaw"}},
+        roll{next_id(), "Roll (smoothed)", "t (s)", "deg", {"roll"}};
+    yaw.error_bars = roll.error_bars = true;
     for (const auto& p : r.convergence) {
-      yaw.x.push_back(p.t_s), yaw.y.push_back(p.yaw_deg);
-      up.x.push_back(p.t_s), up.y.push_back(p.yaw_deg + p.sigma_yaw_deg);
-      dn.x.push_back(p.t_s), dn.y.push_back(p.yaw_deg - p.sigma_yaw_deg);
-      roll.x.push_back(p.t_s), roll.y.push_back(p.roll_deg);
-      rup.x.push_back(p.t_s), rup.y.push_back(p.roll_deg + p.sigma_roll_deg);
-      rdn.x.push_back(p.t_s), rdn.y.push_back(p.roll_deg - p.sigma_roll_deg);
+      yaw.rows.push_back({p.t_s, {p.yaw_deg, p.sigma_yaw_deg}});
+      roll.rows.push_back({p.t_s, {p.roll_deg, p.sigma_roll_deg}});
     }
-    o << svg_chart("Yaw (filtered)", "t (s)", "deg", {yaw, up, dn}, false);
-    o << svg_chart("Roll (smoothed)", "t (s)", "deg", {roll, rup, rdn}, false);
-    o << "</div>";
+    o << chart_html(yaw) << chart_html(roll) << "</div>";
   }
   o << "<h2>Trials</h2><table id='trials'><tr><th>trial</th><th>power on (UTC)</th><th>samples</th><th>seconds</th>"
-    << "<th>procedure</th></tr>";
+    << "<th>procedure</th><th>simulated</th></tr>";
   for (const auto& t : r.trials) {
     o << "<tr><td>" << t.id << "</td><td>" << esc(t.power_on_utc) << "</td><td>" << t.samples << "</td><td>"
-      << fmt(t.duration_s, 1) << "</td><td>" << esc(t.procedure_name) << "</td></tr>";
+      << fmt(t.duration_s, 1) << "</td><td>" << esc(t.procedure_name) << "</td><td>" << (t.simulated ? "yes" : "no")
+      << "</td></tr>";
   }
   o << "</table><h2>Method</h2><p class='method' id='method'>" << esc(method_text(r)) << "</p>";
-  for (const auto& n : r.notes) o << "<p>Note: " << esc(n) << "</p>";
+  for (const auto& n : r.notes) o << "<p class='note'>Note: " << esc(n) << "</p>";
   o << "</body></html>\n";
   return o.str();
 }

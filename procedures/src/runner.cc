@@ -641,8 +641,8 @@ Status Runner::estimate(const Step& s) {
     for (int i = 0; i < 3; ++i) {
       r[std::string("gyro_bias_") + "xyz"[i]] = {e.gyro_bias_radps[i] * degph, e.sigma_gyro_bias_radps[i] * degph};
     }
-    r["check_rotation"] = {units::rad_to_deg(std::abs(a.checks.A_rad - a.checks.B_rad)), {}};
-    r["check_azimuth"] = {units::rad_to_deg(std::abs(a.checks.C_rad - a.checks.D_rad)), {}};
+    r["check_rotation"] = {units::rad_to_deg(a.checks.rotation_gap_rad()), {}};
+    r["check_azimuth"] = {units::rad_to_deg(a.checks.azimuth_gap_rad()), {}};
   } else if (s.method == "positions") {
     std::vector<estimation::PositionSegment> segs;
     for (size_t i = 0; i < record_end_;) {

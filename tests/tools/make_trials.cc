@@ -1,5 +1,5 @@
 // Fills a store with simulated turn-ons of one IMU (see
-// ratebench/testutil/sim_trials.h): make_trials DB SERIAL N [SECONDS [RATE_HZ [--align]]]
+// ratebench/testutil/sim_trials.h): make_trials DB SERIAL N [SECONDS [RATE_HZ [--align] [--rotation]]]
 
 #include <cstdio>
 #include <cstdlib>
@@ -11,7 +11,7 @@
 int main(int argc, char** argv) {
   using namespace ratebench;
   if (argc < 4) {
-    std::fprintf(stderr, "usage: make_trials DB SERIAL N [SECONDS [RATE_HZ [--align]]]\n");
+    std::fprintf(stderr, "usage: make_trials DB SERIAL N [SECONDS [RATE_HZ [--align] [--rotation]]]\n");
     return 2;
   }
   testutil::SimTrialsOptions o;
@@ -19,7 +19,16 @@ int main(int argc, char** argv) {
   o.trials = std::atoi(argv[3]);
   if (argc > 4) o.seconds = std::atof(argv[4]);
   if (argc > 5) o.rate_hz = std::atof(argv[5]);
-  o.align = argc > 6 && std::strcmp(argv[6], "--align") == 0;
+  for (int i = 6; i < argc; ++i) {
+    if (std::strcmp(argv[i], "--align") == 0) {
+      o.align = true;
+    } else if (std::strcmp(argv[i], "--rotation") == 0) {
+      o.rotation = true;
+    } else {
+      std::fprintf(stderr, "make_trials: unknown option %s\n", argv[i]);
+      return 2;
+    }
+  }
   auto store = db::Store::open(argv[1]);
   if (!store) {
     std::fprintf(stderr, "%s\n", store.error().message.c_str());

@@ -7,6 +7,7 @@
 #include "ratebench/core/units.h"
 #include "ratebench/drivers_sim/truth.h"
 #include "ratebench/estimation/fine_alignment.h"
+#include "ratebench/estimation/rotation_method.h"
 
 namespace ratebench::testutil {
 
@@ -17,8 +18,14 @@ Result<std::vector<Eigen::Vector3d>> add_simulated_trials(db::Store& st, const S
   const bool align = o.align;
   std::vector<Eigen::Vector3d> biases;
   const sim::Site site{units::deg_to_rad(47.92)};
-  const EulerZyx att{0.002, -0.001, units::deg_to_rad(40.0)};
-  sim::Scenario sc(dcm_from_euler(att), {sim::Segment::hold(seconds)});
+  const EulerZyx att{0.002, -0.001, units::deg_to_rad(o.heading_deg)};
+  const std::vector<sim::Segment> segments =
+      o.rotation ? std::vector<sim::Segment>{sim::Segment::hold(seconds, "before"),
+                                             sim::Segment::turn(10.0, Eigen::Vector3d::UnitZ(), units::deg_to_rad(90.0),
+                                                                o.turn_in_record ? "after" : ""),
+                                             sim::Segment::hold(seconds, "after")}
+                 : std::vector<sim::Segment>{sim::Segment::hold(seconds)};
+  sim::Scenario sc(dcm_from_euler(att), segments);
   sim::ImuSimulator imu(site, sc, sim::ImuErrorModel::tactical(), rate, o.seed);
   Result<int64_t> imu_r = store->imu(o.serial, "simulated tactical");
   if (!imu_r) return imu_r.error();
@@ -44,15 +51,16 @@ Result<std::vector<Eigen::Vector3d>> add_simulated_trials(db::Store& st, const S
     t.simulated = o.mark_simulated;
     t.header_json = header.dump();
     const int64_t trial = *store->begin_trial(t);
-    auto w = store->open_stream(trial, "log",
-                                {Column::t, Column::gx, Column::gy, Column::gz, Column::ax, Column::ay, Column::az},
-                                rate, 1.0, 64);
+    std::vector<Column> cols = {Column::t, Column::gx, Column::gy, Column::gz, Column::ax, Column::ay, Column::az};
+    if (o.rotation) cols.push_back(Column::pos);
+    auto w = store->open_stream(trial, "log", cols, rate, 1.0, 64);
     log::LogData block;
     std::vector<ImuSample> all;
     while (!imu.done()) {
       const ImuSample s = imu.next();
-      if (align) all.push_back(s);
+      if (align || o.rotation) all.push_back(s);
       block[Column::t].push_back(s.t_s);
+      if (o.rotation) block.pos.push_back(block.intern_label(sc.segments()[sc.segment_at(s.t_s)].label));
       for (int i = 0; i < 3; ++i) {
         block.values[1 + static_cast<size_t>(i)].push_back(s.omega_b_radps[i]);
         block.values[4 + static_cast<size_t>(i)].push_back(s.f_b_mps2[i]);
@@ -65,6 +73,33 @@ Result<std::vector<Eigen::Vector3d>> add_simulated_trials(db::Store& st, const S
     if (Status s = w->flush(); !s) return s.error();
     biases.push_back(imu.gyro_turn_on_bias());
     (void)store->end_trial(trial, "complete");
+    if (o.rotation) {
+      estimation::RotationOptions ro;
+      ro.lat_rad = site.lat_rad;
+      auto r = estimation::rotation_method(all, ro);
+      if (!r) return r.error();
+      const estimation::RotationEstimate& e = r->least_squares;
+      const auto add = [&](const std::string& name, double v, double sigma, const char* unit) {
+        db::Measurement m;
+        m.trial_id = trial;
+        m.name = "rotation." + name;
+        m.value = v;
+        m.sigma = sigma;
+        m.unit = unit;
+        m.verdict = "INFO";
+        m.estimator = "ratebench run";
+        return store->add_measurement(m);
+      };
+      for (int i = 0; i < 3; ++i) {
+        if (auto id = add(std::string("gyro_bias_") + "xyz"[i], units::radps_to_degph(e.gyro_bias_radps[i]),
+                          units::radps_to_degph(e.sigma_gyro_bias_radps[i]), "deg/h");
+            !id)
+          return id.error();
+      }
+      if (auto id = add("azimuth", units::rad_to_deg(e.azimuth_rad), units::rad_to_deg(e.sigma_azimuth_rad), "deg");
+          !id)
+        return id.error();
+    }
     if (align) {
       estimation::FineAlignmentOptions fo;
       fo.lat_rad = site.lat_rad;

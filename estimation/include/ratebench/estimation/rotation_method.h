@@ -63,6 +63,9 @@ struct RotationChecks {
   double z_change_radps = 0.0;  // z gyro after minus before (tilt-compensated)
   double sigma_z_change_radps = 0.0;
   bool z_ok = false;  // |z change| < 3 sigma
+  // Eq. 22's two differences, each the shorter way round the circle.
+  double rotation_gap_rad() const;  // |A - B|
+  double azimuth_gap_rad() const;   // |C - D|
 };
 
 struct RotationEstimate {
