@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <ctime>
 #include <filesystem>
 #include <thread>
 
@@ -430,7 +431,116 @@ TEST(Runner, AFailedLimitIsExitOne) {
   RunResult res = r.run(*p);
   EXPECT_EQ(res.exit_code, 1);
   EXPECT_EQ(res.failed, 2);
-  EXPECT_EQ(res.outcome, "failed");
+  EXPECT_EQ(res.outcome, "fail");
+  // Closed in the store as failed, not left running.
+  EXPECT_EQ((*r.store->runs())[0].outcome, "fail");
+}
+
+TEST(Runner, AFrameLostInsideAnEstimateWindowIsAFaultThatARetryRecordsAgain) {
+  // Frames drop (a counter gap) from 2 s to 12 s of bench time: inside the
+  // first attempt's record. The retry records after the fault has passed.
+  Rig r("imu.drop=0.05@2s+10s");
+  auto p = parse_procedure(R"(procedure: lossy
+version: 1
+roles: [imu, power]
+steps:
+  - repeat:
+      count: 1
+      retry: 1
+      steps:
+        - power: {action: on}
+        - record: {duration: 15 s, label: still}
+        - estimate:
+            method: static
+            outputs:
+              - {key: gyro_z, pass: [-100 deg/h, 100 deg/h]}
+  - power: {action: off}
+)",
+                           "p.yaml");
+  ASSERT_TRUE(p) << p.error().message;
+  std::vector<std::string> lines;
+  RunOptions o;
+  o.on_line = [&](const std::string& l) { lines.push_back(l); };
+  RunResult res = r.run(*p, o);
+  EXPECT_EQ(res.exit_code, 0) << res.reason;
+  EXPECT_EQ(res.passed, 1);
+  bool lost = false, retried = false;
+  for (const std::string& l : lines) {
+    lost = lost || l.find("lost") != std::string::npos;
+    retried = retried || l.find("(retry 1)") != std::string::npos;
+  }
+  EXPECT_TRUE(lost);
+  EXPECT_TRUE(retried);
+  // Without a retry the same loss aborts the run.
+  Rig r2("imu.drop=0.05@2s+10s");
+  auto once = parse_procedure(
+      R"(procedure: lossy
+version: 1
+roles: [imu, power]
+steps:
+  - power: {action: on}
+  - record: {duration: 15 s, label: still}
+  - estimate:
+      method: static
+      outputs:
+        - {key: gyro_z}
+)",
+      "p.yaml");
+  ASSERT_TRUE(once) << once.error().message;
+  res = r2.run(*once);
+  EXPECT_EQ(res.exit_code, 3);
+  EXPECT_THAT(res.reason, HasSubstr("lost"));
+}
+
+TEST(Runner, TrialTimesAreTheBenchsTime) {
+  // 20 min of bench time between two turn-ons passes in 6 s of wall time;
+  // each record lasts 0.3 s of wall time, far from a stall of the lab's loop.
+  Rig r("", 200.0);
+  auto p = parse_procedure(R"(procedure: two-turn-ons
+version: 1
+roles: [imu, power]
+steps:
+  - power: {action: on}
+  - record: {duration: 60 s}
+  - power: {action: off}
+  - settle: {time: 20 min}
+  - power: {action: on}
+  - record: {duration: 60 s}
+  - power: {action: off}
+)",
+                           "p.yaml");
+  ASSERT_TRUE(p) << p.error().message;
+  const double bench_before_s = r.clock->now_s();
+  RunResult res = r.run(*p);
+  const double bench_run_s = r.clock->now_s() - bench_before_s;
+  ASSERT_EQ(res.exit_code, 0) << res.reason;
+  auto trials = r.store->trials("SN-T");
+  ASSERT_TRUE(trials);
+  ASSERT_EQ(trials->size(), 2u);
+  std::tm a{}, b{};
+  ASSERT_TRUE(strptime((*trials)[0].power_on_utc.c_str(), "%Y-%m-%dT%H:%M:%SZ", &a));
+  ASSERT_TRUE(strptime((*trials)[1].power_on_utc.c_str(), "%Y-%m-%dT%H:%M:%SZ", &b));
+  const double apart_s = static_cast<double>(timegm(&b) - timegm(&a));
+  // At least the settle and a record apart, at most the run's bench time (UTC seconds: +-1).
+  EXPECT_GE(apart_s, 21 * 60.0 - 1.0);
+  EXPECT_LE(apart_s, bench_run_s + 1.0);
+}
+
+TEST(Runner, TheInstrumentsAsTheyIdentifiedThemselvesAreKeptWithTheRun) {
+  Rig r;
+  auto p = parse_procedure(kGood, "p.yaml", {{"hold", "5 s"}});
+  ASSERT_TRUE(p) << p.error().message;
+  RunOptions o;
+  o.instruments.push_back({"table", r.table->identify().value()});
+  o.instruments.push_back({"imu", r.imu->identify().value()});
+  RunResult res = r.run(*p, o);
+  ASSERT_EQ(res.exit_code, 0) << res.reason;
+  auto prov = r.store->run_provenance(res.run_id);
+  ASSERT_TRUE(prov) << prov.error().message;
+  ASSERT_EQ(prov->instruments.size(), 2u);
+  EXPECT_EQ(prov->instruments[0].role, "table");
+  EXPECT_THAT(prov->instruments[0].model, HasSubstr("RB-SIM"));
+  EXPECT_FALSE(prov->instruments[0].serial.empty());
 }
 
 }  // namespace

@@ -23,6 +23,7 @@
 #include "ratebench/drivers/bench_file.h"
 #include "ratebench/drivers/factory.h"
 #include "ratebench/drivers_sim/sim_lab.h"
+#include "ratebench/drivers_sim/table_kinematics.h"
 
 namespace ratebench::sim {
 namespace {
@@ -139,6 +140,23 @@ Eigen::Vector3d mean_gyro(const std::vector<ImuSample>& s) {
   Eigen::Vector3d m = Eigen::Vector3d::Zero();
   for (const ImuSample& x : s) m += x.omega_b_radps;
   return m / static_cast<double>(s.size());
+}
+
+// The table's history: asked late (as the IMU's loop is when starved of CPU),
+// the model still gives where each axis was at each instant: a trapezoid of
+// 1 s at 20 deg/s^2, cruise at 20 deg/s, 1 s down to 90 deg; a hold; a second move.
+TEST(SimLab, TheTableSaysWhereItWasAtEachInstantHoweverLateItIsAsked) {
+  ManualClock clock;
+  sim::TableKinematics table(clock, 1);
+  ASSERT_TRUE(table.move_absolute(0, 90.0, 20.0, 20.0));
+  clock.advance_ns(20'000'000'000);  // 20 s on, nobody asked in between
+  ASSERT_TRUE(table.move_absolute(0, 0.0, 20.0, 20.0));
+  clock.advance_ns(10'000'000'000);
+  std::vector<double> at;
+  table.positions_at({0.5, 2.0, 4.0, 6.0, 12.0, 19.9, 20.5, 22.0, 29.0, 31.0}, at);
+  const double want[] = {2.5, 30.0, 70.0, 90.0, 90.0, 90.0, 87.5, 60.0, 0.0, 0.0};
+  ASSERT_EQ(at.size(), std::size(want));
+  for (size_t i = 0; i < at.size(); ++i) EXPECT_NEAR(at[i], want[i], 0.05) << i;
 }
 
 TEST(SimLab, TheBenchFileItWritesParsesAndNamesEveryInstrument) {

@@ -34,6 +34,17 @@ grep -q '"trials":2' turn-on-repeatability.json || fail "turn-on-repeatability t
 [ -s tor.html ] || fail "no repeatability report"
 "$RB" report repeatability --db turn-on-repeatability.sqlite --imu SIM-turn-on-repeatability --include-simulated --format json -o tor.json
 grep -q '"channels"' tor.json || fail "report from the run's store"
+# The estimates head the report; each trial names its software and instruments.
+python3 - tor.json <<'PY' || fail "report content: $(head -c 400 tor.json)"
+import json, sys
+r = json.load(open(sys.argv[1]))
+m = r["measurements"]["rotation.gyro_bias_x"]
+assert m["n"] == 2 and m["unit"] == "deg/h" and len(m["sigmas"]) == 2 and m["std"] > 0, m
+assert set(r["labels"]) == {"before", "after"}, list(r["labels"])
+p = r["trial_provenance"][0]
+assert p["software_version"] and any(i["model"].startswith("RB-SIM") for i in p["instruments"]), p
+assert all(r["trial_simulated"]), r["trial_simulated"]
+PY
 run rotation-bias 0 --yes --set warmup=5s --set static=360s  # the same checks: 5 sigma
 run gyrocompass 0 --yes --set trials=2 --set warmup=5s --set align=120s --set off_time=2s
 run leveling 0 --yes --set trials=1 --set warmup=5s --set static=10s

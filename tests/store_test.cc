@@ -9,9 +9,11 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <random>
 
+#include "../db/src/schema.h"  // the earlier versions' SQL, to build an old store
 #include "ratebench/db/store.h"
 #include "ratebench/db/transfer.h"
 #include "ratebench/testutil/testutil.h"
@@ -244,6 +246,48 @@ TEST(Store, MeasurementsAndEventsAreKept) {
   EXPECT_EQ(s->measurements(trial)->size(), 3u);
   EXPECT_TRUE(s->add_measurements({a}));  // no transaction was left open
   EXPECT_EQ(s->measurements(trial)->size(), 4u);
+
+  // A non-finite estimate is kept, as a FAIL with its reason (value NULL),
+  // and refused as anything else.
+  Measurement bad = m;
+  bad.name = "azimuth";
+  bad.value = std::nan("");
+  bad.verdict = "PASS";
+  EXPECT_FALSE(s->add_measurement(bad));
+  bad.verdict = "FAIL";
+  EXPECT_FALSE(s->add_measurement(bad));  // no reason
+  bad.reason = "the estimator gave NaN";
+  ASSERT_TRUE(s->add_measurement(bad));
+  auto all = s->measurements(trial);
+  ASSERT_EQ(all->size(), 5u);
+  EXPECT_TRUE(std::isnan(all->back().value));
+  EXPECT_EQ(all->back().verdict, "FAIL");
+  EXPECT_EQ(all->back().reason, "the estimator gave NaN");
+}
+
+TEST(Store, AVersion2StoreIsMigratedAndKeepsItsMeasurements) {
+  testutil::TempDir dir;
+  const std::string path = dir.file("v2.sqlite");
+  {
+    RawDb raw(path);  // the schema as version 2 left it, by its own SQL
+    for (size_t i = 0; i < 2; ++i) raw.exec(kMigrations[i]);
+    raw.exec("PRAGMA user_version=2");
+    raw.exec("INSERT INTO imus(serial) VALUES ('SN1')");
+    raw.exec("INSERT INTO runs(procedure_name, started_utc, writer_pid, writer_host) VALUES ('p', 'x', 1, 'h')");
+    raw.exec("INSERT INTO trials(run_id, imu_id, seq, power_on_utc, state) VALUES (1, 1, 1, 'x', 'complete')");
+    raw.exec(
+        "INSERT INTO measurements(trial_id, name, value, unit, verdict, created_utc) "
+        "VALUES (1, 'rotation.azimuth', 41.5, 'deg', 'INFO', 'x')");
+  }
+  auto s = Store::open(path);
+  ASSERT_TRUE(s) << s.error().message;
+  EXPECT_EQ(s->schema_version(), kSchemaVersion);
+  auto ms = s->measurements(1);
+  ASSERT_TRUE(ms);
+  ASSERT_EQ(ms->size(), 1u);
+  EXPECT_EQ((*ms)[0].value, 41.5);
+  EXPECT_EQ((*ms)[0].reason, "");
+  EXPECT_EQ(*s->integrity_check(), "ok");
 }
 
 TEST(Store, AWriterKilledWithSigkillLosesAtMostTheOpenChunk) {

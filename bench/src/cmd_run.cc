@@ -7,8 +7,10 @@
 #include <nlohmann/json.hpp>
 
 #include <cstdio>
+#include <fstream>
 #include <iostream>
 #include <map>
+#include <sstream>
 
 #include "commands.h"
 #include "ratebench/db/store.h"
@@ -101,7 +103,11 @@ int run_run(const RunArgs& a) {
   } else {
     RB_TRY_EXIT(b, drivers::load_bench_file(a.bench));
     bench = std::move(b);
-    bench_text = "(" + a.bench + ")";
+    // The bench file's text is kept with the run: the file itself may change later.
+    std::ifstream in(a.bench);
+    std::ostringstream text;
+    text << in.rdbuf();
+    bench_text = text.str();
   }
   // Validation first: nothing moves when it fails.
   RB_TRY_EXIT(plan, procedures::validate(proc, capabilities(bench)));
@@ -136,6 +142,19 @@ int run_run(const RunArgs& a) {
   RB_TRY_EXIT(store, db::Store::open(a.db));
   procedures::RunOptions o;
   o.imu_serial = a.imu;
+  // Provenance: each instrument as it identifies itself (the IMU and the level
+  // by what the bench file says of them: their streams carry no identity;
+  // the power relay does not identify).
+  const auto identify = [&o](const char* role, Result<drivers::Identity> id) {
+    o.instruments.push_back(
+        {role, id ? *id : drivers::Identity{"(did not identify: " + id.error().message + ")", "", ""}});
+  };
+  if (table) identify("table", table->identify());
+  if (level) identify("level", level->identify());
+  if (imu) {
+    identify("imu", imu->identify());
+    o.imu_model = o.instruments.back().identity.model;
+  }
   o.operator_name = a.operator_name.empty() ? (getenv("USER") ? getenv("USER") : "") : a.operator_name;
   o.bench_name = bench.name;
   o.bench_text = bench_text;

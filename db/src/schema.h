@@ -6,7 +6,7 @@
 
 namespace ratebench::db {
 
-inline constexpr std::array<const char*, 2> kMigrations = {
+inline constexpr std::array<const char*, 3> kMigrations = {
     R"sql(
 CREATE TABLE benches (
   id INTEGER PRIMARY KEY,
@@ -124,6 +124,35 @@ CREATE TABLE events (
     // unless asked (ratebench report --include-simulated).
     R"sql(
 ALTER TABLE trials ADD COLUMN simulated INTEGER NOT NULL DEFAULT 0;
+)sql",
+    // 3: a measurement the estimator could not give (NaN) is kept as a FAIL
+    // with its reason and a NULL value; instruments are recorded per run, as
+    // they identified themselves.
+    R"sql(
+CREATE TABLE measurements_v3 (
+  id INTEGER PRIMARY KEY,
+  trial_id INTEGER NOT NULL REFERENCES trials(id),
+  step_id INTEGER REFERENCES steps(id),
+  name TEXT NOT NULL,
+  value REAL CHECK (value IS NOT NULL OR verdict = 'FAIL'),
+  unit TEXT NOT NULL DEFAULT '',
+  sigma REAL,
+  lo REAL,
+  hi REAL,
+  verdict TEXT NOT NULL DEFAULT 'INFO' CHECK (verdict IN ('PASS', 'MARGINAL', 'FAIL', 'INFO')),
+  estimator TEXT NOT NULL DEFAULT '',
+  estimator_version TEXT NOT NULL DEFAULT '',
+  created_utc TEXT NOT NULL,
+  reason TEXT NOT NULL DEFAULT ''
+);
+INSERT INTO measurements_v3(id, trial_id, step_id, name, value, unit, sigma, lo, hi, verdict, estimator,
+                            estimator_version, created_utc)
+  SELECT id, trial_id, step_id, name, value, unit, sigma, lo, hi, verdict, estimator, estimator_version, created_utc
+  FROM measurements;
+DROP TABLE measurements;
+ALTER TABLE measurements_v3 RENAME TO measurements;
+CREATE INDEX measurements_trial ON measurements(trial_id, name);
+ALTER TABLE instruments ADD COLUMN run_id INTEGER REFERENCES runs(id);
 )sql",
 };
 

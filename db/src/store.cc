@@ -7,9 +7,11 @@
 
 #include <cassert>
 #include <cerrno>
+#include <cmath>
 #include <cstring>
 #include <ctime>
 #include <functional>
+#include <limits>
 #include <nlohmann/json.hpp>
 
 #include "schema.h"
@@ -248,9 +250,11 @@ Result<int64_t> Store::bench(const std::string& name, const std::string& bench_f
 }
 
 Result<int64_t> Store::add_instrument(int64_t bench_id, const std::string& role, const std::string& model,
-                                      const std::string& serial, const std::string& firmware) {
-  Stmt st(db_, "INSERT INTO instruments(bench_id, role, model, serial, firmware) VALUES (?1, ?2, ?3, ?4, ?5)");
-  st.bind(1, bench_id).bind(2, role).bind(3, model).bind(4, serial).bind(5, firmware);
+                                      const std::string& serial, const std::string& firmware,
+                                      std::optional<int64_t> run_id) {
+  Stmt st(db_,
+          "INSERT INTO instruments(bench_id, role, model, serial, firmware, run_id) VALUES (?1, ?2, ?3, ?4, ?5, ?6)");
+  st.bind(1, bench_id).bind(2, role).bind(3, model).bind(4, serial).bind(5, firmware).bind(6, run_id);
   if (st.step() != SQLITE_DONE) return sql_error("adding instrument");
   return sqlite3_last_insert_rowid(db_);
 }
@@ -317,10 +321,15 @@ Status Store::end_step(int64_t step_id, const std::string& outcome, const std::s
 Result<int64_t> Store::add_measurement(const Measurement& m) {
   Stmt st(db_,
           "INSERT INTO measurements(trial_id, step_id, name, value, unit, sigma, lo, hi, verdict, estimator, "
-          "estimator_version, created_utc) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12)");
-  st.bind(1, m.trial_id).bind(2, m.step_id).bind(3, m.name).bind(4, m.value).bind(5, m.unit).bind(6, m.sigma);
+          "estimator_version, created_utc, reason) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13)");
+  // A non-finite value is stored as NULL (SQLite has no NaN), and only as a FAIL with its reason.
+  const bool finite = std::isfinite(m.value);
+  if (!finite && (m.verdict != "FAIL" || m.reason.empty()))
+    return Error::bad_input("measurement " + m.name + ": a non-finite value is stored only as a FAIL with its reason");
+  st.bind(1, m.trial_id).bind(2, m.step_id).bind(3, m.name).bind(5, m.unit).bind(6, m.sigma);
+  st.bind(4, finite ? std::optional<double>(m.value) : std::nullopt);
   st.bind(7, m.lo).bind(8, m.hi).bind(9, m.verdict.empty() ? std::string("INFO") : m.verdict);
-  st.bind(10, m.estimator).bind(11, m.estimator_version).bind(12, utc_now());
+  st.bind(10, m.estimator).bind(11, m.estimator_version).bind(12, utc_now()).bind(13, m.reason);
   if (st.step() != SQLITE_DONE) return sql_error("adding measurement " + m.name);
   return sqlite3_last_insert_rowid(db_);
 }
@@ -539,6 +548,24 @@ Result<std::vector<RunRow>> Store::runs() {
   return out;
 }
 
+Result<RunProvenance> Store::run_provenance(int64_t run_id) {
+  RunProvenance p;
+  Stmt r(db_,
+         "SELECT r.software_version, COALESCE(b.name, ''), COALESCE(i.model, '') FROM runs r "
+         "LEFT JOIN benches b ON r.bench_id = b.id LEFT JOIN imus i ON r.imu_id = i.id WHERE r.id = ?1");
+  r.bind(1, run_id);
+  if (r.step() != SQLITE_ROW) return Error::bad_input(path_ + ": no run " + std::to_string(run_id));
+  p.software_version = r.text(0);
+  p.bench_name = r.text(1);
+  p.imu_model = r.text(2);
+  Stmt in(db_, "SELECT role, model, serial, firmware FROM instruments WHERE run_id = ?1 ORDER BY id");
+  in.bind(1, run_id);
+  int rc;
+  while ((rc = in.step()) == SQLITE_ROW) p.instruments.push_back({in.text(0), in.text(1), in.text(2), in.text(3)});
+  if (rc != SQLITE_DONE) return sql_error("reading the instruments of run " + std::to_string(run_id));
+  return p;
+}
+
 Result<std::vector<std::pair<std::string, std::string>>> Store::imus() {
   Stmt st(db_, "SELECT serial, model FROM imus ORDER BY serial");
   std::vector<std::pair<std::string, std::string>> out;
@@ -555,7 +582,7 @@ Result<std::vector<std::pair<int64_t, std::string>>> Store::benches() {
 
 Result<std::vector<Measurement>> Store::measurements(int64_t trial_id) {
   Stmt st(db_,
-          "SELECT trial_id, step_id, name, value, unit, sigma, lo, hi, verdict, estimator, estimator_version "
+          "SELECT trial_id, step_id, name, value, unit, sigma, lo, hi, verdict, estimator, estimator_version, reason "
           "FROM measurements WHERE trial_id = ?1 ORDER BY id");
   st.bind(1, trial_id);
   std::vector<Measurement> out;
@@ -564,7 +591,7 @@ Result<std::vector<Measurement>> Store::measurements(int64_t trial_id) {
     m.trial_id = st.i64(0);
     if (!st.null(1)) m.step_id = st.i64(1);
     m.name = st.text(2);
-    m.value = st.f64(3);
+    m.value = st.null(3) ? std::numeric_limits<double>::quiet_NaN() : st.f64(3);
     m.unit = st.text(4);
     if (!st.null(5)) m.sigma = st.f64(5);
     if (!st.null(6)) m.lo = st.f64(6);
@@ -572,6 +599,7 @@ Result<std::vector<Measurement>> Store::measurements(int64_t trial_id) {
     m.verdict = st.text(8);
     m.estimator = st.text(9);
     m.estimator_version = st.text(10);
+    m.reason = st.text(11);
     out.push_back(m);
   }
   return out;

@@ -351,6 +351,19 @@ Result<RepeatabilityReport> build_repeatability(db::Store& store, const Repeatab
   if (r.labels.empty()) return Error::bad_input("the trials share no static gyro or accelerometer data");
   r.channels = r.labels.front().channels;
 
+  // Provenance: each trial's software and instruments, from its run.
+  {
+    std::map<int64_t, db::RunProvenance> runs;
+    for (const auto& t : r.trials) {
+      if (!runs.count(t.run_id)) {
+        Result<db::RunProvenance> p = store.run_provenance(t.run_id);
+        if (!p) return p.error();
+        runs[t.run_id] = *p;
+      }
+      r.provenance.push_back(runs[t.run_id]);
+    }
+  }
+
   // Every measurement stored with the trials; each trial's are read once.
   std::vector<std::vector<db::Measurement>> stored;
   for (const auto& t : r.trials) {
@@ -378,12 +391,18 @@ Result<RepeatabilityReport> build_repeatability(db::Store& store, const Repeatab
           r.measurements.push_back(x);
         }
         MeasurementRepeatability& x = r.measurements[it->second];
+        (m.verdict == "PASS" ? x.pass : m.verdict == "MARGINAL" ? x.marginal : m.verdict == "FAIL" ? x.fail : x.info)++;
+        if (!std::isfinite(m.value)) continue;  // a FAIL without a value (its reason is stored)
         x.values.push_back(m.value);
         x.sigmas.push_back(m.sigma);
         x.trials.push_back(r.trials[ti].id);
-        (m.verdict == "PASS" ? x.pass : m.verdict == "MARGINAL" ? x.marginal : m.verdict == "FAIL" ? x.fail : x.info)++;
       }
     }
+    std::erase_if(r.measurements, [&r](const MeasurementRepeatability& x) {
+      if (!x.values.empty()) return false;
+      r.notes.push_back(x.name + ": no trial gave a value (" + std::to_string(x.fail) + " FAIL)");
+      return true;
+    });
     for (MeasurementRepeatability& x : r.measurements) {
       x.n = x.values.size();
       std::vector<double> v = x.values;
@@ -488,6 +507,17 @@ nlohmann::json channel_json(const ChannelRepeatability& c, bool trend_shown) {
   return x;
 }
 
+std::string instruments_text(const db::RunProvenance& p) {
+  std::string s = p.bench_name.empty() ? "" : p.bench_name + ": ";
+  for (size_t i = 0; i < p.instruments.size(); ++i) {
+    const auto& x = p.instruments[i];
+    s += (i ? "; " : "") + x.role + " " + x.model + (x.serial.empty() ? "" : " s/n " + x.serial) +
+         (x.firmware.empty() ? "" : " fw " + x.firmware);
+  }
+  if (p.instruments.empty()) s += "(instruments not recorded)";
+  return s;
+}
+
 std::string label_title(const std::string& label) { return label.empty() ? "whole trial" : "record '" + label + "'"; }
 
 }  // namespace
@@ -510,6 +540,16 @@ std::string render_json(const RepeatabilityReport& r) {
     j["trial_ids"].push_back(t.id);
     j["power_on_utc"].push_back(t.power_on_utc);
     j["trial_simulated"].push_back(t.simulated);
+  }
+  j["trial_provenance"] = nlohmann::json::array();
+  for (const auto& p : r.provenance) {
+    nlohmann::json in = nlohmann::json::array();
+    for (const auto& i : p.instruments)
+      in.push_back({{"role", i.role}, {"model", i.model}, {"serial", i.serial}, {"firmware", i.firmware}});
+    j["trial_provenance"].push_back({{"software_version", p.software_version},
+                                     {"bench", p.bench_name},
+                                     {"imu_model", p.imu_model},
+                                     {"instruments", in}});
   }
   j["span_days"] = r.span_days;
   j["trend_shown"] = r.trend_shown;
@@ -605,6 +645,11 @@ std::string render_markdown(const RepeatabilityReport& r) {
     for (const auto& a : r.alignment) {
       o << "| " << a.name << " | " << fmt(a.mean) << " | " << fmt(a.std) << " | " << a.values.size() << " |\n";
     }
+  }
+  o << "\n| trial | power on | software | bench and instruments |\n|---|---|---|---|\n";
+  for (size_t i = 0; i < r.trials.size(); ++i) {
+    o << "| " << r.trials[i].id << " | " << r.trials[i].power_on_utc << " | " << r.provenance[i].software_version
+      << " | " << instruments_text(r.provenance[i]) << " |\n";
   }
   o << "\n**Method.** " << method_text(r) << "\n";
   for (const auto& n : r.notes) o << "\nNote: " << n << "\n";
@@ -813,11 +858,14 @@ std::string render_html(const RepeatabilityReport& r) {
     o << chart_html(yaw) << chart_html(roll) << "</div>";
   }
   o << "<h2>Trials</h2><table id='trials'><tr><th>trial</th><th>power on (UTC)</th><th>samples</th><th>seconds</th>"
-    << "<th>procedure</th><th>simulated</th></tr>";
-  for (const auto& t : r.trials) {
+    << "<th>procedure</th><th>simulated</th><th>software</th><th>bench and instruments</th></tr>";
+  for (size_t i = 0; i < r.trials.size(); ++i) {
+    const auto& t = r.trials[i];
+    const auto& p = r.provenance[i];
     o << "<tr><td>" << t.id << "</td><td>" << esc(t.power_on_utc) << "</td><td>" << t.samples << "</td><td>"
       << fmt(t.duration_s, 1) << "</td><td>" << esc(t.procedure_name) << "</td><td>" << (t.simulated ? "yes" : "no")
-      << "</td></tr>";
+      << "</td><td>" << esc(p.software_version.empty() ? "-" : "ratebench " + p.software_version)
+      << "</td><td style='text-align:left'>" << esc(instruments_text(p)) << "</td></tr>";
   }
   o << "</table><h2>Method</h2><p class='method' id='method'>" << esc(method_text(r)) << "</p>";
   for (const auto& n : r.notes) o << "<p class='note'>Note: " << esc(n) << "</p>";

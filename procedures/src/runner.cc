@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <ctime>
 #include <fstream>
 #include <map>
 
@@ -59,13 +60,16 @@ class Runner {
   bool all_axes(const std::function<bool(const TableAxisState&)>& ok);
   Status begin_trial(std::optional<double> off_before_s);
   Status end_trial(const std::string& state);
-  void measurement(const std::string& name, const std::string& unit, double value, std::optional<double> sigma,
-                   const Output* limits);
+  Status measurement(const std::string& name, const std::string& unit, double value, std::optional<double> sigma,
+                     const Output* limits);
   void line(const std::string& s) const {
     if (o_.on_line) o_.on_line(s);
   }
+  // An event that cannot be stored is a store fault: the run stops (the
+  // first such error is kept and returned by the next step).
   void event(const std::string& kind, const std::string& message) {
-    (void)store_.add_event(run_id_, trial_id_ ? std::optional<int64_t>(trial_id_) : std::nullopt, kind, message);
+    Status st = store_.add_event(run_id_, trial_id_ ? std::optional<int64_t>(trial_id_) : std::nullopt, kind, message);
+    if (!st && store_fault_.empty()) store_fault_ = st.error().message;
     line(kind + ": " + message);
   }
   Status teardown();
@@ -101,6 +105,11 @@ class Runner {
   RunResult result_;
   double lat_rad_ = 0.0, g_mps2_ = 9.80665;
   bool has_power_role_ = false;
+  std::string store_fault_;  // the first store write that failed outside a Status path
+  // Bench time: trial times are the bench clock's (simulated time on the lab), from the run's start.
+  std::chrono::system_clock::time_point utc_at_start_{};
+  double bench_s_at_start_ = 0.0;
+  std::string bench_utc() const;
 };
 
 RunResult Runner::run() {
@@ -108,6 +117,8 @@ RunResult Runner::run() {
   g_mps2_ = o_.g_mps2 > 0 ? o_.g_mps2 : earth::normal_gravity_mps2(lat_rad_, o_.height_m);
   for (const std::string& r : p_.roles) has_power_role_ = has_power_role_ || r == "power";
   result_.outcome = "aborted";
+  utc_at_start_ = std::chrono::system_clock::now();
+  bench_s_at_start_ = in_.clock->now_s();
   Result<int64_t> imu = store_.imu(o_.imu_serial, o_.imu_model);
   Result<int64_t> bench = store_.bench(o_.bench_name, o_.bench_text);
   if (!imu || !bench) {
@@ -125,6 +136,13 @@ RunResult Runner::run() {
   }
   run_id_ = *run;
   result_.run_id = run_id_;
+  for (const InstrumentRecord& i : o_.instruments) {
+    if (Result<int64_t> id =
+            store_.add_instrument(*bench, i.role, i.identity.model, i.identity.serial, i.identity.firmware, run_id_);
+        !id && store_fault_.empty()) {
+      store_fault_ = id.error().message;
+    }
+  }
   progress_.steps = static_cast<int>(p_.steps.size());
   Status s = Status::success();
   if (in_.table && !in_.table->guarded()) {
@@ -150,13 +168,33 @@ RunResult Runner::run() {
     if (!at_rest) result_.reason += "; " + at_rest.error().message;
     event("abort", result_.reason);
     result_.outcome = "aborted";
-    (void)store_.end_run(run_id_, "aborted", result_.reason);
+    if (Status closed = store_.end_run(run_id_, "aborted", result_.reason); !closed) {
+      result_.exit_code = 3;
+      result_.reason += "; the run could not be closed in the store: " + closed.error().message;
+    }
     return result_;
   }
-  result_.outcome = result_.failed > 0 ? "failed" : "complete";
+  // The store's vocabulary (docs/schema.md): fail when a limit failed.
+  result_.outcome = result_.failed > 0 ? "fail" : "complete";
   result_.exit_code = result_.failed > 0 ? 1 : 0;
-  (void)store_.end_run(run_id_, result_.outcome);
+  if (Status closed = store_.end_run(run_id_, result_.outcome); !closed) {
+    result_.exit_code = 3;
+    result_.outcome = "aborted";
+    result_.reason = "the run could not be closed in the store: " + closed.error().message;
+  }
   return result_;
+}
+
+std::string Runner::bench_utc() const {
+  const double since_s = in_.clock->now_s() - bench_s_at_start_;
+  const auto t = utc_at_start_ + std::chrono::duration_cast<std::chrono::system_clock::duration>(
+                                     std::chrono::duration<double>(since_s));
+  const std::time_t tt = std::chrono::system_clock::to_time_t(t);
+  std::tm tm{};
+  gmtime_r(&tt, &tm);
+  char b[32];
+  std::strftime(b, sizeof b, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return b;
 }
 
 Status Runner::teardown() {
@@ -279,10 +317,15 @@ Status Runner::step(const Step& s) {
       st = report(s);
       break;
   }
-  if (id)
-    (void)store_.end_step(
+  if (id) {
+    Status ended = store_.end_step(
         *id, st ? "done" : "failed",
         st ? "" : json{{"error", st.error().message}}.dump(-1, ' ', false, json::error_handler_t::replace));
+    if (st && !ended) st = Error::fault(ended.error().message);
+  } else if (st) {
+    st = Error::fault(id.error().message);
+  }
+  if (st && !store_fault_.empty()) st = Error::fault(store_fault_);
   return st;
 }
 
@@ -328,7 +371,8 @@ Status Runner::begin_trial(std::optional<double> off_before_s) {
   t.run_id = run_id_;
   t.imu_id = imu_id_;
   t.seq = ++trial_seq_;
-  // power_on_utc left empty: the store stamps the turn-on with its clock.
+  // The bench's time of the turn-on: on the simulated lab, simulated time.
+  t.power_on_utc = bench_utc();
   t.off_before_s = off_before_s;
   t.source = "live";
   t.simulated = o_.simulated;
@@ -568,34 +612,51 @@ Status Runner::wait(double t_end_s, const std::function<bool()>& done, const cha
   }
 }
 
-void Runner::measurement(const std::string& name, const std::string& unit, double value, std::optional<double> sigma,
-                         const Output* o) {
+Status Runner::measurement(const std::string& name, const std::string& unit, double value, std::optional<double> sigma,
+                           const Output* o) {
   db::Measurement m;
   m.trial_id = trial_id_;
   m.name = name;
   m.value = value;
   m.unit = unit;
-  m.sigma = sigma;
+  m.sigma = sigma && std::isfinite(*sigma) ? sigma : std::nullopt;
   m.estimator = "ratebench run";
   m.estimator_version = kEstimatorVersion;
   m.verdict = "INFO";
   if (o && o->pass) {
     m.lo = o->pass->lo;
     m.hi = o->pass->hi;
+  }
+  if (!std::isfinite(value)) {
+    // Stored as a FAIL with its reason; never a pass, and never lost.
+    m.verdict = "FAIL";
+    m.reason = "the estimator gave a non-finite value (" + fmt(value) + ")";
+    ++result_.failed;
+  } else if (o && o->pass) {
     const bool pass = value >= o->pass->lo && value <= o->pass->hi;
     const bool marginal = !pass && o->marginal && value >= o->marginal->lo && value <= o->marginal->hi;
     m.verdict = pass ? "PASS" : marginal ? "MARGINAL" : "FAIL";
     (pass ? result_.passed : marginal ? result_.marginal : result_.failed)++;
   }
-  (void)store_.add_measurement(m);
-  line("  " + name + " = " + fmt(value, 6) + " " + unit + (sigma ? " (1-sigma " + fmt(*sigma, 3) + ")" : "") + "  " +
-       m.verdict + (m.lo ? " [" + fmt(*m.lo) + ", " + fmt(*m.hi) + "]" : ""));
+  RB_TRY(id, store_.add_measurement(m));
+  (void)id;
+  line("  " + name + " = " + fmt(value, 6) + " " + unit + (m.sigma ? " (1-sigma " + fmt(*m.sigma, 3) + ")" : "") +
+       "  " + m.verdict + (m.lo ? " [" + fmt(*m.lo) + ", " + fmt(*m.hi) + "]" : "") +
+       (m.reason.empty() ? "" : ": " + m.reason));
+  return Status::success();
 }
 
 Status Runner::estimate(const Step& s) {
   RB_CHECK(pump());
   if (record_end_ <= record_begin_ || window_.empty())
     return Error::bad_input(s.where + ": nothing recorded to estimate from");
+  // A frame lost inside the window biases whatever integrates over it: a
+  // fault (a group with retry records the trial again), not an estimate.
+  if (const uint64_t gaps = in_.imu ? in_.imu->health().counter_gaps : 0; gaps > window_lost_frames_) {
+    window_open_ = false;
+    return Error::fault(s.where + ": the IMU lost " + std::to_string(gaps - window_lost_frames_) +
+                        " frame(s) inside the estimate's window (its counter shows the gap)");
+  }
   const std::span<const ImuSample> last(window_.data() + record_begin_, record_end_ - record_begin_);
   std::map<std::string, std::pair<double, std::optional<double>>> r;  // key -> value, sigma (output units)
   const double degph = units::radps_to_degph(1.0), ug = units::mps2_to_ug(1.0);
@@ -747,7 +808,7 @@ Status Runner::estimate(const Step& s) {
       event("estimate", s.where + ": " + o.key + " not available from this record");
       continue;
     }
-    measurement(o.name, o.unit, v->second.first, v->second.second, &o);
+    RB_CHECK(measurement(o.name, o.unit, v->second.first, v->second.second, &o));
   }
   // The next estimate starts a new window.
   window_open_ = false;

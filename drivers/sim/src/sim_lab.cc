@@ -154,17 +154,13 @@ void SimLab::imu_loop() {
   std::uniform_real_distribution<double> u01(0.0, 1.0);
   const double dt = 1.0 / o_.imu_rate_hz;
   const Eigen::Vector3d g_n = earth::gravity_n_mps2(g_mps2_);
-  std::vector<double> prev_deg, cur_deg, a_deg(static_cast<size_t>(o_.axes)), b_deg(a_deg);
-  double prev_t = table_.positions_deg(prev_deg);
+  const auto axes = static_cast<size_t>(o_.axes);
+  std::vector<double> cur_deg, a_deg(axes), b_deg(axes), times, at_times;
   bool was_on = false;
   double on_at = 0.0, next_t = 0.0;
   uint32_t counter = 0;
   std::vector<uint8_t> out;
   bool carried = false;  // a_deg holds the last sample's end angle
-  const auto at = [&](double t, std::vector<double>& deg, double cur_t) {
-    const double w = cur_t > prev_t ? std::clamp((t - prev_t) / (cur_t - prev_t), 0.0, 1.0) : 1.0;
-    for (size_t k = 0; k < deg.size(); ++k) deg[k] = prev_deg[k] + w * (cur_deg[k] - prev_deg[k]);
-  };
   while (running_) {
     wall_pause_ms(1);
     const double cur_t = table_.positions_deg(cur_deg);
@@ -182,12 +178,23 @@ void SimLab::imu_loop() {
     double value = 0.0;
     const bool silent = fault_active(FaultKind::kImuDisconnect, cur_t);
     imu_link_.set_disconnected(silent);
+    // The table's angles at this batch's sample times, from its history: a
+    // loop that woke late still sees each sample's own instant.
+    times.clear();
+    if (!carried) times.push_back(next_t);
+    for (double t = next_t; on && t + dt <= cur_t;) times.push_back(t += dt);
+    if (on && times.size() > (carried ? 0u : 1u)) table_.positions_at(times, at_times);
+    size_t ti = 0;
+    if (!carried && on && times.size() > 1) {
+      std::copy_n(at_times.begin(), axes, a_deg.begin());
+      carried = true;
+      ti = 1;
+    }
     while (on && next_t + dt <= cur_t) {
       next_t += dt;
       // Each sample starts where the last one ended (a_deg), so the angle
       // increments add up exactly to the table's motion across batches.
-      if (!carried) at(next_t - dt, a_deg, cur_t), carried = true;
-      at(next_t, b_deg, cur_t);
+      std::copy_n(at_times.begin() + static_cast<std::ptrdiff_t>(ti++ * axes), axes, b_deg.begin());
       const Eigen::Matrix3d C0 = C_n_b(a_deg), C1 = C_n_b(b_deg);
       ImuSample s;
       {
@@ -221,8 +228,6 @@ void SimLab::imu_loop() {
     }
     if (!on) next_t = cur_t, carried = false;
     if (!out.empty() && !silent) imu_link_.write(out.data(), out.size());
-    prev_deg = cur_deg;
-    prev_t = cur_t;
   }
 }
 

@@ -10,7 +10,27 @@ constexpr double kHomeRate_degps = 10.0, kHomeAccel_degps2 = 20.0;
 }
 
 TableKinematics::TableKinematics(Clock& clock, int axes)
-    : clock_(clock), axes_(static_cast<size_t>(axes)), last_ns_(clock.now_ns()), watchdog_fed_ns_(last_ns_) {}
+    : clock_(clock),
+      axes_(static_cast<size_t>(axes)),
+      last_ns_(clock.now_ns()),
+      watchdog_fed_ns_(last_ns_),
+      hist_t_(kHistorySteps),
+      hist_pos_(kHistorySteps * static_cast<size_t>(axes)),
+      before_(static_cast<size_t>(axes)) {
+  remember(last_ns_);
+}
+
+void TableKinematics::remember(int64_t t_ns, const std::vector<double>& pos) {
+  const size_t n = axes_.size();
+  const size_t at = (hist_head_ + hist_size_) % kHistorySteps;
+  hist_t_[at] = t_ns;
+  for (size_t k = 0; k < n; ++k) hist_pos_[at * n + k] = pos.empty() ? axes_[k].pos : pos[k];
+  if (hist_size_ < kHistorySteps) {
+    ++hist_size_;
+  } else {
+    hist_head_ = (hist_head_ + 1) % kHistorySteps;
+  }
+}
 
 void TableKinematics::step(Axis& a, double dt) {
   double v_des = 0.0;
@@ -38,8 +58,21 @@ void TableKinematics::advance() {
   const int64_t now = clock_.now_ns();
   while (last_ns_ < now) {
     const int64_t dt_ns = std::min<int64_t>(now - last_ns_, 1'000'000);
+    // A hold leaves one entry at each end: the one before the first move is
+    // written when motion starts, so interpolation across the hold is exact.
+    if (held_) {
+      for (size_t k = 0; k < axes_.size(); ++k) before_[k] = axes_[k].pos;
+    }
+    bool moved = false;
+    for (auto& a : axes_) {
+      const double was = a.pos;
+      step(a, static_cast<double>(dt_ns) * 1e-9);
+      moved = moved || a.pos != was;
+    }
+    if (moved && held_) remember(last_ns_, before_);
     last_ns_ += dt_ns;
-    for (auto& a : axes_) step(a, static_cast<double>(dt_ns) * 1e-9);
+    if (moved) remember(last_ns_);
+    held_ = !moved;
     if (watchdog_timeout_ms_ > 0 &&
         static_cast<double>(last_ns_ - watchdog_fed_ns_) > watchdog_timeout_ms_ * 1e6 * watchdog_speed_) {
       for (auto& a : axes_) {
@@ -158,6 +191,34 @@ double TableKinematics::positions_deg(std::vector<double>& out) {
   out.resize(axes_.size());
   for (size_t k = 0; k < axes_.size(); ++k) out[k] = axes_[k].pos;
   return static_cast<double>(last_ns_) * 1e-9;
+}
+
+void TableKinematics::positions_at(const std::vector<double>& times_s, std::vector<double>& out) {
+  std::lock_guard<std::mutex> l(mu_);
+  advance();
+  const size_t n = axes_.size();
+  out.resize(times_s.size() * n);
+  const auto entry_t = [this](size_t i) { return hist_t_[(hist_head_ + i) % kHistorySteps]; };
+  const auto entry = [this, n](size_t i, size_t k) { return hist_pos_[((hist_head_ + i) % kHistorySteps) * n + k]; };
+  for (size_t j = 0; j < times_s.size(); ++j) {
+    const auto t = static_cast<int64_t>(std::llround(times_s[j] * 1e9));
+    double* o = &out[j * n];
+    if (hist_size_ == 0 || t >= entry_t(hist_size_ - 1)) {  // since the last motion: where the axes are now
+      for (size_t k = 0; k < n; ++k) o[k] = axes_[k].pos;
+      continue;
+    }
+    if (t <= entry_t(0)) {  // older than the history: its oldest entry
+      for (size_t k = 0; k < n; ++k) o[k] = entry(0, k);
+      continue;
+    }
+    size_t lo = 0, hi = hist_size_ - 1;  // entry_t(lo) < t <= entry_t(hi)
+    while (hi - lo > 1) {
+      const size_t mid = (lo + hi) / 2;
+      (entry_t(mid) < t ? lo : hi) = mid;
+    }
+    const double w = static_cast<double>(t - entry_t(lo)) / static_cast<double>(entry_t(hi) - entry_t(lo));
+    for (size_t k = 0; k < n; ++k) o[k] = entry(lo, k) + w * (entry(hi, k) - entry(lo, k));
+  }
 }
 
 TableAxisState TableKinematics::state(int axis) {

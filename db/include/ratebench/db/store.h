@@ -30,7 +30,7 @@ struct sqlite3_stmt;
 
 namespace ratebench::db {
 
-inline constexpr int kSchemaVersion = 2;
+inline constexpr int kSchemaVersion = 3;
 inline constexpr size_t kMaxChunkRows = 8192;
 
 struct RunInfo {
@@ -65,6 +65,7 @@ struct Measurement {
   std::optional<double> sigma;
   std::optional<double> lo, hi;  // limits
   std::string verdict;           // PASS, MARGINAL, FAIL or INFO
+  std::string reason;            // why a FAIL is one when the value cannot say (a non-finite value: NaN, stored NULL)
   std::string estimator;         // e.g. "analyze align"
   std::string estimator_version;
 };
@@ -90,6 +91,16 @@ struct RunRow {
 
 // Per-chunk summary: the chunk's time span and, per numeric column, n, sum
 // and sum of squares.
+// What a run was made with: the software, the bench, the instruments as
+// they identified themselves (schema 3; older runs have none).
+struct InstrumentRow {
+  std::string role, model, serial, firmware;
+};
+struct RunProvenance {
+  std::string software_version, bench_name, imu_model;
+  std::vector<InstrumentRow> instruments;
+};
+
 struct ChunkSummary {
   double t0_s = 0.0, t1_s = 0.0;
   int64_t n = 0;
@@ -145,8 +156,10 @@ class Store {
 
   Result<int64_t> imu(const std::string& serial, const std::string& model = "");
   Result<int64_t> bench(const std::string& name, const std::string& bench_file);
+  // An instrument as it identified itself, for the run that used it (schema 3).
   Result<int64_t> add_instrument(int64_t bench_id, const std::string& role, const std::string& model,
-                                 const std::string& serial, const std::string& firmware);
+                                 const std::string& serial, const std::string& firmware,
+                                 std::optional<int64_t> run_id = std::nullopt);
   Result<int64_t> begin_run(const RunInfo& info);
   Status end_run(int64_t run_id, const std::string& outcome, const std::string& reason = "");
   Result<int64_t> begin_trial(const TrialInfo& info);
@@ -178,6 +191,7 @@ class Store {
   Result<std::vector<std::pair<std::string, std::string>>> imus();  // serial, model
   Result<std::vector<std::pair<int64_t, std::string>>> benches();   // id, name
   Result<std::vector<Measurement>> measurements(int64_t trial_id);
+  Result<RunProvenance> run_provenance(int64_t run_id);
   Result<std::string> integrity_check();
 
  private:

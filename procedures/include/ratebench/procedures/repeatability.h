@@ -102,6 +102,7 @@ struct RepeatabilityReport {
   RepeatabilityOptions options;
   std::string generated_utc;
   std::vector<db::TrialRow> trials;
+  std::vector<db::RunProvenance> provenance;  // per trial: its run's software and instruments
   std::vector<MeasurementRepeatability> measurements;
   std::vector<LabelRepeatability> labels;      // in first-seen order
   std::vector<ChannelRepeatability> channels;  // labels.front()'s

@@ -46,8 +46,15 @@ struct Progress {
   double level_x_deg = 0.0, level_y_deg = 0.0;
 };
 
+// An instrument of the run as it identified itself (provenance).
+struct InstrumentRecord {
+  std::string role;  // table, level, imu, power
+  drivers::Identity identity;
+};
+
 struct RunOptions {
   std::string imu_serial, imu_model;
+  std::vector<InstrumentRecord> instruments;  // stored with the run
   std::string operator_name;
   std::string bench_name, bench_text;
   std::string software_version;
@@ -71,7 +78,7 @@ struct RunOptions {
 struct RunResult {
   int exit_code = 0;  // 0 pass, 1 a limit failed, 3 fault or abort
   int64_t run_id = 0;
-  std::string outcome;  // complete, failed, aborted
+  std::string outcome;  // complete, fail (a limit failed), aborted
   std::string reason;
   int trials = 0, passed = 0, marginal = 0, failed = 0;
   std::vector<std::string> reports;  // files written

@@ -46,6 +46,13 @@ class TableKinematics {
   // Every axis's position at one instant (the model brought up to now);
   // returns that instant, bench seconds.
   double positions_deg(std::vector<double>& out);
+  // Every axis's position at each of `times_s` (bench seconds, at most now;
+  // the model is brought up to now first), axis-major per time: out[i * axes
+  // + k]. Exact to the model's 1 ms step over the last kHistorySteps steps of
+  // motion, however late the caller asks: the simulated IMU, starved of CPU,
+  // still sees the table where it was at each sample's time.
+  void positions_at(const std::vector<double>& times_s, std::vector<double>& out);
+  static constexpr size_t kHistorySteps = 1u << 18;
   uint16_t fault_code(int axis);
   bool interlock_open();
 
@@ -57,6 +64,8 @@ class TableKinematics {
     uint16_t fault = 0;
   };
   void advance();  // with mu_ held
+  // Positions at t into the history (the axes' own when `pos` is empty); with mu_ held.
+  void remember(int64_t t_ns, const std::vector<double>& pos = {});
   void step(Axis& a, double dt);
   bool blocked(const Axis& a) const { return interlock_open_ || estop_ || a.fault != 0; }
 
@@ -70,6 +79,13 @@ class TableKinematics {
   bool interlock_open_ = false;
   bool estop_ = false;
   bool watchdog_tripped_ = false;
+  // Positions over time: an entry where motion starts or goes on, none
+  // while every axis holds still (interpolation across a hold keeps it).
+  std::vector<int64_t> hist_t_;
+  std::vector<double> hist_pos_;  // kHistorySteps x axes, a ring
+  size_t hist_head_ = 0, hist_size_ = 0;
+  bool held_ = true;            // the last step changed no position
+  std::vector<double> before_;  // positions before the step under way
 };
 
 }  // namespace ratebench::sim
