@@ -10,6 +10,7 @@
 #include <atomic>
 #include <filesystem>
 #include <thread>
+#include <variant>
 
 #include "ratebench/db/store.h"
 #include "ratebench/drivers/bench_file.h"
@@ -63,16 +64,16 @@ TEST(Procedure, ParsesUnitsParametersAndGroups) {
   ASSERT_TRUE(p) << p.error().message;
   EXPECT_EQ(p->name, "spin-and-look");
   ASSERT_EQ(p->steps.size(), 4u);
-  const Step& g = p->steps[2];
-  ASSERT_EQ(g.kind, StepKind::kGroup);
+  const auto& g = std::get<GroupStep>(p->steps[2].body);
   ASSERT_EQ(g.bodies.size(), 2u);
-  EXPECT_DOUBLE_EQ(*g.bodies[0][1].by_deg, 90.0);
-  EXPECT_DOUBLE_EQ(g.bodies[0][0].time_s, 20.0);
-  EXPECT_DOUBLE_EQ(g.bodies[0][4].outputs[0].pass->hi, 100.0);  // stored in deg/h
+  EXPECT_DOUBLE_EQ(*std::get<MoveStep>(g.bodies[0][1].body).by_deg, 90.0);
+  EXPECT_DOUBLE_EQ(std::get<RecordStep>(g.bodies[0][0].body).duration_s, 20.0);
+  EXPECT_DOUBLE_EQ(std::get<EstimateStep>(g.bodies[0][4].body).outputs[0].pass->hi, 100.0);  // stored in deg/h
   auto q = parse_procedure(kGood, "p.yaml", {{"turn", "0.5 rad"}, {"hold", "1 min"}});
   ASSERT_TRUE(q) << q.error().message;
-  EXPECT_NEAR(*q->steps[2].bodies[1][1].by_deg, 28.6478897565, 1e-9);
-  EXPECT_DOUBLE_EQ(q->steps[2].bodies[1][0].time_s, 60.0);
+  const auto& h = std::get<GroupStep>(q->steps[2].body);
+  EXPECT_NEAR(*std::get<MoveStep>(h.bodies[1][1].body).by_deg, 28.6478897565, 1e-9);
+  EXPECT_DOUBLE_EQ(std::get<RecordStep>(h.bodies[1][0].body).duration_s, 60.0);
 }
 
 TEST(Procedure, ThePlanFollowsTravelAndEstimatesTheDuration) {

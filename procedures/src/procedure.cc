@@ -199,22 +199,26 @@ double expanded_steps(const std::vector<Step>& list) {
   double n = 0;
   for (const Step& s : list) {
     n += 1;
-    for (const std::vector<Step>& body : s.bodies) n += expanded_steps(body);
+    if (const auto* g = std::get_if<GroupStep>(&s.body)) {
+      for (const std::vector<Step>& body : g->bodies) n += expanded_steps(body);
+    }
   }
   return n;
 }
 
 Result<Step> Parser::group(const YAML::Node& body, const YAML::Node& at, bool for_each) {
   Step s;
-  s.kind = StepKind::kGroup;
   s.where = where(at);
+  GroupStep g;
+  g.for_each = for_each;
   RB_CHECK(keys(body, for_each ? std::initializer_list<const char*>{"values", "as", "retry", "steps"}
                                : std::initializer_list<const char*>{"count", "retry", "steps"}));
   if (body["retry"].IsDefined()) {
     RB_TRY(r, count(body["retry"]));
     if (r > 10) return error(body["retry"], "retry at most 10 times");
-    s.retry = r;
+    g.retry = r;
   }
+  const std::string retry = g.retry ? " (retry " + std::to_string(g.retry) + ")" : "";
   if (!for_each) {
     RB_TRY(n, count(body["count"]));
     if (n < 1) return error(body["count"], "count must be at least 1");
@@ -227,8 +231,9 @@ Result<Step> Parser::group(const YAML::Node& body, const YAML::Node& at, bool fo
                        " steps (nested repeat counts multiply); the limit is " +
                        std::to_string(static_cast<long long>(kMaxExpandedSteps)));
     }
-    s.bodies.assign(static_cast<size_t>(n), inner);
-    s.text = "repeat " + std::to_string(n) + "x" + (s.retry ? " (retry " + std::to_string(s.retry) + ")" : "");
+    g.bodies.assign(static_cast<size_t>(n), inner);
+    s.text = "repeat " + std::to_string(n) + "x" + retry;
+    s.body = std::move(g);
     return s;
   }
   const YAML::Node values = body["values"];
@@ -242,10 +247,10 @@ Result<Step> Parser::group(const YAML::Node& body, const YAML::Node& at, bool fo
     Result<std::vector<Step>> inner = steps(body["steps"]);
     vars_ = saved;
     if (!inner) return inner.error();
-    s.bodies.push_back(std::move(*inner));
+    g.bodies.push_back(std::move(*inner));
   }
-  s.text = "for each " + var + " in " + std::to_string(values.size()) + " values" +
-           (s.retry ? " (retry " + std::to_string(s.retry) + ")" : "");
+  s.text = "for each " + var + " in " + std::to_string(values.size()) + " values" + retry;
+  s.body = std::move(g);
   return s;
 }
 
@@ -259,169 +264,179 @@ Result<Step> Parser::step(const YAML::Node& item) {
   const YAML::Node at = item.begin()->first;
   Step s;
   s.where = where(at);
-  const auto axis = [&]() -> Status {
-    if (!b["axis"].IsDefined()) return Status::success();
+  const auto axis = [&]() -> Result<int> {
+    if (!b["axis"].IsDefined()) return 0;
     RB_TRY(a, count(b["axis"]));
     if (a < 1 || a > 3) return error(b["axis"], "axis counts from 1 to 3");
-    s.axis = a - 1;
-    return Status::success();
+    return a - 1;
+  };
+  const auto timeout = [&]() -> Result<double> {
+    if (!b["timeout"].IsDefined()) return kStepTimeout_s;
+    return qty(b["timeout"], Dimension::kTime);
   };
   if (kind == "home") {
     RB_CHECK(keys(b, {"axis", "timeout"}));
-    s.kind = StepKind::kHome;
-    RB_CHECK(axis());
-    if (b["timeout"].IsDefined()) {
-      RB_TRY(t, qty(b["timeout"], Dimension::kTime));
-      s.timeout_s = t;
-    }
-    s.text = "home axis " + std::to_string(s.axis + 1);
+    HomeStep h;
+    RB_TRY(a, axis());
+    h.axis = a;
+    RB_TRY(t, timeout());
+    h.timeout_s = t;
+    s.text = "home axis " + std::to_string(h.axis + 1);
+    s.body = h;
   } else if (kind == "move") {
     RB_CHECK(keys(b, {"axis", "to", "by", "rate", "accel", "timeout"}));
-    s.kind = StepKind::kMove;
-    RB_CHECK(axis());
+    MoveStep m;
+    RB_TRY(a, axis());
+    m.axis = a;
     if (b["to"].IsDefined() == b["by"].IsDefined()) return error(at, "a move needs one of \"to\" or \"by\"");
     if (b["to"].IsDefined()) {
       RB_TRY(v, qty(b["to"], Dimension::kAngle));
-      s.to_deg = v;
+      m.to_deg = v;
     } else {
       RB_TRY(v, qty(b["by"], Dimension::kAngle));
-      s.by_deg = v;
+      m.by_deg = v;
     }
     RB_TRY(rate, qty(b["rate"], Dimension::kRate));
     RB_TRY(accel, qty(b["accel"], Dimension::kAccel));
     if (rate <= 0 || accel <= 0) return error(at, "rate and accel of a move must be positive");
-    s.rate_degps = rate;
-    s.accel_degps2 = accel;
-    if (b["timeout"].IsDefined()) {
-      RB_TRY(t, qty(b["timeout"], Dimension::kTime));
-      s.timeout_s = t;
-    }
-    s.text = "move axis " + std::to_string(s.axis + 1) +
-             (s.to_deg ? " to " + format_g(*s.to_deg) : " by " + format_g(*s.by_deg)) + " deg at " + format_g(rate) +
+    m.rate_degps = rate;
+    m.accel_degps2 = accel;
+    RB_TRY(t, timeout());
+    m.timeout_s = t;
+    s.text = "move axis " + std::to_string(m.axis + 1) +
+             (m.to_deg ? " to " + format_g(*m.to_deg) : " by " + format_g(*m.by_deg)) + " deg at " + format_g(rate) +
              " deg/s";
+    s.body = m;
   } else if (kind == "rate") {
     RB_CHECK(keys(b, {"axis", "rate", "accel"}));
-    s.kind = StepKind::kRate;
-    RB_CHECK(axis());
+    RateStep r;
+    RB_TRY(a, axis());
+    r.axis = a;
     RB_TRY(rate, qty(b["rate"], Dimension::kRate));
     RB_TRY(accel, qty(b["accel"], Dimension::kAccel));
     if (accel <= 0) return error(b["accel"], "accel must be positive");
-    s.rate_degps = rate;
-    s.accel_degps2 = accel;
-    s.text = "turn axis " + std::to_string(s.axis + 1) + " at " + format_g(rate) + " deg/s";
+    r.rate_degps = rate;
+    r.accel_degps2 = accel;
+    s.text = "turn axis " + std::to_string(r.axis + 1) + " at " + format_g(rate) + " deg/s";
+    s.body = r;
   } else if (kind == "stop") {
     if (b.IsDefined() && !b.IsNull()) RB_CHECK(keys(b, {"axis"}));
-    s.kind = StepKind::kStop;
-    s.axis = -1;
-    if (b.IsMap() && b["axis"].IsDefined()) RB_CHECK(axis());
-    s.text = s.axis < 0 ? "stop every axis" : "stop axis " + std::to_string(s.axis + 1);
+    StopStep st;
+    if (b.IsMap() && b["axis"].IsDefined()) {
+      RB_TRY(a, axis());
+      st.axis = a;
+    }
+    s.text = st.axis ? "stop axis " + std::to_string(*st.axis + 1) : "stop every axis";
+    s.body = st;
   } else if (kind == "settle") {
     RB_CHECK(keys(b, {"time", "until", "timeout", "tolerance"}));
-    s.kind = StepKind::kSettle;
+    SettleStep st;
     if (b["time"].IsDefined()) {
       RB_TRY(t, qty(b["time"], Dimension::kTime));
       if (t < 0) return error(b["time"], "time must not be negative");
-      s.time_s = t;
+      st.time_s = t;
     }
     if (b["until"].IsDefined()) {
       RB_TRY(u, scalar(b["until"]));
       if (u == "in-position") {
-        s.until_in_position = true;
+        st.until = SettleStep::Until::kInPosition;
       } else if (u == "level-stable") {
-        s.until_level_stable = true;
+        st.until = SettleStep::Until::kLevelStable;
       } else {
         return error(b["until"], "until must be in-position or level-stable");
       }
     }
     if (b["tolerance"].IsDefined()) {
       RB_TRY(t, qty(b["tolerance"], Dimension::kAngle));
-      s.level_tolerance_deg = t;
+      st.level_tolerance_deg = t;
     }
-    if (b["timeout"].IsDefined()) {
-      RB_TRY(t, qty(b["timeout"], Dimension::kTime));
-      s.timeout_s = t;
-    }
+    RB_TRY(t, timeout());
+    st.timeout_s = t;
     if (!b["time"].IsDefined() && !b["until"].IsDefined()) return error(at, "settle needs a time, an until, or both");
-    s.text = "settle" + (s.time_s > 0 ? " " + format_g(s.time_s) + " s" : "") +
-             (s.until_in_position    ? " until in position"
-              : s.until_level_stable ? " until the level is stable"
-                                     : "");
+    s.text = "settle" + (st.time_s > 0 ? " " + format_g(st.time_s) + " s" : "") +
+             (st.until == SettleStep::Until::kInPosition    ? " until in position"
+              : st.until == SettleStep::Until::kLevelStable ? " until the level is stable"
+                                                            : "");
+    s.body = st;
   } else if (kind == "record") {
     RB_CHECK(keys(b, {"duration", "label"}));
-    s.kind = StepKind::kRecord;
+    RecordStep r;
     RB_TRY(d, qty(b["duration"], Dimension::kTime));
     if (d <= 0) return error(b["duration"], "duration must be positive");
-    s.time_s = d;
+    r.duration_s = d;
     if (b["label"].IsDefined()) {
       RB_TRY(l, scalar(b["label"]));
-      s.label = l;
+      r.label = l;
     }
-    s.text = "record " + format_g(d) + " s" + (s.label.empty() ? "" : " as " + s.label);
+    s.text = "record " + format_g(d) + " s" + (r.label.empty() ? "" : " as " + r.label);
+    s.body = std::move(r);
   } else if (kind == "power") {
     RB_CHECK(keys(b, {"action", "off"}));
-    s.kind = StepKind::kPower;
+    PowerStep pw;
     RB_TRY(a, scalar(b["action"]));
     if (a == "on") {
-      s.power = PowerAction::kOn;
+      pw.action = PowerAction::kOn;
     } else if (a == "off") {
-      s.power = PowerAction::kOff;
+      pw.action = PowerAction::kOff;
     } else if (a == "cycle") {
-      s.power = PowerAction::kCycle;
+      pw.action = PowerAction::kCycle;
       RB_TRY(off, qty(b["off"], Dimension::kTime));
       if (off < 0) return error(b["off"], "off time must not be negative");
-      s.off_s = off;
+      pw.off_s = off;
     } else {
       return error(b["action"], "action must be on, off or cycle");
     }
-    s.text = "power " + a + (s.power == PowerAction::kCycle ? " (off " + format_g(s.off_s) + " s)" : "");
+    s.text = "power " + a + (pw.action == PowerAction::kCycle ? " (off " + format_g(pw.off_s) + " s)" : "");
+    s.body = pw;
   } else if (kind == "prompt") {
     RB_CHECK(keys(b, {"message", "image", "answer", "mount"}));
-    s.kind = StepKind::kPrompt;
+    PromptStep pr;
     RB_TRY(m, scalar(b["message"]));
-    s.message = m;
+    pr.message = m;
     if (b["image"].IsDefined()) {
       RB_TRY(i, scalar(b["image"]));
-      s.image = i;
+      pr.image = i;
     }
     if (b["answer"].IsDefined()) {
       RB_TRY(a, scalar(b["answer"]));
       if (a != "confirm" && a != "required") return error(b["answer"], "answer must be confirm or required");
-      s.needs_answer = a == "required";
+      pr.needs_answer = a == "required";
     }
     if (b["mount"].IsDefined()) {
       RB_TRY(face, scalar(b["mount"]));
       if (face.size() != 2 || (face[0] != '+' && face[0] != '-') || face[1] < 'x' || face[1] > 'z') {
         return error(b["mount"], "mount names the body axis to mount up: +x, -x, +y, -y, +z or -z");
       }
-      s.mount = face;
+      pr.mount = face;
     }
     s.text = "prompt: " + m;
+    s.body = std::move(pr);
   } else if (kind == "repeat" || kind == "for-each") {
     return group(b, at, kind == "for-each");
   } else if (kind == "estimate") {
     RB_CHECK(keys(b, {"method", "outputs", "calibration_file"}));
-    s.kind = StepKind::kEstimate;
+    EstimateStep e;
     RB_TRY(m, scalar(b["method"]));
     bool known = false;
     for (const MethodKey& k : kKeys) known = known || m == k.method;
     if (!known)
       return error(b["method"],
                    "unknown method \"" + m + "\" (static, leveling, align, rotation, positions, rate, allan)");
-    s.method = m;
+    e.method = m;
     RB_TRY(o, outputs(m, b["outputs"]));
-    s.outputs = o;
+    e.outputs = std::move(o);
     if (b["calibration_file"].IsDefined()) {
       RB_TRY(c, scalar(b["calibration_file"]));
-      s.calibration_file = c;
+      e.calibration_file = c;
     }
-    s.text = "estimate " + m + " (" + std::to_string(o.size()) + " outputs)";
+    s.text = "estimate " + m + " (" + std::to_string(e.outputs.size()) + " outputs)";
+    s.body = std::move(e);
   } else if (kind == "report") {
     RB_CHECK(keys(b, {"kind"}));
-    s.kind = StepKind::kReport;
     RB_TRY(k, scalar(b["kind"]));
     if (k != "repeatability") return error(b["kind"], "report kind must be repeatability");
-    s.report_kind = k;
     s.text = "report " + k;
+    s.body = ReportStep{k};
   } else {
     return error(at, "unknown step \"" + kind + "\"");
   }
@@ -522,6 +537,7 @@ struct Walker {
   const BenchCapabilities& b;
   Plan plan;
   std::vector<double> pos_deg;  // planned positions (travel checks)
+  int depth = 0;                // of the group being walked: the plan's indent
   bool powered = false;
   int records_since_estimate = 0;
   double window_start_s = 0.0;  // plan time of the first record since the last estimate
@@ -536,10 +552,25 @@ struct Walker {
       return Error::bad_input(s.where + ": this step needs the " + std::string(role) + " role; add it to \"roles\"");
     return Status::success();
   }
-  Status axis_ok(const Step& s) {
-    if (s.axis >= static_cast<int>(b.limits.size())) {
-      return Error::bad_input(s.where + ": axis " + std::to_string(s.axis + 1) + ": the bench's table has " +
+  // The table role, and an axis the bench's table has.
+  Status table_axis(const Step& s, int axis) {
+    RB_CHECK(need(s, "table"));
+    if (axis >= static_cast<int>(b.limits.size())) {
+      return Error::bad_input(s.where + ": axis " + std::to_string(axis + 1) + ": the bench's table has " +
                               std::to_string(b.limits.size()) + " axes");
+    }
+    return Status::success();
+  }
+  Status within_limits(const Step& s, int axis, double rate_degps, double accel_degps2) {
+    const drivers::AxisLimits& l = b.limits[static_cast<size_t>(axis)];
+    if (std::abs(rate_degps) > l.max_rate_degps) {
+      return Error::bad_input(s.where + ": rate " + format_g(rate_degps) + " deg/s is above the bench's limit of " +
+                              format_g(l.max_rate_degps) + " deg/s for axis " + std::to_string(axis + 1));
+    }
+    if (accel_degps2 > l.max_accel_degps2) {
+      return Error::bad_input(s.where + ": accel " + format_g(accel_degps2) +
+                              " deg/s^2 is above the bench's limit of " + format_g(l.max_accel_degps2) +
+                              " deg/s^2 for axis " + std::to_string(axis + 1));
     }
     return Status::success();
   }
@@ -549,104 +580,105 @@ struct Walker {
     if (dist < rate * ramp) return 2.0 * std::sqrt(dist / accel);
     return dist / rate + ramp;
   }
-  Status walk(const std::vector<Step>& steps, int depth) {
+
+  // One check per kind: what it needs, and what it adds to the plan's time.
+  Status check(const Step& s, const HomeStep& h) {
+    RB_CHECK(table_axis(s, h.axis));
+    const drivers::AxisLimits& l = b.limits[static_cast<size_t>(h.axis)];
+    double& pos = pos_deg[static_cast<size_t>(h.axis)];
+    plan.duration_s += move_time(pos, l.max_rate_degps * 0.5, l.max_accel_degps2 * 0.5) + 1.0;
+    pos = 0.0;
+    return Status::success();
+  }
+  Status check(const Step& s, const MoveStep& m) {
+    RB_CHECK(table_axis(s, m.axis));
+    RB_CHECK(within_limits(s, m.axis, m.rate_degps, m.accel_degps2));
+    const drivers::AxisLimits& l = b.limits[static_cast<size_t>(m.axis)];
+    double& pos = pos_deg[static_cast<size_t>(m.axis)];
+    const double target = m.to_deg ? *m.to_deg : pos + *m.by_deg;
+    if (target < l.min_position_deg || target > l.max_position_deg) {
+      return Error::bad_input(s.where + ": the move ends at " + format_g(target) + " deg, outside axis " +
+                              std::to_string(m.axis + 1) + "'s travel " + format_g(l.min_position_deg) + " to " +
+                              format_g(l.max_position_deg) + " deg");
+    }
+    plan.duration_s += move_time(target - pos, m.rate_degps, m.accel_degps2);
+    pos = target;
+    return Status::success();
+  }
+  Status check(const Step& s, const RateStep& r) {
+    RB_CHECK(table_axis(s, r.axis));
+    RB_CHECK(within_limits(s, r.axis, r.rate_degps, r.accel_degps2));
+    if (b.limits[static_cast<size_t>(r.axis)].max_position_deg < 1e299) {
+      return Error::bad_input(s.where + ": constant rate on axis " + std::to_string(r.axis + 1) +
+                              ", whose travel is limited");
+    }
+    return Status::success();
+  }
+  Status check(const Step& s, const StopStep& st) {
+    if (!st.axis) return need(s, "table");
+    RB_CHECK(table_axis(s, *st.axis));
+    plan.duration_s += 2.0;
+    return Status::success();
+  }
+  Status check(const Step& s, const SettleStep& st) {
+    if (st.until == SettleStep::Until::kInPosition) RB_CHECK(need(s, "table"));
+    if (st.until == SettleStep::Until::kLevelStable) RB_CHECK(need(s, "level"));
+    plan.duration_s += st.time_s + (st.until == SettleStep::Until::kLevelStable ? 3.0 : 0.0);
+    return Status::success();
+  }
+  Status check(const Step& s, const RecordStep& r) {
+    RB_CHECK(need(s, "imu"));
+    if (b.has_power && uses("power") && !powered) {
+      return Error::bad_input(s.where + ": a record with the IMU's power off (power it on first)");
+    }
+    if (records_since_estimate++ == 0) window_start_s = plan.duration_s;
+    plan.duration_s += r.duration_s;
+    // The estimate's window (every sample from its first record on) is
+    // held in memory: bounded, so a long campaign cannot exhaust it.
+    if (b.imu_rate_hz > 0 && (plan.duration_s - window_start_s) * b.imu_rate_hz > kMaxWindowSamples) {
+      return Error::bad_input(
+          s.where + ": the estimate window reaches " +
+          std::to_string(static_cast<long long>((plan.duration_s - window_start_s) * b.imu_rate_hz)) +
+          " IMU samples in memory; the limit is " + std::to_string(static_cast<long long>(kMaxWindowSamples)) +
+          ": estimate more often or record less");
+    }
+    return Status::success();
+  }
+  Status check(const Step& s, const PowerStep& pw) {
+    RB_CHECK(need(s, "power"));
+    if (pw.action != PowerAction::kOff) {
+      ++plan.trials;
+      plan.duration_s += pw.off_s + b.imu_boot_s;
+    }
+    powered = pw.action != PowerAction::kOff;
+    return Status::success();
+  }
+  Status check(const Step&, const PromptStep&) {
+    ++plan.prompts;
+    return Status::success();
+  }
+  Status check(const Step&, const GroupStep& g) {
+    ++depth;  // an error ends the walk, so only success needs it restored
+    for (const std::vector<Step>& body : g.bodies) RB_CHECK(walk(body));
+    --depth;
+    return Status::success();
+  }
+  Status check(const Step& s, const EstimateStep& e) {
+    if (records_since_estimate == 0)
+      return Error::bad_input(s.where + ": estimate " + e.method + " has no record before it");
+    records_since_estimate = 0;
+    return Status::success();
+  }
+  Status check(const Step&, const ReportStep&) { return Status::success(); }
+
+  Status walk(const std::vector<Step>& steps) {
     const std::string indent(static_cast<size_t>(2 * depth), ' ');
     for (const Step& s : steps) {
-      const double t0 = plan.duration_s;
+      // The line carries the step's start time; a group's line heads its body.
       char at[32];
-      std::snprintf(at, sizeof at, "%9.1f s  ", t0);
-      switch (s.kind) {
-        case StepKind::kHome:
-        case StepKind::kMove:
-        case StepKind::kRate:
-        case StepKind::kStop: {
-          RB_CHECK(need(s, "table"));
-          if (s.kind == StepKind::kStop && s.axis < 0) break;
-          RB_CHECK(axis_ok(s));
-          if (s.kind == StepKind::kStop) {
-            plan.duration_s += 2.0;
-            break;
-          }
-          const drivers::AxisLimits& l = b.limits[static_cast<size_t>(s.axis)];
-          double& pos = pos_deg[static_cast<size_t>(s.axis)];
-          if (s.kind == StepKind::kHome) {
-            plan.duration_s += move_time(pos, l.max_rate_degps * 0.5, l.max_accel_degps2 * 0.5) + 1.0;
-            pos = 0.0;
-            break;
-          }
-          if (std::abs(s.rate_degps) > l.max_rate_degps) {
-            return Error::bad_input(s.where + ": rate " + format_g(s.rate_degps) +
-                                    " deg/s is above the bench's limit of " + format_g(l.max_rate_degps) +
-                                    " deg/s for axis " + std::to_string(s.axis + 1));
-          }
-          if (s.accel_degps2 > l.max_accel_degps2) {
-            return Error::bad_input(s.where + ": accel " + format_g(s.accel_degps2) +
-                                    " deg/s^2 is above the bench's limit of " + format_g(l.max_accel_degps2) +
-                                    " deg/s^2 for axis " + std::to_string(s.axis + 1));
-          }
-          if (s.kind == StepKind::kRate) {
-            if (l.max_position_deg < 1e299) {
-              return Error::bad_input(s.where + ": constant rate on axis " + std::to_string(s.axis + 1) +
-                                      ", whose travel is limited");
-            }
-            break;
-          }
-          const double target = s.to_deg ? *s.to_deg : pos + *s.by_deg;
-          if (target < l.min_position_deg || target > l.max_position_deg) {
-            return Error::bad_input(s.where + ": the move ends at " + format_g(target) + " deg, outside axis " +
-                                    std::to_string(s.axis + 1) + "'s travel " + format_g(l.min_position_deg) + " to " +
-                                    format_g(l.max_position_deg) + " deg");
-          }
-          plan.duration_s += move_time(target - pos, s.rate_degps, s.accel_degps2);
-          pos = target;
-          break;
-        }
-        case StepKind::kSettle:
-          if (s.until_in_position) RB_CHECK(need(s, "table"));
-          if (s.until_level_stable) RB_CHECK(need(s, "level"));
-          plan.duration_s += s.time_s + (s.until_level_stable ? 3.0 : 0.0);
-          break;
-        case StepKind::kRecord:
-          RB_CHECK(need(s, "imu"));
-          if (b.has_power && uses("power") && !powered) {
-            return Error::bad_input(s.where + ": a record with the IMU's power off (power it on first)");
-          }
-          if (records_since_estimate++ == 0) window_start_s = plan.duration_s;
-          plan.duration_s += s.time_s;
-          // The estimate's window (every sample from its first record on) is
-          // held in memory: bounded, so a long campaign cannot exhaust it.
-          if (b.imu_rate_hz > 0 && (plan.duration_s - window_start_s) * b.imu_rate_hz > kMaxWindowSamples) {
-            return Error::bad_input(
-                s.where + ": the estimate window reaches " +
-                std::to_string(static_cast<long long>((plan.duration_s - window_start_s) * b.imu_rate_hz)) +
-                " IMU samples in memory; the limit is " + std::to_string(static_cast<long long>(kMaxWindowSamples)) +
-                ": estimate more often or record less");
-          }
-          break;
-        case StepKind::kPower:
-          RB_CHECK(need(s, "power"));
-          if (s.power != PowerAction::kOff) {
-            ++plan.trials;
-            plan.duration_s += s.off_s + b.imu_boot_s;
-          }
-          powered = s.power != PowerAction::kOff;
-          break;
-        case StepKind::kPrompt:
-          ++plan.prompts;
-          break;
-        case StepKind::kGroup:
-          plan.lines.push_back(std::string(at) + indent + s.text + ":");
-          for (const std::vector<Step>& body : s.bodies) RB_CHECK(walk(body, depth + 1));
-          continue;
-        case StepKind::kEstimate:
-          if (records_since_estimate == 0)
-            return Error::bad_input(s.where + ": estimate " + s.method + " has no record before it");
-          records_since_estimate = 0;
-          break;
-        case StepKind::kReport:
-          break;
-      }
-      plan.lines.push_back(std::string(at) + indent + s.text);
+      std::snprintf(at, sizeof at, "%9.1f s  ", plan.duration_s);
+      plan.lines.push_back(std::string(at) + indent + s.text + (std::holds_alternative<GroupStep>(s.body) ? ":" : ""));
+      RB_CHECK(std::visit([&](const auto& body) { return check(s, body); }, s.body));
     }
     return Status::success();
   }
@@ -665,7 +697,7 @@ Result<Plan> validate(const Procedure& p, const BenchCapabilities& b) {
   }
   Walker w{p, b, {}, std::vector<double>(std::max<size_t>(b.limits.size(), 1), 0.0)};
   if (!w.uses("power")) ++w.plan.trials;  // one trial for the whole run
-  RB_CHECK(w.walk(p.steps, 0));
+  RB_CHECK(w.walk(p.steps));
   return w.plan;
 }
 

@@ -42,13 +42,18 @@ class Runner {
   // Steps; an error aborts the run.
   Status steps(const std::vector<Step>& list);
   Status step(const Step& s);
-  Status group(const Step& s);
-  Status power(const Step& s);
-  Status record(const Step& s);
-  Status settle(const Step& s);
-  Status estimate(const Step& s);
-  Status report(const Step& s);
-  Status prompt(const Step& s);
+  // One per kind, chosen by the step's type.
+  Status perform(const Step& s, const HomeStep& h);
+  Status perform(const Step& s, const MoveStep& m);
+  Status perform(const Step& s, const RateStep& r);
+  Status perform(const Step& s, const StopStep& st);
+  Status perform(const Step& s, const SettleStep& st);
+  Status perform(const Step& s, const RecordStep& r);
+  Status perform(const Step& s, const PowerStep& pw);
+  Status perform(const Step& s, const PromptStep& pr);
+  Status perform(const Step& s, const GroupStep& g);
+  Status perform(const Step& s, const EstimateStep& est);
+  Status perform(const Step& s, const ReportStep& r);
   // Waits on the bench clock until `done` (or t_end), keeping everything alive.
   Status wait(double t_end_s, const std::function<bool()>& done = {}, const char* what = nullptr);
   Status pump();
@@ -192,93 +197,10 @@ Status Runner::step(const Step& s) {
   ++progress_.step_index;
   line("[" + fmt(in_.clock->now_s(), 6) + " s] " + s.text);
   Result<int64_t> id = store_.add_step(run_id_, trial_id_ ? std::optional<int64_t>(trial_id_) : std::nullopt,
-                                       progress_.step_index, s.text, std::to_string(static_cast<int>(s.kind)));
-  Status st = Status::success();
-  drivers::MotionSupervisor* t = in_.table;
-  switch (s.kind) {
-    case StepKind::kHome:
-      st = t->home(s.axis);
-      if (st) {
-        in_.clock->sleep_for_s(0.05);
-        st = wait(
-            in_.clock->now_s() + s.timeout_s,
-            [&] {
-              return axis_is(s.axis, [](const TableAxisState& a) { return a.flags.homed && a.flags.in_position; });
-            },
-            "homing");
-      }
-      break;
-    case StepKind::kMove: {
-      Result<TableAxisState> start = t->state(s.axis);
-      if (!start) {
-        st = start.error();
-        break;
-      }
-      const double target = s.to_deg ? *s.to_deg : start->position_deg + *s.by_deg;
-      st = s.to_deg ? t->move_absolute(s.axis, *s.to_deg, s.rate_degps, s.accel_degps2)
-                    : t->move_relative(s.axis, *s.by_deg, s.rate_degps, s.accel_degps2);
-      double end_deg = target;
-      if (st) {
-        in_.clock->sleep_for_s(0.05);
-        st = wait(
-            in_.clock->now_s() + s.timeout_s,
-            [&] {
-              Result<TableAxisState> a = t->state(s.axis);
-              if (a) end_deg = a->position_deg;
-              return a && a->flags.in_position;
-            },
-            "the move");
-      }
-      // A move the controller cut short (a watchdog, a fault cleared) is not done.
-      if (st && std::abs(end_deg - target) > 0.01) {
-        st = watch_table();  // the cause, when the controller says it (an interlock, a fault)
-        if (st) {
-          st = Error::fault(s.where + ": the move stopped at " + fmt(end_deg, 7) + " deg, not at its target " +
-                            fmt(target, 7) + " deg");
-        }
-      }
-      break;
-    }
-    case StepKind::kRate:
-      st = t->constant_rate(s.axis, s.rate_degps, s.accel_degps2);
-      if (st) {
-        st = wait(
-            in_.clock->now_s() + s.timeout_s,
-            [&] { return axis_is(s.axis, [](const TableAxisState& a) { return a.flags.at_rate; }); }, "reaching rate");
-      }
-      break;
-    case StepKind::kStop:
-      for (int k = 0; k < t->axes() && st; ++k) {
-        if (s.axis < 0 || s.axis == k) st = t->stop(k);
-      }
-      if (st) {
-        st = wait(
-            in_.clock->now_s() + s.timeout_s,
-            [&] { return all_axes([](const TableAxisState& a) { return !a.flags.moving; }); }, "stopping");
-      }
-      break;
-    case StepKind::kSettle:
-      st = settle(s);
-      break;
-    case StepKind::kRecord:
-      st = record(s);
-      break;
-    case StepKind::kPower:
-      st = power(s);
-      break;
-    case StepKind::kPrompt:
-      st = prompt(s);
-      break;
-    case StepKind::kGroup:
-      st = group(s);
-      break;
-    case StepKind::kEstimate:
-      st = estimate(s);
-      break;
-    case StepKind::kReport:
-      st = report(s);
-      break;
-  }
+                                       progress_.step_index, s.text,
+                                       // The alternatives keep the order of the enum they replace: the same kinds.
+                                       std::to_string(s.body.index()));
+  const Status st = std::visit([&](const auto& body) { return perform(s, body); }, s.body);
   if (id)
     (void)store_.end_step(
         *id, st ? "done" : "failed",
@@ -286,17 +208,67 @@ Status Runner::step(const Step& s) {
   return st;
 }
 
-Status Runner::group(const Step& s) {
+Status Runner::perform(const Step&, const HomeStep& h) {
+  RB_CHECK(in_.table->home(h.axis));
+  in_.clock->sleep_for_s(0.05);
+  return wait(
+      in_.clock->now_s() + h.timeout_s,
+      [&] { return axis_is(h.axis, [](const TableAxisState& a) { return a.flags.homed && a.flags.in_position; }); },
+      "homing");
+}
+
+Status Runner::perform(const Step& s, const MoveStep& m) {
+  drivers::MotionSupervisor* t = in_.table;
+  RB_TRY(start, t->state(m.axis));
+  const double target = m.to_deg ? *m.to_deg : start.position_deg + *m.by_deg;
+  RB_CHECK(m.to_deg ? t->move_absolute(m.axis, *m.to_deg, m.rate_degps, m.accel_degps2)
+                    : t->move_relative(m.axis, *m.by_deg, m.rate_degps, m.accel_degps2));
+  double end_deg = target;
+  in_.clock->sleep_for_s(0.05);
+  RB_CHECK(wait(
+      in_.clock->now_s() + m.timeout_s,
+      [&] {
+        Result<TableAxisState> a = t->state(m.axis);
+        if (a) end_deg = a->position_deg;
+        return a && a->flags.in_position;
+      },
+      "the move"));
+  // A move the controller cut short (a watchdog, a fault cleared) is not done.
+  if (std::abs(end_deg - target) > 0.01) {
+    RB_CHECK(watch_table());  // the cause, when the controller says it (an interlock, a fault)
+    return Error::fault(s.where + ": the move stopped at " + fmt(end_deg, 7) + " deg, not at its target " +
+                        fmt(target, 7) + " deg");
+  }
+  return Status::success();
+}
+
+Status Runner::perform(const Step&, const RateStep& r) {
+  RB_CHECK(in_.table->constant_rate(r.axis, r.rate_degps, r.accel_degps2));
+  return wait(
+      in_.clock->now_s() + kStepTimeout_s,
+      [&] { return axis_is(r.axis, [](const TableAxisState& a) { return a.flags.at_rate; }); }, "reaching rate");
+}
+
+Status Runner::perform(const Step&, const StopStep& st) {
+  for (int k = 0; k < in_.table->axes(); ++k) {
+    if (!st.axis || *st.axis == k) RB_CHECK(in_.table->stop(k));
+  }
+  return wait(
+      in_.clock->now_s() + kStepTimeout_s,
+      [&] { return all_axes([](const TableAxisState& a) { return !a.flags.moving; }); }, "stopping");
+}
+
+Status Runner::perform(const Step& s, const GroupStep& g) {
   int n = 0;
-  for (const std::vector<Step>& body : s.bodies) {
+  for (const std::vector<Step>& body : g.bodies) {
     ++n;
     for (int attempt = 0;; ++attempt) {
-      line("  " + s.text + ": " + std::to_string(n) + " of " + std::to_string(s.bodies.size()) +
+      line("  " + s.text + ": " + std::to_string(n) + " of " + std::to_string(g.bodies.size()) +
            (attempt ? " (retry " + std::to_string(attempt) + ")" : ""));
       Status st = steps(body);
       if (st) break;
       const bool stop = o_.stop_requested && o_.stop_requested();
-      if (attempt >= s.retry || stop || st.error().exit_code() != 3) return st;
+      if (attempt >= g.retry || stop || st.error().exit_code() != 3) return st;
       // Start the group again from a known state: the table at rest first.
       if (in_.table) {
         if (Status rest = in_.table->stop_all(); !rest) return rest;
@@ -380,15 +352,15 @@ Status Runner::end_trial(const std::string& state) {
   return Status::success();
 }
 
-Status Runner::power(const Step& s) {
+Status Runner::perform(const Step&, const PowerStep& pw) {
   drivers::PowerSwitch* p = in_.power;
-  if (s.power == PowerAction::kOff || s.power == PowerAction::kCycle) {
+  if (pw.action == PowerAction::kOff || pw.action == PowerAction::kCycle) {
     if (trial_id_) RB_CHECK(end_trial("complete"));
     RB_CHECK(p->set(false));
     powered_ = false;
     power_off_at_s_ = in_.clock->now_s();
-    if (s.power == PowerAction::kOff) return Status::success();
-    RB_CHECK(wait(in_.clock->now_s() + s.off_s));
+    if (pw.action == PowerAction::kOff) return Status::success();
+    RB_CHECK(wait(in_.clock->now_s() + pw.off_s));
   }
   const std::optional<double> off_before =
       power_off_at_s_ >= 0 ? std::optional<double>(in_.clock->now_s() - power_off_at_s_) : std::nullopt;
@@ -397,18 +369,18 @@ Status Runner::power(const Step& s) {
   return begin_trial(off_before);
 }
 
-Status Runner::settle(const Step& s) {
+Status Runner::perform(const Step& s, const SettleStep& st) {
   const double t0 = in_.clock->now_s();
-  RB_CHECK(wait(t0 + s.time_s));
-  if (s.until_in_position) {
+  RB_CHECK(wait(t0 + st.time_s));
+  if (st.until == SettleStep::Until::kInPosition) {
     RB_CHECK(wait(
-        in_.clock->now_s() + s.timeout_s,
+        in_.clock->now_s() + st.timeout_s,
         [&] { return all_axes([](const TableAxisState& a) { return a.flags.in_position; }); }, "in-position"));
   }
-  if (s.until_level_stable) {
+  if (st.until == SettleStep::Until::kLevelStable) {
     // Stable: three readings a second apart within the tolerance.
     std::vector<LevelSample> last;
-    const double until = in_.clock->now_s() + s.timeout_s;
+    const double until = in_.clock->now_s() + st.timeout_s;
     for (;;) {
       RB_TRY(r, in_.level->read());
       last.push_back(r);
@@ -419,17 +391,17 @@ Status Runner::settle(const Step& s) {
           spread = std::max(
               {spread, std::abs(a.tilt_x_deg - last[0].tilt_x_deg), std::abs(a.tilt_y_deg - last[0].tilt_y_deg)});
         }
-        if (spread <= s.level_tolerance_deg) break;
+        if (spread <= st.level_tolerance_deg) break;
       }
       if (in_.clock->now_s() > until)
-        return Error::fault(s.where + ": the level did not settle within " + fmt(s.timeout_s) + " s");
+        return Error::fault(s.where + ": the level did not settle within " + fmt(st.timeout_s) + " s");
       RB_CHECK(wait(in_.clock->now_s() + 1.0));
     }
   }
   return Status::success();
 }
 
-Status Runner::record(const Step& s) {
+Status Runner::perform(const Step& s, const RecordStep& r) {
   RB_CHECK(pump());  // what came before belongs to the gap before the record
   if (!window_open_) {
     window_.clear();
@@ -438,41 +410,41 @@ Status Runner::record(const Step& s) {
     const drivers::ImuHealth h = in_.imu->health();
     window_lost_frames_ = h.counter_gaps;
   }
-  label_ = s.label;
+  label_ = r.label;
   recording_ = true;
   record_begin_ = window_.size();
   level_x_.clear();
   level_y_.clear();
   const uint64_t frames_before = in_.imu->health().frames;
-  Status st = wait(in_.clock->now_s() + s.time_s);
+  Status st = wait(in_.clock->now_s() + r.duration_s);
   recording_ = false;
   label_.clear();
   record_end_ = window_.size();
   RB_CHECK(st);
   if (record_end_ == record_begin_) {
-    return Error::fault(s.where + ": no IMU samples in " + fmt(s.time_s) + " s (frames before " +
+    return Error::fault(s.where + ": no IMU samples in " + fmt(r.duration_s) + " s (frames before " +
                         std::to_string(frames_before) + ")");
   }
   return Status::success();
 }
 
-Status Runner::prompt(const Step& s) {
-  line("PROMPT: " + s.message + (s.image.empty() ? "" : " (see " + s.image + ")"));
-  if (!s.mount.empty() && o_.remount) {
-    if (!o_.remount(s.mount)) return Error::fault(s.where + ": could not remount the IMU with " + s.mount + " up");
-    event("prompt", "remounted with " + s.mount + " up by the simulated lab");
+Status Runner::perform(const Step& s, const PromptStep& pr) {
+  line("PROMPT: " + pr.message + (pr.image.empty() ? "" : " (see " + pr.image + ")"));
+  if (!pr.mount.empty() && o_.remount) {
+    if (!o_.remount(pr.mount)) return Error::fault(s.where + ": could not remount the IMU with " + pr.mount + " up");
+    event("prompt", "remounted with " + pr.mount + " up by the simulated lab");
     return Status::success();
   }
   if (o_.ask) {
-    if (!o_.ask(s.message, s.image)) return Error::fault("the operator declined: " + s.message);
+    if (!o_.ask(pr.message, pr.image)) return Error::fault("the operator declined: " + pr.message);
     return Status::success();
   }
-  if (o_.yes && !s.needs_answer) {
-    event("prompt", "answered by --yes: " + s.message);
+  if (o_.yes && !pr.needs_answer) {
+    event("prompt", "answered by --yes: " + pr.message);
     return Status::success();
   }
-  return Error::fault(s.where + ": the prompt \"" + s.message + "\" needs an operator" +
-                      (s.needs_answer ? " (--yes cannot answer it)" : " (or --yes)"));
+  return Error::fault(s.where + ": the prompt \"" + pr.message + "\" needs an operator" +
+                      (pr.needs_answer ? " (--yes cannot answer it)" : " (or --yes)"));
 }
 
 Status Runner::pump() {
@@ -592,14 +564,14 @@ void Runner::measurement(const std::string& name, const std::string& unit, doubl
        m.verdict + (m.lo ? " [" + fmt(*m.lo) + ", " + fmt(*m.hi) + "]" : ""));
 }
 
-Status Runner::estimate(const Step& s) {
+Status Runner::perform(const Step& s, const EstimateStep& est) {
   RB_CHECK(pump());
   if (record_end_ <= record_begin_ || window_.empty())
     return Error::bad_input(s.where + ": nothing recorded to estimate from");
   const std::span<const ImuSample> last(window_.data() + record_begin_, record_end_ - record_begin_);
   std::map<std::string, std::pair<double, std::optional<double>>> r;  // key -> value, sigma (output units)
   const double degph = units::radps_to_degph(1.0), ug = units::mps2_to_ug(1.0);
-  if (s.method == "static" || s.method == "leveling") {
+  if (est.method == "static" || est.method == "leveling") {
     Eigen::Vector3d w = Eigen::Vector3d::Zero(), f = Eigen::Vector3d::Zero();
     double temp = 0.0;
     for (const ImuSample& x : last) w += x.omega_b_radps, f += x.f_b_mps2, temp += x.temp_c;
@@ -617,7 +589,7 @@ Status Runner::estimate(const Step& s) {
       r["level_x"] = {x / static_cast<double>(level_x_.size()), {}};
       r["level_y"] = {y / static_cast<double>(level_y_.size()), {}};
     }
-  } else if (s.method == "align") {
+  } else if (est.method == "align") {
     estimation::FineAlignmentOptions fo;
     fo.lat_rad = lat_rad_;
     fo.g_mps2 = g_mps2_;
@@ -629,7 +601,7 @@ Status Runner::estimate(const Step& s) {
     for (int i = 0; i < 3; ++i) {
       r[std::string("gyro_bias_") + "xyz"[i]] = {a.gyro_bias_radps[i] * degph, a.sigma_gyro_bias_radps[i] * degph};
     }
-  } else if (s.method == "rotation") {
+  } else if (est.method == "rotation") {
     estimation::RotationOptions ro;
     ro.lat_rad = lat_rad_;
     const std::span<const ImuSample> all(window_.data(), record_end_);
@@ -643,7 +615,7 @@ Status Runner::estimate(const Step& s) {
     }
     r["check_rotation"] = {units::rad_to_deg(std::abs(a.checks.A_rad - a.checks.B_rad)), {}};
     r["check_azimuth"] = {units::rad_to_deg(std::abs(a.checks.C_rad - a.checks.D_rad)), {}};
-  } else if (s.method == "positions") {
+  } else if (est.method == "positions") {
     std::vector<estimation::PositionSegment> segs;
     for (size_t i = 0; i < record_end_;) {
       const int l = window_label_[i];
@@ -675,13 +647,13 @@ Status Runner::estimate(const Step& s) {
         r["gyro_scale_" + ax] = {(1.0 / a.gyro.matrix(i, i) - 1.0) * 1e6, a.gyro.sigma_matrix(i, i) * 1e6};
       }
     }
-    if (!s.calibration_file.empty()) {
+    if (!est.calibration_file.empty()) {
       // A relative calibration path is taken from the store's folder: a run's output lands beside its store.
       const std::string& db = store_.path();
       const size_t slash = db.rfind('/');
-      const std::string cal_path = s.calibration_file.front() == '/' || slash == std::string::npos
-                                       ? s.calibration_file
-                                       : db.substr(0, slash + 1) + s.calibration_file;
+      const std::string cal_path = est.calibration_file.front() == '/' || slash == std::string::npos
+                                       ? est.calibration_file
+                                       : db.substr(0, slash + 1) + est.calibration_file;
       std::ofstream out(cal_path);
       const auto triad = [&out](const char* name, const estimation::TriadCalibration& c, const char* unit) {
         out << name << ":\n  # corrected = matrix * (raw - bias); bias in " << unit << "\n  bias: [" << c.bias[0]
@@ -704,7 +676,7 @@ Status Runner::estimate(const Step& s) {
       if (!out) return Error::bad_input(s.where + ": cannot write " + cal_path);
       event("calibration", "written to " + cal_path);
     }
-  } else if (s.method == "rate") {
+  } else if (est.method == "rate") {
     // Records labelled "rate:R" (deg/s): gz = (1 + k) R + b, least squares.
     std::vector<std::pair<double, double>> pts;
     for (size_t i = 0; i < record_end_;) {
@@ -729,7 +701,7 @@ Status Runner::estimate(const Step& s) {
     r["scale_factor_z"] = {(k - 1.0) * 1e6, {}};
     r["linearity_z"] = {worst / (std::abs(k) * full) * 1e6, {}};
     r["bias_z"] = {b * degph, {}};
-  } else if (s.method == "allan") {
+  } else if (est.method == "allan") {
     const double dt =
         last.size() > 1 ? (last.back().t_s - last.front().t_s) / static_cast<double>(last.size() - 1) : 0.0;
     for (int i = 0; i < 3; ++i) {
@@ -741,7 +713,7 @@ Status Runner::estimate(const Step& s) {
       r[std::string("bias_instability_") + "xyz"[i]] = {nt.B * degph, {}};
     }
   }
-  for (const Output& o : s.outputs) {
+  for (const Output& o : est.outputs) {
     const auto v = r.find(o.key);
     if (v == r.end()) {
       event("estimate", s.where + ": " + o.key + " not available from this record");
@@ -757,7 +729,7 @@ Status Runner::estimate(const Step& s) {
   return Status::success();
 }
 
-Status Runner::report(const Step& s) {
+Status Runner::perform(const Step& s, const ReportStep&) {
   if (trial_id_) RB_CHECK(end_trial("complete"));
   RepeatabilityOptions ro;
   ro.imu_serial = o_.imu_serial;

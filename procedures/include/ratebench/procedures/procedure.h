@@ -9,6 +9,7 @@
 #include <map>
 #include <optional>
 #include <string>
+#include <variant>
 #include <vector>
 
 #include "ratebench/config/quantity.h"
@@ -17,8 +18,10 @@
 
 namespace ratebench::procedures {
 
-enum class StepKind { kHome, kMove, kRate, kStop, kSettle, kRecord, kPower, kPrompt, kGroup, kEstimate, kReport };
 enum class PowerAction { kOn, kOff, kCycle };
+
+// How long a step waits for the bench when its file gives no timeout.
+inline constexpr double kStepTimeout_s = 600.0;
 
 struct Band {  // [lo, hi] in the output's unit
   double lo = 0.0, hi = 0.0;
@@ -32,36 +35,66 @@ struct Output {
   std::string where;
 };
 
-struct Step {
-  StepKind kind = StepKind::kSettle;
-  std::string where;  // file:line:column of the step
-  std::string text;   // one line for the plan and progress
-  // motion
-  int axis = 0;  // 0-based
-  std::optional<double> to_deg, by_deg;
+// One typed struct per kind of step; axes count from 0 here (from 1 in the file).
+struct HomeStep {
+  int axis = 0;
+  double timeout_s = kStepTimeout_s;
+};
+struct MoveStep {
+  int axis = 0;
+  std::optional<double> to_deg, by_deg;  // exactly one
   double rate_degps = 0.0, accel_degps2 = 0.0;
-  // settle / record / rate
+  double timeout_s = kStepTimeout_s;
+};
+struct RateStep {  // constant rate until the next motion or stop
+  int axis = 0;
+  double rate_degps = 0.0, accel_degps2 = 0.0;
+};
+struct StopStep {
+  std::optional<int> axis;  // none: every axis
+};
+struct SettleStep {
+  enum class Until { kTime, kInPosition, kLevelStable };  // kTime: the time alone
   double time_s = 0.0;
-  bool until_in_position = false, until_level_stable = false;
+  Until until = Until::kTime;
   double level_tolerance_deg = 0.001;
-  double timeout_s = 600.0;
-  std::string label;  // record: the CSV pos label of the segment
-  // power
-  PowerAction power = PowerAction::kOn;
-  double off_s = 0.0;
-  // prompt
+  double timeout_s = kStepTimeout_s;
+};
+struct RecordStep {
+  double duration_s = 0.0;
+  std::string label;  // the CSV pos label of the segment
+};
+struct PowerStep {
+  PowerAction action = PowerAction::kOn;
+  double off_s = 0.0;  // cycle: the time off
+};
+struct PromptStep {
   std::string message, image;
   bool needs_answer = false;  // a prompt --yes cannot answer
   std::string mount;          // a remount prompt: the body axis to mount up ("+x" ... "-z")
-  // group: repeat (the same body count times) or for-each (one body per value)
+};
+struct Step;
+// repeat (the same body count times) or for-each (one body per value).
+struct GroupStep {
+  bool for_each = false;
   std::vector<std::vector<Step>> bodies;
   int retry = 0;
-  // estimate
+};
+struct EstimateStep {
   std::string method;
   std::vector<Output> outputs;
   std::string calibration_file;  // positions: also write the calibration here (YAML)
-  // report
-  std::string report_kind;
+};
+struct ReportStep {
+  std::string kind;  // repeatability
+};
+
+struct Step {
+  std::string where;  // file:line:column of the step
+  std::string text;   // one line for the plan and progress
+  std::variant<HomeStep, MoveStep, RateStep, StopStep, SettleStep, RecordStep, PowerStep, PromptStep, GroupStep,
+               EstimateStep, ReportStep>
+      body;
 };
 
 struct Parameter {
