@@ -149,7 +149,7 @@ set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES ${CMAKE_CURRENT_BINARY
 # The format and validation are unit tests; the runner drives the simulated lab.
 add_executable(procedure_test procedure_test.cc)
 target_link_libraries(procedure_test PRIVATE ratebench::testutil ratebench::procedures ratebench::drivers_sim
-  GTest::gtest_main GTest::gmock)
+  SQLite::SQLite3 GTest::gtest_main GTest::gmock)
 ratebench_warnings(procedure_test)
 gtest_discover_tests(procedure_test TEST_FILTER "-Runner*" TEST_LIST procedure_unit_tests DISCOVERY_TIMEOUT 120
   PROPERTIES ENVIRONMENT "RATEBENCH_FIXTURES=${PROJECT_SOURCE_DIR}/fixtures")

@@ -2,13 +2,16 @@
 // file:line:column before anything moves; the plan and its duration; runs on
 // the in-process simulated lab through the real drivers, including every
 // abort path (an injected interlock, a stop request, a prompt --yes cannot
-// answer), each leaving the table stopped and the store consistent.
+// answer), each leaving the table stopped and the store consistent; every
+// step kind stored by its name.
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <sqlite3.h>
 
 #include <atomic>
 #include <filesystem>
+#include <set>
 #include <thread>
 #include <variant>
 
@@ -64,6 +67,7 @@ TEST(Procedure, ParsesUnitsParametersAndGroups) {
   ASSERT_TRUE(p) << p.error().message;
   EXPECT_EQ(p->name, "spin-and-look");
   ASSERT_EQ(p->steps.size(), 4u);
+  EXPECT_STREQ(step_kind_name(p->steps[2]), "repeat");
   const auto& g = std::get<GroupStep>(p->steps[2].body);
   ASSERT_EQ(g.bodies.size(), 2u);
   EXPECT_DOUBLE_EQ(*std::get<MoveStep>(g.bodies[0][1].body).by_deg, 90.0);
@@ -422,6 +426,59 @@ TEST(Runner, ARelativeCalibrationFileLandsBesideTheStore) {
   EXPECT_EQ(res.exit_code, 0) << res.reason;
   // The default, six-position-calibration.yaml, is run output: never in the working directory.
   EXPECT_TRUE(std::filesystem::exists(r.dir.path() / "six-position-calibration.yaml"));
+}
+
+// Every kind of step, briefly, on the simulated lab.
+const char* kEveryKind = R"(procedure: every-kind
+version: 1
+roles: [table, imu, power]
+steps:
+  - home: {axis: 1}
+  - repeat:
+      count: 2
+      steps:
+        - power: {action: cycle, off: 1 s}
+        - settle: {time: 1 s}
+        - record: {duration: 5 s}
+        - estimate: {method: static}
+  - for-each:
+      as: r
+      values: [10, -10]
+      steps:
+        - rate: {axis: 1, rate: "$r deg/s", accel: 50 deg/s^2}
+  - stop: {axis: 1}
+  - move: {axis: 1, to: 0 deg, rate: 20 deg/s, accel: 20 deg/s^2}
+  - prompt: {message: Check the cable}
+  - power: {action: off}
+  - report: {kind: repeatability}
+)";
+
+// steps.kind of every stored step, in order, as another SQLite client reads them.
+std::vector<std::string> stored_kinds(const std::string& path) {
+  sqlite3* db = nullptr;
+  EXPECT_EQ(sqlite3_open_v2(path.c_str(), &db, SQLITE_OPEN_READONLY, nullptr), SQLITE_OK);
+  sqlite3_stmt* st = nullptr;
+  EXPECT_EQ(sqlite3_prepare_v2(db, "SELECT kind FROM steps WHERE outcome = 'done' ORDER BY seq", -1, &st, nullptr),
+            SQLITE_OK)
+      << sqlite3_errmsg(db);
+  std::vector<std::string> kinds;
+  while (sqlite3_step(st) == SQLITE_ROW) kinds.emplace_back(reinterpret_cast<const char*>(sqlite3_column_text(st, 0)));
+  sqlite3_finalize(st);
+  sqlite3_close(db);
+  return kinds;
+}
+
+TEST(Runner, StoresEveryStepKindByItsName) {
+  Rig r;
+  auto p = parse_procedure(kEveryKind, "p.yaml");
+  ASSERT_TRUE(p) << p.error().message;
+  RunResult res = r.run(*p);
+  EXPECT_EQ(res.exit_code, 0) << res.reason;
+  const std::vector<std::string> kinds = stored_kinds(r.store->path());
+  EXPECT_EQ(kinds.size(), 18u);  // every step done, each group's steps once per pass
+  EXPECT_EQ(std::set<std::string>(kinds.begin(), kinds.end()),
+            (std::set<std::string>{"home", "move", "rate", "stop", "settle", "record", "power", "prompt", "repeat",
+                                   "for-each", "estimate", "report"}));
 }
 
 TEST(Runner, AFailedLimitIsExitOne) {

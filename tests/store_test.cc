@@ -87,6 +87,50 @@ TEST(Store, RefusesANewerSchemaAndNonDatabases) {
   EXPECT_EQ(j.error().kind, ErrorKind::kBadInput);
 }
 
+TEST(Store, Version3NamesTheStepKindsStoredAsOrdinals) {
+  testutil::TempDir dir;
+  const std::string path = dir.file("old.sqlite");
+  // Steps as a version-2 store holds them: the ordinal of the runner's old
+  // step enum, with the plan line as the name.
+  const std::vector<std::pair<std::string, std::string>> old = {
+      {"home axis 1", "0"},
+      {"move axis 1 by 90 deg at 20 deg/s", "1"},
+      {"turn axis 1 at 10 deg/s", "2"},
+      {"stop axis 1", "3"},
+      {"settle 2 s until in position", "4"},
+      {"record 180 s as before", "5"},
+      {"power cycle (off 10 s)", "6"},
+      {"prompt: Mount the fixture", "7"},
+      {"repeat 10x (retry 1)", "8"},
+      {"for each face in 6 values", "8"},
+      {"estimate rotation (8 outputs)", "9"},
+      {"report repeatability", "10"},
+  };
+  {
+    auto s = Store::open(path);
+    ASSERT_TRUE(s);
+    RunInfo info;
+    info.procedure_name = "old";
+    auto run = s->begin_run(info);
+    ASSERT_TRUE(run);
+    for (size_t i = 0; i < old.size(); ++i) {
+      ASSERT_TRUE(s->add_step(*run, std::nullopt, static_cast<int>(i) + 1, old[i].first, old[i].second));
+    }
+    ASSERT_TRUE(s->end_run(*run, "complete"));
+  }
+  {
+    // Version 3 changes data only, so this is a version-2 store.
+    RawDb raw(path);
+    raw.exec("PRAGMA user_version=2");
+  }
+  auto s = Store::open(path);
+  ASSERT_TRUE(s) << s.error().message;
+  EXPECT_EQ(s->schema_version(), kSchemaVersion);
+  RawDb raw(path);
+  EXPECT_EQ(raw.text("SELECT group_concat(kind, ' ') FROM (SELECT kind FROM steps ORDER BY seq)"),
+            "home move rate stop settle record power prompt repeat for-each estimate report");
+}
+
 log::Log random_log(size_t rows, uint64_t seed) {
   log::Log g;
   g.header.comments = {"round trip"};

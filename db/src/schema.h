@@ -6,7 +6,7 @@
 
 namespace ratebench::db {
 
-inline constexpr std::array<const char*, 2> kMigrations = {
+inline constexpr std::array<const char*, 3> kMigrations = {
     R"sql(
 CREATE TABLE benches (
   id INTEGER PRIMARY KEY,
@@ -124,6 +124,26 @@ CREATE TABLE events (
     // unless asked (ratebench report --include-simulated).
     R"sql(
 ALTER TABLE trials ADD COLUMN simulated INTEGER NOT NULL DEFAULT 0;
+)sql",
+    // 3: steps.kind is the step's name as the procedure file writes it, no
+    // longer the ordinal of the runner's enum (home, move, rate, stop,
+    // settle, record, power, prompt, group, estimate, report). The group's
+    // ordinal covered repeat and for-each; its plan line tells them apart.
+    R"sql(
+UPDATE steps SET kind = CASE kind
+  WHEN '0' THEN 'home'
+  WHEN '1' THEN 'move'
+  WHEN '2' THEN 'rate'
+  WHEN '3' THEN 'stop'
+  WHEN '4' THEN 'settle'
+  WHEN '5' THEN 'record'
+  WHEN '6' THEN 'power'
+  WHEN '7' THEN 'prompt'
+  WHEN '8' THEN CASE WHEN name LIKE 'for each %' THEN 'for-each' ELSE 'repeat' END
+  WHEN '9' THEN 'estimate'
+  WHEN '10' THEN 'report'
+END
+WHERE kind IN ('0', '1', '2', '3', '4', '5', '6', '7', '8', '9', '10');
 )sql",
 };
 

@@ -443,6 +443,19 @@ Result<Step> Parser::step(const YAML::Node& item) {
   return s;
 }
 
+// The names the file uses: one overload per kind, so a new kind without a name does not compile.
+const char* kind_name(const HomeStep&) { return "home"; }
+const char* kind_name(const MoveStep&) { return "move"; }
+const char* kind_name(const RateStep&) { return "rate"; }
+const char* kind_name(const StopStep&) { return "stop"; }
+const char* kind_name(const SettleStep&) { return "settle"; }
+const char* kind_name(const RecordStep&) { return "record"; }
+const char* kind_name(const PowerStep&) { return "power"; }
+const char* kind_name(const PromptStep&) { return "prompt"; }
+const char* kind_name(const GroupStep& g) { return g.for_each ? "for-each" : "repeat"; }
+const char* kind_name(const EstimateStep&) { return "estimate"; }
+const char* kind_name(const ReportStep&) { return "report"; }
+
 }  // namespace
 
 Result<Procedure> parse_procedure(const std::string& text, const std::string& file,
@@ -520,6 +533,10 @@ Result<Procedure> parse_procedure(const std::string& text, const std::string& fi
   RB_TRY(steps, parser.steps(root["steps"]));
   p.steps = std::move(steps);
   return p;
+}
+
+const char* step_kind_name(const Step& s) {
+  return std::visit([](const auto& b) { return kind_name(b); }, s.body);
 }
 
 Result<Procedure> load_procedure(const std::string& path, const std::map<std::string, std::string>& overrides) {

@@ -197,9 +197,7 @@ Status Runner::step(const Step& s) {
   ++progress_.step_index;
   line("[" + fmt(in_.clock->now_s(), 6) + " s] " + s.text);
   Result<int64_t> id = store_.add_step(run_id_, trial_id_ ? std::optional<int64_t>(trial_id_) : std::nullopt,
-                                       progress_.step_index, s.text,
-                                       // The alternatives keep the order of the enum they replace: the same kinds.
-                                       std::to_string(s.body.index()));
+                                       progress_.step_index, s.text, step_kind_name(s));
   const Status st = std::visit([&](const auto& body) { return perform(s, body); }, s.body);
   if (id)
     (void)store_.end_step(

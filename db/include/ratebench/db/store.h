@@ -30,7 +30,7 @@ struct sqlite3_stmt;
 
 namespace ratebench::db {
 
-inline constexpr int kSchemaVersion = 2;
+inline constexpr int kSchemaVersion = 3;
 inline constexpr size_t kMaxChunkRows = 8192;
 
 struct RunInfo {
@@ -151,6 +151,7 @@ class Store {
   Status end_run(int64_t run_id, const std::string& outcome, const std::string& reason = "");
   Result<int64_t> begin_trial(const TrialInfo& info);
   Status end_trial(int64_t trial_id, const std::string& state);
+  // name: the step's plan line; kind: its name in the procedure file ("move", "for-each", ...).
   Result<int64_t> add_step(int64_t run_id, std::optional<int64_t> trial_id, int seq, const std::string& name,
                            const std::string& kind);
   Status end_step(int64_t step_id, const std::string& outcome, const std::string& detail_json = "");

@@ -97,6 +97,10 @@ struct Step {
       body;
 };
 
+// The step's kind as the file names it ("home", "move", ... "repeat",
+// "for-each", "estimate", "report"); the store keeps it in steps.kind.
+const char* step_kind_name(const Step& s);
+
 struct Parameter {
   std::string name, type, description;
   std::string value;  // as text, after defaults and overrides
