@@ -2,15 +2,19 @@
 // file:line:column before anything moves; the plan and its duration; runs on
 // the in-process simulated lab through the real drivers, including every
 // abort path (an injected interlock, a stop request, a prompt --yes cannot
-// answer), each leaving the table stopped and the store consistent.
+// answer), each leaving the table stopped and the store consistent; every
+// step kind stored by its name.
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <sqlite3.h>
 
 #include <atomic>
 #include <ctime>
 #include <filesystem>
+#include <set>
 #include <thread>
+#include <variant>
 
 #include "ratebench/db/store.h"
 #include "ratebench/drivers/bench_file.h"
@@ -64,16 +68,17 @@ TEST(Procedure, ParsesUnitsParametersAndGroups) {
   ASSERT_TRUE(p) << p.error().message;
   EXPECT_EQ(p->name, "spin-and-look");
   ASSERT_EQ(p->steps.size(), 4u);
-  const Step& g = p->steps[2];
-  ASSERT_EQ(g.kind, StepKind::kGroup);
+  EXPECT_STREQ(step_kind_name(p->steps[2]), "repeat");
+  const auto& g = std::get<GroupStep>(p->steps[2].body);
   ASSERT_EQ(g.bodies.size(), 2u);
-  EXPECT_DOUBLE_EQ(*g.bodies[0][1].by_deg, 90.0);
-  EXPECT_DOUBLE_EQ(g.bodies[0][0].time_s, 20.0);
-  EXPECT_DOUBLE_EQ(g.bodies[0][4].outputs[0].pass->hi, 100.0);  // stored in deg/h
+  EXPECT_DOUBLE_EQ(*std::get<MoveStep>(g.bodies[0][1].body).by_deg, 90.0);
+  EXPECT_DOUBLE_EQ(std::get<RecordStep>(g.bodies[0][0].body).duration_s, 20.0);
+  EXPECT_DOUBLE_EQ(std::get<EstimateStep>(g.bodies[0][4].body).outputs[0].pass->hi, 100.0);  // stored in deg/h
   auto q = parse_procedure(kGood, "p.yaml", {{"turn", "0.5 rad"}, {"hold", "1 min"}});
   ASSERT_TRUE(q) << q.error().message;
-  EXPECT_NEAR(*q->steps[2].bodies[1][1].by_deg, 28.6478897565, 1e-9);
-  EXPECT_DOUBLE_EQ(q->steps[2].bodies[1][0].time_s, 60.0);
+  const auto& h = std::get<GroupStep>(q->steps[2].body);
+  EXPECT_NEAR(*std::get<MoveStep>(h.bodies[1][1].body).by_deg, 28.6478897565, 1e-9);
+  EXPECT_DOUBLE_EQ(std::get<RecordStep>(h.bodies[1][0].body).duration_s, 60.0);
 }
 
 TEST(Procedure, ThePlanFollowsTravelAndEstimatesTheDuration) {
@@ -422,6 +427,59 @@ TEST(Runner, ARelativeCalibrationFileLandsBesideTheStore) {
   EXPECT_EQ(res.exit_code, 0) << res.reason;
   // The default, six-position-calibration.yaml, is run output: never in the working directory.
   EXPECT_TRUE(std::filesystem::exists(r.dir.path() / "six-position-calibration.yaml"));
+}
+
+// Every kind of step, briefly, on the simulated lab.
+const char* kEveryKind = R"(procedure: every-kind
+version: 1
+roles: [table, imu, power]
+steps:
+  - home: {axis: 1}
+  - repeat:
+      count: 2
+      steps:
+        - power: {action: cycle, off: 1 s}
+        - settle: {time: 1 s}
+        - record: {duration: 5 s}
+        - estimate: {method: static}
+  - for-each:
+      as: r
+      values: [10, -10]
+      steps:
+        - rate: {axis: 1, rate: "$r deg/s", accel: 50 deg/s^2}
+  - stop: {axis: 1}
+  - move: {axis: 1, to: 0 deg, rate: 20 deg/s, accel: 20 deg/s^2}
+  - prompt: {message: Check the cable}
+  - power: {action: off}
+  - report: {kind: repeatability}
+)";
+
+// steps.kind of every stored step, in order, as another SQLite client reads them.
+std::vector<std::string> stored_kinds(const std::string& path) {
+  sqlite3* db = nullptr;
+  EXPECT_EQ(sqlite3_open_v2(path.c_str(), &db, SQLITE_OPEN_READONLY, nullptr), SQLITE_OK);
+  sqlite3_stmt* st = nullptr;
+  EXPECT_EQ(sqlite3_prepare_v2(db, "SELECT kind FROM steps WHERE outcome = 'done' ORDER BY seq", -1, &st, nullptr),
+            SQLITE_OK)
+      << sqlite3_errmsg(db);
+  std::vector<std::string> kinds;
+  while (sqlite3_step(st) == SQLITE_ROW) kinds.emplace_back(reinterpret_cast<const char*>(sqlite3_column_text(st, 0)));
+  sqlite3_finalize(st);
+  sqlite3_close(db);
+  return kinds;
+}
+
+TEST(Runner, StoresEveryStepKindByItsName) {
+  Rig r;
+  auto p = parse_procedure(kEveryKind, "p.yaml");
+  ASSERT_TRUE(p) << p.error().message;
+  RunResult res = r.run(*p);
+  EXPECT_EQ(res.exit_code, 0) << res.reason;
+  const std::vector<std::string> kinds = stored_kinds(r.store->path());
+  EXPECT_EQ(kinds.size(), 18u);  // every step done, each group's steps once per pass
+  EXPECT_EQ(std::set<std::string>(kinds.begin(), kinds.end()),
+            (std::set<std::string>{"home", "move", "rate", "stop", "settle", "record", "power", "prompt", "repeat",
+                                   "for-each", "estimate", "report"}));
 }
 
 TEST(Runner, AFailedLimitIsExitOne) {

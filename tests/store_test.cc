@@ -89,6 +89,43 @@ TEST(Store, RefusesANewerSchemaAndNonDatabases) {
   EXPECT_EQ(j.error().kind, ErrorKind::kBadInput);
 }
 
+TEST(Store, Version3NamesTheStepKindsStoredAsOrdinals) {
+  testutil::TempDir dir;
+  const std::string path = dir.file("old.sqlite");
+  // Steps as a version-2 store holds them: the ordinal of the runner's old
+  // step enum, with the plan line as the name.
+  const std::vector<std::pair<std::string, std::string>> old = {
+      {"home axis 1", "0"},
+      {"move axis 1 by 90 deg at 20 deg/s", "1"},
+      {"turn axis 1 at 10 deg/s", "2"},
+      {"stop axis 1", "3"},
+      {"settle 2 s until in position", "4"},
+      {"record 180 s as before", "5"},
+      {"power cycle (off 10 s)", "6"},
+      {"prompt: Mount the fixture", "7"},
+      {"repeat 10x (retry 1)", "8"},
+      {"for each face in 6 values", "8"},
+      {"estimate rotation (8 outputs)", "9"},
+      {"report repeatability", "10"},
+  };
+  {
+    RawDb raw(path);  // a version-2 store, by that version's own SQL
+    for (size_t i = 0; i < 2; ++i) raw.exec(kMigrations[i]);
+    raw.exec("PRAGMA user_version=2");
+    raw.exec("INSERT INTO runs(procedure_name, started_utc, writer_pid, writer_host) VALUES ('old', 'x', 1, 'h')");
+    for (size_t i = 0; i < old.size(); ++i) {
+      raw.exec("INSERT INTO steps(run_id, seq, name, kind, started_utc) VALUES (1, " + std::to_string(i + 1) + ", '" +
+               old[i].first + "', '" + old[i].second + "', 'x')");
+    }
+  }
+  auto s = Store::open(path);
+  ASSERT_TRUE(s) << s.error().message;
+  EXPECT_EQ(s->schema_version(), kSchemaVersion);
+  RawDb raw(path);
+  EXPECT_EQ(raw.text("SELECT group_concat(kind, ' ') FROM (SELECT kind FROM steps ORDER BY seq)"),
+            "home move rate stop settle record power prompt repeat for-each estimate report");
+}
+
 log::Log random_log(size_t rows, uint64_t seed) {
   log::Log g;
   g.header.comments = {"round trip"};

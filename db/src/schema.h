@@ -6,7 +6,7 @@
 
 namespace ratebench::db {
 
-inline constexpr std::array<const char*, 3> kMigrations = {
+inline constexpr std::array<const char*, 4> kMigrations = {
     R"sql(
 CREATE TABLE benches (
   id INTEGER PRIMARY KEY,
@@ -125,11 +125,31 @@ CREATE TABLE events (
     R"sql(
 ALTER TABLE trials ADD COLUMN simulated INTEGER NOT NULL DEFAULT 0;
 )sql",
-    // 3: a measurement the estimator could not give (NaN) is kept as a FAIL
+    // 3: steps.kind is the step's name as the procedure file writes it, no
+    // longer the ordinal of the runner's enum (home, move, rate, stop,
+    // settle, record, power, prompt, group, estimate, report). The group's
+    // ordinal covered repeat and for-each; its plan line tells them apart.
+    R"sql(
+UPDATE steps SET kind = CASE kind
+  WHEN '0' THEN 'home'
+  WHEN '1' THEN 'move'
+  WHEN '2' THEN 'rate'
+  WHEN '3' THEN 'stop'
+  WHEN '4' THEN 'settle'
+  WHEN '5' THEN 'record'
+  WHEN '6' THEN 'power'
+  WHEN '7' THEN 'prompt'
+  WHEN '8' THEN CASE WHEN name LIKE 'for each %' THEN 'for-each' ELSE 'repeat' END
+  WHEN '9' THEN 'estimate'
+  WHEN '10' THEN 'report'
+END
+WHERE kind IN ('0', '1', '2', '3', '4', '5', '6', '7', '8', '9', '10');
+)sql",
+    // 4: a measurement the estimator could not give (NaN) is kept as a FAIL
     // with its reason and a NULL value; instruments are recorded per run, as
     // they identified themselves.
     R"sql(
-CREATE TABLE measurements_v3 (
+CREATE TABLE measurements_v4 (
   id INTEGER PRIMARY KEY,
   trial_id INTEGER NOT NULL REFERENCES trials(id),
   step_id INTEGER REFERENCES steps(id),
@@ -145,12 +165,12 @@ CREATE TABLE measurements_v3 (
   created_utc TEXT NOT NULL,
   reason TEXT NOT NULL DEFAULT ''
 );
-INSERT INTO measurements_v3(id, trial_id, step_id, name, value, unit, sigma, lo, hi, verdict, estimator,
+INSERT INTO measurements_v4(id, trial_id, step_id, name, value, unit, sigma, lo, hi, verdict, estimator,
                             estimator_version, created_utc)
   SELECT id, trial_id, step_id, name, value, unit, sigma, lo, hi, verdict, estimator, estimator_version, created_utc
   FROM measurements;
 DROP TABLE measurements;
-ALTER TABLE measurements_v3 RENAME TO measurements;
+ALTER TABLE measurements_v4 RENAME TO measurements;
 CREATE INDEX measurements_trial ON measurements(trial_id, name);
 ALTER TABLE instruments ADD COLUMN run_id INTEGER REFERENCES runs(id);
 )sql",

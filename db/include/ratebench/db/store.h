@@ -30,7 +30,7 @@ struct sqlite3_stmt;
 
 namespace ratebench::db {
 
-inline constexpr int kSchemaVersion = 3;
+inline constexpr int kSchemaVersion = 4;
 inline constexpr size_t kMaxChunkRows = 8192;
 
 struct RunInfo {
@@ -92,7 +92,7 @@ struct RunRow {
 // Per-chunk summary: the chunk's time span and, per numeric column, n, sum
 // and sum of squares.
 // What a run was made with: the software, the bench, the instruments as
-// they identified themselves (schema 3; older runs have none).
+// they identified themselves (schema 4; older runs have none).
 struct InstrumentRow {
   std::string role, model, serial, firmware;
 };
@@ -156,7 +156,7 @@ class Store {
 
   Result<int64_t> imu(const std::string& serial, const std::string& model = "");
   Result<int64_t> bench(const std::string& name, const std::string& bench_file);
-  // An instrument as it identified itself, for the run that used it (schema 3).
+  // An instrument as it identified itself, for the run that used it (schema 4).
   Result<int64_t> add_instrument(int64_t bench_id, const std::string& role, const std::string& model,
                                  const std::string& serial, const std::string& firmware,
                                  std::optional<int64_t> run_id = std::nullopt);
@@ -164,6 +164,7 @@ class Store {
   Status end_run(int64_t run_id, const std::string& outcome, const std::string& reason = "");
   Result<int64_t> begin_trial(const TrialInfo& info);
   Status end_trial(int64_t trial_id, const std::string& state);
+  // name: the step's plan line; kind: its name in the procedure file ("move", "for-each", ...).
   Result<int64_t> add_step(int64_t run_id, std::optional<int64_t> trial_id, int seq, const std::string& name,
                            const std::string& kind);
   Status end_step(int64_t step_id, const std::string& outcome, const std::string& detail_json = "");
