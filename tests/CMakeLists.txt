@@ -125,7 +125,8 @@ set_property(TARGET ratebench_pty_shim PROPERTY COMPILE_OPTIONS "")
 set_property(TARGET ratebench_pty_shim PROPERTY LINK_OPTIONS "")
 ratebench_warnings(ratebench_pty_shim)
 add_executable(sim_lab_test sim_lab_test.cc)
-target_link_libraries(sim_lab_test PRIVATE ratebench::drivers_sim ratebench::drivers GTest::gtest_main GTest::gmock)
+target_link_libraries(sim_lab_test PRIVATE ratebench::drivers_sim ratebench::drivers GTest::gtest_main GTest::gmock
+  nlohmann_json::nlohmann_json)
 ratebench_warnings(sim_lab_test)
 add_dependencies(sim_lab_test ratebench_pty_shim)
 gtest_discover_tests(sim_lab_test TEST_PREFIX tcp. TEST_LIST sim_lab_tcp_tests DISCOVERY_TIMEOUT 120

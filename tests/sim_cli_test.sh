@@ -18,7 +18,19 @@ expect_rc() {  # expect_rc RC COMMAND...
 "$RB" sim --bench-out bad.yaml --faults imu.teleport@3s >/dev/null 2>err.txt
 [ $? = 2 ] && grep -q "unknown fault" err.txt || fail "a bad --faults spec is not exit 2"
 
-"$RB" sim --bench-out bench.yaml --speed 20 --seed 7 &
+# The scenario's options are checked before anything serves (exit 2, the option named).
+for bad in "--heading 400" "--heading nan" "--latitude -91" "--latitude nan" "--grade consumer" \
+  "--truth-out /nonexistent/t.json"; do
+  # shellcheck disable=SC2086
+  "$RB" sim --bench-out bad.yaml $bad >/dev/null 2>err.txt
+  [ $? = 2 ] || fail "sim $bad is not exit 2"
+  grep -Eq -- "${bad%% *}|truth file" err.txt || fail "sim $bad: message without the option: $(cat err.txt)"
+  [ ! -f bad.yaml ] || fail "sim $bad served anyway"
+done
+"$RB" run "$SRC/procedures/library/rotation-bias.yaml" --bench x.yaml --imu X --heading 10 >/dev/null 2>err.txt
+[ $? = 2 ] && grep -q "add --sim" err.txt || fail "run --heading without --sim: $(cat err.txt)"
+
+"$RB" sim --bench-out bench.yaml --speed 20 --seed 7 --truth-out "truth file.json" --heading 12.5 &
 SIM=$!
 # Polls for the bench file, bounded by a generous wall-time deadline.
 deadline=$((SECONDS + 120))
@@ -56,6 +68,10 @@ expect_rc 0 "$RB" imu stream --bench bench.yaml --seconds 5 --power-on --csv imu
 grep -q '"checksum_errors":0' out.txt || fail "imu stream: $(cat out.txt)"
 grep -q '"samples":' out.txt || fail "imu stream: $(cat out.txt)"
 expect_rc 0 "$RB" log check --csv imu.csv
+# The stream had frames of the first turn-on: the truth file already tells it.
+grep -q '"n": 1,' "truth file.json" || fail "truth file without the power-up: $(cat "truth file.json")"
+grep -q '"heading_deg": 12.5' "truth file.json" || fail "truth file without the heading"
+grep -q '"complete": false' "truth file.json" || fail "truth file complete while the lab serves"
 expect_rc 0 "$RB" power status --bench bench.yaml --json
 grep -q '"power":"on"' out.txt || fail "power: $(cat out.txt)"
 expect_rc 0 "$RB" power off --bench bench.yaml
@@ -77,4 +93,5 @@ wait "$SIM"
 rc=$?
 [ "$rc" = 0 ] || fail "sim exit $rc after SIGTERM"
 [ ! -f bench.yaml ] || fail "the bench file outlived the lab"
+grep -q '"complete": true' "truth file.json" || fail "the truth file is not complete after the lab stopped"
 echo "sim and inspection commands: ok"

@@ -12,10 +12,16 @@
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdlib>
+#include <filesystem>
+#include <fstream>
 #include <thread>
+
+#include <unistd.h>
 
 #include "ratebench/core/attitude.h"
 #include "ratebench/core/earth.h"
@@ -243,6 +249,87 @@ TEST(SimLab, EachPowerUpDrawsANewTurnOnBiasAndSilenceWhileOffIsAFault) {
   }
   EXPECT_GT((truths[0] - truths[1]).norm(), 0.0);
   EXPECT_EQ(l.lab->stats().power_cycles, 2u);
+}
+
+// The truth file as a reader finds it; an empty object when it is not there.
+nlohmann::json read_truth(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) return nlohmann::json::object();
+  return nlohmann::json::parse(in, nullptr, false);
+}
+
+TEST(SimLab, TheTruthFileListsEveryPowerUpBeforeItsFirstFrame) {
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / ("ratebench truth " + std::to_string(getpid()));
+  std::filesystem::create_directories(dir);
+  SimLabOptions o;
+  o.speed = 20.0;
+  o.table_heading_deg = 359.0;
+  o.latitude_deg = -33.9;
+  o.imu_model = ImuErrorModel::mems();
+  o.imu_grade = "mems";
+  o.truth_out = (dir / "truth.json").string();
+  Lab l(o);
+  nlohmann::json t = read_truth(o.truth_out);
+  ASSERT_EQ(t.value("format", ""), "ratebench simulated-lab truth");
+  EXPECT_FALSE(t["complete"].get<bool>());
+  EXPECT_EQ(t["table"]["heading_deg"].get<double>(), 359.0);
+  EXPECT_EQ(t["site"]["latitude_deg"].get<double>(), -33.9);
+  EXPECT_EQ(t["imu"]["grade"], "mems");
+  EXPECT_EQ(t["imu"]["gyro"]["bias_radps"][0].get<double>(), ImuErrorModel::mems().gyro.bias[0]);
+  EXPECT_TRUE(t["power_ups"].empty());
+  // Off and on again faster than the IMU thread looks is a power cycle too: a
+  // new draw each time the relay's count moves.
+  MonotonicClock wall;
+  const double until = wall.now_s() + kWallDeadline_s;
+  for (size_t n = 1; n <= 2; ++n) {
+    l.lab->set_power(false);
+    l.lab->set_power(true);
+    if (n == 1) {
+      // From off, every frame is of this turn-on: once one is out, the file tells it.
+      while (l.lab->stats().imu_frames_sent == 0 && wall.now_s() < until) l.lab->clock().sleep_for_s(0.05);
+      ASSERT_GT(l.lab->stats().imu_frames_sent, 0u);
+    } else {
+      while (read_truth(o.truth_out)["power_ups"].size() < n && wall.now_s() < until) l.lab->clock().sleep_for_s(0.05);
+    }
+    t = read_truth(o.truth_out);
+    ASSERT_EQ(t["power_ups"].size(), n);
+    const nlohmann::json& p = t["power_ups"][n - 1];
+    const Eigen::Vector3d truth = l.lab->gyro_turn_on_bias();
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_EQ(p["gyro_bias_radps"][k].get<double>(), truth[k]);
+      EXPECT_EQ(p["accel_bias_mps2"][k].get<double>(), l.lab->accel_turn_on_bias()[k]);
+      EXPECT_DOUBLE_EQ(p["gyro_turn_on_radps"][k].get<double>() + ImuErrorModel::mems().gyro.bias[k], truth[k]);
+    }
+    EXPECT_GE(p["t_s"].get<double>(), 0.0);
+    EXPECT_EQ(p["utc"].get<std::string>().size(), 24u);  // 2024-01-02T03:04:05.678Z
+  }
+  EXPECT_NE(t["power_ups"][0]["gyro_bias_radps"], t["power_ups"][1]["gyro_bias_radps"]);
+  EXPECT_TRUE(l.lab->remount("+x"));
+  EXPECT_EQ(read_truth(o.truth_out)["imu"]["face"], "+x");
+  l.lab->stop();
+  t = read_truth(o.truth_out);
+  EXPECT_TRUE(t["complete"].get<bool>());
+  EXPECT_EQ(t["power_ups"].size(), 2u);
+  EXPECT_FALSE(std::filesystem::exists(o.truth_out + ".tmp"));
+  std::filesystem::remove_all(dir);
+}
+
+TEST(SimLab, ATruthFileThatCannotBeWrittenIsBadInputAndAnImpossibleSiteToo) {
+  SimLabOptions o;
+  o.truth_out = "/nonexistent folder/truth.json";
+  auto l = SimLab::start(o);
+  ASSERT_FALSE(l);
+  EXPECT_EQ(l.error().exit_code(), 2);
+  EXPECT_THAT(l.error().message, HasSubstr("truth file"));
+  SimLabOptions bad;
+  bad.latitude_deg = 91.0;
+  auto b = SimLab::start(bad);
+  ASSERT_FALSE(b);
+  EXPECT_THAT(b.error().message, HasSubstr("latitude"));
+  bad.latitude_deg = 0.0;
+  bad.table_heading_deg = std::nan("");
+  ASSERT_FALSE(SimLab::start(bad));
 }
 
 TEST(SimLab, InjectedCrcErrorsAndDroppedFramesAreCountedExactly) {

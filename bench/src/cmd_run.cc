@@ -31,6 +31,7 @@ struct RunArgs {
   bool sim = false, yes = false, json = false;
   double speed = 200.0;
   uint64_t seed = 1;
+  SimScenarioArgs scenario;
 };
 
 Result<std::map<std::string, std::string>> overrides(const std::vector<std::string>& set) {
@@ -83,6 +84,8 @@ int run_validate(const RunArgs& a) {
 
 int run_run(const RunArgs& a) {
   if (a.sim == !a.bench.empty()) return report(Error::bad_input("give one of --bench FILE or --sim"));
+  if (!a.sim && sim_scenario_given(a.scenario))
+    return report(Error::bad_input("--heading, --latitude, --grade and --truth-out set the simulated lab: add --sim"));
   RB_TRY_EXIT(set, overrides(a.set));
   RB_TRY_EXIT(proc, procedures::load_procedure(a.procedure, set));
   install_stop_signals();
@@ -93,6 +96,7 @@ int run_run(const RunArgs& a) {
     sim::SimLabOptions o;
     o.speed = a.speed;
     o.seed = a.seed;
+    if (Status s = apply_sim_scenario(a.scenario, o); !s) return report(s.error());
     RB_TRY_EXIT(l, sim::SimLab::start(o));
     lab = std::move(l);
     bench_text = lab->bench_yaml();
@@ -229,6 +233,7 @@ void add_run_commands(CLI::App& app, Action& action) {
   run->add_option("--operator", r->operator_name, "Operator name kept with the run");
   run->add_option("--speed", r->speed, "--sim: simulated seconds per wall second")->check(CLI::Range(0.1, 1000.0));
   run->add_option("--seed", r->seed, "--sim: seed of the simulated lab");
+  add_sim_scenario_options(run, r->scenario, "--sim: ");
   run->callback([&action, r] { action = [r] { return run_run(*r); }; });
 }
 

@@ -2,6 +2,7 @@
 // SIGTERM. It writes a bench file that points at its endpoints (atomically,
 // so a client waiting for the file never reads half of it).
 
+#include <cctype>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -30,10 +31,12 @@ struct SimArgs {
   double imu_rate_hz = 400.0;
   std::string level = "nivel";
   bool power_on = false;
+  SimScenarioArgs scenario;
 };
 
 int run_sim(const SimArgs& a) {
   sim::SimLabOptions o;
+  if (Status s = apply_sim_scenario(a.scenario, o); !s) return report(s.error());
   o.speed = a.speed;
   o.seed = a.seed;
   o.axes = a.axes;
@@ -80,6 +83,56 @@ int run_sim(const SimArgs& a) {
 
 }  // namespace
 
+void add_sim_scenario_options(CLI::App* cmd, SimScenarioArgs& a, const std::string& prefix_text) {
+  // "--sim: heading ..." under run; "Heading ..." under sim.
+  const auto prefix = [&prefix_text](std::string text) {
+    if (!prefix_text.empty()) text[0] = static_cast<char>(std::tolower(static_cast<unsigned char>(text[0])));
+    return prefix_text + text;
+  };
+  const sim::SimLabOptions lab;
+  a.heading_deg = lab.table_heading_deg;
+  a.latitude_deg = lab.latitude_deg;
+  a.grade = lab.imu_grade;
+  a.options.push_back(cmd->add_option("--heading", a.heading_deg,
+                                      prefix("Heading of the table's plate x axis at table zero, deg from north"))
+                          ->check(CLI::Range(0.0, 360.0))
+                          ->capture_default_str());
+  a.options.push_back(cmd->add_option("--latitude", a.latitude_deg,
+                                      prefix("Site latitude, deg (north positive): earth rate and gravity"))
+                          ->check(CLI::Range(-90.0, 90.0))
+                          ->capture_default_str());
+  a.options.push_back(cmd->add_option("--grade", a.grade,
+                                      prefix("The IMU's error model: nav (0.003 deg/h), tactical (1 deg/h) or mems "
+                                             "(30 deg/h)"))
+                          ->check(CLI::IsMember({"nav", "tactical", "mems"}))
+                          ->capture_default_str());
+  a.options.push_back(cmd->add_option("--truth-out", a.truth_out,
+                                      prefix("Write the lab's truth here (JSON: site, geometry, error model, every "
+                                             "power-up's turn-on biases; docs/simulated-lab.md)")));
+}
+
+bool sim_scenario_given(const SimScenarioArgs& a) {
+  for (const CLI::Option* o : a.options) {
+    if (o->count() > 0) return true;
+  }
+  return false;
+}
+
+Status apply_sim_scenario(const SimScenarioArgs& a, sim::SimLabOptions& o) {
+  // CLI11's range checks let NaN through: every value is checked again here.
+  if (!(a.heading_deg >= 0.0 && a.heading_deg <= 360.0))
+    return Error::bad_input("--heading: give a heading from 0 to 360 deg");
+  if (!(a.latitude_deg >= -90.0 && a.latitude_deg <= 90.0))
+    return Error::bad_input("--latitude: give a latitude from -90 to 90 deg");
+  if (!sim::ImuErrorModel::by_grade(a.grade, &o.imu_model))
+    return Error::bad_input("--grade " + a.grade + ": give nav, tactical or mems");
+  o.imu_grade = a.grade;
+  o.table_heading_deg = a.heading_deg;
+  o.latitude_deg = a.latitude_deg;
+  o.truth_out = a.truth_out;
+  return Status::success();
+}
+
 void add_sim_command(CLI::App& app, Action& action) {
   auto args = std::make_shared<SimArgs>();
   CLI::App* sim = app.add_subcommand(
@@ -106,6 +159,7 @@ void add_sim_command(CLI::App& app, Action& action) {
   sim->add_option("--imu-rate", args->imu_rate_hz, "IMU data rate, Hz")->check(CLI::Range(1.0, 5000.0));
   sim->add_option("--level", args->level, "Level protocol: nivel or bei")->check(CLI::IsMember({"nivel", "bei"}));
   sim->add_flag("--power-on", args->power_on, "Start with the IMU's power on");
+  add_sim_scenario_options(sim, args->scenario, "");
   sim->callback([&action, args] { action = [args] { return run_sim(*args); }; });
 }
 

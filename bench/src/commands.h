@@ -7,11 +7,16 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "ratebench/core/result.h"
 // The composition root wires instruments from bench files: every command that
 // connects one gets the driver factory from here.
 #include "ratebench/drivers/factory.h"
+
+namespace ratebench::sim {
+struct SimLabOptions;
+}
 
 namespace ratebench::cli {
 
@@ -31,6 +36,21 @@ void add_instrument_commands(CLI::App& app, Action& action);
 void add_run_commands(CLI::App& app, Action& action);
 // `ratebench help-reference` (hidden): writes docs/cli.md from `app`'s tree.
 void add_help_reference_command(CLI::App& app, Action& action);
+
+// The simulated lab's scenario, as both `ratebench sim` and `ratebench run
+// --sim` take it (cmd_sim.cc): the site, the table's heading, the IMU's grade
+// and where the lab writes its truth.
+struct SimScenarioArgs {
+  double heading_deg = 0.0;  // the defaults are the lab's (SimLabOptions), set when the options are added
+  double latitude_deg = 0.0;
+  std::string grade;
+  std::string truth_out;
+  std::vector<CLI::Option*> options;  // to tell whether any was given
+};
+void add_sim_scenario_options(CLI::App* cmd, SimScenarioArgs& a, const std::string& prefix);
+bool sim_scenario_given(const SimScenarioArgs& a);
+// Sets the scenario on `o`; an error for a value the lab cannot take.
+Status apply_sim_scenario(const SimScenarioArgs& a, sim::SimLabOptions& o);
 
 // Prints an error the way every command does and returns its exit code.
 int report(const Error& error);

@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <ctime>
 #include <random>
 #include <sstream>
 
@@ -22,6 +23,20 @@ using units::deg_to_rad;
 
 namespace {
 void wall_pause_ms(int ms) { std::this_thread::sleep_for(std::chrono::milliseconds(ms)); }
+
+// Wall-clock UTC, ISO 8601 with milliseconds (the store stamps trials to the second).
+std::string utc_now() {
+  const auto now = std::chrono::system_clock::now();
+  const std::time_t t = std::chrono::system_clock::to_time_t(now);
+  const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(now.time_since_epoch()).count() % 1000;
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[40];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%S", &tm);
+  char out[48];
+  std::snprintf(out, sizeof out, "%s.%03dZ", buf, static_cast<int>(ms));
+  return out;
+}
 }  // namespace
 
 SimLab::SimLab(const SimLabOptions& o)
@@ -58,7 +73,16 @@ Result<std::unique_ptr<SimLab>> SimLab::start(const SimLabOptions& o) {
     return Error::bad_input("simulated lab: speed must be above 0, up to 1000");
   if (!(o.imu_rate_hz >= 1.0 && o.imu_rate_hz <= 5000.0))
     return Error::bad_input("simulated lab: IMU rate 1 to 5000 Hz");
+  if (!(std::abs(o.latitude_deg) <= 90.0))
+    return Error::bad_input("simulated lab: latitude must be within -90 to 90 deg");
+  if (!std::isfinite(o.table_heading_deg) || !std::isfinite(o.height_m) || !o.base_tilt_deg.allFinite() ||
+      !o.mount_deg.allFinite() || !o.level_bias_deg.allFinite())
+    return Error::bad_input("simulated lab: heading, height, base tilt, mounting and level bias must be finite");
   std::unique_ptr<SimLab> lab(new SimLab(o));
+  // The truth file first: a path that cannot be written is bad input, before anything serves.
+  if (!o.truth_out.empty()) {
+    if (Status s = lab->write_truth(); !s) return s.error();
+  }
   if (Status s = lab->open(); !s) return s.error();
   return lab;
 }
@@ -84,10 +108,26 @@ void SimLab::stop() {
   modbus_rtu_.stop();
   ascii_.stop();
   relay_.stop();
+  stopped_ = true;
+  if (!o_.truth_out.empty()) (void)write_truth();  // complete: nothing more will happen
 }
 
 void SimLab::set_power(bool on) {
-  if (power_.exchange(on) != on && on) ++power_cycles_;
+  if (!on) {
+    if (power_.exchange(false)) {
+      {
+        std::lock_guard<std::mutex> l(truth_mu_);
+        if (!power_ups_.empty() && power_ups_.back().off_t_s < 0.0) power_ups_.back().off_t_s = clock_.now_s();
+      }
+      if (!o_.truth_out.empty()) (void)write_truth();
+    }
+    return;
+  }
+  // The time first: the IMU thread reads it once it sees the new count.
+  if (!power_.exchange(true)) {
+    power_on_t_s_ = clock_.now_s();
+    ++power_cycles_;
+  }
 }
 
 SimLabStats SimLab::stats() const {
@@ -134,8 +174,13 @@ bool SimLab::remount(const std::string& face) {
     return false;
   const Eigen::Matrix3d mount =
       dcm_from_euler({deg_to_rad(o_.mount_deg[0]), deg_to_rad(o_.mount_deg[1]), deg_to_rad(o_.mount_deg[2])});
-  std::lock_guard<std::mutex> l(truth_mu_);
-  C_plate_b_ = mount * R;
+  {
+    std::lock_guard<std::mutex> l(truth_mu_);
+    C_plate_b_ = mount * R;
+    face_ = face;
+    remounts_.push_back({clock_.now_s(), face});
+  }
+  if (!o_.truth_out.empty()) (void)write_truth();
   return true;
 }
 
@@ -156,7 +201,7 @@ void SimLab::imu_loop() {
   const Eigen::Vector3d g_n = earth::gravity_n_mps2(g_mps2_);
   std::vector<double> prev_deg, cur_deg, a_deg(static_cast<size_t>(o_.axes)), b_deg(a_deg);
   double prev_t = table_.positions_deg(prev_deg);
-  bool was_on = false;
+  uint64_t seen_cycles = 0;
   double on_at = 0.0, next_t = 0.0;
   uint32_t counter = 0;
   std::vector<uint8_t> out;
@@ -169,15 +214,24 @@ void SimLab::imu_loop() {
     wall_pause_ms(1);
     const double cur_t = table_.positions_deg(cur_deg);
     const bool on = power_;
-    if (on && !was_on) {
-      std::lock_guard<std::mutex> l(truth_mu_);
-      imu_errors_.power_on();
+    // A new turn-on by the relay's count, not by an off-to-on edge seen
+    // here: an off and on again between two passes is a power cycle too.
+    const uint64_t cycles = power_cycles_.load();
+    if (on && cycles != seen_cycles) {
+      seen_cycles = cycles;
+      {
+        std::lock_guard<std::mutex> l(truth_mu_);
+        imu_errors_.power_on();
+        power_ups_.push_back({power_on_t_s_.load(), -1.0, utc_now(), imu_errors_.gyro_turn_on_draw(),
+                              imu_errors_.accel_turn_on_draw(), imu_errors_.gyro_drift(), imu_errors_.accel_drift()});
+      }
+      // Before this turn-on's first frame: a client with a frame finds its turn-on in the file.
+      if (!o_.truth_out.empty()) (void)write_truth();
       on_at = cur_t;
       next_t = cur_t + o_.imu_boot_s;
       counter = 0;
       carried = false;
     }
-    was_on = on;
     out.clear();
     double value = 0.0;
     const bool silent = fault_active(FaultKind::kImuDisconnect, cur_t);

@@ -100,6 +100,21 @@ ImuErrorModel ImuErrorModel::mems() {
   return m;
 }
 
+bool ImuErrorModel::by_grade(const std::string& grade, ImuErrorModel* model) {
+  if (grade == "nav" || grade == "navigation") {
+    *model = navigation();
+  } else if (grade == "tactical") {
+    *model = tactical();
+  } else if (grade == "mems") {
+    *model = mems();
+  } else if (grade == "perfect") {
+    *model = perfect();
+  } else {
+    return false;
+  }
+  return true;
+}
+
 ImuErrorProcess::ImuErrorProcess(const ImuErrorModel& model, double dt_s, uint64_t seed)
     : model_(model), dt_s_(dt_s), rng_(seed) {
   power_on();

@@ -11,11 +11,21 @@
 // Time is a ScaledClock (`speed` times the wall clock), shared with clients
 // through the bench file. Faults (faults.h) are applied on that clock. The
 // same class runs in-process for fast unit tests and behind `ratebench sim`.
+//
+// Truth. With `truth_out` set, the lab writes what it really is as JSON
+// (docs/simulated-lab.md lists every key and unit): the site, the table's
+// heading and base tilt, the IMU's mounting, its error model, and for every
+// power-up the bench time and the turn-on biases drawn. It writes the file
+// whole and renames it into place, at start, at every power-up (from the IMU
+// thread, right after the draw and before that turn-on's first frame, so a
+// client that has a frame of a turn-on finds it in the file), at every
+// remount, and at stop (marked complete).
 
 #include <Eigen/Core>
 #include <atomic>
 #include <cstdint>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <thread>
 #include <vector>
@@ -40,7 +50,8 @@ struct SimLabOptions {
   drivers::ImuFormat imu_format = drivers::ImuFormat::kKvh;
   double imu_rate_hz = 400.0;
   ImuErrorModel imu_model = ImuErrorModel::tactical();
-  bool level_bei = false;  // false: Nivel210 request/answer
+  std::string imu_grade = "tactical";  // the model's name in the truth file ("" : custom)
+  bool level_bei = false;              // false: Nivel210 request/answer
   double latitude_deg = 47.92;
   double height_m = 250.0;
   double table_heading_deg = 30.0;                // heading of the plate's x axis at table zero
@@ -50,6 +61,7 @@ struct SimLabOptions {
   double level_noise_deg = 0.0005;
   double imu_boot_s = 0.5;  // from power-on to the first frame
   std::vector<Fault> faults;
+  std::string truth_out;  // the truth file (JSON); empty: none
 };
 
 // Which table front end the bench file points the drivers at.
@@ -75,6 +87,8 @@ class SimLab {
   TableKinematics& table() { return table_; }
   SimAsciiTable& ascii_table() { return ascii_; }  // the ASCII front end, for fault tests
   bool power() const { return power_; }
+  // The truth file's text (JSON), as written to `truth_out`.
+  std::string truth_json() const;
   void set_power(bool on);
   SimLabStats stats() const;
   // Remounts the IMU on the plate (a six-faced fixture) with body axis
@@ -96,6 +110,20 @@ class SimLab {
   void fault_loop();
   bool fault_active(FaultKind k, double t_s, double* value = nullptr) const;
   LevelSample level_truth();
+  Status write_truth() const;
+
+  // One turn-on as the truth file tells it.
+  struct PowerUp {
+    double t_s = 0.0;                         // bench time the relay switched on
+    double off_t_s = -1.0;                    // bench time it switched off (< 0: still on)
+    std::string utc;                          // wall-clock UTC then
+    Eigen::Vector3d gyro_draw, accel_draw;    // the turn-on biases drawn (without the constant bias)
+    Eigen::Vector3d gyro_drift, accel_drift;  // the Gauss-Markov drift's start value
+  };
+  struct Remount {
+    double t_s = 0.0;
+    std::string face;
+  };
 
   SimLabOptions o_;
   ScaledClock clock_;
@@ -106,9 +134,15 @@ class SimLab {
   SimEndpoint imu_link_, level_link_;
   std::atomic<bool> running_{false}, power_{false};
   std::atomic<uint64_t> power_cycles_{0};
+  std::atomic<double> power_on_t_s_{0.0};
+  std::atomic<bool> stopped_{false};
   std::thread imu_thread_, level_thread_, fault_thread_;
   mutable std::mutex truth_mu_;
   ImuErrorProcess imu_errors_;
+  std::vector<PowerUp> power_ups_;  // under truth_mu_
+  std::vector<Remount> remounts_;   // under truth_mu_
+  std::string face_ = "-z";         // under truth_mu_
+  mutable std::mutex truth_file_mu_;
   std::atomic<uint64_t> frames_sent_{0}, frames_dropped_{0};
   double lat_rad_, g_mps2_;
   Eigen::Matrix3d C_n_base_, C_plate_b_;

@@ -92,6 +92,9 @@ struct ImuErrorModel {
   static ImuErrorModel tactical();
   // Consumer/industrial MEMS: 30 deg/h, 0.3 deg/sqrt(h), 2 mg.
   static ImuErrorModel mems();
+  // By grade name: "nav" (or "navigation"), "tactical", "mems", "perfect";
+  // false for anything else.
+  static bool by_grade(const std::string& grade, ImuErrorModel* model);
 };
 
 // The sensor half of the truth model: turns true rates and specific forces
@@ -110,6 +113,13 @@ class ImuErrorProcess {
   }
   Eigen::Vector3d gyro_turn_on_bias() const { return model_.gyro.bias + gyro_on_; }
   Eigen::Vector3d accel_turn_on_bias() const { return model_.accel.bias + accel_on_; }
+  // The parts of the current turn-on: the draw alone (without the constant
+  // bias) and the Gauss-Markov drift's present value.
+  const Eigen::Vector3d& gyro_turn_on_draw() const { return gyro_on_; }
+  const Eigen::Vector3d& accel_turn_on_draw() const { return accel_on_; }
+  const Eigen::Vector3d& gyro_drift() const { return gyro_gm_; }
+  const Eigen::Vector3d& accel_drift() const { return accel_gm_; }
+  const ImuErrorModel& model() const { return model_; }
   double dt_s() const { return dt_s_; }
 
  private:
