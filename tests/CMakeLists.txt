@@ -173,6 +173,17 @@ set_tests_properties(sim_cli PROPERTIES LABELS "cli;sim" TIMEOUT 600)
 add_test(NAME standard_procedures COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/standard_procedures_test.sh
   $<TARGET_FILE:ratebench_cli> ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/standard_procedures)
 set_tests_properties(standard_procedures PROPERTIES LABELS "cli;sim;slow" TIMEOUT 1200)
+# End-to-end accuracy: each standard procedure on the embedded simulated lab,
+# its stored estimates against the lab's truth file (--truth-out), within
+# bands from the noise (tests/sim_accuracy_test.py says which and why).
+# Wall time at 100x, alone on 2 cores: rotation-bias (four headings) and
+# allan-static (an hour of MEMS data) about 30 s each, the others under 10 s.
+foreach(case rotation-bias leveling gyrocompass six-position 24-position rate-test allan-static)
+  add_test(NAME sim_accuracy_${case} COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/sim_accuracy_test.py ${case}
+    $<TARGET_FILE:ratebench_cli> ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/sim_accuracy/${case})
+  set_tests_properties(sim_accuracy_${case} PROPERTIES LABELS "cli;sim" TIMEOUT 600)
+endforeach()
+set_tests_properties(sim_accuracy_rotation-bias sim_accuracy_allan-static PROPERTIES LABELS "cli;sim;slow")
 
 # Fail-safe motion: real `ratebench` processes on `ratebench sim` (Modbus
 # TCP, Modbus RTU on a pty, ASCII), ended by signals, a closed pipe, SIGKILL.

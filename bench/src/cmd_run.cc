@@ -30,6 +30,7 @@ struct RunArgs {
   std::vector<std::string> set;
   bool sim = false, yes = false, json = false;
   double speed = 200.0;
+  double imu_rate_hz = sim::SimLabOptions{}.imu_rate_hz;
   uint64_t seed = 1;
   SimScenarioArgs scenario;
 };
@@ -85,7 +86,8 @@ int run_validate(const RunArgs& a) {
 int run_run(const RunArgs& a) {
   if (a.sim == !a.bench.empty()) return report(Error::bad_input("give one of --bench FILE or --sim"));
   if (!a.sim && sim_scenario_given(a.scenario))
-    return report(Error::bad_input("--heading, --latitude, --grade and --truth-out set the simulated lab: add --sim"));
+    return report(Error::bad_input(
+        "--heading, --latitude, --grade, --imu-rate and --truth-out set the simulated lab: add --sim"));
   RB_TRY_EXIT(set, overrides(a.set));
   RB_TRY_EXIT(proc, procedures::load_procedure(a.procedure, set));
   install_stop_signals();
@@ -96,6 +98,7 @@ int run_run(const RunArgs& a) {
     sim::SimLabOptions o;
     o.speed = a.speed;
     o.seed = a.seed;
+    o.imu_rate_hz = a.imu_rate_hz;
     if (Status s = apply_sim_scenario(a.scenario, o); !s) return report(s.error());
     RB_TRY_EXIT(l, sim::SimLab::start(o));
     lab = std::move(l);
@@ -234,6 +237,11 @@ void add_run_commands(CLI::App& app, Action& action) {
   run->add_option("--speed", r->speed, "--sim: simulated seconds per wall second")->check(CLI::Range(0.1, 1000.0));
   run->add_option("--seed", r->seed, "--sim: seed of the simulated lab");
   add_sim_scenario_options(run, r->scenario, "--sim: ");
+  // Frames to compute and decode per wall second are the rate times --speed: a lower rate lets a busy machine
+  // keep up with a fast simulated lab.
+  r->scenario.options.push_back(run->add_option("--imu-rate", r->imu_rate_hz, "--sim: the IMU's data rate, Hz")
+                                    ->check(CLI::Range(1.0, 5000.0))
+                                    ->capture_default_str());
   run->callback([&action, r] { action = [r] { return run_run(*r); }; });
 }
 
