@@ -216,10 +216,13 @@ class Case:
             p = subprocess.run(cmd, cwd=self.work, capture_output=True, text=True, timeout=900)
             with open(os.path.join(self.work, tag + ".log"), "w") as f:
                 f.write(p.stderr)
-            # A machine too busy to keep up with the scaled clock (the whole process held up for a
-            # second of wall time) reads as a silent IMU: once, the run is made again at half speed.
-            if attempt == 1 and p.returncode == 3 and "no valid IMU frame" in p.stdout:
-                print("note: %s: the IMU fell silent at %gx (a busy machine); again at %gx" % (tag, speed, speed / 2))
+            # A machine too busy to keep up with the scaled clock (the process held up for a second
+            # of wall time is 100 s of bench time) reads as an instrument fault: a silent IMU, a
+            # level that does not settle in time. An abort is no estimate to judge: once, the run
+            # is made again at half speed (a fault that is not the machine's shows again).
+            if attempt == 1 and p.returncode == 3:
+                why = json.loads(p.stdout).get("reason", "") if p.stdout.strip() else p.stderr[-300:]
+                print("note: %s: aborted at %gx (%s); again at %gx" % (tag, speed, why, speed / 2))
                 speed /= 2
                 continue
             break
@@ -351,8 +354,10 @@ def leveling(c):
     the plate's ZYX roll and pitch plus its bias, one reading a second of bench time during
     the record, each with its noise: sigma = noise / sqrt(T/1 s - 1)."""
     static = 10.0
+    # 50x: the level answers requests over TCP, and "level-stable" must see a reading a second
+    # of bench time within its 60 s (0.6 s of wall time at 100x) on a busy machine too.
     db, t, s = c.run("leveling", "leveling", ["--set", "trials=1", "--set", "warmup=%gs" % WARMUP, "--set",
-                                              "static=%gs" % static])
+                                              "static=%gs" % static], speed=50)
     m, trials = c.measurements(db, s["run_id"])
     assert trials == 1 and len(t.power_ups) == 1
     est = m[1]
