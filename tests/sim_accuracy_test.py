@@ -351,8 +351,9 @@ def leveling(c):
     of the expected f, with C_n_b from the heading, the base tilt, the table angle and the
     mounting (the accelerometer bias tilts it by b/g, as the estimation notes say). Sigma:
     white density N_a over the record T, sqrt(N_a^2/T + drift residual^2) / g. The level reads
-    the plate's ZYX roll and pitch plus its bias, one reading a second of bench time during
-    the record, each with its noise: sigma = noise / sqrt(T/1 s - 1)."""
+    the plate's ZYX roll and pitch plus its bias, about one reading a second of bench time
+    during the record, each with its noise: sigma = noise / sqrt(n), n the readings per record
+    the level stream holds."""
     static = 10.0
     # 50x: the level answers requests over TCP, and "level-stable" must see a reading a second
     # of bench time within its 60 s (0.6 s of wall time at 100x) on a busy machine too.
@@ -364,6 +365,14 @@ def leveling(c):
     drift, drift_sd = t.drift("accel", 1, WARMUP, t.trial_span(1))
     Na = t.accel["white_mpspsqrts"]
     headings = (0, 90, 180, 270)
+    # The level's readings during the records, as stored (its stream): the mean of a record has
+    # noise / sqrt(readings per record).
+    con = sqlite3.connect(db)
+    readings = con.execute("SELECT sum(c.n) FROM chunks c JOIN streams s ON c.stream_id = s.id JOIN trials t ON "
+                           "s.trial_id = t.id WHERE s.kind = 'level' AND t.run_id = ?", (s["run_id"],)).fetchone()[0]
+    con.close()
+    per_record = readings / len(headings)
+    assert per_record >= 2, "%s level readings in %d records" % (readings, len(headings))
     # The names should carry the heading ("roll@90 deg"); the runner leaves "$heading" in them.
     named = "roll@0 deg" in est
     c.known("output names carry the heading", named,
@@ -381,7 +390,7 @@ def leveling(c):
         c.check("%d deg: roll (accelerometers)" % h, at("roll", i)[0], roll, sf[1], "arcsec", DEG / 3600)
         c.check("%d deg: pitch (accelerometers)" % h, at("pitch", i)[0], pitch, sf[0], "arcsec", DEG / 3600)
         lr, lp, _ = euler(t.C_n_plate(h))
-        ls = t.level["noise_rad"] / math.sqrt(static - 1.0)
+        ls = t.level["noise_rad"] / math.sqrt(per_record)
         c.check("%d deg: level_x" % h, at("level_x", i)[0], lr + t.level["bias_rad"][0], ls, "arcsec",
                 DEG / 3600)
         c.check("%d deg: level_y" % h, at("level_y", i)[0], lp + t.level["bias_rad"][1], ls, "arcsec",
