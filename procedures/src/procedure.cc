@@ -173,7 +173,11 @@ Result<std::vector<Output>> Parser::outputs(const std::string& method, const YAM
       }
       return error(n["key"], "method " + method + " has no result \"" + key + "\" (it has: " + list_of + ")");
     }
-    o.name = n["name"].IsDefined() ? n["name"].Scalar() : method + "." + key;
+    o.name = method + "." + key;
+    if (n["name"].IsDefined()) {  // with $variables replaced: "roll@$heading" is one name per for-each value
+      RB_TRY(name, scalar(n["name"]));
+      o.name = name;
+    }
     for (const char* band : {"pass", "marginal"}) {
       const YAML::Node b = n[band];
       if (!b.IsDefined()) continue;
