@@ -175,7 +175,7 @@ void print_calibration(const char* name, const estimation::TriadCalibration& c, 
     std::printf("  %s: not fitted\n", name);
     return;
   }
-  const Eigen::Matrix3d K = (c.matrix * raw_per_si).inverse() - Eigen::Matrix3d::Identity();  // raw = (I + K) si
+  const Eigen::Matrix3d K = c.error_matrix(raw_per_si);  // raw = (I + K) si
   std::printf("  %s bias:", name);
   for (int i = 0; i < 3; ++i) {
     const double b = c.bias[i] / raw_per_si, sb = c.sigma_bias[i] / raw_per_si;

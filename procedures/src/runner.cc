@@ -700,10 +700,10 @@ Status Runner::perform(const Step& s, const EstimateStep& est) {
     for (int i = 0; i < 3; ++i) {
       const std::string ax(1, "xyz"[i]);
       r["accel_bias_" + ax] = {a.accel.bias[i] * ug, a.accel.sigma_bias[i] * ug};
-      r["accel_scale_" + ax] = {(1.0 / a.accel.matrix(i, i) - 1.0) * 1e6, a.accel.sigma_matrix(i, i) * 1e6};
+      r["accel_scale_" + ax] = {a.accel.error_matrix()(i, i) * 1e6, a.accel.sigma_matrix(i, i) * 1e6};
       if (a.gyro.fitted) {
         r["gyro_bias_" + ax] = {a.gyro.bias[i] * degph, a.gyro.sigma_bias[i] * degph};
-        r["gyro_scale_" + ax] = {(1.0 / a.gyro.matrix(i, i) - 1.0) * 1e6, a.gyro.sigma_matrix(i, i) * 1e6};
+        r["gyro_scale_" + ax] = {a.gyro.error_matrix()(i, i) * 1e6, a.gyro.sigma_matrix(i, i) * 1e6};
       }
     }
     if (!est.calibration_file.empty()) {

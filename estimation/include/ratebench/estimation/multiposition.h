@@ -50,6 +50,14 @@ struct TriadCalibration {
   bool fitted = false;
 
   Eigen::Vector3d apply(const Eigen::Vector3d& raw) const { return matrix * (raw - bias); }
+  // The sensor's errors as a technician reads them, one definition for the
+  // CLI and the runner: raw = (I + K) si for a unit-scaled raw input, so
+  // K = (raw_per_si matrix)^-1 - I; its diagonal is the scale factor error,
+  // the rest the misalignments. To first order (K small) the sigma of K is
+  // that of the matrix.
+  Eigen::Matrix3d error_matrix(double raw_per_si = 1.0) const {
+    return (matrix * raw_per_si).inverse() - Eigen::Matrix3d::Identity();
+  }
 };
 
 struct MultiposOptions {
