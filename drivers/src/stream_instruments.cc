@@ -52,10 +52,11 @@ void StreamImu::restart() {
   decoded_.clear();
 }
 
-bool StreamImu::silent_for(double now_s, double bench_s, double wall_s) const {
+bool StreamImu::silent_for(double now_s, double bench_s, double wall_s, double fast_wall_s) const {
   const double since_s = now_s - (seen_frame_ ? last_frame_clock_s_ : restarted_s_);
   const double since_wall_s = wall_.now_s() - (seen_frame_ ? last_frame_wall_s_ : restarted_wall_s_);
-  return since_s > bench_s && since_wall_s > wall_s;
+  const bool fast_clock = since_s > 2.0 * since_wall_s;
+  return since_s > bench_s && since_wall_s > (fast_clock ? std::max(wall_s, fast_wall_s) : wall_s);
 }
 
 Result<size_t> StreamImu::poll(std::vector<ImuSample>& out, size_t max) {
@@ -71,7 +72,7 @@ Result<size_t> StreamImu::poll(std::vector<ImuSample>& out, size_t max) {
   const double dt_s = 1.0 / c_.rate_hz;
   if (decoded_.empty()) {
     const double silent_s = now_s - (seen_frame_ ? last_frame_clock_s_ : restarted_s_);
-    if (silent_for(now_s, c_.stale_s, kStaleWall_s)) {
+    if (silent_for(now_s, c_.stale_s, kStaleWall_s, kStaleWallFast_s)) {
       char b[128];
       std::snprintf(b, sizeof b, ": no valid IMU frame for %.1f s", silent_s);
       return Error::fault(link_->name() + b);

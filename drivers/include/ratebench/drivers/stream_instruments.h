@@ -48,11 +48,15 @@ class StreamImu final : public Imu {
   void restart() override;
 
   // No frame for bench_s of bench time and for wall_s of wall time.
-  static constexpr double kStaleWall_s = 1.0;     // before a silence is a fault
+  static constexpr double kStaleWall_s = 1.0;  // before a silence is a fault
+  // On a bench clock that runs faster than the wall (the simulated lab), a
+  // loaded host can stall the lab's threads for a second of wall time: there
+  // a silence must also last this long before it is a fault.
+  static constexpr double kStaleWallFast_s = 4.0;
   static constexpr double kReanchorWall_s = 0.5;  // before a silence may be a power cycle
 
  private:
-  bool silent_for(double now_s, double bench_s, double wall_s) const;
+  bool silent_for(double now_s, double bench_s, double wall_s, double fast_wall_s = 0.0) const;
   std::unique_ptr<FrameDecoder> make_decoder() const;
   std::unique_ptr<ByteStream> link_;
   StreamImuConfig c_;
