@@ -494,17 +494,16 @@ TEST(Runner, AFailedLimitIsExitOne) {
   EXPECT_EQ((*r.store->runs())[0].outcome, "fail");
 }
 
-TEST(Runner, AFrameLostInsideAnEstimateWindowIsAFaultThatARetryRecordsAgain) {
-  // Frames drop (a counter gap) from 2 s to 12 s of bench time: inside the
-  // first attempt's record. The retry records after the fault has passed.
-  Rig r("imu.drop=0.05@2s+10s");
-  auto p = parse_procedure(R"(procedure: lossy
+// A record and its estimate after a power-on, in a group with `retries` retries.
+std::string lossy_procedure(int retries) {
+  return R"(procedure: lossy
 version: 1
 roles: [imu, power]
 steps:
   - repeat:
       count: 1
-      retry: 1
+      retry: )" +
+         std::to_string(retries) + R"(
       steps:
         - power: {action: on}
         - record: {duration: 15 s, label: still}
@@ -513,8 +512,14 @@ steps:
             outputs:
               - {key: gyro_z, pass: [-100 deg/h, 100 deg/h]}
   - power: {action: off}
-)",
-                           "p.yaml");
+)";
+}
+
+TEST(Runner, AFrameLostInsideAnEstimateWindowIsAFaultThatARetryRecordsAgain) {
+  // Frames drop (a counter gap) from 2 s to 12 s of bench time: inside the
+  // first attempt's record. The retry records after the fault has passed.
+  Rig r("imu.drop=0.05@2s+10s");
+  auto p = parse_procedure(lossy_procedure(1), "p.yaml");
   ASSERT_TRUE(p) << p.error().message;
   std::vector<std::string> lines;
   RunOptions o;
@@ -531,19 +536,7 @@ steps:
   EXPECT_TRUE(retried);
   // Without a retry the same loss aborts the run.
   Rig r2("imu.drop=0.05@2s+10s");
-  auto once = parse_procedure(
-      R"(procedure: lossy
-version: 1
-roles: [imu, power]
-steps:
-  - power: {action: on}
-  - record: {duration: 15 s, label: still}
-  - estimate:
-      method: static
-      outputs:
-        - {key: gyro_z}
-)",
-      "p.yaml");
+  auto once = parse_procedure(lossy_procedure(0), "p.yaml");
   ASSERT_TRUE(once) << once.error().message;
   res = r2.run(*once);
   EXPECT_EQ(res.exit_code, 3);

@@ -147,6 +147,12 @@ struct RotationTrials {
   Result<db::Store> store = db::Store::open(dir.file("rot.sqlite"));
   Result<std::vector<Eigen::Vector3d>> truth = Error::fault("not made");
   explicit RotationTrials(const testutil::SimTrialsOptions& so) { truth = testutil::add_simulated_trials(*store, so); }
+  // The report over them (no convergence plot: there is no alignment).
+  Result<RepeatabilityReport> report() {
+    RepeatabilityOptions o;
+    o.convergence = false;
+    return build_repeatability(*store, o);
+  }
 };
 
 testutil::SimTrialsOptions rotation_trials(int n, double heading_deg, bool turn_in_record = false) {
@@ -174,9 +180,7 @@ TEST(Repeatability, StaticStatisticsArePerRecordLabelAndLeaveTheTurnOut) {
   // out of that label's means (the table turns at 9 deg/s = 32400 deg/h).
   RotationTrials rt(rotation_trials(8, 40.0, true));
   ASSERT_TRUE(rt.truth) << rt.truth.error().message;
-  RepeatabilityOptions o;
-  o.convergence = false;
-  auto r = build_repeatability(*rt.store, o);
+  auto r = rt.report();
   ASSERT_TRUE(r) << r.error().message;
   ASSERT_EQ(r->labels.size(), 2u);
   EXPECT_EQ(r->labels[0].label, "before");
@@ -225,9 +229,7 @@ TEST(Repeatability, StaticStatisticsArePerRecordLabelAndLeaveTheTurnOut) {
 TEST(Repeatability, EstimatesComeFirstWithTheirTurnOnStdAndChiSquareInterval) {
   RotationTrials rt(rotation_trials(10, 40.0));
   ASSERT_TRUE(rt.truth) << rt.truth.error().message;
-  RepeatabilityOptions o;
-  o.convergence = false;
-  auto r = build_repeatability(*rt.store, o);
+  auto r = rt.report();
   ASSERT_TRUE(r) << r.error().message;
   const auto j = nlohmann::json::parse(render_json(*r));
   for (int k = 0; k < 3; ++k) {
@@ -274,9 +276,7 @@ TEST(Repeatability, EstimatesComeFirstWithTheirTurnOnStdAndChiSquareInterval) {
 TEST(Repeatability, AzimuthNearNorthIsAveragedOnTheCircle) {
   RotationTrials rt(rotation_trials(4, 359.9));
   ASSERT_TRUE(rt.truth) << rt.truth.error().message;
-  RepeatabilityOptions o;
-  o.convergence = false;
-  auto r = build_repeatability(*rt.store, o);
+  auto r = rt.report();
   ASSERT_TRUE(r) << r.error().message;
   const auto j = nlohmann::json::parse(render_json(*r));
   const auto& az = j["measurements"]["rotation.azimuth"];

@@ -240,6 +240,13 @@ class Case:
             con.close()
         return db, Truth(truth), summary
 
+    def run_one_trial(self, proc, tag, args, speed=100):
+        """run() of a procedure with one turn-on: (db, truth, summary, that trial's measurements)."""
+        db, t, s = self.run(proc, tag, args, speed=speed)
+        m, trials = self.measurements(db, s["run_id"])
+        assert trials == 1 and len(t.power_ups) == 1, "%s: one trial, one power-up" % tag
+        return db, t, s, m[1]
+
     @staticmethod
     def measurements(db, run_id):
         """{trial seq: {name: (value in SI, sigma in SI or None)}} of one run."""
@@ -309,11 +316,9 @@ def rotation_bias(c):
     for heading in (0, 30, 179, 359):
         tag = "rotation-%d" % heading
         # A seed per heading: four turn-ons, four draws of the turn-on bias.
-        db, t, s = c.run("rotation-bias", tag, ["--heading", str(heading), "--seed", str(heading + 1), "--set",
-                                                "warmup=%gs" % WARMUP, "--set", "static=%gs" % static])
-        m, trials = c.measurements(db, s["run_id"])
-        assert trials == 1 and len(t.power_ups) == 1, "one trial, one power-up"
-        est = m[1]
+        db, t, s, est = c.run_one_trial("rotation-bias", tag, [
+            "--heading", str(heading), "--seed", str(heading + 1), "--set", "warmup=%gs" % WARMUP, "--set",
+            "static=%gs" % static])
         C0, C1 = t.C_n_b(0.0), t.C_n_b(turn)
         span = t.trial_span(1)
         drift, drift_sd = t.drift("gyro", 1, WARMUP, span)
@@ -355,11 +360,8 @@ def leveling(c):
     static = 10.0
     # 50x: the level answers requests over TCP, and "level-stable" must see a reading a second
     # of bench time within its 60 s (0.6 s of wall time at 100x) on a busy machine too.
-    db, t, s = c.run("leveling", "leveling", ["--set", "trials=1", "--set", "warmup=%gs" % WARMUP, "--set",
-                                              "static=%gs" % static], speed=50)
-    m, trials = c.measurements(db, s["run_id"])
-    assert trials == 1 and len(t.power_ups) == 1
-    est = m[1]
+    db, t, s, est = c.run_one_trial("leveling", "leveling", [
+        "--set", "trials=1", "--set", "warmup=%gs" % WARMUP, "--set", "static=%gs" % static], speed=50)
     drift, drift_sd = t.drift("accel", 1, WARMUP, t.trial_span(1))
     Na = t.accel["white_mpspsqrts"]
     headings = (0, 90, 180, 270)
@@ -450,9 +452,7 @@ def multiposition(c, proc, tag, static, positions, args, model_matrix, matrix_kn
     of them with axis j vertical, a bias has sigma sqrt(s^2 / n), a matrix entry of column j
     sqrt(s^2 / n_j) / g, s^2 = N_a^2 / T + drift^2 + s_geo^2. The stored sigmas (from the
     fit's own residuals) may be at most 3 times that."""
-    db, t, s = c.run(proc, tag, args)
-    m, trials = c.measurements(db, s["run_id"])
-    assert trials == 1 and len(t.power_ups) == 1
+    db, t, s, est = c.run_one_trial(proc, tag, args)
     cal = read_calibration(os.path.join(c.work, tag + "-cal.yaml"))
     drift, drift_sd = t.drift("accel", 1, WARMUP, t.trial_span(1))
     rows, ys, n_vertical = [], [[], [], []], [0, 0, 0]
@@ -484,7 +484,7 @@ def multiposition(c, proc, tag, static, positions, args, model_matrix, matrix_kn
         c.bound("accel bias %s" % ax, sg, 3.0 * s_rec[k] / math.sqrt(n), "ug", ug)
         c.check("accel bias %s (error model)" % ax, v, model_b[k], math.hypot(sg, drift_sd[k]), "ug", ug)
         # The stored measurement is the file's bias.
-        c.check("stored accel_bias_%s = file" % ax, m[1]["accel_bias_" + ax][0], v, 1e-3 * ug, "ug", ug)
+        c.check("stored accel_bias_%s = file" % ax, est["accel_bias_" + ax][0], v, 1e-3 * ug, "ug", ug)
     for i in range(3):
         for j in range(3):
             sg = cal["accel"]["matrix_sigma"][i][j]
@@ -504,7 +504,7 @@ def multiposition(c, proc, tag, static, positions, args, model_matrix, matrix_kn
                 c.known(what + " model", n_sig < K, "est %+.1f ppm, error model %+.1f ppm: %.1f sigma; %s" %
                         ((v - one) * 1e6, (mt - one) * 1e6, n_sig, matrix_known))
     for k, ax in enumerate("xyz"):
-        v, sg = m[1]["accel_scale_" + ax]
+        v, sg = est["accel_scale_" + ax]
         sig = math.hypot(sg, drift_sd[k] / t.g)
         c.check("stored accel_scale_%s (fit truth)" % ax, v, 1.0 / T[k][k] - 1.0, sig, "ppm", 1e-6)
         c.check("accel_scale_%s (error model M_ii)" % ax, v, M[k][k], sig, "ppm", 1e-6)
@@ -583,10 +583,8 @@ def rate_test(c):
     intercept N / sqrt(T) sqrt(1/n + mean^2 / Sxx)."""
     dwell = 5.0
     rates = [10, -10, 50, -50, 100, -100]
-    db, t, s = c.run("rate-test", "rate-test", ["--set", "warmup=%gs" % WARMUP, "--set", "dwell=%gs" % dwell])
-    m, trials = c.measurements(db, s["run_id"])
-    assert trials == 1 and len(t.power_ups) == 1
-    est = m[1]
+    db, t, s, est = c.run_one_trial("rate-test", "rate-test",
+                                    ["--set", "warmup=%gs" % WARMUP, "--set", "dwell=%gs" % dwell])
     M = eye_plus(t.gyro["scale_misalignment"])
     axis_b = mv(tr(t.C_plate_b()), [0.0, 0.0, 1.0])
     k = mv(M, axis_b)[2]
@@ -622,11 +620,8 @@ def allan_static(c):
     edf = 5 r / (4 (1 + 3/r)), r = T / (1.893 Tc), so B (a square root of a variance) has
     relative sigma 1 / sqrt(2 edf), compared in logarithm (0.30 for an hour of a 300 s drift)."""
     duration = 3600.0
-    db, t, s = c.run("allan-static", "allan-static", ["--grade", "mems", "--set", "warmup=%gs" % WARMUP, "--set",
-                                                      "duration=%gs" % duration], speed=100)
-    m, trials = c.measurements(db, s["run_id"])
-    assert trials == 1 and len(t.power_ups) == 1
-    est = m[1]
+    db, t, s, est = c.run_one_trial("allan-static", "allan-static", [
+        "--grade", "mems", "--set", "warmup=%gs" % WARMUP, "--set", "duration=%gs" % duration], speed=100)
     for k, ax in enumerate("xyz"):
         N = t.gyro["white_radpsqrts"][k]
         rel = 1.0 / math.sqrt(2.0 * (duration / 0.1 - 1.0))

@@ -7,10 +7,8 @@
 #include <nlohmann/json.hpp>
 
 #include <cstdio>
-#include <fstream>
 #include <iostream>
 #include <map>
-#include <sstream>
 
 #include "commands.h"
 #include "ratebench/db/store.h"
@@ -95,7 +93,6 @@ int run_run(const RunArgs& a) {
   install_stop_signals();
   std::unique_ptr<sim::SimLab> lab;
   drivers::BenchConfig bench;
-  std::string bench_text;
   if (a.sim) {
     sim::SimLabOptions o;
     o.speed = a.speed;
@@ -104,17 +101,11 @@ int run_run(const RunArgs& a) {
     if (Status s = apply_sim_scenario(a.scenario, o); !s) return report(s.error());
     RB_TRY_EXIT(l, sim::SimLab::start(o));
     lab = std::move(l);
-    bench_text = lab->bench_yaml();
-    RB_TRY_EXIT(b, drivers::parse_bench(bench_text, "embedded simulated lab"));
+    RB_TRY_EXIT(b, drivers::parse_bench(lab->bench_yaml(), "embedded simulated lab"));
     bench = std::move(b);
   } else {
     RB_TRY_EXIT(b, drivers::load_bench_file(a.bench));
     bench = std::move(b);
-    // The bench file's text is kept with the run: the file itself may change later.
-    std::ifstream in(a.bench);
-    std::ostringstream text;
-    text << in.rdbuf();
-    bench_text = text.str();
   }
   // Validation first: nothing moves when it fails.
   RB_TRY_EXIT(plan, procedures::validate(proc, capabilities(bench)));
@@ -164,7 +155,7 @@ int run_run(const RunArgs& a) {
   }
   o.operator_name = a.operator_name.empty() ? (getenv("USER") ? getenv("USER") : "") : a.operator_name;
   o.bench_name = bench.name;
-  o.bench_text = bench_text;
+  o.bench_text = bench.text;
   o.software_version = version();
   o.lat_deg = bench.latitude_deg;
   o.height_m = bench.height_m;

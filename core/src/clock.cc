@@ -1,6 +1,8 @@
 #include "ratebench/core/clock.h"
 
 #include <cassert>
+#include <cstdio>
+#include <ctime>
 #include <thread>
 
 namespace ratebench {
@@ -45,6 +47,19 @@ void ManualClock::sleep_until_ns(int64_t t_ns) {
   int64_t now = now_ns_.load();
   while (now < t_ns && !now_ns_.compare_exchange_weak(now, t_ns)) {
   }
+}
+
+std::string iso8601_utc(std::chrono::system_clock::time_point t, bool milliseconds) {
+  const std::time_t s = std::chrono::system_clock::to_time_t(t);
+  std::tm tm{};
+  gmtime_r(&s, &tm);
+  char buf[40];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%S", &tm);
+  if (!milliseconds) return std::string(buf) + "Z";
+  const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(t.time_since_epoch()).count() % 1000;
+  char out[48];
+  std::snprintf(out, sizeof out, "%s.%03dZ", buf, static_cast<int>(ms));
+  return out;
 }
 
 }  // namespace ratebench

@@ -9,11 +9,11 @@
 #include <cerrno>
 #include <cmath>
 #include <cstring>
-#include <ctime>
 #include <functional>
 #include <limits>
 #include <nlohmann/json.hpp>
 
+#include "ratebench/core/clock.h"
 #include "schema.h"
 
 namespace ratebench::db {
@@ -122,14 +122,7 @@ std::string hostname() {
 
 }  // namespace
 
-std::string utc_now() {
-  const std::time_t t = std::time(nullptr);
-  std::tm tm{};
-  gmtime_r(&t, &tm);
-  char buf[32];
-  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return buf;
-}
+std::string utc_now() { return iso8601_utc(std::chrono::system_clock::now()); }
 
 // ------------------------------------------------------------------ Store
 

@@ -241,6 +241,7 @@ Result<BenchConfig> parse_bench(const std::string& text, const std::string& name
   RB_CHECK(f.expect_map({"bench", "simulated", "clock", "site", "table", "level", "imu", "power"}));
   BenchConfig b;
   b.file = name;
+  b.text = text;
   RB_TRY(bench_name, f.text_or("bench", "bench"));
   b.name = bench_name;
   RB_TRY(simulated, f.boolean_or("simulated", false));

@@ -10,9 +10,9 @@
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
-#include <ctime>
 #include <set>
 
+#include "ratebench/core/clock.h"
 #include "ratebench/drivers/bench_file.h"
 #include "ratebench/drivers/limits.h"
 
@@ -134,13 +134,9 @@ Result<std::shared_ptr<BenchLock>> BenchLock::acquire(const std::string& name, c
     return Error::fault("the table on " + name + " is held by " + who +
                         ": only that process may command it (stop it with Ctrl-C or SIGTERM, which stops the table)");
   }
-  char when[32];
-  const std::time_t now = std::time(nullptr);
-  std::tm utc{};
-  gmtime_r(&now, &utc);
-  std::strftime(when, sizeof when, "%Y-%m-%dT%H:%M:%SZ", &utc);
   const std::string text = (holder.empty() ? std::string("ratebench") : holder) + " (pid " +
-                           std::to_string(::getpid()) + ", since " + when + ")\n";
+                           std::to_string(::getpid()) + ", since " + iso8601_utc(std::chrono::system_clock::now()) +
+                           ")\n";
   if (::ftruncate(fd, 0) != 0 || ::pwrite(fd, text.data(), text.size(), 0) < 0) {
     ::close(fd);
     return Error::fault("bench lock " + path + ": " + std::strerror(errno));

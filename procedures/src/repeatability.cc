@@ -87,10 +87,12 @@ std::string method_text(const RepeatabilityReport& r) {
 
 namespace {
 
-// One label's static data in one trial, per channel.
+// One label's static data in one trial, per channel. The samples are kept
+// only while their trial is read; then each channel's mean and sigma remain.
 struct LabelTrial {
-  std::array<std::vector<double>, 6> values;  // static samples after the skip
+  std::array<std::vector<double>, 6> values;  // static samples after the skip (while the trial is read)
   std::array<std::vector<double>, 6> window_means;
+  std::array<std::optional<estimation::SeriesMean>, 6> mean;  // none: no static sample on the channel
   double static_s = 0.0, left_out_s = 0.0;
 };
 
@@ -257,7 +259,12 @@ Result<RepeatabilityReport> build_repeatability(db::Store& store, const Repeatab
       int32_t p = 0;
       if (labelled) p = static_cast<int32_t>(std::find(names.begin(), names.end(), ld.label) - names.begin());
       const double rec = labelled ? recorded_s[p] : static_cast<double>(s.size()) * dt;
-      it->second.left_out_s = std::max(0.0, rec - it->second.static_s);
+      LabelTrial& lt = it->second;
+      lt.left_out_s = std::max(0.0, rec - lt.static_s);
+      for (size_t c = 0; c < 6; ++c) {
+        if (present[ti][c] && !lt.values[c].empty()) lt.mean[c] = estimation::series_mean(lt.values[c]);
+        std::vector<double>().swap(lt.values[c]);  // memory: one trial's samples at a time
+      }
     }
     if (static_s <= 0.0) {
       return Error::bad_input("trial " + std::to_string(trial.id) + " has no static data after the skip of " +
@@ -299,13 +306,12 @@ Result<RepeatabilityReport> build_repeatability(db::Store& store, const Repeatab
       std::vector<double> trial_days;
       for (size_t ti = 0; ti < r.trials.size() && everywhere; ++ti) {
         const auto it = ld.by_trial.find(ti);
-        if (!present[ti][c] || it == ld.by_trial.end() || it->second.values[c].empty()) {
+        if (it == ld.by_trial.end() || !it->second.mean[c]) {
           everywhere = false;
           break;
         }
-        const estimation::SeriesMean m = estimation::series_mean(it->second.values[c]);
-        cr.trial_means.push_back(m.mean);
-        cr.trial_mean_sigmas.push_back(m.sigma_mean);
+        cr.trial_means.push_back(it->second.mean[c]->mean);
+        cr.trial_mean_sigmas.push_back(it->second.mean[c]->sigma_mean);
         const std::vector<double>& wm = it->second.window_means[c];
         double sd = 0.0;
         if (wm.size() > 1) {

@@ -5,13 +5,13 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <ctime>
 #include <fstream>
 #include <map>
 
 #include <malloc.h>
 
 #include "ratebench/core/attitude.h"
+#include "ratebench/core/clock.h"
 #include "ratebench/core/earth.h"
 #include "ratebench/core/units.h"
 #include "ratebench/estimation/allan.h"
@@ -194,12 +194,7 @@ std::string Runner::bench_utc() const {
   const double since_s = in_.clock->now_s() - bench_s_at_start_;
   const auto t = utc_at_start_ + std::chrono::duration_cast<std::chrono::system_clock::duration>(
                                      std::chrono::duration<double>(since_s));
-  const std::time_t tt = std::chrono::system_clock::to_time_t(t);
-  std::tm tm{};
-  gmtime_r(&tt, &tm);
-  char b[32];
-  std::strftime(b, sizeof b, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return b;
+  return iso8601_utc(t);
 }
 
 Status Runner::teardown() {

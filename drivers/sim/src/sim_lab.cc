@@ -7,11 +7,11 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <ctime>
 #include <random>
 #include <sstream>
 
 #include "ratebench/core/attitude.h"
+#include "ratebench/core/clock.h"
 #include "ratebench/core/earth.h"
 #include "ratebench/core/units.h"
 #include "ratebench/drivers/imu_frames.h"
@@ -24,19 +24,8 @@ using units::deg_to_rad;
 namespace {
 void wall_pause_ms(int ms) { std::this_thread::sleep_for(std::chrono::milliseconds(ms)); }
 
-// Wall-clock UTC, ISO 8601 with milliseconds (the store stamps trials to the second).
-std::string utc_now() {
-  const auto now = std::chrono::system_clock::now();
-  const std::time_t t = std::chrono::system_clock::to_time_t(now);
-  const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(now.time_since_epoch()).count() % 1000;
-  std::tm tm{};
-  gmtime_r(&t, &tm);
-  char buf[40];
-  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%S", &tm);
-  char out[48];
-  std::snprintf(out, sizeof out, "%s.%03dZ", buf, static_cast<int>(ms));
-  return out;
-}
+// Wall-clock UTC with milliseconds (the store stamps trials to the second).
+std::string utc_now() { return iso8601_utc(std::chrono::system_clock::now(), true); }
 }  // namespace
 
 SimLab::SimLab(const SimLabOptions& o)

@@ -7,6 +7,7 @@
 #include <atomic>
 #include <chrono>
 #include <cstdint>
+#include <string>
 
 namespace ratebench {
 
@@ -22,6 +23,10 @@ class Clock {
   void sleep_for_s(double dt_s) { sleep_for_ns(static_cast<int64_t>(dt_s * 1e9)); }
   double now_s() const { return static_cast<double>(now_ns()) * 1e-9; }
 };
+
+// UTC as ISO 8601 ("2026-12-17T13:47:48Z"; with `milliseconds`,
+// "2026-12-17T13:47:48.123Z"): the one format of every stored and printed time.
+std::string iso8601_utc(std::chrono::system_clock::time_point t, bool milliseconds = false);
 
 // Real benches: the OS monotonic clock.
 class MonotonicClock final : public Clock {

@@ -59,6 +59,7 @@ struct PowerSpec {
 
 struct BenchConfig {
   std::string file;  // where it was read from, for messages
+  std::string text;  // the whole file as read (kept with every run: the file may change later)
   std::string name;
   bool simulated = false;
   double clock_speed = 1.0;     // simulated benches: sim time per wall time
