@@ -4,7 +4,8 @@
 # times [power cycle, 60 s warm-up, 180 s static, a 90 deg turn, 180 s
 # static], the rotation method at each turn-on — on the simulated lab
 # embedded in the process, then writes the repeatability report.
-# Outputs in build/main-job/: the trial store and the HTML report.
+# Outputs in build/main-job/: the trial store, the HTML and Markdown reports,
+# and truth.json (what the simulated lab really was: every turn-on's biases).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install-deps.sh
@@ -19,7 +20,7 @@ rm -rf "$out" && mkdir -p "$out"
 # still wrote its store and report, so say so and pass the status on.
 set +e
 "$rb" run procedures/library/turn-on-repeatability.yaml --sim --imu SIM-0001 --db "$out/bench.sqlite" --yes \
-  --report "$out/turn-on-repeatability.html"
+  --report "$out/turn-on-repeatability.html" --truth-out "$out/truth.json"
 rc=$?
 set -e
 "$rb" report repeatability --db "$out/bench.sqlite" --imu SIM-0001 --include-simulated --format md -o "$out/turn-on-repeatability.md"
