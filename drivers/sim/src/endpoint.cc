@@ -113,15 +113,21 @@ size_t SimEndpoint::read(uint8_t* out, size_t n, int timeout_ms) {
   return static_cast<size_t>(got);
 }
 
-bool SimEndpoint::write(const uint8_t* p, size_t n) {
+bool SimEndpoint::write(const uint8_t* p, size_t n, std::mutex* gate_mu, const std::function<bool()>& gate) {
   if (!has_client()) return dropped_ += n, false;
   const int fd = kind_ == LinkKind::kTcp ? client_fd_ : master_fd_;
   size_t off = 0;
   MonotonicClock wall;
   const int64_t give_up_ns = wall.now_ns() + int64_t{kSlowClientWait_ms} * 1'000'000;
   while (off < n) {
-    const ssize_t w = kind_ == LinkKind::kTcp ? ::send(fd, p + off, n - off, MSG_NOSIGNAL | MSG_DONTWAIT)
-                                              : ::write(fd, p + off, n - off);
+    ssize_t w = 0;
+    {
+      std::unique_lock<std::mutex> l;
+      if (gate_mu) l = std::unique_lock<std::mutex>(*gate_mu);
+      if (gate && !gate()) return false;  // the device went off: the rest is never sent
+      w = kind_ == LinkKind::kTcp ? ::send(fd, p + off, n - off, MSG_NOSIGNAL | MSG_DONTWAIT)
+                                  : ::write(fd, p + off, n - off);
+    }
     if (w > 0) {
       off += static_cast<size_t>(w);
       continue;

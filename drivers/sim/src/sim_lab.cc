@@ -102,6 +102,7 @@ void SimLab::stop() {
 }
 
 void SimLab::set_power(bool on) {
+  std::unique_lock<std::mutex> gate(power_mu_);  // the IMU's sends stop before the relay answers
   if (!on) {
     if (power_.exchange(false)) {
       {
@@ -270,7 +271,13 @@ void SimLab::imu_loop() {
       ++frames_sent_;
     }
     if (!on) next_t = cur_t, carried = false;
-    if (!out.empty() && !silent) imu_link_.write(out.data(), out.size());
+    // Sent only while this turn-on lasts: a power cut or cycle (under
+    // power_mu_) stops it, so no frame of an earlier turn-on reaches a
+    // driver after the power-on it answered with a flush.
+    if (!out.empty() && !silent) {
+      imu_link_.write(out.data(), out.size(), &power_mu_,
+                      [&] { return power_.load() && power_cycles_.load() == seen_cycles; });
+    }
   }
 }
 

@@ -10,6 +10,8 @@
 
 #include <atomic>
 #include <cstdint>
+#include <functional>
+#include <mutex>
 #include <string>
 
 #include "ratebench/core/clock.h"
@@ -38,8 +40,11 @@ class SimEndpoint {
   // first). 0 on a timeout, no client, or a client that left.
   size_t read(uint8_t* out, size_t n, int timeout_ms);
   // Sends to the client; false (and the bytes counted as dropped) when there
-  // is none or it does not keep up.
-  bool write(const uint8_t* p, size_t n);
+  // is none or it does not keep up. With a gate, each send happens under
+  // *gate_mu and only while gate() holds: a device that loses power stops
+  // sending at once, even in the middle of a write a slow client held up
+  // (those bytes are not counted as dropped: nothing was there to send them).
+  bool write(const uint8_t* p, size_t n, std::mutex* gate_mu = nullptr, const std::function<bool()>& gate = {});
   bool write(const std::string& s) { return write(reinterpret_cast<const uint8_t*>(s.data()), s.size()); }
   bool has_client();
   // A pulled cable: the TCP client is dropped and none accepted while

@@ -138,6 +138,7 @@ class SimLab {
   std::atomic<bool> stopped_{false};
   std::thread imu_thread_, level_thread_, fault_thread_;
   mutable std::mutex truth_mu_;
+  std::mutex power_mu_;  // a power change, and each IMU send (which it can stop)
   ImuErrorProcess imu_errors_;
   std::vector<PowerUp> power_ups_;  // under truth_mu_
   std::vector<Remount> remounts_;   // under truth_mu_
