@@ -9,7 +9,9 @@ ratebench_module(estimation
   src/fine_alignment.cc
   src/gauss_markov.cc
   src/multiposition.cc
+  src/rate_test.cc
   src/rotation_method.cc
+  src/segments.cc
   src/static_detection.cc
   src/statistics.cc
 )

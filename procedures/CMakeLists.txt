@@ -12,6 +12,6 @@ add_custom_command(OUTPUT ${web_assets}
           kDygraphJs ${dygraph_js} kDygraphCss ${dygraph_css}
   DEPENDS ${dygraph_js} ${dygraph_css} ${PROJECT_SOURCE_DIR}/cmake/embed_files.cmake
   COMMENT "Embedding dygraphs for the HTML reports" VERBATIM)
-ratebench_module(procedures src/procedure.cc src/repeatability.cc src/runner.cc ${web_assets})
+ratebench_module(procedures src/method_outputs.cc src/procedure.cc src/repeatability.cc src/runner.cc ${web_assets})
 target_link_libraries(ratebench_procedures PUBLIC ratebench::core ratebench::log ratebench::config ratebench::estimation
   ratebench::drivers ratebench::db PRIVATE nlohmann_json::nlohmann_json)

@@ -16,10 +16,12 @@
 #include <thread>
 #include <variant>
 
+#include "ratebench/config/quantity.h"
 #include "ratebench/db/store.h"
 #include "ratebench/drivers/bench_file.h"
 #include "ratebench/drivers/factory.h"
 #include "ratebench/drivers_sim/sim_lab.h"
+#include "ratebench/procedures/method_outputs.h"
 #include "ratebench/procedures/procedure.h"
 #include "ratebench/procedures/runner.h"
 #include "ratebench/testutil/testutil.h"
@@ -61,6 +63,34 @@ BenchCapabilities two_axis() {
   b.limits = {inner, outer};
   b.has_imu = b.has_level = b.has_power = true;
   return b;
+}
+
+TEST(MethodOutputs, OneTableGivesEveryKeyItsUnitsAndItsBandsParse) {
+  const std::vector<std::string_view> methods = method_names();
+  EXPECT_EQ(methods,
+            (std::vector<std::string_view>{"static", "leveling", "align", "rotation", "positions", "rate", "allan"}));
+  for (const MethodOutput& o : method_outputs()) {
+    SCOPED_TRACE(std::string(o.method) + "." + std::string(o.key));
+    EXPECT_EQ(find_method_output(o.method, o.key), &o);
+    EXPECT_GT(o.from_si, 0.0);
+    // A band is written in the stored unit, so that unit must parse for the key's dimension.
+    EXPECT_TRUE(config::parse_quantity("1 " + std::string(o.unit), o.dimension));
+    EXPECT_NE(method_keys(o.method).find(std::string(o.key)), std::string::npos);
+  }
+  EXPECT_EQ(find_method_output("rotation", "azimuth")->from_si, 180.0 / M_PI);
+  EXPECT_EQ(find_method_output("static", "gyro_x")->unit, "deg/h");
+  EXPECT_EQ(find_method_output("rate", "gyro_x"), nullptr);
+}
+
+TEST(MethodOutputs, AzimuthAndYawAreAnglesOnTheCircleWhateverTheirStoredName) {
+  EXPECT_TRUE(is_circular_measurement("rotation.azimuth", "deg"));
+  EXPECT_TRUE(is_circular_measurement("azimuth@30", "deg"));
+  EXPECT_TRUE(is_circular_measurement("align.yaw", "deg"));
+  EXPECT_TRUE(is_circular_measurement("align.yaw_deg", "deg"));  // analyze --save
+  EXPECT_FALSE(is_circular_measurement("rotation.sigma_azimuth", "deg"));
+  EXPECT_FALSE(is_circular_measurement("rotation.check_azimuth", "deg"));
+  EXPECT_FALSE(is_circular_measurement("rotation.azimuth", "rad"));
+  EXPECT_FALSE(is_circular_measurement("leveling.roll", "deg"));
 }
 
 TEST(Procedure, ParsesUnitsParametersAndGroups) {

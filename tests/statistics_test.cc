@@ -208,3 +208,62 @@ TEST(Statistics, LineFitRecoversSlopeWithItsSigma) {
 
 }  // namespace
 }  // namespace ratebench::estimation
+
+namespace ratebench::estimation {
+namespace {
+
+TEST(Statistics, MeanAndStdAreTheSampleOnesAndUndeterminedBelowTwo) {
+  const std::vector<double> x{1.0, 2.0, 4.0};
+  const MeanStd m = mean_std(x);
+  EXPECT_DOUBLE_EQ(m.mean, 7.0 / 3.0);
+  EXPECT_NEAR(
+      m.std,
+      std::sqrt(((1 - 7.0 / 3) * (1 - 7.0 / 3) + (2 - 7.0 / 3) * (2 - 7.0 / 3) + (4 - 7.0 / 3) * (4 - 7.0 / 3)) / 2.0),
+      1e-15);
+  EXPECT_EQ(m.n, 3u);
+  EXPECT_TRUE(std::isnan(mean_std(std::vector<double>{5.0}).std));
+  EXPECT_TRUE(std::isnan(mean_std(std::vector<double>{}).mean));
+}
+
+TEST(Statistics, CircularMeanAveragesAcrossTheWrap) {
+  // 359.8, 0.1, 0.3 deg: mean 0.0667 deg, std as on the line about it.
+  const std::vector<double> a{359.8, 0.1, 0.3};
+  const MeanStd m = circular_mean_std(a, 360.0);
+  EXPECT_NEAR(m.mean, (-0.2 + 0.1 + 0.3) / 3.0, 1e-9);
+  EXPECT_NEAR(m.std, mean_std(std::vector<double>{-0.2, 0.1, 0.3}).std, 1e-9);
+  // An outlying first value does not decide the branch.
+  const std::vector<double> b{181.0, 10.0, 11.0, 12.0, 9.0};
+  const MeanStd mb = circular_mean_std(b, 360.0);
+  EXPECT_NEAR(mb.std, mean_std(std::vector<double>{181.0, 10.0, 11.0, 12.0, 9.0}).std, 1e-9);
+  const MeanStd neg = circular_mean_std(std::vector<double>{-0.5, -0.3}, 360.0);
+  EXPECT_NEAR(neg.mean, 359.6, 1e-9);
+}
+
+TEST(Statistics, WeightedLineUsesTheStatedSigmasAndInflatesForScatter) {
+  // Exact line, sigmas given: covariance from the sigmas alone (chi2 = 0).
+  const std::vector<double> x{0, 1, 2, 3}, y{1, 3, 5, 7}, s{0.1, 0.1, 0.2, 0.2};
+  const WeightedLineFit f = fit_line_weighted(x, y, s);
+  EXPECT_NEAR(f.slope, 2.0, 1e-12);
+  EXPECT_NEAR(f.intercept, 1.0, 1e-12);
+  double sw = 0, swx = 0, swxx = 0;
+  for (size_t i = 0; i < x.size(); ++i) {
+    const double w = 1 / (s[i] * s[i]);
+    sw += w, swx += w * x[i], swxx += w * x[i] * x[i];
+  }
+  const double det = sw * swxx - swx * swx;
+  EXPECT_NEAR(f.sigma_slope, std::sqrt(sw / det), 1e-12);
+  EXPECT_NEAR(f.sigma_intercept, std::sqrt(swxx / det), 1e-12);
+  EXPECT_NEAR(f.covariance, -swx / det, 1e-12);
+  // Points ten times further off than their sigmas: the sigmas grow with sqrt(chi2 / dof).
+  const std::vector<double> y2{1, 4, 4, 8};
+  const WeightedLineFit g = fit_line_weighted(x, y2, s);
+  EXPECT_NEAR(g.sigma_slope, std::sqrt(sw / det) * std::sqrt(g.chi2 / 2.0), 1e-12);
+  EXPECT_GT(g.chi2, 2.0);
+  // No sigmas and two points: nothing says how far off they are.
+  const WeightedLineFit h = fit_line_weighted(std::vector<double>{0, 1}, std::vector<double>{0, 2}, {});
+  EXPECT_NEAR(h.slope, 2.0, 1e-12);
+  EXPECT_TRUE(std::isnan(h.sigma_slope));
+}
+
+}  // namespace
+}  // namespace ratebench::estimation

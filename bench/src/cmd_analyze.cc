@@ -17,6 +17,7 @@
 #include "ratebench/estimation/gauss_markov.h"
 #include "ratebench/estimation/multiposition.h"
 #include "ratebench/estimation/rotation_method.h"
+#include "ratebench/estimation/segments.h"
 
 namespace ratebench::cli {
 
@@ -230,30 +231,16 @@ int run_positions(const AnalysisArgs& args) {
   // Segments: runs of one label; unlabelled samples are transitions.
   const log::LogData& d = in->log.data;
   const size_t first_data_line = in->log.header.comments.size() + in->log.header.metadata.size() + 2;
-  std::vector<estimation::PositionSegment> segs;
-  for (size_t i = 0; i < d.rows();) {
-    if (d.pos[i] < 0) {
-      ++i;
-      continue;
-    }
-    size_t j = i;
-    while (j < d.rows() && d.pos[j] == d.pos[i]) ++j;
-    const std::string label(d.pos_label(i));
-    auto seg = estimation::parse_position_label(label);
-    if (!seg) {
-      return report(Error::bad_input(in->log.header.source + ":" + std::to_string(first_data_line + i) +
-                                     " (pos): label \"" + label +
-                                     "\" is neither a position (+x, -z, +z@90) nor a turn (rot:z:-360)"));
-    }
-    seg->begin = i;
-    seg->end = j;
-    segs.push_back(*seg);
-    i = j;
+  const estimation::PositionSegments segs = estimation::position_segments(d.pos, d.pos_labels);
+  if (segs.bad) {
+    return report(Error::bad_input(in->log.header.source + ":" + std::to_string(first_data_line + segs.bad->begin) +
+                                   " (pos): label \"" + std::string(d.pos_label(segs.bad->begin)) +
+                                   "\" is neither a position (+x, -z, +z@90) nor a turn (rot:z:-360)"));
   }
   estimation::PositionsOptions o;
   o.g_mps2 = in->g_mps2;
   o.lat_rad = in->lat_rad;
-  Result<estimation::PositionsResult> r = estimation::multipos_known_orientations(in->samples, segs, o);
+  Result<estimation::PositionsResult> r = estimation::multipos_known_orientations(in->samples, segs.segments, o);
   if (!r) return report(Error::bad_input(in->log.header.source + ": " + r.error().message));
   {
     json j;
@@ -280,7 +267,7 @@ int run_positions(const AnalysisArgs& args) {
     if (int rc = finish(args, *in, j, "positions"); rc >= 0) return rc;
   }
   std::printf("known-orientation calibration of %s: %zu labelled segments\n", in->log.header.source.c_str(),
-              segs.size());
+              segs.segments.size());
   print_calibration("accel", r->accel, false, 1.0);
   print_calibration("gyro", r->gyro, true, 1.0);
   if (r->accel_six_position) {

@@ -10,6 +10,7 @@
 #include <cmath>
 #include <complex>
 #include <limits>
+#include <numbers>
 #include <unsupported/Eigen/FFT>
 
 namespace ratebench::estimation {
@@ -207,6 +208,86 @@ LineFit fit_line(const std::vector<double>& x, const std::vector<double>& y) {
     f.sigma_slope = std::sqrt(ss / static_cast<double>(n - 2) / sxx);
   }
   return f;
+}
+
+WeightedLineFit fit_line_weighted(std::span<const double> x, std::span<const double> y,
+                                  std::span<const double> sigma_y) {
+  WeightedLineFit f;
+  const size_t n = std::min(x.size(), y.size());
+  f.n = n;
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  if (n < 2) {
+    f.intercept = f.slope = f.sigma_intercept = f.sigma_slope = nan;
+    return f;
+  }
+  bool weighted = sigma_y.size() >= n;
+  for (size_t i = 0; weighted && i < n; ++i) weighted = std::isfinite(sigma_y[i]) && sigma_y[i] > 0.0;
+  // Normal equations in centred form (x about its weighted mean) for accuracy.
+  double sw = 0, swx = 0, swy = 0;
+  for (size_t i = 0; i < n; ++i) {
+    const double w = weighted ? 1.0 / (sigma_y[i] * sigma_y[i]) : 1.0;
+    sw += w, swx += w * x[i], swy += w * y[i];
+  }
+  const double xbar = swx / sw, ybar = swy / sw;
+  double sxx = 0, sxy = 0;
+  for (size_t i = 0; i < n; ++i) {
+    const double w = weighted ? 1.0 / (sigma_y[i] * sigma_y[i]) : 1.0;
+    sxx += w * (x[i] - xbar) * (x[i] - xbar), sxy += w * (x[i] - xbar) * (y[i] - ybar);
+  }
+  if (!(sxx > 0.0)) {
+    f.intercept = f.slope = f.sigma_intercept = f.sigma_slope = nan;
+    return f;
+  }
+  f.slope = sxy / sxx;
+  f.intercept = ybar - f.slope * xbar;
+  for (size_t i = 0; i < n; ++i) {
+    const double r = y[i] - f.intercept - f.slope * x[i];
+    f.chi2 += weighted ? r * r / (sigma_y[i] * sigma_y[i]) : r * r;
+  }
+  const double dof = static_cast<double>(n) - 2.0;
+  // Variance scale: 1 for stated sigmas (inflated if the scatter exceeds
+  // them), the residual variance for an unweighted fit (none for 2 points).
+  double scale = 1.0;
+  if (weighted) {
+    if (dof > 0.0) scale = std::max(1.0, f.chi2 / dof);
+  } else {
+    scale = dof > 0.0 ? f.chi2 / dof : nan;
+  }
+  f.sigma_slope = std::sqrt(scale / sxx);
+  f.sigma_intercept = std::sqrt(scale * (1.0 / sw + xbar * xbar / sxx));
+  f.covariance = -scale * xbar / sxx;
+  return f;
+}
+
+MeanStd mean_std(std::span<const double> x) {
+  MeanStd m;
+  m.n = x.size();
+  if (x.empty()) return m;
+  double sum = 0.0;
+  for (double v : x) sum += v;
+  m.mean = sum / static_cast<double>(x.size());
+  if (x.size() >= 2) {
+    double ss = 0.0;
+    for (double v : x) ss += (v - m.mean) * (v - m.mean);
+    m.std = std::sqrt(ss / static_cast<double>(x.size() - 1));
+  }
+  return m;
+}
+
+MeanStd circular_mean_std(std::span<const double> x, double period) {
+  MeanStd m;
+  m.n = x.size();
+  if (x.empty() || !(period > 0.0)) return m;
+  const double to_rad = 2.0 * std::numbers::pi / period;
+  double s = 0.0, c = 0.0;
+  for (double v : x) s += std::sin(v * to_rad), c += std::cos(v * to_rad);
+  const double ref = std::atan2(s, c) / to_rad;
+  std::vector<double> dev(x.size());
+  for (size_t i = 0; i < x.size(); ++i) dev[i] = std::remainder(x[i] - ref, period);
+  const MeanStd d = mean_std(dev);
+  m.std = d.std;
+  m.mean = std::fmod(std::fmod(ref + d.mean, period) + period, period);
+  return m;
 }
 
 }  // namespace ratebench::estimation

@@ -1,5 +1,6 @@
 #include "ratebench/procedures/procedure.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -7,6 +8,8 @@
 #include <sstream>
 
 #include "ratebench/config/yaml_fields.h"
+#include "ratebench/core/units.h"
+#include "ratebench/procedures/method_outputs.h"
 #include "text.h"
 
 namespace ratebench::procedures {
@@ -18,77 +21,13 @@ namespace {
 
 const std::set<std::string> kRoles{"table", "level", "imu", "power"};
 
-// Methods the estimate step knows, and the unit of each result key.
-struct MethodKey {
-  const char* method;
-  const char* key;
-  const char* unit;
-};
-const MethodKey kKeys[] = {
-    {"static", "gyro_x", "deg/h"},
-    {"static", "gyro_y", "deg/h"},
-    {"static", "gyro_z", "deg/h"},
-    {"static", "accel_x", "ug"},
-    {"static", "accel_y", "ug"},
-    {"static", "accel_z", "ug"},
-    {"static", "temp", "degC"},
-    {"leveling", "roll", "deg"},
-    {"leveling", "pitch", "deg"},
-    {"leveling", "level_x", "deg"},
-    {"leveling", "level_y", "deg"},
-    {"align", "roll", "deg"},
-    {"align", "pitch", "deg"},
-    {"align", "yaw", "deg"},
-    {"align", "sigma_yaw", "deg"},
-    {"align", "gyro_bias_x", "deg/h"},
-    {"align", "gyro_bias_y", "deg/h"},
-    {"align", "gyro_bias_z", "deg/h"},
-    {"rotation", "azimuth", "deg"},
-    {"rotation", "rotation", "deg"},
-    {"rotation", "gyro_bias_x", "deg/h"},
-    {"rotation", "gyro_bias_y", "deg/h"},
-    {"rotation", "gyro_bias_z", "deg/h"},
-    {"rotation", "sigma_azimuth", "deg"},
-    {"rotation", "check_rotation", "deg"},
-    {"rotation", "check_azimuth", "deg"},
-    {"positions", "accel_bias_x", "ug"},
-    {"positions", "accel_bias_y", "ug"},
-    {"positions", "accel_bias_z", "ug"},
-    {"positions", "accel_scale_x", "ppm"},
-    {"positions", "accel_scale_y", "ppm"},
-    {"positions", "accel_scale_z", "ppm"},
-    {"positions", "gyro_bias_x", "deg/h"},
-    {"positions", "gyro_bias_y", "deg/h"},
-    {"positions", "gyro_bias_z", "deg/h"},
-    {"positions", "gyro_scale_x", "ppm"},
-    {"positions", "gyro_scale_y", "ppm"},
-    {"positions", "gyro_scale_z", "ppm"},
-    {"rate", "scale_factor_z", "ppm"},
-    {"rate", "linearity_z", "ppm"},
-    {"rate", "bias_z", "deg/h"},
-    {"allan", "arw_x", "deg/sqrt(h)"},
-    {"allan", "arw_y", "deg/sqrt(h)"},
-    {"allan", "arw_z", "deg/sqrt(h)"},
-    {"allan", "bias_instability_x", "deg/h"},
-    {"allan", "bias_instability_y", "deg/h"},
-    {"allan", "bias_instability_z", "deg/h"},
-};
-
-Dimension dimension_of_unit(const std::string& unit) {
-  if (unit == "deg") return Dimension::kAngle;
-  if (unit == "deg/h") return Dimension::kGyroBias;
-  if (unit == "ug") return Dimension::kAccelBias;
-  if (unit == "ppm") return Dimension::kRatio;
-  if (unit == "degC") return Dimension::kTemperature;
-  if (unit == "deg/sqrt(h)") return Dimension::kRandomWalk;
-  return Dimension::kCount;
-}
-
-// Converts a parsed internal value back to the output's stored unit.
+// A band's quantity, parsed in config's internal unit of its dimension
+// (config/quantity.h: rad/s, m/s^2, a ratio; angles in deg), in the output's
+// stored unit.
 double to_output_unit(double internal, const std::string& unit) {
-  if (unit == "deg/h") return internal * 180.0 / M_PI * 3600.0;  // from rad/s
-  if (unit == "ug") return internal / 9.80665 * 1e6;             // from m/s^2
-  if (unit == "ppm") return internal * 1e6;                      // from a ratio
+  if (unit == "deg/h") return units::radps_to_degph(internal);
+  if (unit == "ug") return units::mps2_to_ug(internal);
+  if (unit == "ppm") return internal * 1e6;
   return internal;
 }
 
@@ -163,16 +102,12 @@ Result<std::vector<Output>> Parser::outputs(const std::string& method, const YAM
     o.where = where(n);
     RB_TRY(key, scalar(n["key"]));
     o.key = key;
-    for (const MethodKey& k : kKeys) {
-      if (method == k.method && key == k.key) o.unit = k.unit;
+    const MethodOutput* mo = find_method_output(method, key);
+    if (!mo) {
+      return error(n["key"],
+                   "method " + method + " has no result \"" + key + "\" (it has: " + method_keys(method) + ")");
     }
-    if (o.unit.empty()) {
-      std::string list_of;
-      for (const MethodKey& k : kKeys) {
-        if (method == k.method) list_of += (list_of.empty() ? "" : ", ") + std::string(k.key);
-      }
-      return error(n["key"], "method " + method + " has no result \"" + key + "\" (it has: " + list_of + ")");
-    }
+    o.unit = mo->unit;
     o.name = method + "." + key;
     if (n["name"].IsDefined()) {  // with $variables replaced: "roll@$heading" is one name per for-each value
       RB_TRY(name, scalar(n["name"]));
@@ -182,7 +117,7 @@ Result<std::vector<Output>> Parser::outputs(const std::string& method, const YAM
       const YAML::Node b = n[band];
       if (!b.IsDefined()) continue;
       if (!b.IsSequence() || b.size() != 2) return error(b, std::string("\"") + band + "\" must be [low, high]");
-      const Dimension d = dimension_of_unit(o.unit);
+      const Dimension d = mo->dimension;
       RB_TRY(lo, qty(b[0], d));
       RB_TRY(hi, qty(b[1], d));
       if (!(lo <= hi)) return error(b, std::string("\"") + band + "\": low above high");
@@ -421,11 +356,12 @@ Result<Step> Parser::step(const YAML::Node& item) {
     RB_CHECK(keys(b, {"method", "outputs", "calibration_file"}));
     EstimateStep e;
     RB_TRY(m, scalar(b["method"]));
-    bool known = false;
-    for (const MethodKey& k : kKeys) known = known || m == k.method;
-    if (!known)
-      return error(b["method"],
-                   "unknown method \"" + m + "\" (static, leveling, align, rotation, positions, rate, allan)");
+    const std::vector<std::string_view> methods = method_names();
+    if (std::find(methods.begin(), methods.end(), m) == methods.end()) {
+      std::string list;
+      for (std::string_view x : methods) list += (list.empty() ? "" : ", ") + std::string(x);
+      return error(b["method"], "unknown method \"" + m + "\" (" + list + ")");
+    }
     e.method = m;
     RB_TRY(o, outputs(m, b["outputs"]));
     e.outputs = std::move(o);

@@ -16,7 +16,9 @@
 #include "ratebench/core/units.h"
 #include "ratebench/estimation/allan.h"
 #include "ratebench/estimation/fine_alignment.h"
+#include "ratebench/estimation/segments.h"
 #include "ratebench/estimation/static_detection.h"
+#include "ratebench/procedures/method_outputs.h"
 #include "web_assets.h"
 
 namespace ratebench::procedures {
@@ -214,10 +216,12 @@ Result<RepeatabilityReport> build_repeatability(db::Store& store, const Repeatab
     }
     double static_s = 0.0;
     for (const estimation::Interval& iv : *statics) {
-      for (size_t b = iv.begin; b < iv.end;) {
-        const int32_t p = labelled ? pos[b] : 0;
-        size_t e = b;
-        while (e < iv.end && (!labelled || pos[e] == p)) ++e;
+      const std::vector<estimation::LabelRun> runs = labelled
+                                                         ? estimation::label_runs(pos, iv.begin, iv.end)
+                                                         : std::vector<estimation::LabelRun>{{iv.begin, iv.end, 0}};
+      for (const estimation::LabelRun& run : runs) {
+        const int32_t p = run.id;
+        const size_t b = run.begin, e = run.end;
         size_t k0 = b;
         while (k0 < e && s[k0].t_s < t_skip) ++k0;
         if (p >= 0 && e - k0 >= 2) {
@@ -250,7 +254,6 @@ Result<RepeatabilityReport> build_repeatability(db::Store& store, const Repeatab
             }
           }
         }
-        b = e;
       }
     }
     for (LabelData& ld : labels) {
@@ -313,21 +316,16 @@ Result<RepeatabilityReport> build_repeatability(db::Store& store, const Repeatab
         cr.trial_means.push_back(it->second.mean[c]->mean);
         cr.trial_mean_sigmas.push_back(it->second.mean[c]->sigma_mean);
         const std::vector<double>& wm = it->second.window_means[c];
-        double sd = 0.0;
-        if (wm.size() > 1) {
-          const double wbar = std::accumulate(wm.begin(), wm.end(), 0.0) / static_cast<double>(wm.size());
-          for (double v : wm) sd += (v - wbar) * (v - wbar);
-          sd = std::sqrt(sd / static_cast<double>(wm.size() - 1));
-        }
+        const double sd = wm.size() > 1 ? estimation::mean_std(wm).std : 0.0;
         cr.in_run_std += sd * sd;
         groups.push_back(wm);
         trial_days.push_back(days[ti]);
       }
       if (!everywhere) continue;
       const size_t n = cr.trial_means.size();
-      cr.grand_mean = std::accumulate(cr.trial_means.begin(), cr.trial_means.end(), 0.0) / static_cast<double>(n);
-      for (double v : cr.trial_means) cr.turn_on_std += (v - cr.grand_mean) * (v - cr.grand_mean);
-      cr.turn_on_std = std::sqrt(cr.turn_on_std / static_cast<double>(n - 1));
+      const estimation::MeanStd ms = estimation::mean_std(cr.trial_means);
+      cr.grand_mean = ms.mean;
+      cr.turn_on_std = ms.std;
       cr.turn_on_ci = estimation::std_interval(cr.turn_on_std, n);
       cr.in_run_std = std::sqrt(cr.in_run_std / static_cast<double>(n));
       cr.anova = estimation::one_way_anova(groups);
@@ -389,11 +387,7 @@ Result<RepeatabilityReport> build_repeatability(db::Store& store, const Repeatab
           MeasurementRepeatability x;
           x.name = m.name;
           x.unit = m.unit;
-          const auto ends = [&](const char* s) {
-            const std::string e = s;
-            return m.name.size() >= e.size() && m.name.compare(m.name.size() - e.size(), e.size(), e) == 0;
-          };
-          x.circular = m.unit == "deg" && (ends("azimuth") || ends("yaw") || ends("yaw_deg") || ends("azimuth_deg"));
+          x.circular = is_circular_measurement(m.name, m.unit);
           r.measurements.push_back(x);
         }
         MeasurementRepeatability& x = r.measurements[it->second];
@@ -411,18 +405,13 @@ Result<RepeatabilityReport> build_repeatability(db::Store& store, const Repeatab
     });
     for (MeasurementRepeatability& x : r.measurements) {
       x.n = x.values.size();
-      std::vector<double> v = x.values;
-      if (x.circular) {
-        for (double& a : v) a = v.front() + std::remainder(a - v.front(), 360.0);
-      }
-      x.mean = std::accumulate(v.begin(), v.end(), 0.0) / static_cast<double>(x.n);
+      const estimation::MeanStd ms =
+          x.circular ? estimation::circular_mean_std(x.values, 360.0) : estimation::mean_std(x.values);
+      x.mean = ms.mean;
       if (x.n >= 2) {
-        double ss = 0.0;
-        for (double a : v) ss += (a - x.mean) * (a - x.mean);
-        x.std = std::sqrt(ss / static_cast<double>(x.n - 1));
+        x.std = ms.std;
         x.std_ci95 = estimation::std_interval(*x.std, x.n);
       }
-      if (x.circular) x.mean = std::fmod(std::fmod(x.mean, 360.0) + 360.0, 360.0);
     }
   }
   for (const char* name : {"roll_deg", "pitch_deg", "yaw_deg"}) {
@@ -443,16 +432,11 @@ Result<RepeatabilityReport> build_repeatability(db::Store& store, const Repeatab
       }
     }
     if (a.values.size() >= 2) {
-      const bool yaw = a.name == "yaw_deg";
-      // Yaw wraps: average on the circle.
-      double ref = a.values.front();
-      for (double& v : a.values) {
-        if (yaw) v = ref + std::remainder(v - ref, 360.0);
-        a.mean += v;
-      }
-      a.mean /= static_cast<double>(a.values.size());
-      for (double v : a.values) a.std += (v - a.mean) * (v - a.mean);
-      a.std = std::sqrt(a.std / static_cast<double>(a.values.size() - 1));
+      // Yaw wraps: averaged on the circle.
+      const estimation::MeanStd ms =
+          a.name == "yaw_deg" ? estimation::circular_mean_std(a.values, 360.0) : estimation::mean_std(a.values);
+      a.mean = ms.mean;
+      a.std = ms.std;
       r.alignment.push_back(a);
     }
   }
@@ -774,7 +758,7 @@ std::string render_html(const RepeatabilityReport& r) {
     for (const auto& m : r.measurements) {
       Chart c{next_id(), m.name + " per turn-on", "turn-on", m.unit, {m.name}};
       c.error_bars = true, c.x_turn_on = true, c.points_only = true;
-      const double ref = m.values.front();
+      const double ref = m.mean;  // circular values are drawn unwrapped about their mean
       for (size_t i = 0; i < m.values.size(); ++i) {
         const double v = m.circular ? ref + std::remainder(m.values[i] - ref, 360.0) : m.values[i];
         c.rows.push_back({static_cast<double>(i + 1), {v, m.sigmas[i].value_or(0.0)}});

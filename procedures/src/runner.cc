@@ -15,9 +15,14 @@
 #include "ratebench/core/earth.h"
 #include "ratebench/core/units.h"
 #include "ratebench/estimation/allan.h"
+#include "ratebench/estimation/coarse_alignment.h"
 #include "ratebench/estimation/fine_alignment.h"
 #include "ratebench/estimation/multiposition.h"
+#include "ratebench/estimation/rate_test.h"
 #include "ratebench/estimation/rotation_method.h"
+#include "ratebench/estimation/segments.h"
+#include "ratebench/estimation/statistics.h"
+#include "ratebench/procedures/method_outputs.h"
 #include "ratebench/procedures/repeatability.h"
 #include "text.h"
 
@@ -65,6 +70,7 @@ class Runner {
   bool all_axes(const std::function<bool(const TableAxisState&)>& ok);
   Status begin_trial(std::optional<double> off_before_s);
   Status end_trial(const std::string& state);
+  Status write_calibration(const Step& s, const EstimateStep& est, const estimation::PositionsResult& a);
   Status measurement(const std::string& name, const std::string& unit, double value, std::optional<double> sigma,
                      const Output* limits);
   void line(const std::string& s) const {
@@ -92,7 +98,7 @@ class Runner {
   // The estimation window: samples (and labels) since the first record after
   // the previous estimate.
   std::vector<ImuSample> window_;
-  std::vector<int> window_label_;  // index into labels_, -1 = none
+  std::vector<int32_t> window_label_;  // index into labels_, -1 = none
   std::vector<std::string> labels_;
   bool window_open_ = false;
   uint64_t window_lost_frames_ = 0;  // the IMU's counter gaps when the window opened
@@ -611,6 +617,37 @@ Status Runner::measurement(const std::string& name, const std::string& unit, dou
   return Status::success();
 }
 
+// The calibration file of a positions estimate (YAML; docs/procedures.md).
+Status Runner::write_calibration(const Step& s, const EstimateStep& est, const estimation::PositionsResult& a) {
+  // A relative calibration path is taken from the store's folder: a run's output lands beside its store.
+  const std::string& db = store_.path();
+  const size_t slash = db.rfind('/');
+  const std::string cal_path = est.calibration_file.front() == '/' || slash == std::string::npos
+                                   ? est.calibration_file
+                                   : db.substr(0, slash + 1) + est.calibration_file;
+  std::ofstream out(cal_path);
+  const auto triad = [&out](const char* name, const estimation::TriadCalibration& c, const char* unit) {
+    out << name << ":\n  # corrected = matrix * (raw - bias); bias in " << unit << "\n  bias: [" << c.bias[0] << ", "
+        << c.bias[1] << ", " << c.bias[2] << "]\n  bias_sigma: [" << c.sigma_bias[0] << ", " << c.sigma_bias[1] << ", "
+        << c.sigma_bias[2] << "]\n  matrix:\n";
+    for (int i = 0; i < 3; ++i) {
+      out << "    - [" << c.matrix(i, 0) << ", " << c.matrix(i, 1) << ", " << c.matrix(i, 2) << "]\n";
+    }
+    out << "  matrix_sigma:\n";
+    for (int i = 0; i < 3; ++i) {
+      out << "    - [" << c.sigma_matrix(i, 0) << ", " << c.sigma_matrix(i, 1) << ", " << c.sigma_matrix(i, 2) << "]\n";
+    }
+  };
+  out.precision(12);
+  out << "# IMU calibration from ratebench run " << p_.name << " (run " << run_id_ << ", trial " << trial_id_
+      << ")\nimu: " << o_.imu_serial << "\n";
+  triad("accel", a.accel, "m/s^2");
+  if (a.gyro.fitted) triad("gyro", a.gyro, "rad/s");
+  if (!out) return Error::bad_input(s.where + ": cannot write " + cal_path);
+  event("calibration", "written to " + cal_path);
+  return Status::success();
+}
+
 Status Runner::perform(const Step& s, const EstimateStep& est) {
   RB_CHECK(pump());
   if (record_end_ <= record_begin_ || window_.empty())
@@ -623,138 +660,84 @@ Status Runner::perform(const Step& s, const EstimateStep& est) {
                         " frame(s) inside the estimate's window (its counter shows the gap)");
   }
   const std::span<const ImuSample> last(window_.data() + record_begin_, record_end_ - record_begin_);
-  std::map<std::string, std::pair<double, std::optional<double>>> r;  // key -> value, sigma (output units)
-  const double degph = units::radps_to_degph(1.0), ug = units::mps2_to_ug(1.0);
+  const std::span<const ImuSample> all(window_.data(), record_end_);
+  const std::span<const int32_t> all_labels(window_label_.data(), record_end_);
+  // key -> value, sigma in the estimator's SI unit (method_outputs.h converts to the stored unit)
+  std::map<std::string, std::pair<double, std::optional<double>>> r;
+  const auto triad = [&r](const std::string& prefix, const Eigen::Vector3d& v, const Eigen::Vector3d& sigma) {
+    for (int i = 0; i < 3; ++i) r[prefix + "xyz"[i]] = {v[i], sigma[i]};
+  };
   if (est.method == "static" || est.method == "leveling") {
-    Eigen::Vector3d w = Eigen::Vector3d::Zero(), f = Eigen::Vector3d::Zero();
-    double temp = 0.0;
-    for (const ImuSample& x : last) w += x.omega_b_radps, f += x.f_b_mps2, temp += x.temp_c;
-    const double n = static_cast<double>(last.size());
-    w /= n, f /= n, temp /= n;
-    r["gyro_x"] = {w.x() * degph, {}}, r["gyro_y"] = {w.y() * degph, {}}, r["gyro_z"] = {w.z() * degph, {}};
-    r["accel_x"] = {f.x() * ug, {}}, r["accel_y"] = {f.y() * ug, {}}, r["accel_z"] = {f.z() * ug, {}};
-    r["temp"] = {temp, {}};
-    // The IMU's tilt from its accelerometers (NED, z down: f = -g).
-    r["roll"] = {units::rad_to_deg(std::atan2(-f.y(), -f.z())), {}};
-    r["pitch"] = {units::rad_to_deg(std::atan2(f.x(), std::hypot(f.y(), f.z()))), {}};
+    const estimation::TriadMean w = estimation::triad_mean(last, true), f = estimation::triad_mean(last, false);
+    triad("gyro_", w.mean, w.sigma_mean);
+    triad("accel_", f.mean, f.sigma_mean);
+    std::vector<double> temp(last.size());
+    for (size_t k = 0; k < last.size(); ++k) temp[k] = last[k].temp_c;
+    const estimation::SeriesMean t = estimation::series_mean(temp);
+    r["temp"] = {t.mean, t.sigma_mean};
+    const estimation::Leveling lv = estimation::level_from_accel(f.mean, f.sigma_mean);
+    r["roll"] = {lv.roll_rad, lv.sigma_roll_rad};
+    r["pitch"] = {lv.pitch_rad, lv.sigma_pitch_rad};
     if (!level_x_.empty()) {
-      double x = 0, y = 0;
-      for (size_t i = 0; i < level_x_.size(); ++i) x += level_x_[i], y += level_y_[i];
-      r["level_x"] = {x / static_cast<double>(level_x_.size()), {}};
-      r["level_y"] = {y / static_cast<double>(level_y_.size()), {}};
+      const estimation::SeriesMean x = estimation::series_mean(level_x_), y = estimation::series_mean(level_y_);
+      r["level_x"] = {x.mean, x.sigma_mean};
+      r["level_y"] = {y.mean, y.sigma_mean};
     }
   } else if (est.method == "align") {
     estimation::FineAlignmentOptions fo;
     fo.lat_rad = lat_rad_;
     fo.g_mps2 = g_mps2_;
     RB_TRY(a, estimation::fine_align(last, fo));
-    r["roll"] = {units::rad_to_deg(a.euler.roll_rad), units::rad_to_deg(a.sigma_rad[0])};
-    r["pitch"] = {units::rad_to_deg(a.euler.pitch_rad), units::rad_to_deg(a.sigma_rad[1])};
-    r["yaw"] = {units::rad_to_deg(wrap_two_pi(a.euler.yaw_rad)), units::rad_to_deg(a.sigma_rad[2])};
-    r["sigma_yaw"] = {units::rad_to_deg(a.sigma_rad[2]), {}};
-    for (int i = 0; i < 3; ++i) {
-      r[std::string("gyro_bias_") + "xyz"[i]] = {a.gyro_bias_radps[i] * degph, a.sigma_gyro_bias_radps[i] * degph};
-    }
+    r["roll"] = {a.euler.roll_rad, a.sigma_rad[0]};
+    r["pitch"] = {a.euler.pitch_rad, a.sigma_rad[1]};
+    r["yaw"] = {a.euler.yaw_rad, a.sigma_rad[2]};
+    r["sigma_yaw"] = {a.sigma_rad[2], {}};
+    triad("gyro_bias_", a.gyro_bias_radps, a.sigma_gyro_bias_radps);
   } else if (est.method == "rotation") {
     estimation::RotationOptions ro;
     ro.lat_rad = lat_rad_;
-    const std::span<const ImuSample> all(window_.data(), record_end_);
     RB_TRY(a, estimation::rotation_method(all, ro));
     const estimation::RotationEstimate& e = a.least_squares;
-    r["azimuth"] = {units::rad_to_deg(e.azimuth_rad), units::rad_to_deg(e.sigma_azimuth_rad)};
-    r["sigma_azimuth"] = {units::rad_to_deg(e.sigma_azimuth_rad), {}};
-    r["rotation"] = {units::rad_to_deg(e.rotation_rad), units::rad_to_deg(e.sigma_rotation_rad)};
-    for (int i = 0; i < 3; ++i) {
-      r[std::string("gyro_bias_") + "xyz"[i]] = {e.gyro_bias_radps[i] * degph, e.sigma_gyro_bias_radps[i] * degph};
-    }
-    r["check_rotation"] = {units::rad_to_deg(a.checks.rotation_gap_rad()), {}};
-    r["check_azimuth"] = {units::rad_to_deg(a.checks.azimuth_gap_rad()), {}};
+    r["azimuth"] = {e.azimuth_rad, e.sigma_azimuth_rad};
+    r["sigma_azimuth"] = {e.sigma_azimuth_rad, {}};
+    r["rotation"] = {e.rotation_rad, e.sigma_rotation_rad};
+    triad("gyro_bias_", e.gyro_bias_radps, e.sigma_gyro_bias_radps);
+    r["check_rotation"] = {a.checks.rotation_gap_rad(), {}};
+    r["check_azimuth"] = {a.checks.azimuth_gap_rad(), {}};
   } else if (est.method == "positions") {
-    std::vector<estimation::PositionSegment> segs;
-    for (size_t i = 0; i < record_end_;) {
-      const int l = window_label_[i];
-      size_t j = i;
-      while (j < record_end_ && window_label_[j] == l) ++j;
-      if (l >= 0) {
-        std::optional<estimation::PositionSegment> seg =
-            estimation::parse_position_label(labels_[static_cast<size_t>(l)]);
-        if (!seg)
-          return Error::bad_input(s.where + ": record label \"" + labels_[static_cast<size_t>(l)] +
-                                  "\" is not a position label");
-        seg->begin = i;
-        seg->end = j;
-        segs.push_back(*seg);
-      }
-      i = j;
+    const estimation::PositionSegments segs = estimation::position_segments(all_labels, labels_);
+    if (segs.bad) {
+      return Error::bad_input(s.where + ": record label \"" + labels_[static_cast<size_t>(segs.bad->id)] +
+                              "\" is not a position label");
     }
     estimation::PositionsOptions po;
     po.g_mps2 = g_mps2_;
     po.lat_rad = lat_rad_;
-    RB_TRY(a,
-           estimation::multipos_known_orientations(std::span<const ImuSample>(window_.data(), record_end_), segs, po));
-    for (int i = 0; i < 3; ++i) {
-      const std::string ax(1, "xyz"[i]);
-      r["accel_bias_" + ax] = {a.accel.bias[i] * ug, a.accel.sigma_bias[i] * ug};
-      r["accel_scale_" + ax] = {a.accel.error_matrix()(i, i) * 1e6, a.accel.sigma_matrix(i, i) * 1e6};
-      if (a.gyro.fitted) {
-        r["gyro_bias_" + ax] = {a.gyro.bias[i] * degph, a.gyro.sigma_bias[i] * degph};
-        r["gyro_scale_" + ax] = {a.gyro.error_matrix()(i, i) * 1e6, a.gyro.sigma_matrix(i, i) * 1e6};
-      }
+    RB_TRY(a, estimation::multipos_known_orientations(all, segs.segments, po));
+    triad("accel_bias_", a.accel.bias, a.accel.sigma_bias);
+    triad("accel_scale_", a.accel.error_matrix().diagonal(), a.accel.sigma_matrix.diagonal());
+    if (a.gyro.fitted) {
+      triad("gyro_bias_", a.gyro.bias, a.gyro.sigma_bias);
+      triad("gyro_scale_", a.gyro.error_matrix().diagonal(), a.gyro.sigma_matrix.diagonal());
     }
-    if (!est.calibration_file.empty()) {
-      // A relative calibration path is taken from the store's folder: a run's output lands beside its store.
-      const std::string& db = store_.path();
-      const size_t slash = db.rfind('/');
-      const std::string cal_path = est.calibration_file.front() == '/' || slash == std::string::npos
-                                       ? est.calibration_file
-                                       : db.substr(0, slash + 1) + est.calibration_file;
-      std::ofstream out(cal_path);
-      const auto triad = [&out](const char* name, const estimation::TriadCalibration& c, const char* unit) {
-        out << name << ":\n  # corrected = matrix * (raw - bias); bias in " << unit << "\n  bias: [" << c.bias[0]
-            << ", " << c.bias[1] << ", " << c.bias[2] << "]\n  bias_sigma: [" << c.sigma_bias[0] << ", "
-            << c.sigma_bias[1] << ", " << c.sigma_bias[2] << "]\n  matrix:\n";
-        for (int i = 0; i < 3; ++i) {
-          out << "    - [" << c.matrix(i, 0) << ", " << c.matrix(i, 1) << ", " << c.matrix(i, 2) << "]\n";
-        }
-        out << "  matrix_sigma:\n";
-        for (int i = 0; i < 3; ++i) {
-          out << "    - [" << c.sigma_matrix(i, 0) << ", " << c.sigma_matrix(i, 1) << ", " << c.sigma_matrix(i, 2)
-              << "]\n";
-        }
-      };
-      out.precision(12);
-      out << "# IMU calibration from ratebench run " << p_.name << " (run " << run_id_ << ", trial " << trial_id_
-          << ")\nimu: " << o_.imu_serial << "\n";
-      triad("accel", a.accel, "m/s^2");
-      if (a.gyro.fitted) triad("gyro", a.gyro, "rad/s");
-      if (!out) return Error::bad_input(s.where + ": cannot write " + cal_path);
-      event("calibration", "written to " + cal_path);
-    }
+    if (!est.calibration_file.empty()) RB_CHECK(write_calibration(s, est, a));
   } else if (est.method == "rate") {
-    // Records labelled "rate:R" (deg/s): gz = (1 + k) R + b, least squares.
-    std::vector<std::pair<double, double>> pts;
-    for (size_t i = 0; i < record_end_;) {
-      const int l = window_label_[i];
-      size_t j = i;
-      double sum = 0.0;
-      while (j < record_end_ && window_label_[j] == l) sum += window_[j].omega_b_radps.z(), ++j;
-      if (l >= 0 && labels_[static_cast<size_t>(l)].rfind("rate:", 0) == 0) {
-        const double commanded = std::atof(labels_[static_cast<size_t>(l)].c_str() + 5);
-        pts.emplace_back(units::deg_to_rad(commanded), sum / static_cast<double>(j - i));
-      }
-      i = j;
+    std::vector<estimation::RatePoint> pts;
+    for (const estimation::LabelRun& run : estimation::label_runs(all_labels)) {
+      if (run.id < 0) continue;
+      const std::optional<double> rate_degps = estimation::parse_rate_label_degps(labels_[static_cast<size_t>(run.id)]);
+      if (!rate_degps) continue;
+      std::vector<double> z(run.end - run.begin);
+      for (size_t k = run.begin; k < run.end; ++k) z[k - run.begin] = window_[k].omega_b_radps.z();
+      const estimation::SeriesMean m = estimation::series_mean(z);
+      pts.push_back({units::deg_to_rad(*rate_degps), m.mean, m.sigma_mean});
     }
     if (pts.size() < 2)
       return Error::bad_input(s.where + ": the rate method needs records labelled rate:R at two rates or more");
-    double sx = 0, sy = 0, sxx = 0, sxy = 0;
-    const double n = static_cast<double>(pts.size());
-    for (auto [x, y] : pts) sx += x, sy += y, sxx += x * x, sxy += x * y;
-    const double k = (n * sxy - sx * sy) / (n * sxx - sx * sx), b = (sy - k * sx) / n;
-    double worst = 0.0, full = 0.0;
-    for (auto [x, y] : pts) worst = std::max(worst, std::abs(y - (k * x + b))), full = std::max(full, std::abs(x));
-    r["scale_factor_z"] = {(k - 1.0) * 1e6, {}};
-    r["linearity_z"] = {worst / (std::abs(k) * full) * 1e6, {}};
-    r["bias_z"] = {b * degph, {}};
+    RB_TRY(fit, estimation::fit_rate_scale(pts));
+    r["scale_factor_z"] = {fit.scale_factor, fit.sigma_scale_factor};
+    r["linearity_z"] = {fit.linearity, {}};
+    r["bias_z"] = {fit.bias_radps, fit.sigma_bias_radps};
   } else if (est.method == "allan") {
     const double dt =
         last.size() > 1 ? (last.back().t_s - last.front().t_s) / static_cast<double>(last.size() - 1) : 0.0;
@@ -763,17 +746,21 @@ Status Runner::perform(const Step& s, const EstimateStep& est) {
       for (size_t k = 0; k < last.size(); ++k) x[k] = last[k].omega_b_radps[i];
       RB_TRY(curve, estimation::allan_deviation(x, dt));
       const estimation::NoiseTerms nt = estimation::fit_noise_terms(curve);
-      r[std::string("arw_") + "xyz"[i]] = {units::radpsqrts_to_degpsqrth(nt.N), {}};
-      r[std::string("bias_instability_") + "xyz"[i]] = {nt.B * degph, {}};
+      r[std::string("arw_") + "xyz"[i]] = {nt.N, {}};
+      r[std::string("bias_instability_") + "xyz"[i]] = {nt.B, {}};
     }
   }
   for (const Output& o : est.outputs) {
     const auto v = r.find(o.key);
-    if (v == r.end()) {
+    const MethodOutput* mo = find_method_output(est.method, o.key);
+    if (v == r.end() || !mo) {
       event("estimate", s.where + ": " + o.key + " not available from this record");
       continue;
     }
-    RB_CHECK(measurement(o.name, o.unit, v->second.first, v->second.second, &o));
+    const double value = mo->circular ? wrap_two_pi(v->second.first) : v->second.first;
+    const std::optional<double> sigma =
+        v->second.second ? std::optional<double>(*v->second.second * mo->from_si) : std::nullopt;
+    RB_CHECK(measurement(o.name, o.unit, value * mo->from_si, sigma, &o));
   }
   // The next estimate starts a new window.
   window_open_ = false;

@@ -17,6 +17,7 @@
 // precision), not approximations.
 
 #include <Eigen/Core>
+#include <limits>
 #include <span>
 #include <vector>
 
@@ -94,5 +95,35 @@ struct LineFit {
   double intercept = 0.0, slope = 0.0, sigma_slope = 0.0;
 };
 LineFit fit_line(const std::vector<double>& x, const std::vector<double>& y);
+
+// Weighted least-squares line y = a + b x, each y with its 1-sigma. The
+// sigmas of a and b are the fit's covariance from the stated sigmas, scaled
+// up by sqrt(chi2 / (n - 2)) when the scatter says the stated sigmas are too
+// small (never scaled down). A sigma_y that is not positive and finite makes
+// the fit unweighted, its sigmas then from the residuals alone: NaN
+// (undetermined) for 2 points.
+struct WeightedLineFit {
+  double intercept = 0.0, slope = 0.0;
+  double sigma_intercept = 0.0, sigma_slope = 0.0, covariance = 0.0;
+  double chi2 = 0.0;  // sum of squared normalised residuals (weighted fits)
+  size_t n = 0;
+};
+WeightedLineFit fit_line_weighted(std::span<const double> x, std::span<const double> y,
+                                  std::span<const double> sigma_y);
+
+// Sample mean and standard deviation (divisor n - 1): the one place these are
+// written. std is NaN for fewer than 2 values; mean is NaN for none.
+struct MeanStd {
+  double mean = std::numeric_limits<double>::quiet_NaN();
+  double std = std::numeric_limits<double>::quiet_NaN();
+  size_t n = 0;
+};
+MeanStd mean_std(std::span<const double> x);
+
+// The same for angles on a circle of `period` (360 for degrees): deviations
+// are taken from the circular mean direction (atan2 of the summed sines and
+// cosines), so values either side of the wrap average to the wrap, not to
+// its opposite; the mean is returned in [0, period).
+MeanStd circular_mean_std(std::span<const double> x, double period);
 
 }  // namespace ratebench::estimation
