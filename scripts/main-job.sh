@@ -24,5 +24,8 @@ set +e
 rc=$?
 set -e
 "$rb" report repeatability --db "$out/bench.sqlite" --imu SIM-0001 --include-simulated --format md -o "$out/turn-on-repeatability.md"
+"$rb" report repeatability --db "$out/bench.sqlite" --imu SIM-0001 --include-simulated --format json -o "$out/turn-on-repeatability.json"
+# The report beside the truth: informative (a 95 % interval misses by chance), not the job's status.
+python3 scripts/main-job-truth.py "$out/turn-on-repeatability.json" "$out/truth.json" | tee "$out/truth-check.txt" || true
 echo "main job: store $out/bench.sqlite, report $out/turn-on-repeatability.html (exit $rc)"
 exit $rc
