@@ -599,6 +599,10 @@ def rate_test(c):
     bz = t.gyro_reading(t.C_n_b(0.0), 1, drift)[2]
     sig_b = math.hypot(N / math.sqrt(dwell) * math.sqrt(1.0 / len(x) + mean**2 / sxx), drift_sd[2])
     c.check("bias_z", est["bias_z"][0], bz, sig_b, "deg/h", DEGPH)
+    # The fit's own 1-sigma (weighted by each rate's batch-means sigma): no larger than twice
+    # the noise's, and there at all (a reported sigma, never 0).
+    c.bound("sigma scale_factor_z", est["scale_factor_z"][1] or 0.0, 2.0 * sig_k, "ppm", 1e-6)
+    c.bound("sigma bias_z", est["bias_z"][1] or 0.0, 2.0 * sig_b, "deg/h", DEGPH)
 
 
 def allan_static(c):
