@@ -9,8 +9,8 @@ exact 95 % chi-square interval) against what the lab simulated: the sigma of
 its turn-on bias draws (`imu.gyro.turn_on_sigma_radps`), and the spread to
 expect from the estimates, sqrt(turn-on sigma^2 + mean estimate sigma^2).
 Also the spread of the biases the lab actually drew at these turn-ons
-(`power_ups[].gyro_bias_radps`), which the estimates should follow trial by
-trial. Exit 1 when the expected spread lies outside the interval on an axis:
+(`power_ups[].gyro_bias_radps`, the power-up whose `n` is the trial's `seq`),
+which the estimates should follow trial by trial. Exit 1 when the expected spread lies outside the interval on an axis:
 with 3 axes at 95 %, about one job in seven has one such axis by chance.
 """
 import json
@@ -27,7 +27,8 @@ def main():
     report = json.load(open(sys.argv[1]))
     truth = json.load(open(sys.argv[2]))
     sigma_on = truth["imu"]["gyro"]["turn_on_sigma_radps"]
-    ups = truth["power_ups"]
+    by_n = {u["n"]: u for u in truth["power_ups"]}
+    seq_of = dict(zip(report["trial_ids"], report["trial_seqs"]))
     print("turn-on repeatability of the rotation-method gyro biases, report beside truth (deg/h):")
     print(f"  {'axis':4} {'n':>3} {'measured std':>12} {'95 % interval':>19} {'simulated':>9} "
           f"{'expected':>8} {'drawn std':>9} {'max |est-drawn|/sigma':>21}")
@@ -43,7 +44,9 @@ def main():
         est_var = statistics.fmean(s * s for s in sig) if sig else 0.0
         sim = sigma_on[i] * DEGPH
         expected = math.sqrt(sim * sim + est_var)
-        drawn = [u["gyro_bias_radps"][i] * DEGPH for u in ups[: m["n"]]]
+        # Each estimate beside its own turn-on: trial seq n is the lab's n-th power-up (one run; an
+        # aborted, retried trial keeps its number and is not in the report).
+        drawn = [by_n[seq_of[tid]]["gyro_bias_radps"][i] * DEGPH for tid in m["trials"]]
         drawn_std = statistics.stdev(drawn) if len(drawn) >= 2 else float("nan")
         worst = max((abs(v - d) / s for v, d, s in zip(m["values"], drawn, m["sigmas"]) if s), default=float("nan"))
         inside = lo <= expected <= hi

@@ -112,6 +112,10 @@ TEST(Attitude, WrapAngles) {
   EXPECT_NEAR(wrap_two_pi(7.0), 7.0 - 2 * units::kPi, 1e-15);
   EXPECT_NEAR(wrap_pi(3.5), 3.5 - 2 * units::kPi, 1e-15);
   EXPECT_DOUBLE_EQ(wrap_pi(-units::kPi), units::kPi);
+  // Just west of north is within [0, 2 pi): never 2 pi itself (a stored 360 deg).
+  EXPECT_LT(wrap_two_pi(-1e-17), 2 * units::kPi);
+  EXPECT_GE(wrap_two_pi(-1e-17), 0.0);
+  EXPECT_EQ(wrap_two_pi(2 * units::kPi), 0.0);
 }
 
 TEST(Units, Conversions) {

@@ -116,6 +116,24 @@ TEST_P(OrientationFree, RecoversBiasAndMetricOfBothTriads) {
 INSTANTIATE_TEST_SUITE_P(Units, OrientationFree, ::testing::Values(false, true),
                          [](const auto& p) { return p.param ? std::string("raw") : std::string("si"); });
 
+TEST(OrientationFreeErrors, WhatTheDataCannotDetermineIsUndeterminedNotZero) {
+  // No latitude: the earth rate cannot be told from the gyro bias, so the
+  // bias is the static mean and its sigma is undetermined (NaN, null in JSON).
+  const sim::Scenario sc = sim::tumble(12, 8.0, 3.0, 3, false);
+  sim::ImuSimulator imu(sim::Site{0.7}, sc, sim::ImuErrorModel::tactical(), 100.0, 9);
+  const auto r = multipos_orientation_free(imu.all(), {});
+  ASSERT_TRUE(r) << r.error().message;
+  ASSERT_TRUE(r->gyro.fitted);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_TRUE(std::isnan(r->gyro.sigma_bias[i])) << i;
+    EXPECT_GT(r->accel.sigma_bias[i], 0.0) << i;  // the accelerometers are determined
+  }
+  EXPECT_TRUE(std::isfinite(r->gyro.sigma_matrix(0, 0)));
+  bool said = false;
+  for (const std::string& n : r->notes) said = said || n.find("sigma undetermined") != std::string::npos;
+  EXPECT_TRUE(said);
+}
+
 TEST(OrientationFreeErrors, TooFewIntervalsSaysWhatToRecord) {
   const sim::Scenario sc = sim::tumble(5, 8.0, 3.0, 3, false);
   sim::ImuSimulator imu(sim::Site{0.7}, sc, sim::ImuErrorModel::tactical(), 100.0, 9);

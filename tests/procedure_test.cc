@@ -87,10 +87,41 @@ TEST(MethodOutputs, AzimuthAndYawAreAnglesOnTheCircleWhateverTheirStoredName) {
   EXPECT_TRUE(is_circular_measurement("azimuth@30", "deg"));
   EXPECT_TRUE(is_circular_measurement("align.yaw", "deg"));
   EXPECT_TRUE(is_circular_measurement("align.yaw_deg", "deg"));  // analyze --save
+  EXPECT_TRUE(is_circular_measurement("rotation.checks.C_azimuth_x_deg", "deg"));
   EXPECT_FALSE(is_circular_measurement("rotation.sigma_azimuth", "deg"));
   EXPECT_FALSE(is_circular_measurement("rotation.check_azimuth", "deg"));
   EXPECT_FALSE(is_circular_measurement("rotation.azimuth", "rad"));
   EXPECT_FALSE(is_circular_measurement("leveling.roll", "deg"));
+}
+
+TEST(Procedure, AnAzimuthBandMayHoldNorth) {
+  std::string text = kGood;
+  const std::string from =
+      "method: static\n            outputs:\n              - {key: gyro_z, pass: [-100 deg/h, 100 deg/h]}";
+  ASSERT_NE(text.find(from), std::string::npos);
+  text.replace(
+      text.find(from), from.size(),
+      "method: rotation\n            outputs:\n              - {key: azimuth, pass: [355 deg, 5 deg], marginal: "
+      "[350 deg, 10 deg]}\n              - {key: rotation, pass: [0 deg, 360 deg]}");
+  auto p = parse_procedure(text, "p.yaml");
+  ASSERT_TRUE(p) << p.error().message;
+  const auto& g = std::get<GroupStep>(p->steps[2].body);
+  const auto& est = std::get<EstimateStep>(g.bodies[0][4].body);
+  const Output& az = est.outputs[0];
+  EXPECT_TRUE(az.circular);
+  for (double v : {355.0, 359.9, 0.0, 4.9}) EXPECT_TRUE(az.within(*az.pass, v)) << v;
+  for (double v : {5.1, 354.9, 180.0}) EXPECT_FALSE(az.within(*az.pass, v)) << v;
+  EXPECT_TRUE(az.within(*az.marginal, 7.0));
+  EXPECT_FALSE(az.circular && az.within(*az.pass, 7.0));
+  const Output& turn = est.outputs[1];  // a turn is not on the circle: its band stays a line
+  EXPECT_FALSE(turn.circular);
+  EXPECT_TRUE(turn.within(*turn.pass, 90.0));
+  // A pass arc outside its marginal arc is refused.
+  std::string bad = text;
+  bad.replace(bad.find("marginal: [350 deg, 10 deg]"), 27, "marginal: [0 deg, 10 deg]");
+  auto q = parse_procedure(bad, "p.yaml");
+  ASSERT_FALSE(q);
+  EXPECT_THAT(q.error().message, HasSubstr("must contain the pass band"));
 }
 
 TEST(Procedure, ParsesUnitsParametersAndGroups) {

@@ -72,6 +72,19 @@ INSTANTIATE_TEST_SUITE_P(Cases, RotationRecovery,
                                            Case{10.0, 95.0, 180.0}, Case{60.0, 0.0, -120.0}, Case{30.0, 170.0, 250.0},
                                            Case{0.0, 45.0, 90.0}, Case{47.92, 359.99, 90.0}, Case{47.92, 0.01, -90.0}));
 
+TEST(RotationChecks, TheGapsAreTheShorterWayRoundTheCircle) {
+  RotationChecks c;
+  c.C_rad = units::deg_to_rad(359.9);
+  c.D_rad = units::deg_to_rad(0.1);
+  EXPECT_NEAR(units::rad_to_deg(c.azimuth_gap_rad()), 0.2, 1e-9);  // not 359.8: an IMU facing north
+  c.A_rad = units::deg_to_rad(179.0);
+  c.B_rad = units::deg_to_rad(-179.0);
+  EXPECT_NEAR(units::rad_to_deg(c.rotation_gap_rad()), 2.0, 1e-9);
+  c.A_rad = units::deg_to_rad(90.0);
+  c.B_rad = units::deg_to_rad(93.0);
+  EXPECT_NEAR(units::rad_to_deg(c.rotation_gap_rad()), 3.0, 1e-9);
+}
+
 TEST(RotationMethod, UncompensatedTiltWouldLeakVerticalEarthRate) {
   // The size of the effect the compensation removes (docs/estimation.md):
   // 0.3 deg of tilt times the vertical earth rate at 47.92 deg.

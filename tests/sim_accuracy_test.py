@@ -373,7 +373,7 @@ def leveling(c):
     con.close()
     per_record = readings / len(headings)
     assert per_record >= 2, "%s level readings in %d records" % (readings, len(headings))
-    # The names should carry the heading ("roll@90 deg"); the runner leaves "$heading" in them.
+    # The names carry the heading ("roll@0 deg"): the runner substitutes $heading in output names.
     named = "roll@0 deg" in est
     assert named, "the outputs' names do not carry the heading: %s" % sorted(est)
 

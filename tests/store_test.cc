@@ -68,6 +68,21 @@ TEST(Store, CreatesTheSchemaAndReopens) {
   EXPECT_EQ(raw.text("PRAGMA journal_mode"), "wal");
 }
 
+TEST(Store, AnIMUsModelLearntLaterIsKeptAndNeverBlanked) {
+  testutil::TempDir dir;
+  const std::string path = dir.file("s.sqlite");
+  auto s = Store::open(path);
+  ASSERT_TRUE(s) << s.error().message;
+  auto first = s->imu("SN1234", "");  // first seen through an import: no model
+  ASSERT_TRUE(first);
+  auto again = s->imu("SN1234", "KVH-1750");
+  ASSERT_TRUE(again);
+  EXPECT_EQ(*again, *first);
+  ASSERT_TRUE(s->imu("SN1234", ""));
+  RawDb raw(path);
+  EXPECT_EQ(raw.text("SELECT model FROM imus WHERE serial = 'SN1234'"), "KVH-1750");
+}
+
 TEST(Store, RefusesANewerSchemaAndNonDatabases) {
   testutil::TempDir dir;
   {

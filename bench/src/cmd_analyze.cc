@@ -155,17 +155,23 @@ int run_align(const AnalysisArgs& args, const AlignArgs& a) {
 
 // ------------------------------------------------------- multipos, positions
 
-json calibration_json(const estimation::TriadCalibration& c) {
+json calibration_json(const estimation::TriadCalibration& c, double raw_per_si = 1.0) {
   json m = json::array();
   json sm = json::array();
   for (int i = 0; i < 3; ++i) {
     m.push_back({c.matrix(i, 0), c.matrix(i, 1), c.matrix(i, 2)});
     sm.push_back({c.sigma_matrix(i, 0), c.sigma_matrix(i, 1), c.sigma_matrix(i, 2)});
   }
+  // The sensor's errors in the one definition the runner stores too (TriadCalibration::error_matrix).
+  const Eigen::Matrix3d K = c.error_matrix(raw_per_si);
+  json k = json::array();
+  for (int i = 0; i < 3; ++i) k.push_back({K(i, 0), K(i, 1), K(i, 2)});
   return {{"bias", vec(c.bias)},
           {"matrix", m},
           {"sigma_bias", vec(c.sigma_bias)},
           {"sigma_matrix", sm},
+          {"error_matrix", k},
+          {"scale_factor_error_ppm", {ratio_to_ppm(K(0, 0)), ratio_to_ppm(K(1, 1)), ratio_to_ppm(K(2, 2))}},
           {"rms_residual", c.rms_residual}};
 }
 
@@ -180,10 +186,14 @@ void print_calibration(const char* name, const estimation::TriadCalibration& c, 
   std::printf("  %s bias:", name);
   for (int i = 0; i < 3; ++i) {
     const double b = c.bias[i] / raw_per_si, sb = c.sigma_bias[i] / raw_per_si;
-    if (gyro) {
-      std::printf("  %s %.4f +- %.4f deg/h", i == 0 ? "x" : i == 1 ? "y" : "z", radps_to_degph(b), radps_to_degph(sb));
+    const char* ax = i == 0 ? "x" : i == 1 ? "y" : "z";
+    if (!std::isfinite(sb)) {  // undetermined (a note says why), never a sigma of 0
+      std::printf("  %s %.4g (sigma undetermined) %s", ax, gyro ? radps_to_degph(b) : mps2_to_ug(b),
+                  gyro ? "deg/h" : "ug");
+    } else if (gyro) {
+      std::printf("  %s %.4f +- %.4f deg/h", ax, radps_to_degph(b), radps_to_degph(sb));
     } else {
-      std::printf("  %s %.1f +- %.1f ug", i == 0 ? "x" : i == 1 ? "y" : "z", mps2_to_ug(b), mps2_to_ug(sb));
+      std::printf("  %s %.1f +- %.1f ug", ax, mps2_to_ug(b), mps2_to_ug(sb));
     }
   }
   std::printf("\n  %s scale factor error (ppm): %.1f %.1f %.1f\n", name, ratio_to_ppm(K(0, 0)), ratio_to_ppm(K(1, 1)),
@@ -211,7 +221,7 @@ int run_multipos(const AnalysisArgs& args, double gyro_raw_per_radps, double min
   {
     json j;
     j["accel"] = calibration_json(r->accel);
-    if (r->gyro.fitted) j["gyro"] = calibration_json(r->gyro);
+    if (r->gyro.fitted) j["gyro"] = calibration_json(r->gyro, gyro_raw_per_radps);
     j["static_intervals"] = r->statics.size();
     j["motions"] = r->motions_used;
     j["notes"] = r->notes;
@@ -220,7 +230,7 @@ int run_multipos(const AnalysisArgs& args, double gyro_raw_per_radps, double min
   std::printf("orientation-free multi-position calibration of %s: %zu static intervals, %zu motions\n",
               in->log.header.source.c_str(), r->statics.size(), r->motions_used);
   print_calibration("accel", r->accel, false, 1.0);
-  print_calibration("gyro", r->gyro, true, 1.0);
+  print_calibration("gyro", r->gyro, true, gyro_raw_per_radps);
   for (const auto& n : r->notes) std::printf("  note: %s\n", n.c_str());
   return 0;
 }

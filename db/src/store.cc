@@ -221,7 +221,10 @@ Status Store::mark_interrupted() {
 }
 
 Result<int64_t> Store::imu(const std::string& serial, const std::string& model) {
-  Stmt ins(db_, "INSERT INTO imus(serial, model) VALUES (?1, ?2) ON CONFLICT(serial) DO NOTHING");
+  // A model learnt later (an IMU first seen through an import has none) is kept; a known one is not blanked.
+  Stmt ins(db_,
+           "INSERT INTO imus(serial, model) VALUES (?1, ?2) ON CONFLICT(serial) DO UPDATE SET model = excluded.model "
+           "WHERE excluded.model <> ''");
   ins.bind(1, serial).bind(2, model);
   if (ins.step() != SQLITE_DONE) return sql_error("adding IMU " + serial);
   Stmt q(db_, "SELECT id FROM imus WHERE serial = ?1");

@@ -5,6 +5,7 @@
 #include <Eigen/Dense>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <map>
 
 #include "ratebench/core/earth.h"
@@ -106,10 +107,13 @@ void sphere_fit(const std::vector<Eigen::Vector3d>& y, Eigen::Vector3d& center, 
 }
 
 // Residual variance factor s^2 = sum r^2 / (m - p), at least 1e-300.
+// Sum of squares over the degrees of freedom; NaN (undetermined) when the
+// residuals do not outnumber the parameters.
 double residual_variance(const std::vector<double>& r, size_t params) {
+  if (r.size() <= params) return std::numeric_limits<double>::quiet_NaN();
   double ss = 0.0;
   for (double v : r) ss += v * v;
-  return std::max(1e-300, ss / static_cast<double>(std::max<size_t>(1, r.size() - params)));
+  return std::max(1e-300, ss / static_cast<double>(r.size() - params));
 }
 
 void finish_rms(TriadCalibration& c) {
@@ -176,7 +180,8 @@ Result<MultiposResult> multipos_orientation_free(std::span<const ImuSample> s, c
           "the static orientations do not determine the accelerometer calibration (covariance is "
           "singular): record more varied orientations, each axis up and down");
     }
-    const double s2 = residual_variance(A.residuals, 9);
+    const double s2 = residual_variance(A.residuals, 9);  // NaN: sigmas undetermined, said below
+    if (!std::isfinite(s2)) out.notes.push_back("accelerometer sigmas undetermined: no degree of freedom is left");
     double cb[9], ct[36];
     cov.GetCovarianceBlock(b, b, cb);
     cov.GetCovarianceBlock(t, t, ct);
@@ -234,8 +239,10 @@ Result<MultiposResult> multipos_orientation_free(std::span<const ImuSample> s, c
     }
   } else {
     pg.SetParameterBlockConstant(bg);
-    out.notes.push_back("gyro bias is the mean of the static intervals (no latitude given: the earth rate, up to " +
-                        std::to_string(units::radps_to_degph(earth::kRate_radps)) + " deg/h, is not separated)");
+    out.notes.push_back(
+        "gyro bias is the mean of the static intervals, its sigma undetermined (no latitude given: "
+        "the earth rate, up to " +
+        std::to_string(units::radps_to_degph(earth::kRate_radps)) + " deg/h, is not separated)");
   }
   ceres::Solve(so, &pg, &sum);
   if (!sum.IsSolutionUsable()) return Error::bad_input("gyro fit failed: " + sum.message);
@@ -251,8 +258,14 @@ Result<MultiposResult> multipos_orientation_free(std::span<const ImuSample> s, c
     ceres::Covariance::Options co;
     ceres::Covariance cov(co);
     std::vector<std::pair<const double*, const double*>> blocks = {{Tg, Tg}, {bg, bg}};
+    // Undetermined until shown otherwise (never 0): no latitude leaves the
+    // bias unfitted, a singular covariance leaves every sigma open.
+    G.sigma_bias.setConstant(std::numeric_limits<double>::quiet_NaN());
+    G.sigma_matrix.setConstant(std::numeric_limits<double>::quiet_NaN());
     if (cov.Compute(blocks, &pg)) {
-      const double s2 = std::max(1.0, residual_variance(res, o.lat_rad ? 12 : 9));
+      // The weights are the noise's own: the scatter only ever widens them.
+      const double rv = residual_variance(res, o.lat_rad ? 12 : 9);
+      const double s2 = std::isfinite(rv) ? std::max(1.0, rv) : 1.0;
       double cT[81], cb[9];
       cov.GetCovarianceBlock(Tg, Tg, cT);
       for (int k = 0; k < 9; ++k) G.sigma_matrix(k / 3, k % 3) = std::sqrt(s2 * cT[10 * k]);
@@ -261,7 +274,8 @@ Result<MultiposResult> multipos_orientation_free(std::span<const ImuSample> s, c
         for (int i = 0; i < 3; ++i) G.sigma_bias[i] = std::sqrt(s2 * cb[4 * i]);
       }
     } else {
-      out.notes.push_back("gyro covariance is singular: the motions do not turn about all three axes");
+      out.notes.push_back(
+          "gyro sigmas undetermined: the covariance is singular (the motions do not turn about all three axes)");
     }
   }
   // Residuals in physical units (rad), not weighted.

@@ -50,9 +50,14 @@ SeriesMean batch_mean(const std::vector<double>& x, int batches) {
   if (n == 0) return out;
   for (double v : x) out.mean += v;
   out.mean /= static_cast<double>(n);
+  if (n < 2) {  // one value says nothing of its spread
+    out.std = out.sigma_mean = std::numeric_limits<double>::quiet_NaN();
+    out.sigma_reliable = false;
+    return out;
+  }
   double ss = 0.0;
   for (double v : x) ss += (v - out.mean) * (v - out.mean);
-  out.std = std::sqrt(ss / std::max(1.0, static_cast<double>(n) - 1.0));
+  out.std = std::sqrt(ss / (static_cast<double>(n) - 1.0));
   size_t B = static_cast<size_t>(std::max(0, batches));
   if (batches == 0) {
     out.correlation_samples = tau_int(x);

@@ -108,7 +108,8 @@ bool is_circular_measurement(std::string_view name, std::string_view unit) {
   std::string_view key = name;
   if (const size_t at = key.find('@'); at != std::string_view::npos) key = key.substr(0, at);
   if (const size_t dot = key.rfind('.'); dot != std::string_view::npos) key = key.substr(dot + 1);
-  if (key == "azimuth_deg" || key == "yaw_deg") return true;  // analyze --save's names
+  // analyze --save's names (docs/contracts.md): headings, and the checks' two azimuths.
+  if (key == "azimuth_deg" || key == "yaw_deg" || key == "C_azimuth_x_deg" || key == "D_azimuth_y_deg") return true;
   for (const MethodOutput& o : kOutputs) {
     if (o.circular && o.key == key) return true;
   }

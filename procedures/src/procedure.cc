@@ -31,6 +31,13 @@ double to_output_unit(double internal, const std::string& unit) {
   return internal;
 }
 
+// Degrees on [0, 360).
+double wrap_deg(double a) {
+  a = std::fmod(a, 360.0);
+  if (a < 0.0) a += 360.0;
+  return a < 360.0 ? a : 0.0;
+}
+
 class Parser {
  public:
   Parser(std::string file, std::map<std::string, std::string> vars)
@@ -108,6 +115,7 @@ Result<std::vector<Output>> Parser::outputs(const std::string& method, const YAM
                    "method " + method + " has no result \"" + key + "\" (it has: " + method_keys(method) + ")");
     }
     o.unit = mo->unit;
+    o.circular = mo->circular;
     o.name = method + "." + key;
     if (n["name"].IsDefined()) {  // with $variables replaced: "roll@$heading" is one name per for-each value
       RB_TRY(name, scalar(n["name"]));
@@ -120,12 +128,21 @@ Result<std::vector<Output>> Parser::outputs(const std::string& method, const YAM
       const Dimension d = mo->dimension;
       RB_TRY(lo, qty(b[0], d));
       RB_TRY(hi, qty(b[1], d));
-      if (!(lo <= hi)) return error(b, std::string("\"") + band + "\": low above high");
+      if (!(lo <= hi) && !o.circular) return error(b, std::string("\"") + band + "\": low above high");
       Band v{to_output_unit(lo, o.unit), to_output_unit(hi, o.unit)};
+      if (o.circular) {  // kept as [lo in [0, 360), lo + arc]: [350, 10] is 350 .. 370, [0, 360] all round
+        const double arc = v.hi - v.lo >= 360.0 ? 360.0 : wrap_deg(v.hi - v.lo);
+        v.lo = wrap_deg(v.lo);
+        v.hi = v.lo + arc;
+      }
       (std::string(band) == "pass" ? o.pass : o.marginal) = v;
     }
     if (o.marginal && !o.pass) return error(n, "a marginal band needs a pass band");
-    if (o.marginal && o.pass && (o.marginal->lo > o.pass->lo || o.marginal->hi < o.pass->hi)) {
+    const bool contains = !o.marginal || !o.pass ||
+                          (o.circular ? wrap_deg(o.pass->lo - o.marginal->lo) + (o.pass->hi - o.pass->lo) <=
+                                            o.marginal->hi - o.marginal->lo
+                                      : o.marginal->lo <= o.pass->lo && o.marginal->hi >= o.pass->hi);
+    if (!contains) {
       return error(n["marginal"], "the marginal band must contain the pass band");
     }
     out.push_back(o);
@@ -656,6 +673,11 @@ Result<Plan> validate(const Procedure& p, const BenchCapabilities& b) {
   if (!w.uses("power")) ++w.plan.trials;  // one trial for the whole run
   RB_CHECK(w.walk(p.steps));
   return w.plan;
+}
+
+bool Output::within(const Band& b, double value) const {
+  if (!circular) return value >= b.lo && value <= b.hi;
+  return wrap_deg(value - b.lo) <= b.hi - b.lo;
 }
 
 }  // namespace ratebench::procedures

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <ctime>
+#include <limits>
 #include <map>
 #include <numeric>
 #include <span>
@@ -305,6 +306,7 @@ Result<RepeatabilityReport> build_repeatability(db::Store& store, const Repeatab
       cr.unit = is_gyro(kChannels[c]) ? "deg/h" : "ug";
       cr.to_display = is_gyro(kChannels[c]) ? units::radps_to_degph(1.0) : units::mps2_to_ug(1.0);
       bool everywhere = true;
+      size_t in_run_trials = 0;
       std::vector<std::vector<double>> groups;
       std::vector<double> trial_days;
       for (size_t ti = 0; ti < r.trials.size() && everywhere; ++ti) {
@@ -316,8 +318,11 @@ Result<RepeatabilityReport> build_repeatability(db::Store& store, const Repeatab
         cr.trial_means.push_back(it->second.mean[c]->mean);
         cr.trial_mean_sigmas.push_back(it->second.mean[c]->sigma_mean);
         const std::vector<double>& wm = it->second.window_means[c];
-        const double sd = wm.size() > 1 ? estimation::mean_std(wm).std : 0.0;
-        cr.in_run_std += sd * sd;
+        if (wm.size() > 1) {  // one window says nothing of the in-run spread
+          const double sd = estimation::mean_std(wm).std;
+          cr.in_run_std += sd * sd;
+          ++in_run_trials;
+        }
         groups.push_back(wm);
         trial_days.push_back(days[ti]);
       }
@@ -327,7 +332,9 @@ Result<RepeatabilityReport> build_repeatability(db::Store& store, const Repeatab
       cr.grand_mean = ms.mean;
       cr.turn_on_std = ms.std;
       cr.turn_on_ci = estimation::std_interval(cr.turn_on_std, n);
-      cr.in_run_std = std::sqrt(cr.in_run_std / static_cast<double>(n));
+      // NaN (undetermined, null in JSON) when no trial had two windows.
+      cr.in_run_std = in_run_trials ? std::sqrt(cr.in_run_std / static_cast<double>(in_run_trials))
+                                    : std::numeric_limits<double>::quiet_NaN();
       cr.anova = estimation::one_way_anova(groups);
       if (r.trend_shown) cr.trend_per_day = estimation::fit_line(trial_days, cr.trial_means);
       const LongestStatic& ls = ld.longest;
@@ -427,7 +434,7 @@ Result<RepeatabilityReport> build_repeatability(db::Store& store, const Repeatab
       }
       if (v) {
         a.values.push_back(*v);
-        a.sigmas.push_back(s.value_or(0.0));
+        a.sigmas.push_back(s.value_or(std::numeric_limits<double>::quiet_NaN()));  // null: none stored
         a.trials.push_back(t.id);
       }
     }
@@ -505,6 +512,9 @@ std::string instruments_text(const db::RunProvenance& p) {
          (x.firmware.empty() ? "" : " fw " + x.firmware);
   }
   if (p.instruments.empty()) s += "(instruments not recorded)";
+  const bool imu_named = std::any_of(p.instruments.begin(), p.instruments.end(),
+                                     [](const db::InstrumentRow& x) { return x.role == "imu" && !x.model.empty(); });
+  if (!imu_named && !p.imu_model.empty()) s += "; IMU model " + p.imu_model;
   return s;
 }
 
@@ -528,6 +538,7 @@ std::string render_json(const RepeatabilityReport& r) {
   j["trial_simulated"] = nlohmann::json::array();
   for (const auto& t : r.trials) {
     j["trial_ids"].push_back(t.id);
+    j["trial_seqs"].push_back(t.seq);  // the trial's number in its run (a retried trial leaves a gap)
     j["power_on_utc"].push_back(t.power_on_utc);
     j["trial_simulated"].push_back(t.simulated);
   }
@@ -613,6 +624,15 @@ std::string render_markdown(const RepeatabilityReport& r) {
       o << "| " << m.name << " | " << m.n << " | " << g(m.mean, 6) << " | " << opt_text(m.std);
       if (m.std_ci95) o << " (" << g(m.std_ci95->lo, 4) << " - " << g(m.std_ci95->hi, 4) << ")";
       o << " | " << m.unit << " | " << m.pass << " | " << m.marginal << " | " << m.fail << " |\n";
+    }
+    o << "\nPer turn-on (trial: value, 1-sigma where the estimator gave one):\n\n| estimate | values |\n|---|---|\n";
+    for (const auto& m : r.measurements) {
+      o << "| " << m.name << " |";
+      for (size_t i = 0; i < m.values.size(); ++i) {
+        o << (i ? "; " : " ") << m.trials[i] << ": " << g(m.values[i], 6)
+          << (m.sigmas[i] ? " +- " + g(*m.sigmas[i], 3) : std::string());
+      }
+      o << " " << m.unit << " |\n";
     }
     o << "\n";
   }
@@ -761,7 +781,8 @@ std::string render_html(const RepeatabilityReport& r) {
       const double ref = m.mean;  // circular values are drawn unwrapped about their mean
       for (size_t i = 0; i < m.values.size(); ++i) {
         const double v = m.circular ? ref + std::remainder(m.values[i] - ref, 360.0) : m.values[i];
-        c.rows.push_back({static_cast<double>(i + 1), {v, m.sigmas[i].value_or(0.0)}});
+        c.rows.push_back({static_cast<double>(i + 1),
+                          {v, m.sigmas[i].value_or(std::numeric_limits<double>::quiet_NaN())}});  // no whisker
       }
       o << chart_html(c);
     }

@@ -159,7 +159,9 @@ RunResult Runner::run() {
   if (in_.table && !in_.table->guarded()) {
     line("warning: the table has no host-loss stop (bench file watchdog: none): if ratebench dies, nothing stops it");
   }
-  if (!has_power_role_) s = begin_trial(std::nullopt);
+  // A store that already failed (the instruments) is a fault before anything moves.
+  if (!store_fault_.empty()) s = Error::fault("the store: " + store_fault_);
+  if (s && !has_power_role_) s = begin_trial(std::nullopt);
   if (s) s = steps(p_.steps);
   if (s) {
     if (trial_id_) s = end_trial("complete");
@@ -590,7 +592,8 @@ Status Runner::measurement(const std::string& name, const std::string& unit, dou
   m.name = name;
   m.value = value;
   m.unit = unit;
-  m.sigma = sigma && std::isfinite(*sigma) ? sigma : std::nullopt;
+  // A sigma of 0 (constant, quantised readings) or not a number is undetermined: stored as none.
+  m.sigma = sigma && std::isfinite(*sigma) && *sigma > 0.0 ? sigma : std::nullopt;
   m.estimator = "ratebench run";
   m.estimator_version = kEstimatorVersion;
   m.verdict = "INFO";
@@ -604,8 +607,8 @@ Status Runner::measurement(const std::string& name, const std::string& unit, dou
     m.reason = "the estimator gave a non-finite value (" + fmt(value) + ")";
     ++result_.failed;
   } else if (o && o->pass) {
-    const bool pass = value >= o->pass->lo && value <= o->pass->hi;
-    const bool marginal = !pass && o->marginal && value >= o->marginal->lo && value <= o->marginal->hi;
+    const bool pass = o->within(*o->pass, value);
+    const bool marginal = !pass && o->marginal && o->within(*o->marginal, value);
     m.verdict = pass ? "PASS" : marginal ? "MARGINAL" : "FAIL";
     (pass ? result_.passed : marginal ? result_.marginal : result_.failed)++;
   }
@@ -626,16 +629,19 @@ Status Runner::write_calibration(const Step& s, const EstimateStep& est, const e
                                    ? est.calibration_file
                                    : db.substr(0, slash + 1) + est.calibration_file;
   std::ofstream out(cal_path);
-  const auto triad = [&out](const char* name, const estimation::TriadCalibration& c, const char* unit) {
+  // YAML's not-a-number for a sigma the data left undetermined (never written as 0).
+  const auto num = [](double v) { return std::isfinite(v) ? format_g(v, 12) : std::string(".nan"); };
+  const auto triad = [&out, &num](const char* name, const estimation::TriadCalibration& c, const char* unit) {
     out << name << ":\n  # corrected = matrix * (raw - bias); bias in " << unit << "\n  bias: [" << c.bias[0] << ", "
-        << c.bias[1] << ", " << c.bias[2] << "]\n  bias_sigma: [" << c.sigma_bias[0] << ", " << c.sigma_bias[1] << ", "
-        << c.sigma_bias[2] << "]\n  matrix:\n";
+        << c.bias[1] << ", " << c.bias[2] << "]\n  bias_sigma: [" << num(c.sigma_bias[0]) << ", "
+        << num(c.sigma_bias[1]) << ", " << num(c.sigma_bias[2]) << "]\n  matrix:\n";
     for (int i = 0; i < 3; ++i) {
       out << "    - [" << c.matrix(i, 0) << ", " << c.matrix(i, 1) << ", " << c.matrix(i, 2) << "]\n";
     }
     out << "  matrix_sigma:\n";
     for (int i = 0; i < 3; ++i) {
-      out << "    - [" << c.sigma_matrix(i, 0) << ", " << c.sigma_matrix(i, 1) << ", " << c.sigma_matrix(i, 2) << "]\n";
+      out << "    - [" << num(c.sigma_matrix(i, 0)) << ", " << num(c.sigma_matrix(i, 1)) << ", "
+          << num(c.sigma_matrix(i, 2)) << "]\n";
     }
   };
   out.precision(12);

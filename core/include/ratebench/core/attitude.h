@@ -58,7 +58,8 @@ inline Eigen::Matrix3d orthonormalize(const Eigen::Matrix3d& C) { return quat_fr
 inline double wrap_two_pi(double a) {
   constexpr double k2Pi = 2.0 * std::numbers::pi;
   a = std::fmod(a, k2Pi);
-  return a < 0.0 ? a + k2Pi : a;
+  if (a < 0.0) a += k2Pi;
+  return a < k2Pi ? a : 0.0;  // -1e-17 + 2 pi rounds to 2 pi itself: that is north, 0
 }
 
 // Wraps an angle into (-pi, pi]: differences between angles.

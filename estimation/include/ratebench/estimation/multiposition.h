@@ -9,8 +9,11 @@
 //     automatically. Accelerometers: in every static interval the corrected
 //     specific force has norm g; the matrix is lower triangular (the body x
 //     axis is the accelerometer x axis, y lies in their x-y plane: the
-//     rotation the norm cannot see is fixed this way), 9 parameters, so at
-//     least 9 intervals are needed (12 or more recommended). It starts from a
+//     rotation the norm cannot see is fixed this way), 9 parameters: 9
+//     intervals determine them, 10 (the least accepted) leave one degree
+//     of freedom for the residual variance behind every sigma (12 or more
+//     recommended). A sigma the data cannot determine is NaN (null in JSON),
+//     never 0, with a note saying why. It starts from a
 //     sphere fit, so raw units and offset biases need no initial guess.
 //     Gyros: the corrected gyro integrated over each motion must carry the
 //     calibrated gravity direction of one static interval onto that of the

@@ -35,7 +35,10 @@ std::string method_keys(std::string_view method);
 // Whether a stored measurement is an angle on the circle: a "deg" value
 // whose key (the name without a "method." prefix and without an "@..."
 // suffix, e.g. "rotation.azimuth@30") is a circular key of the table, or one
-// of analyze --save's names for them ("azimuth_deg", "yaw_deg").
+// of analyze --save's names for them ("azimuth_deg", "yaw_deg", the checks'
+// "C_azimuth_x_deg" and "D_azimuth_y_deg"). An output renamed in a procedure
+// ("name: heading@$h") keeps its key's nature only through the method key
+// in its default name: keep "azimuth" or "yaw" in such names.
 bool is_circular_measurement(std::string_view name, std::string_view unit);
 
 }  // namespace ratebench::procedures

@@ -33,6 +33,10 @@ struct Output {
   std::string unit;  // the key's unit, as stored
   std::optional<Band> pass, marginal;
   std::string where;
+  // An angle on the circle (azimuth, yaw): a band is the arc from lo
+  // clockwise to hi, so [350 deg, 10 deg] holds north.
+  bool circular = false;
+  bool within(const Band& b, double value) const;
 };
 
 // One typed struct per kind of step; axes count from 0 here (from 1 in the file).
