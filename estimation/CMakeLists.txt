@@ -9,6 +9,7 @@ ratebench_module(estimation
   src/fine_alignment.cc
   src/gauss_markov.cc
   src/multiposition.cc
+  src/noise_terms.cc
   src/rotation_method.cc
   src/static_detection.cc
   src/statistics.cc

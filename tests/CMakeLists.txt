@@ -17,6 +17,7 @@ ratebench_test(sim_truth_test SOURCES sim_truth_test.cc LIBS ratebench::drivers_
 ratebench_test(coarse_alignment_test SOURCES coarse_alignment_test.cc
   LIBS ratebench::estimation ratebench::drivers_sim LABELS unit)
 ratebench_test(allan_test SOURCES allan_test.cc LIBS ratebench::estimation LABELS unit)
+ratebench_test(noise_terms_test SOURCES noise_terms_test.cc LIBS ratebench::estimation LABELS unit)
 ratebench_test(chebyshev_test SOURCES chebyshev_test.cc LIBS ratebench::estimation LABELS unit)
 ratebench_test(gauss_markov_test SOURCES gauss_markov_test.cc LIBS ratebench::estimation LABELS unit)
 ratebench_test(static_detection_test SOURCES static_detection_test.cc

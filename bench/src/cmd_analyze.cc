@@ -384,9 +384,87 @@ const char* noise_type_name(int alpha) {
   }
 }
 
+// One IEEE 952 term in JSON (SI): {value, sigma, lo, hi} when resolved,
+// {upper_bound} when the data cannot resolve it.
+json term_json(const estimation::NoiseTermEstimate& t) {
+  if (t.resolved) return {{"value", t.value}, {"sigma", t.sigma}, {"lo", t.lo}, {"hi", t.hi}};
+  return {{"upper_bound", std::isfinite(t.upper_bound) ? json(t.upper_bound) : json(nullptr)}};
+}
+
+json terms_json(const estimation::NoiseTerms& t) {
+  json b_flat = term_json(t.B_flat);
+  b_flat["tau_s"] = t.B_flat_tau_s;
+  return {{"Q", term_json(t.Q_term)},       {"N", term_json(t.N_term)},
+          {"B", term_json(t.B_term)},       {"B_flat", b_flat},
+          {"K", term_json(t.K_term)},       {"R", term_json(t.R_term)},
+          {"chi2_per_dof", t.chi2_per_dof}, {"sigma_scale", t.sigma_scale}};
+}
+
+// A term in display units: "v +- s unit" or "< bound unit".
+std::string term_text(const estimation::NoiseTermEstimate& t, double scale, const char* unit) {
+  char buf[96];
+  if (t.resolved) {
+    std::snprintf(buf, sizeof buf, "%.4g +- %.2g %s", t.value * scale, t.sigma * scale, unit);
+  } else {
+    std::snprintf(buf, sizeof buf, "< %.3g %s", t.upper_bound * scale, unit);
+  }
+  return buf;
+}
+
+// The imu.yaml of Kalibr (also read by OpenVINS and VINS): noise densities
+// and random walks, the worst axis of each triad. A density N is the white
+// noise of the rate in unit * sqrt(s), which is unit / sqrt(Hz); a random
+// walk K, unit / sqrt(s), is unit/s / sqrt(Hz): the numbers carry over.
+int write_kalibr(const AnalysisInput& in, const std::vector<std::pair<Channel, estimation::NoiseTerms>>& terms) {
+  struct Worst {
+    double n = 0.0, k = 0.0;
+    std::string n_axis, k_axis;
+    bool k_bound = false, n_bound = false;
+    int axes = 0;
+  } gyro, accel;
+  for (const auto& [ch, t] : terms) {
+    Worst& w = ch.gyro ? gyro : accel;
+    const std::string name(log::column_name(ch.column));
+    const double n = t.N_term.resolved ? t.N_term.value : t.N_term.upper_bound;
+    const double k = t.K_term.resolved ? t.K_term.value : t.K_term.upper_bound;
+    ++w.axes;
+    if (std::isfinite(n) && n >= w.n) w.n = n, w.n_axis = name, w.n_bound = !t.N_term.resolved;
+    if (std::isfinite(k) && k >= w.k) w.k = k, w.k_axis = name, w.k_bound = !t.K_term.resolved;
+  }
+  if (gyro.axes == 0 || accel.axes == 0) {
+    return report(Error::bad_input(in.log.header.source +
+                                   ": --format kalibr needs gyro and accelerometer channels (gx gy "
+                                   "gz ax ay az); this log has " +
+                                   std::string(gyro.axes ? "no accelerometers" : "no gyros")));
+  }
+  const auto bound_note = [](bool bound) {
+    return bound ? " (an UPPER BOUND: this record does not resolve the term; record longer)" : "";
+  };
+  std::printf("# IMU noise model for Kalibr (imu.yaml; also read by OpenVINS and VINS) from %s:\n",
+              in.log.header.source.c_str());
+  std::printf("# IEEE 952 terms of the Allan deviation, the worst (largest) axis of each triad.\n");
+  std::printf("# noise density = N (white rate noise), random walk = K (rate random walk); continuous time.\n");
+  std::printf("\n# Accelerometers\n");
+  std::printf("accelerometer_noise_density: %.6e  # m/s^2/sqrt(Hz), axis %s%s\n", accel.n, accel.n_axis.c_str(),
+              bound_note(accel.n_bound));
+  std::printf("accelerometer_random_walk: %.6e  # m/s^3/sqrt(Hz), axis %s%s\n", accel.k, accel.k_axis.c_str(),
+              bound_note(accel.k_bound));
+  std::printf("\n# Gyroscopes\n");
+  std::printf("gyroscope_noise_density: %.6e  # rad/s/sqrt(Hz), axis %s%s\n", gyro.n, gyro.n_axis.c_str(),
+              bound_note(gyro.n_bound));
+  std::printf("gyroscope_random_walk: %.6e  # rad/s^2/sqrt(Hz), axis %s%s\n", gyro.k, gyro.k_axis.c_str(),
+              bound_note(gyro.k_bound));
+  std::printf("\nrostopic: /imu0  # the IMU's ROS topic: set it to yours\n");
+  std::printf("update_rate: %.6g  # Hz, the log's sample rate\n", in.rate_hz);
+  return 0;
+}
+
 // The Allan deviation always (the noise terms and the `adev` key come from
 // it); with --kind mdev or tdev that curve beside it under its own key.
-int run_allan(const AnalysisArgs& args, int per_octave, const std::string& kind_name) {
+int run_allan(const AnalysisArgs& args, int per_octave, const std::string& kind_name, const std::string& format) {
+  if (format == "kalibr" && (args.json || args.save)) {
+    return report(Error::bad_input("--format kalibr writes YAML: leave out --json and --save"));
+  }
   Result<AnalysisInput> in = load_analysis_input(args, 0, "allan");
   if (!in) return report(in.error());
   if (Status s = check_uniform(*in, "allan"); !s) return report(s.error());
@@ -436,8 +514,10 @@ int run_allan(const AnalysisArgs& args, int per_octave, const std::string& kind_
     }
     const estimation::NoiseTerms nt = estimation::fit_noise_terms(*c);
     noise[name] = {{"N", nt.N}, {"B", nt.B}, {"K", nt.K}};
+    j["noise_terms"][name] = terms_json(nt);
     terms.emplace_back(ch, nt);
   }
+  if (format == "kalibr") return write_kalibr(*in, terms);
   {
     j["confidence"] =
         "68.3 % (edf from the noise type identified at each tau, lag-1 autocorrelation; NIST SP 1065; exact "
@@ -450,16 +530,25 @@ int run_allan(const AnalysisArgs& args, int per_octave, const std::string& kind_
   std::printf("Allan deviation of %s: %zu samples at %.2f Hz, %zu cluster sizes from %.4g to %.4g s\n",
               in->log.header.source.c_str(), in->samples.size(), in->rate_hz, j["tau_s"].size(),
               j["tau_s"].front().get<double>(), j["tau_s"].back().get<double>());
-  std::printf("  %-8s %18s %18s %18s\n", "channel", "N (random walk)", "B (instability)", "K (rate RW)");
+  std::printf(
+      "  IEEE 952 terms, 1-sigma from the fit's covariance; \"<\": not resolved by this record (about 97.7 %% "
+      "upper bound)\n");
   for (const auto& [ch, t] : terms) {
     const std::string name(log::column_name(ch.column));
-    if (ch.gyro) {
-      std::printf("  %-8s %12.5f deg/rt-h %12.5f deg/h %12.5f deg/h/rt-h\n", name.c_str(), radpsqrts_to_degpsqrth(t.N),
-                  radps_to_degph(t.B), radps_to_degph(t.K) * 60.0);
-    } else {
-      std::printf("  %-8s %12.5f m/s/rt-h %12.3f ug %15.3f ug/rt-h\n", name.c_str(), mpspsqrts_to_mpspsqrth(t.N),
-                  mps2_to_ug(t.B), mps2_to_ug(t.K) * 60.0);
-    }
+    const bool g = ch.gyro;
+    // Gyro: deg/rt-h, deg/h, deg/h/rt-h, arcsec, deg/h/h; accelerometer: m/s/rt-h, micro-g, micro-g/rt-h, m/s,
+    // micro-g/h.
+    const double n_scale = g ? radpsqrts_to_degpsqrth(1.0) : mpspsqrts_to_mpspsqrth(1.0);
+    const double b_scale = g ? radps_to_degph(1.0) : mps2_to_ug(1.0);
+    const double q_scale = g ? rad_to_deg(1.0) * 3600.0 : 1.0;
+    std::printf("  %-3s N %s, B %s (flat: %s at %.3g s), K %s, Q %s, R %s%s\n", name.c_str(),
+                term_text(t.N_term, n_scale, g ? "deg/rt-h" : "m/s/rt-h").c_str(),
+                term_text(t.B_term, b_scale, g ? "deg/h" : "ug").c_str(),
+                term_text(t.B_flat, b_scale, g ? "deg/h" : "ug").c_str(), t.B_flat_tau_s,
+                term_text(t.K_term, b_scale * 60.0, g ? "deg/h/rt-h" : "ug/rt-h").c_str(),
+                term_text(t.Q_term, q_scale, g ? "arcsec" : "m/s").c_str(),
+                term_text(t.R_term, b_scale * 3600.0, g ? "deg/h/h" : "ug/h").c_str(),
+                t.sigma_scale > 1.0 ? " (model does not fit the curve well: sigmas scaled up)" : "");
   }
   return 0;
 }
@@ -611,7 +700,8 @@ void add_analyze_command(CLI::App& app, Action& action) {
         "allan",
         "Fully overlapping Allan deviation of every channel with 68 % confidence intervals (edf\n"
         "for the noise type found at each tau), optionally the modified or total deviation, and\n"
-        "the IEEE 952 noise terms N (random walk), B (bias instability), K (rate random walk).");
+        "the IEEE 952 noise terms N (random walk), B (bias instability, fitted and flat-region),\n"
+        "K (rate random walk), Q (quantisation), R (rate ramp), each with its 1-sigma or an upper bound.");
     add_analysis_args(*cmd, *args);
     auto kind = std::make_shared<std::string>("adev");
     cmd->add_option("--per-octave", *per_octave, "Cluster sizes per octave")->check(CLI::Range(1, 64));
@@ -619,8 +709,13 @@ void add_analyze_command(CLI::App& app, Action& action) {
                     "adev (fully overlapping Allan), mdev (modified Allan) or tdev (total deviation, NIST SP 1065;\n"
                     "not the time deviation); the Allan deviation and the noise terms are always given")
         ->check(CLI::IsMember({"adev", "mdev", "tdev"}));
-    cmd->callback([&action, args, per_octave, kind] {
-      action = [args, per_octave, kind] { return run_allan(*args, *per_octave, *kind); };
+    auto format = std::make_shared<std::string>("text");
+    cmd->add_option("--format", *format,
+                    "text (the default; --json for JSON) or kalibr: the imu.yaml of Kalibr, OpenVINS and VINS\n"
+                    "(noise densities = N, random walks = K, the worst axis of each triad) on stdout")
+        ->check(CLI::IsMember({"text", "kalibr"}));
+    cmd->callback([&action, args, per_octave, kind, format] {
+      action = [args, per_octave, kind, format] { return run_allan(*args, *per_octave, *kind, *format); };
     });
   }
   {

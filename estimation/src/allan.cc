@@ -1,12 +1,10 @@
 #include "ratebench/estimation/allan.h"
 
-#include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <map>
 #include <mutex>
-#include <numbers>
 #include <thread>
 #include <tuple>
 
@@ -472,43 +470,6 @@ Result<AllanCurve> allan_deviation(std::span<const double> rate, double tau0, co
     out.adev_hi.push_back(q_lo > 0.0 ? std::sqrt(var / q_lo) : std::numeric_limits<double>::infinity());
   }
   return out;
-}
-
-NoiseTerms fit_noise_terms(const AllanCurve& c) {
-  // avar = x0 / tau + x1 + x2 tau with x >= 0, residuals relative to avar and
-  // weighted by sqrt(edf): solve each subset of active terms, keep the best
-  // feasible one (3 terms: 7 subsets).
-  const size_t n = c.tau_s.size();
-  NoiseTerms best_terms;
-  double best = INFINITY;
-  for (int mask = 1; mask < 8; ++mask) {
-    std::vector<int> cols;
-    for (int j = 0; j < 3; ++j) {
-      if (mask & (1 << j)) cols.push_back(j);
-    }
-    Eigen::MatrixXd A(n, cols.size());
-    Eigen::VectorXd y(n);
-    for (size_t i = 0; i < n; ++i) {
-      const double avar = c.adev[i] * c.adev[i];
-      const double w = std::sqrt(c.edf[i]) / std::max(avar, 1e-300);
-      const double basis[3] = {1.0 / c.tau_s[i], 1.0, c.tau_s[i]};
-      for (size_t j = 0; j < cols.size(); ++j)
-        A(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j)) = w * basis[cols[j]];
-      y[static_cast<Eigen::Index>(i)] = w * avar;
-    }
-    const Eigen::VectorXd x = A.colPivHouseholderQr().solve(y);
-    if ((x.array() < 0.0).any()) continue;
-    const double cost = (A * x - y).squaredNorm();
-    if (cost < best) {
-      best = cost;
-      double full[3] = {0, 0, 0};
-      for (size_t j = 0; j < cols.size(); ++j) full[cols[j]] = x[static_cast<Eigen::Index>(j)];
-      best_terms.N = std::sqrt(full[0]);
-      best_terms.B = std::sqrt(full[1] * std::numbers::pi / (2.0 * std::log(2.0)));
-      best_terms.K = std::sqrt(3.0 * full[2]);
-    }
-  }
-  return best_terms;
 }
 
 }  // namespace ratebench::estimation

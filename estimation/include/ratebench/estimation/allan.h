@@ -49,11 +49,35 @@
 // chi-square quantiles (Boost.Math), c = `confidence` (68.27 % = 1 sigma).
 // Tested by Monte Carlo (tests/allan_test.cc) for white and random-walk FM.
 //
-// Noise terms from a weighted non-negative least-squares fit of
-//   avar(tau) = N^2 / tau + (2 ln 2 / pi) B^2 + K^2 tau / 3
-// in relative residuals (always on the Allan variance). With the channel in
-// `unit` (rad/s, m/s^2): N the angle (velocity) random walk in unit*sqrt(s),
-// B the bias instability in unit, K the rate random walk in unit/sqrt(s).
+// Noise terms (IEEE Std 952): a generalised least-squares fit of
+//   avar(tau) = 3 Q^2 / tau^2 + N^2 / tau + (2 ln 2 / pi) B^2
+//               + K^2 tau / 3 (1 + 1 / (2 m^2)) + R^2 tau^2 / 2
+// (the K term exact for a sampled random walk of the rate) to the Allan
+// variance at every tau of the curve, linear in (Q^2, N^2, B^2, K^2, R^2)
+// and unconstrained (so unbiased: a term is never forced to 0). The weights
+// are the full covariance of the Allan variance estimates, neighbouring taus
+// included (they share the data and are strongly correlated): for a Gaussian
+// process, cov(avar^_a, avar^_b) = sum_{j,k} 2 Gamma_ab(k - j)^2 /
+// (4 tau_a^2 tau_b^2 M_a M_b), Gamma_ab the cross-covariance of the second
+// differences of the phase at cluster sizes a and b, from the generalised
+// covariance of each noise (white PM Q^2 [t = 0]; white FM -N^2 |t| / 2;
+// flicker FM B^2 t^2 ln|t| / (2 pi); random-walk FM K^2 |t|^3 / 12) under the
+// fitted model; iterated four times from weights edf / (2 avar^2). The
+// covariance of the terms is then (A' S^-1 A)^-1, scaled up by the reduced
+// chi-square where the model does not fit the curve (e.g. a Gauss-Markov
+// drift's bump). A term whose squared coefficient is below 2 sigma of itself
+// (or negative) is not resolved: reported as an upper bound (the coefficient,
+// at least 0, plus 2 sigma: about 97.7 % one-sided), never as a number.
+// Sigma of a resolved term by the delta method: sigma(c) / (2 c) relative.
+// Tested by Monte Carlo (tests/noise_terms_test.cc).
+// B is also read, as IEEE 952 does by hand, from the minimum of the adev
+// curve: B_flat = min adev / sqrt(2 ln 2 / pi) (0.664), with the interval of
+// the curve at that tau; where the curve still falls at its longest tau that
+// minimum is only an upper bound. Taking the lowest of many points biases it
+// down by a fraction of that tau's interval.
+// With the channel in `unit` (rad/s, m/s^2): Q in unit*s (angle, velocity),
+// N the angle (velocity) random walk in unit*sqrt(s), B the bias instability
+// in unit, K the rate random walk in unit/sqrt(s), R the rate ramp in unit/s.
 
 #include <span>
 #include <string>
@@ -92,16 +116,38 @@ struct AllanCurve {
   std::vector<size_t> terms;           // number of squares summed
 };
 
+// One IEEE 952 term: a number with its 1-sigma, or an upper bound.
+struct NoiseTermEstimate {
+  bool resolved = false;
+  double value = 0.0;         // resolved: the estimate; else the fit's value, 0 if it came out negative
+  double sigma = 0.0;         // resolved only: 1-sigma of value (NaN otherwise)
+  double upper_bound = 0.0;   // not resolved only (NaN otherwise)
+  double lo = 0.0, hi = 0.0;  // resolved: 68 % interval (B_flat: the curve's interval at its minimum)
+};
+
 struct NoiseTerms {
+  // The fitted N, B, K as numbers (0 where the fit puts a term at or below 0).
   double N = 0.0;  // white noise of the rate: unit * sqrt(s)  (e.g. rad/s * sqrt(s) = rad/sqrt(s))
   double B = 0.0;  // bias instability: unit
   double K = 0.0;  // rate random walk: unit / sqrt(s)
+  // The same with their uncertainty, and the others.
+  NoiseTermEstimate Q_term;   // quantisation: unit * s
+  NoiseTermEstimate N_term;   // unit * sqrt(s)
+  NoiseTermEstimate B_term;   // fitted bias instability: unit
+  NoiseTermEstimate K_term;   // unit / sqrt(s)
+  NoiseTermEstimate R_term;   // rate ramp: unit / s
+  NoiseTermEstimate B_flat;   // min adev / 0.664: unit
+  double B_flat_tau_s = 0.0;  // where the minimum is
+  double chi2_per_dof = 0.0;  // of the fit (about 1 when the model describes the curve)
+  double sigma_scale = 1.0;   // the factor applied to the sigmas (sqrt of chi2_per_dof when above 1)
+  size_t taus_used = 0;
 };
 
 // The deviation of one channel sampled at a constant interval tau0_s.
 Result<AllanCurve> allan_deviation(std::span<const double> rate, double tau0_s, const AllanOptions& options = {});
 
-// Fit to an adev curve (the Allan variance model; not meaningful for mdev or tdev curves).
+// Fit to an adev curve (the Allan variance model; not meaningful for mdev or
+// tdev curves). Needs the curve's m, terms and edf (as allan_deviation fills them).
 NoiseTerms fit_noise_terms(const AllanCurve& curve);
 
 // Equivalent degrees of freedom of the overlapping (kind adev) or modified
