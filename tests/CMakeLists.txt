@@ -166,6 +166,11 @@ add_test(NAME cli_test COMMAND ${CMAKE_COMMAND}
   -DRATEBENCH=$<TARGET_FILE:ratebench_cli> -DFIXTURES=${PROJECT_SOURCE_DIR}/fixtures
   -DWORK=${CMAKE_CURRENT_BINARY_DIR}/cli_test -P ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.cmake)
 set_tests_properties(cli_test PROPERTIES LABELS cli)
+# analyze allan --format kalibr: the imu.yaml against the --json noise terms.
+add_test(NAME kalibr_export COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/kalibr_export_test.py
+  $<TARGET_FILE:ratebench_cli> ${PROJECT_SOURCE_DIR}/fixtures/logs/static-long-tactical.csv
+  ${CMAKE_CURRENT_BINARY_DIR}/kalibr_export)
+set_tests_properties(kalibr_export PROPERTIES LABELS cli)
 # `ratebench sim` and the inspection commands against it, in two processes.
 add_test(NAME sim_cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sim_cli_test.sh $<TARGET_FILE:ratebench_cli>
   ${CMAKE_CURRENT_BINARY_DIR}/sim_cli_test ${PROJECT_SOURCE_DIR})
