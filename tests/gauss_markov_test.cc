@@ -84,5 +84,63 @@ TEST(GaussMarkov, AChannelWithoutDriftIsNotIdentifiedAndSaysWhy) {
   EXPECT_GT(ok->tau_s, 0.0);
 }
 
+// The stated 1-sigma of tau and of sigma (the fit's sandwich covariance)
+// covers the truth about 68 % of the time. 150 records of T = 200 tau; a
+// calibrated 68.3 % covers with binomial sd 3.8 %: the band is 3 sd.
+void coverage(double T_over_tau, int records, uint64_t seed0, double* frac_tau, double* frac_sigma,
+              double* median_ratio, int* short_flags, int* identified = nullptr) {
+  const double tau = 100.0, sigma = 1e-6, fs = 2.0;
+  int ct = 0, cs = 0, used = 0;
+  std::vector<double> ratio;
+  *short_flags = 0;
+  for (int r = 0; r < records; ++r) {
+    const auto y = gm_plus_white(tau, sigma, 5 * sigma, fs, T_over_tau * tau, seed0 + static_cast<uint64_t>(r));
+    const auto fit = fit_gauss_markov(y, fs, {});
+    ASSERT_TRUE(fit) << fit.error().message;
+    if (!fit->identified) continue;
+    ++used;
+    ASSERT_TRUE(std::isfinite(fit->tau_sigma_s) && fit->tau_sigma_s > 0.0);
+    ASSERT_TRUE(std::isfinite(fit->sigma_sigma) && fit->sigma_sigma > 0.0);
+    ct += std::abs(fit->tau_s - tau) < fit->tau_sigma_s;
+    cs += std::abs(fit->sigma - sigma) < fit->sigma_sigma;
+    ratio.push_back(fit->tau_s / tau);
+    *short_flags += fit->tau_short_record;
+  }
+  ASSERT_GT(used, records / 2);
+  if (identified) *identified = used;
+  if (identified) *identified = used;
+  std::sort(ratio.begin(), ratio.end());
+  *frac_tau = double(ct) / used;
+  *frac_sigma = double(cs) / used;
+  *median_ratio = ratio[ratio.size() / 2];
+  std::printf(
+      "T = %g tau, %d records (%d identified, seeds %llu..): 1-sigma of tau covered the truth in %.1f %%, of sigma in "
+      "%.1f %%; median tau / truth %.3f; flagged short %d\n",
+      T_over_tau, records, used, static_cast<unsigned long long>(seed0), 100 * *frac_tau, 100 * *frac_sigma,
+      *median_ratio, *short_flags);
+}
+
+TEST(GaussMarkovMonteCarlo, OneSigmaOfTauAndSigmaCoversTheTruth) {
+  double ft = 0, fsig = 0, med = 0;
+  int flags = 0;
+  coverage(200.0, 150, 7000, &ft, &fsig, &med, &flags);
+  EXPECT_NEAR(med, 1.0, 0.05);
+  const double p = 0.6826894921370859, sd = std::sqrt(p * (1 - p) / 150);
+  EXPECT_NEAR(ft, p, 3 * sd);
+  EXPECT_NEAR(fsig, p, 3 * sd);
+  EXPECT_LE(flags, 3);  // a long record is rarely flagged (a fit with tau above T / 60)
+}
+
+TEST(GaussMarkovMonteCarlo, ShortRecordsAreFlagged) {
+  // At 10 to 20 tau the fitted tau is short; nearly every such fit must say so.
+  for (double r : {10.0, 15.0, 20.0}) {
+    double ft = 0, fsig = 0, med = 0;
+    int flags = 0, used = 0;
+    coverage(r, 40, 9000, &ft, &fsig, &med, &flags, &used);
+    EXPECT_LT(med, 0.9) << r;  // the shortening this flag is about (if it is ever fixed, flag less)
+    EXPECT_GE(flags, used * 8 / 10) << r;
+  }
+}
+
 }  // namespace
 }  // namespace ratebench::estimation

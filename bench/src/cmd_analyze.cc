@@ -586,8 +586,13 @@ int run_gm(const AnalysisArgs& args, double stopband_hz, const std::vector<std::
     const std::string name(log::column_name(ch.column));
     if (!f) return report(Error::bad_input(in->log.header.source + ": channel " + name + ": " + f.error().message));
     if (f->identified) {
-      j[name] = {
-          {"identified", true}, {"tau_s", f->tau_s}, {"sigma", f->sigma}, {"tau_sigma_limit_s", f->tau_sigma_limit_s}};
+      j[name] = {{"identified", true},
+                 {"tau_s", f->tau_s},
+                 {"sigma", f->sigma},
+                 {"tau_sigma_limit_s", f->tau_sigma_limit_s},
+                 {"tau_sigma_s", f->tau_sigma_s},
+                 {"sigma_sigma", f->sigma_sigma},
+                 {"tau_short_record", f->tau_short_record}};
     } else {
       j[name] = {{"identified", false}, {"reason", f->reason}, {"tau_s", nullptr}, {"sigma", nullptr}};
     }
@@ -600,12 +605,12 @@ int run_gm(const AnalysisArgs& args, double stopband_hz, const std::vector<std::
     const std::string name(log::column_name(ch.column));
     if (!f.identified) {
       std::printf("  %-4s not identified: %s\n", name.c_str(), f.reason.c_str());
-    } else if (ch.gyro) {
-      std::printf("  %-4s tau %9.1f s (limit +-%.1f s)  sigma %10.5f deg/h\n", name.c_str(), f.tau_s,
-                  f.tau_sigma_limit_s, radps_to_degph(f.sigma));
     } else {
-      std::printf("  %-4s tau %9.1f s (limit +-%.1f s)  sigma %10.3f ug\n", name.c_str(), f.tau_s, f.tau_sigma_limit_s,
-                  mps2_to_ug(f.sigma));
+      const double scale = ch.gyro ? radps_to_degph(1.0) : mps2_to_ug(1.0);
+      std::printf("  %-4s tau %9.1f +- %.1f s (record-length limit +-%.1f s)  sigma %10.5g +- %.2g %s%s\n",
+                  name.c_str(), f.tau_s, f.tau_sigma_s, f.tau_sigma_limit_s, f.sigma * scale, f.sigma_sigma * scale,
+                  ch.gyro ? "deg/h" : "ug",
+                  f.tau_short_record ? "  (record under 60 tau: tau is likely short, record longer)" : "");
     }
   }
   return 0;

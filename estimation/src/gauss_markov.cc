@@ -2,6 +2,7 @@
 
 #include <ceres/ceres.h>
 
+#include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -19,6 +20,12 @@ bool GaussMarkovOptions::IsValid(std::string* why) const {
 }
 
 namespace {
+
+// Below 20 true time constants the fitted tau comes out short (median 0.44
+// of the truth at 10 tau, 0.58 at 15, 0.76 at 20, 0.89 at 50:
+// tests/gauss_markov_test.cc), so the flag is set from the fitted, already
+// shortened, tau, with a margin.
+constexpr double kShortRecord = 60.0;
 
 // What the estimator returns on average for a Gauss-Markov process over a
 // record of length T: the sample mean removed takes its variance off every
@@ -42,7 +49,7 @@ struct ExpResidual {
 GaussMarkovFit not_identified(GaussMarkovFit f, std::string reason) {
   f.identified = false;
   f.reason = std::move(reason);
-  f.tau_s = f.sigma = f.tau_sigma_limit_s = std::numeric_limits<double>::quiet_NaN();
+  f.tau_s = f.sigma = f.tau_sigma_limit_s = f.tau_sigma_s = f.sigma_sigma = std::numeric_limits<double>::quiet_NaN();
   return f;
 }
 
@@ -93,10 +100,12 @@ Result<GaussMarkovFit> fit_gauss_markov(std::span<const double> x, double fs, co
   std::vector<double> impulse(2 * half + 1, 0.0);
   impulse[half] = 1.0;
   const std::vector<double> h = SosFilter::chebyshev2(lp).filtfilt(impulse);
-  for (size_t L = 0; L < out.lag_s.size() && L * dec < h.size(); ++L) {
+  std::vector<double> rh;  // the filter's autocorrelation at the decimated lags
+  for (size_t L = 0; L * dec < h.size(); ++L) {
     double s = 0.0;
     for (size_t i = 0; i + L * dec < h.size(); ++i) s += h[i] * h[i + L * dec];
-    out.autocorrelation[L] -= var_white * s;
+    rh.push_back(s);
+    if (L < out.lag_s.size()) out.autocorrelation[L] -= var_white * s;
   }
   // Fit over lags from one stopband period to about 2.5 time constants, the
   // first guess of tau being where R first falls to 1/e of its start. Past
@@ -138,6 +147,56 @@ Result<GaussMarkovFit> fit_gauss_markov(std::span<const double> x, double fs, co
   out.tau_s = 1.0 / std::exp(p[1]);
   out.sigma = std::sqrt(std::exp(p[0]));
   out.tau_sigma_limit_s = out.tau_s * std::sqrt(2.0 * out.tau_s / T);
+  // The fit's covariance. The autocorrelation estimates at neighbouring lags
+  // are strongly correlated, so the least-squares covariance of the fit
+  // (independent residuals) would be far too small: the sandwich
+  // (J'J)^-1 J' C J (J'J)^-1 with C Bartlett's covariance of the estimates,
+  //   cov(r^(a), r^(b)) = 1/n sum_k [r(k) r(k + b - a) + r(k + b) r(k - a)],
+  // r the fitted model (the drift, and the white noise through the filter).
+  {
+    const double s2 = std::exp(p[0]), beta = std::exp(p[1]);
+    const long reach = static_cast<long>(
+        std::min<double>(static_cast<double>(n), 10.0 / (beta * dt) + static_cast<double>(rh.size() + last)));
+    std::vector<double> table(static_cast<size_t>(2 * reach + 2 * static_cast<long>(last) + 2), 0.0);
+    for (size_t a = 0; a < table.size(); ++a) {
+      table[a] = s2 * std::exp(-beta * static_cast<double>(a) * dt) + (a < rh.size() ? var_white * rh[a] : 0.0);
+    }
+    const auto model_r = [&](long k) { return table[static_cast<size_t>(k < 0 ? -k : k)]; };
+    const size_t nf = last - first;
+    Eigen::MatrixXd J(static_cast<Eigen::Index>(nf), 2);
+    for (size_t i = first; i < last; ++i) {
+      for (int k = 0; k < 2; ++k) {
+        const double step = 1e-6;
+        double q[2] = {p[0], p[1]}, rp, rm;
+        q[k] += step;
+        ExpResidual{out.lag_s[i], 0.0, 1.0, T}(q, &rp);
+        q[k] -= 2.0 * step;
+        ExpResidual{out.lag_s[i], 0.0, 1.0, T}(q, &rm);
+        J(static_cast<Eigen::Index>(i - first), k) = (rp - rm) / (2.0 * step);
+      }
+    }
+    // sum_k r(k) r(k + d) for d = 0 .. 2 last: the first sum at d = b - a, the second at d = a + b.
+    std::vector<double> A(2 * last + 1, 0.0);
+    for (size_t lag = 0; lag < A.size(); ++lag) {
+      double sum = 0.0;
+      for (long k = -reach; k <= reach; ++k) sum += model_r(k) * model_r(k + static_cast<long>(lag));
+      A[lag] = sum;
+    }
+    Eigen::MatrixXd C(static_cast<Eigen::Index>(nf), static_cast<Eigen::Index>(nf));
+    for (size_t i = 0; i < nf; ++i) {
+      for (size_t j = i; j < nf; ++j) {
+        const double cv = (A[j - i] + A[2 * first + i + j]) / static_cast<double>(n);
+        C(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j)) = cv;
+        C(static_cast<Eigen::Index>(j), static_cast<Eigen::Index>(i)) = cv;
+      }
+    }
+    const Eigen::Matrix2d JtJ_inv = (J.transpose() * J).inverse();
+    const Eigen::Matrix2d cov = JtJ_inv * J.transpose() * C * J * JtJ_inv;
+    // tau = 1/beta, sigma = sqrt(s2): relative sigmas sd(log beta) and sd(log s2) / 2.
+    out.tau_sigma_s = out.tau_s * std::sqrt(std::max(0.0, cov(1, 1)));
+    out.sigma_sigma = out.sigma * 0.5 * std::sqrt(std::max(0.0, cov(0, 0)));
+  }
+  out.tau_short_record = T < kShortRecord * out.tau_s;
   if (!(std::isfinite(out.tau_s) && std::isfinite(out.sigma)))
     return not_identified(std::move(out), "the fit diverged");
   if (T < 5.0 * out.tau_s) {

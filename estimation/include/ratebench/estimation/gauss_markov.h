@@ -13,11 +13,20 @@
 //
 // Uncertainty: from a record of length T no estimator does better than about
 // sqrt(2 tau / T) relative (docs/estimation.md); that limit is reported as
-// tau_sigma_limit_s. The autocorrelation fit itself scatters more: Monte
-// Carlo at T = 200 tau shows a median error near 10 % and an rms near 4 to 5
-// times the limit, from occasional records whose autocorrelation wanders
-// (tests/gauss_markov_test.cc).
-//
+// tau_sigma_limit_s. The fit's own 1-sigma of tau and sigma (tau_sigma_s,
+// sigma_sigma) is the sandwich covariance (J'J)^-1 J' C J (J'J)^-1 of the
+// least-squares fit, C Bartlett's covariance of the autocorrelation
+// estimates at the fitted lags under the fitted model (drift plus the white
+// noise through the filter): the estimates at neighbouring lags are strongly
+// correlated, which the plain least-squares covariance ignores. Monte Carlo
+// at T = 200 tau (tests/gauss_markov_test.cc): it covers the truth 64 % (tau)
+// and 73 % (sigma) of the time for a stated 68 %.
+// Short records: the fitted tau is short below about 20 true tau (median
+// 0.44 of the truth at 10 tau, 0.58 at 15, 0.76 at 20, 0.89 at 50; 0.99 at
+// 200), more than the mean-removal correction in the fit accounts for; the
+// stated sigma still covers 61-80 % of the time there. tau_short_record
+// flags T < 60 fitted tau (set from the shortened tau, so a fit shortened
+// below T / 60 escapes it). Not corrected.
 // Errors and "not identified" are different things. Bad options, or a record
 // too short for the low-pass itself (20 stopband periods), are errors: the
 // input is unusable. A channel whose drift cannot be identified from a usable
@@ -49,6 +58,9 @@ struct GaussMarkovFit {
   double tau_s = 0.0;
   double sigma = 0.0;                   // in the channel's unit
   double tau_sigma_limit_s = 0.0;       // the record-length limit on tau's 1-sigma
+  double tau_sigma_s = 0.0;             // 1-sigma of tau_s from the fit's covariance (see above)
+  double sigma_sigma = 0.0;             // 1-sigma of sigma
+  bool tau_short_record = false;        // T < 60 fitted tau: the fitted tau is likely short (see above)
   std::vector<double> lag_s;            // autocorrelation used (for plots)
   std::vector<double> autocorrelation;  // unit^2
 };
