@@ -17,6 +17,7 @@ ratebench_test(sim_truth_test SOURCES sim_truth_test.cc LIBS ratebench::drivers_
 ratebench_test(coarse_alignment_test SOURCES coarse_alignment_test.cc
   LIBS ratebench::estimation ratebench::drivers_sim LABELS unit)
 ratebench_test(allan_test SOURCES allan_test.cc LIBS ratebench::estimation LABELS unit)
+ratebench_test(noise_terms_test SOURCES noise_terms_test.cc LIBS ratebench::estimation LABELS unit)
 ratebench_test(chebyshev_test SOURCES chebyshev_test.cc LIBS ratebench::estimation LABELS unit)
 ratebench_test(gauss_markov_test SOURCES gauss_markov_test.cc LIBS ratebench::estimation LABELS unit)
 ratebench_test(static_detection_test SOURCES static_detection_test.cc
@@ -166,6 +167,11 @@ add_test(NAME cli_test COMMAND ${CMAKE_COMMAND}
   -DRATEBENCH=$<TARGET_FILE:ratebench_cli> -DFIXTURES=${PROJECT_SOURCE_DIR}/fixtures
   -DWORK=${CMAKE_CURRENT_BINARY_DIR}/cli_test -P ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.cmake)
 set_tests_properties(cli_test PROPERTIES LABELS cli)
+# analyze allan --format kalibr: the imu.yaml against the --json noise terms.
+add_test(NAME kalibr_export COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/kalibr_export_test.py
+  $<TARGET_FILE:ratebench_cli> ${PROJECT_SOURCE_DIR}/fixtures/logs/static-long-tactical.csv
+  ${CMAKE_CURRENT_BINARY_DIR}/kalibr_export)
+set_tests_properties(kalibr_export PROPERTIES LABELS cli)
 # `ratebench sim` and the inspection commands against it, in two processes.
 add_test(NAME sim_cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sim_cli_test.sh $<TARGET_FILE:ratebench_cli>
   ${CMAKE_CURRENT_BINARY_DIR}/sim_cli_test ${PROJECT_SOURCE_DIR})
