@@ -7,8 +7,8 @@
 #include <set>
 #include <sstream>
 
+#include "ratebench/config/quantity.h"
 #include "ratebench/config/yaml_fields.h"
-#include "ratebench/core/units.h"
 #include "ratebench/procedures/method_outputs.h"
 #include "text.h"
 
@@ -20,16 +20,6 @@ using config::Fields;
 namespace {
 
 const std::set<std::string> kRoles{"table", "level", "imu", "power"};
-
-// A band's quantity, parsed in config's internal unit of its dimension
-// (config/quantity.h: rad/s, m/s^2, a ratio; angles in deg), in the output's
-// stored unit.
-double to_output_unit(double internal, const std::string& unit) {
-  if (unit == "deg/h") return units::radps_to_degph(internal);
-  if (unit == "ug") return units::mps2_to_ug(internal);
-  if (unit == "ppm") return internal * 1e6;
-  return internal;
-}
 
 // Degrees on [0, 360).
 double wrap_deg(double a) {
@@ -129,7 +119,9 @@ Result<std::vector<Output>> Parser::outputs(const std::string& method, const YAM
       RB_TRY(lo, qty(b[0], d));
       RB_TRY(hi, qty(b[1], d));
       if (!(lo <= hi) && !o.circular) return error(b, std::string("\"") + band + "\": low above high");
-      Band v{to_output_unit(lo, o.unit), to_output_unit(hi, o.unit)};
+      // From config's internal unit to the stored one by config's own table: one stored unit's worth.
+      RB_TRY(per_unit, config::parse_quantity("1 " + o.unit, d));
+      Band v{lo / per_unit, hi / per_unit};
       if (o.circular) {  // kept as [lo in [0, 360), lo + arc]: [350, 10] is 350 .. 370, [0, 360] all round
         const double arc = v.hi - v.lo >= 360.0 ? 360.0 : wrap_deg(v.hi - v.lo);
         v.lo = wrap_deg(v.lo);
