@@ -112,5 +112,65 @@ TEST(StimDatagrams, RoundTripWithinOneLsbAndCountGaps) {
   EXPECT_EQ(d.health().bytes_discarded, 2u);
 }
 
+// The power-on identification: found among data frames and garbage, in any
+// piece sizes, checked by its CRC, and never taken for a sample.
+template <typename Decoder, typename Encode, typename EncodeId>
+void identification_round_trip(Encode encode, EncodeId encode_id) {
+  const Identity said{"KVH-1750-IMU", "SN-240117-0042", "2.3.1", "device"};
+  std::vector<uint8_t> bytes = {0x49, 0xB7, 0xFE, 0x81, 0xFF, 0x13};  // garbage with sync look-alikes
+  append(bytes, encode_id(said));
+  for (const ImuSample& s : samples(20)) append(bytes, encode(s));
+  for (size_t piece : {size_t{1}, size_t{7}, size_t{64}, bytes.size()}) {
+    Decoder d;
+    std::vector<ImuSample> out;
+    for (size_t at = 0; at < bytes.size(); at += piece) {
+      d.feed({bytes.data() + at, std::min(piece, bytes.size() - at)}, out);
+    }
+    ASSERT_TRUE(d.identity()) << "piece " << piece;
+    EXPECT_EQ(d.identity()->model, said.model);
+    EXPECT_EQ(d.identity()->serial, said.serial);
+    EXPECT_EQ(d.identity()->firmware, said.firmware);
+    EXPECT_EQ(d.identity()->source, "device");
+    EXPECT_EQ(d.health().identity_frames, 1u);
+    EXPECT_EQ(d.health().frames, 20u);
+    EXPECT_EQ(out.size(), 20u);
+    EXPECT_EQ(d.health().bytes_discarded, 6u);
+  }
+  // A corrupt identification is not believed.
+  std::vector<uint8_t> bad;
+  append(bad, encode_id(said));
+  bad[20] ^= 0x01;
+  for (const ImuSample& s : samples(3)) append(bad, encode(s));
+  Decoder d;
+  std::vector<ImuSample> out;
+  d.feed(bad, out);
+  EXPECT_FALSE(d.identity());
+  EXPECT_EQ(d.health().identity_frames, 0u);
+  EXPECT_GE(d.health().checksum_errors, 1u);
+  EXPECT_EQ(out.size(), 3u);
+}
+
+TEST(KvhFrames, IdentificationIsDecodedAmongFramesAndGarbage) {
+  identification_round_trip<KvhDecoder>([](const ImuSample& s) { return encode_kvh(s); },
+                                        [](const Identity& id) { return encode_kvh_identity(id); });
+}
+
+TEST(StimDatagrams, IdentificationIsDecodedAmongFramesAndGarbage) {
+  identification_round_trip<StimDecoder>([](const ImuSample& s) { return encode_stim(s); },
+                                         [](const Identity& id) { return encode_stim_identity(id); });
+}
+
+TEST(IdentificationFrames, FieldsLongerThanTheirSlotAreCut) {
+  const Identity id{"A-MODEL-NAME-LONGER-THAN-SIXTEEN", "S", "", "device"};
+  StimDecoder d;
+  std::vector<ImuSample> out;
+  const auto f = encode_stim_identity(id);
+  d.feed(f, out);
+  ASSERT_TRUE(d.identity());
+  EXPECT_EQ(d.identity()->model, "A-MODEL-NAME-LO");  // 15 bytes in the STIM-style layout
+  EXPECT_EQ(d.identity()->serial, "S");
+  EXPECT_EQ(d.identity()->firmware, "");
+}
+
 }  // namespace
 }  // namespace ratebench::drivers

@@ -40,6 +40,26 @@ TEST(Nivel, MalformedAnswersNameTheField) {
   EXPECT_FALSE(parse_nivel_answer(""));
 }
 
+TEST(Nivel, IdentificationRequestAndAnswer) {
+  EXPECT_EQ(nivel_identity_request(1, 2), std::string("\x16\x02N1C2 G I\x03\r\n"));
+  auto id = parse_nivel_identity("C2N1 ID:Nivel210,N210-1234,3.01\r\n");
+  ASSERT_TRUE(id);
+  EXPECT_EQ(id->model, "Nivel210");
+  EXPECT_EQ(id->serial, "N210-1234");
+  EXPECT_EQ(id->firmware, "3.01");
+  EXPECT_EQ(id->source, "device");
+  const Identity in{"Nivel 220", "7", "", "device"};
+  auto back = parse_nivel_identity(format_nivel_identity(in));
+  ASSERT_TRUE(back);
+  EXPECT_EQ(back->model, "Nivel 220");
+  EXPECT_EQ(back->serial, "7");
+  // A measurement, too few or too many fields, or no model: not an identification.
+  EXPECT_FALSE(parse_nivel_identity("C0N0 X:+0.1 Y:+0.2 T:+20.0"));
+  EXPECT_FALSE(parse_nivel_identity("C0N0 ID:Nivel210,123"));
+  EXPECT_FALSE(parse_nivel_identity("C0N0 ID:a,b,c,d"));
+  EXPECT_FALSE(parse_nivel_identity("C0N0 ID:,1,2"));
+}
+
 TEST(Bei, PairsLinesAcrossPiecesAndCountsTheBadOnes) {
   BeiStreamParser p;
   std::vector<LevelSample> out;

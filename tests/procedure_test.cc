@@ -240,9 +240,10 @@ struct Rig {
   testutil::TempDir dir;
   std::optional<db::Store> store;
   explicit Rig(const std::string& faults = "", double speed = kRigSpeed,
-               sim::BenchTable front_end = sim::BenchTable::kModbusTcp) {
+               sim::BenchTable front_end = sim::BenchTable::kModbusTcp, const std::string& imu_says = "SN-T") {
     sim::SimLabOptions o;
     o.speed = speed;
+    o.imu_identity.serial = imu_says;  // the run is for SN-T
     if (!faults.empty()) o.faults = *sim::parse_faults(faults);
     lab = std::move(sim::SimLab::start(o).value());
     bench = drivers::parse_bench(lab->bench_yaml(front_end), "sim").value();
@@ -644,15 +645,76 @@ TEST(Runner, TheInstrumentsAsTheyIdentifiedThemselvesAreKeptWithTheRun) {
   ASSERT_TRUE(p) << p.error().message;
   RunOptions o;
   o.instruments.push_back({"table", r.table->identify().value()});
-  o.instruments.push_back({"imu", r.imu->identify().value()});
+  o.instruments.push_back({"level", r.level->identify().value()});
+  // Unpowered, the IMU is what the bench file names; it identifies at power-on.
+  const drivers::Identity before = r.imu->identify().value();
+  EXPECT_EQ(before.source, "bench file");
+  o.instruments.push_back({"imu", before});
   RunResult res = r.run(*p, o);
   ASSERT_EQ(res.exit_code, 0) << res.reason;
   auto prov = r.store->run_provenance(res.run_id);
   ASSERT_TRUE(prov) << prov.error().message;
-  ASSERT_EQ(prov->instruments.size(), 2u);
+  ASSERT_EQ(prov->instruments.size(), 3u);
+  const sim::SimLabOptions lab = r.lab->options();
   EXPECT_EQ(prov->instruments[0].role, "table");
   EXPECT_THAT(prov->instruments[0].model, HasSubstr("RB-SIM"));
   EXPECT_FALSE(prov->instruments[0].serial.empty());
+  EXPECT_EQ(prov->instruments[0].source, "device");
+  EXPECT_EQ(prov->instruments[1].role, "level");
+  EXPECT_EQ(prov->instruments[1].model, lab.level_identity.model);
+  EXPECT_EQ(prov->instruments[1].serial, lab.level_identity.serial);
+  EXPECT_EQ(prov->instruments[1].source, "device");
+  EXPECT_EQ(prov->instruments[2].role, "imu");
+  EXPECT_EQ(prov->instruments[2].model, lab.imu_identity.model);
+  EXPECT_EQ(prov->instruments[2].serial, "SN-T");
+  EXPECT_EQ(prov->instruments[2].firmware, lab.imu_identity.firmware);
+  EXPECT_EQ(prov->instruments[2].source, "device");
+  EXPECT_EQ(prov->imu_model, lab.imu_identity.model);  // the unit's own word for its model
+}
+
+TEST(Runner, AStoreWriteThatFailsIsAFaultThatStopsTheTableAndClosesTheRun) {
+  Rig r;
+  {  // Another client of the file makes every measurement insert fail, as a full disk would.
+    sqlite3* db = nullptr;
+    ASSERT_EQ(sqlite3_open((r.dir.path() / "t.sqlite").string().c_str(), &db), SQLITE_OK);
+    EXPECT_EQ(sqlite3_exec(db,
+                           "CREATE TRIGGER no_room BEFORE INSERT ON measurements "
+                           "BEGIN SELECT RAISE(ABORT, 'database or disk is full'); END",
+                           nullptr, nullptr, nullptr),
+              SQLITE_OK);
+    sqlite3_close(db);
+  }
+  auto p = parse_procedure(kGood, "p.yaml", {{"hold", "5 s"}});
+  ASSERT_TRUE(p) << p.error().message;
+  RunResult res = r.run(*p);
+  EXPECT_EQ(res.exit_code, 3);
+  EXPECT_THAT(res.reason, HasSubstr("disk is full"));
+  EXPECT_EQ(r.lab->table().state(0).rate_degps, 0.0);
+  EXPECT_FALSE(r.lab->power());
+  auto runs = r.store->runs();
+  ASSERT_TRUE(runs);
+  ASSERT_EQ(runs->size(), 1u);
+  EXPECT_NE((*runs)[0].outcome, "running") << "the run is closed";
+  EXPECT_THAT((*runs)[0].abort_reason, HasSubstr("disk is full"));
+  auto trials = r.store->trials("SN-T");
+  ASSERT_TRUE(trials);
+  ASSERT_EQ(trials->size(), 1u);
+  EXPECT_GT((*trials)[0].samples, 0) << "what was recorded before the fault is kept";
+}
+
+TEST(Runner, AnotherUnitAtPowerOnIsAFaultBeforeAnythingOfItIsRecorded) {
+  Rig r("", kRigSpeed, sim::BenchTable::kModbusTcp, "SN-OTHER");
+  auto p = parse_procedure(kGood, "p.yaml", {{"hold", "5 s"}});
+  ASSERT_TRUE(p) << p.error().message;
+  RunResult res = r.run(*p);
+  EXPECT_EQ(res.exit_code, 3);
+  EXPECT_THAT(res.reason, HasSubstr("SN-OTHER"));
+  EXPECT_THAT(res.reason, HasSubstr("--imu \"SN-T\""));
+  EXPECT_FALSE(r.lab->power());
+  EXPECT_EQ(r.lab->table().state(0).rate_degps, 0.0);
+  auto trials = r.store->trials("SN-T");
+  ASSERT_TRUE(trials);
+  for (const auto& t : *trials) EXPECT_EQ(t.samples, 0) << "trial " << t.seq;
 }
 
 }  // namespace

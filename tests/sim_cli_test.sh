@@ -30,7 +30,7 @@ done
 "$RB" run "$SRC/procedures/library/rotation-bias.yaml" --bench x.yaml --imu X --heading 10 >/dev/null 2>err.txt
 [ $? = 2 ] && grep -q "add --sim" err.txt || fail "run --heading without --sim: $(cat err.txt)"
 
-"$RB" sim --bench-out bench.yaml --speed 20 --seed 7 --truth-out "truth file.json" --heading 12.5 &
+"$RB" sim --bench-out bench.yaml --speed 20 --seed 7 --truth-out "truth file.json" --heading 12.5 --imu-serial SIM-B &
 SIM=$!
 # Polls for the bench file, bounded by a generous wall-time deadline.
 deadline=$((SECONDS + 120))
@@ -67,6 +67,8 @@ expect_rc 0 "$RB" level read --bench bench.yaml --count 3
 expect_rc 0 "$RB" imu stream --bench bench.yaml --seconds 5 --power-on --csv imu.csv --json
 grep -q '"checksum_errors":0' out.txt || fail "imu stream: $(cat out.txt)"
 grep -q '"samples":' out.txt || fail "imu stream: $(cat out.txt)"
+# It powered on while we listened: the unit said who it is.
+grep -q '"serial":"SIM-B","source":"device"' out.txt || fail "imu identity: $(cat out.txt)"
 expect_rc 0 "$RB" log check --csv imu.csv
 # The stream had frames of the first turn-on: the truth file already tells it.
 grep -q '"n": 1,' "truth file.json" || fail "truth file without the power-up: $(cat "truth file.json")"
@@ -82,6 +84,10 @@ grep -Eq "no valid IMU frame|no IMU samples" err.txt || fail "a silent IMU: $(ca
 expect_rc 0 "$RB" run "$SRC/procedures/library/rotation-bias.yaml" --bench bench.yaml --imu SIM-B --db run.sqlite --yes \
   --set warmup=2s --set static=60s --json
 grep -q '"outcome":"complete"' out.txt || fail "run on the sim's bench file: $(cat out.txt)"
+# Another unit than the run is for: a fault at its power-on, the table stopped.
+expect_rc 3 "$RB" run "$SRC/procedures/library/rotation-bias.yaml" --bench bench.yaml --imu SIM-C --db run.sqlite --yes \
+  --set warmup=2s --set static=60s
+grep -q 'identified itself at power-on as .* serial "SIM-B"' err.txt || fail "another unit: $(cat err.txt)"
 
 expect_rc 2 "$RB" table status --bench missing.yaml
 printf 'table:\n  protocol: modbus\n  link: {transport: tcp, port: 0}\n' > broken.yaml

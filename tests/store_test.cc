@@ -342,6 +342,39 @@ TEST(Store, AVersion2StoreIsMigratedAndKeepsItsMeasurements) {
   EXPECT_EQ(*s->integrity_check(), "ok");
 }
 
+TEST(Store, AVersion4StoreLearnsWhereEachInstrumentsIdentityCameFrom) {
+  testutil::TempDir dir;
+  const std::string path = dir.file("v4.sqlite");
+  {
+    RawDb raw(path);  // version 4: the table identified itself, the IMU and level rows were the bench file's
+    for (size_t i = 0; i < 4; ++i) raw.exec(kMigrations[i]);
+    raw.exec("PRAGMA user_version=4");
+    raw.exec("INSERT INTO benches(name, created_utc) VALUES ('b', 'x')");
+    raw.exec(
+        "INSERT INTO runs(procedure_name, started_utc, writer_pid, writer_host, bench_id) VALUES ('p', 'x', 1, 'h', "
+        "1)");
+    raw.exec("INSERT INTO instruments(bench_id, role, model, serial, run_id) VALUES (1, 'table', 'T1', 'S1', 1)");
+    raw.exec("INSERT INTO instruments(bench_id, role, model, serial, run_id) VALUES (1, 'imu', 'KVH', 'SN1', 1)");
+  }
+  auto s = Store::open(path);
+  ASSERT_TRUE(s) << s.error().message;
+  auto p = s->run_provenance(1);
+  ASSERT_TRUE(p) << p.error().message;
+  ASSERT_EQ(p->instruments.size(), 2u);
+  EXPECT_EQ(p->instruments[0].source, "device");
+  EXPECT_EQ(p->instruments[1].source, "bench file");
+  // What a unit says later replaces the bench file's row.
+  auto id = s->add_instrument(1, {"level", "Nivel210", "", "", "bench file"}, 1);
+  ASSERT_TRUE(id);
+  ASSERT_TRUE(s->update_instrument(*id, {"level", "Nivel220", "L7", "2.1", "device"}));
+  p = s->run_provenance(1);
+  ASSERT_TRUE(p);
+  EXPECT_EQ(p->instruments[2].model, "Nivel220");
+  EXPECT_EQ(p->instruments[2].source, "device");
+  EXPECT_FALSE(s->update_instrument(*id + 100, {"level", "x", "", "", "device"}));
+  EXPECT_FALSE(s->add_instrument(1, {"imu", "x", "", "", "a guess"}, 1)) << "the source is checked";
+}
+
 TEST(Store, AWriterKilledWithSigkillLosesAtMostTheOpenChunk) {
   testutil::TempDir dir;
   const std::string path = dir.file("kill.sqlite");

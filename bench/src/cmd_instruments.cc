@@ -288,11 +288,12 @@ int run_imu_stream(const Common& c, const StreamArgs& a) {
   install_stop_signals();
   RB_TRY_EXIT(bench, drivers::load_bench_file(c.bench));
   std::unique_ptr<Clock> clock = drivers::make_clock(bench);
+  // Listening before the power comes on: the unit's first bytes are its identification.
+  RB_TRY_EXIT(imu, drivers::connect_imu(bench, *clock));
   if (a.power_on) {
     RB_TRY_EXIT(power, drivers::connect_power(bench));
     if (Status s = power->set(true); !s) return report(s.error());
   }
-  RB_TRY_EXIT(imu, drivers::connect_imu(bench, *clock));
   std::unique_ptr<log::LogWriter> csv;
   if (!a.csv.empty()) {
     log::LogHeader header;
@@ -342,6 +343,9 @@ int run_imu_stream(const Common& c, const StreamArgs& a) {
     if (Status st = csv->close(); !st) return report(st.error());
   }
   const drivers::ImuHealth h = imu->health();
+  // What the unit said at its power-on (seen only when it powered on while we listened).
+  Result<drivers::Identity> said = imu->identify();
+  const drivers::Identity id = said ? *said : drivers::Identity{};
   const Eigen::Vector3d w = n ? Eigen::Vector3d(sum_w / static_cast<double>(n)) : Eigen::Vector3d::Zero();
   const Eigen::Vector3d f = n ? Eigen::Vector3d(sum_f / static_cast<double>(n)) : Eigen::Vector3d::Zero();
   const double span = n > 1 ? last_t - first_t : 0.0;
@@ -357,12 +361,17 @@ int run_imu_stream(const Common& c, const StreamArgs& a) {
                         {"checksum_errors", h.checksum_errors},
                         {"counter_gaps", h.counter_gaps},
                         {"resyncs", h.resyncs},
-                        {"bytes_discarded", h.bytes_discarded}}}}
+                        {"bytes_discarded", h.bytes_discarded},
+                        {"identity_frames", h.identity_frames}}},
+                      {"identity",
+                       {{"model", id.model}, {"serial", id.serial}, {"firmware", id.firmware}, {"source", id.source}}}}
                      .dump()
               << "\n";
   } else {
     std::printf("%llu samples over %.3f s (%.1f Hz)\n", static_cast<unsigned long long>(n), span,
                 n > 1 ? static_cast<double>(n - 1) / span : 0.0);
+    std::printf("unit        %s serial %s firmware %s (%s)\n", id.model.c_str(), id.serial.c_str(), id.firmware.c_str(),
+                id.source == "device" ? "as it identified itself" : "as the bench file names it");
     std::printf("mean gyro   %+12.4f %+12.4f %+12.4f deg/h\n", units::radps_to_degph(w.x()),
                 units::radps_to_degph(w.y()), units::radps_to_degph(w.z()));
     std::printf("mean accel  %+12.1f %+12.1f %+12.1f ug\n", units::mps2_to_ug(f.x()), units::mps2_to_ug(f.y()),

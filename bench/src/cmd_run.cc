@@ -13,6 +13,7 @@
 #include "commands.h"
 #include "ratebench/db/store.h"
 #include "ratebench/drivers/bench_file.h"
+#include "ratebench/drivers/imu_frames.h"
 #include "ratebench/drivers/motion_supervisor.h"
 #include "ratebench/drivers_sim/sim_lab.h"
 #include "ratebench/procedures/procedure.h"
@@ -98,6 +99,11 @@ int run_run(const RunArgs& a) {
     o.speed = a.speed;
     o.seed = a.seed;
     o.imu_rate_hz = a.imu_rate_hz;
+    if (a.imu.size() > drivers::kIdentitySerialBytes) {
+      return report(Error::bad_input("--imu \"" + a.imu + "\": the simulated IMU says a serial of at most " +
+                                     std::to_string(drivers::kIdentitySerialBytes) + " characters"));
+    }
+    o.imu_identity.serial = a.imu;  // the simulated unit is the one the run is for
     if (Status s = apply_sim_scenario(a.scenario, o); !s) return report(s.error());
     RB_TRY_EXIT(l, sim::SimLab::start(o));
     lab = std::move(l);
@@ -140,9 +146,10 @@ int run_run(const RunArgs& a) {
   RB_TRY_EXIT(store, db::Store::open(a.db));
   procedures::RunOptions o;
   o.imu_serial = a.imu;
-  // Provenance: each instrument as it identifies itself (the IMU and the level
-  // by what the bench file says of them: their streams carry no identity;
-  // the power relay does not identify).
+  // Provenance: each instrument as it identifies itself, or as the bench file
+  // names it when it does not (the power relay does not identify). An IMU
+  // behind the power relay identifies at its first power-on: the runner
+  // records it then, and checks every power-on's against --imu.
   const auto identify = [&o](const char* role, Result<drivers::Identity> id) {
     o.instruments.push_back(
         {role, id ? *id : drivers::Identity{"(did not identify: " + id.error().message + ")", "", ""}});

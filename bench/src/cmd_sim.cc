@@ -11,6 +11,7 @@
 #include <thread>
 
 #include "commands.h"
+#include "ratebench/drivers/imu_frames.h"
 #include "ratebench/drivers_sim/sim_lab.h"
 #include "signals.h"
 
@@ -28,6 +29,7 @@ struct SimArgs {
   std::string serial = "tcp";
   std::string table = "modbus";
   std::string imu = "kvh";
+  std::string imu_serial = sim::SimLabOptions{}.imu_identity.serial;
   double imu_rate_hz = 400.0;
   std::string level = "nivel";
   bool power_on = false;
@@ -43,6 +45,11 @@ int run_sim(const SimArgs& a) {
   o.serial_link = a.serial == "pty" ? sim::LinkKind::kPty : sim::LinkKind::kTcp;
   o.imu_format = a.imu == "stim" ? drivers::ImuFormat::kStim : drivers::ImuFormat::kKvh;
   o.imu_rate_hz = a.imu_rate_hz;
+  if (a.imu_serial.size() > drivers::kIdentitySerialBytes) {
+    return report(Error::bad_input("--imu-serial: at most " + std::to_string(drivers::kIdentitySerialBytes) +
+                                   " characters (the identification frame's field)"));
+  }
+  o.imu_identity.serial = a.imu_serial;
   o.level_bei = a.level == "bei";
   Result<std::vector<sim::Fault>> faults = sim::parse_faults(a.faults);
   if (!a.faults.empty() && !faults) return report(faults.error());
@@ -156,6 +163,9 @@ void add_sim_command(CLI::App& app, Action& action) {
   sim->add_option("--table", args->table, "The table front end the bench file names: modbus, rtu or ascii")
       ->check(CLI::IsMember({"modbus", "rtu", "ascii"}));
   sim->add_option("--imu", args->imu, "IMU wire format: kvh or stim")->check(CLI::IsMember({"kvh", "stim"}));
+  sim->add_option("--imu-serial", args->imu_serial,
+                  "The serial number the IMU gives in its power-on identification (a run's --imu must match)")
+      ->capture_default_str();
   sim->add_option("--imu-rate", args->imu_rate_hz, "IMU data rate, Hz")->check(CLI::Range(1.0, 5000.0));
   sim->add_option("--level", args->level, "Level protocol: nivel or bei")->check(CLI::IsMember({"nivel", "bei"}));
   sim->add_flag("--power-on", args->power_on, "Start with the IMU's power on");

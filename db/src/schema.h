@@ -6,7 +6,7 @@
 
 namespace ratebench::db {
 
-inline constexpr std::array<const char*, 4> kMigrations = {
+inline constexpr std::array<const char*, 5> kMigrations = {
     R"sql(
 CREATE TABLE benches (
   id INTEGER PRIMARY KEY,
@@ -173,6 +173,13 @@ DROP TABLE measurements;
 ALTER TABLE measurements_v4 RENAME TO measurements;
 CREATE INDEX measurements_trial ON measurements(trial_id, name);
 ALTER TABLE instruments ADD COLUMN run_id INTEGER REFERENCES runs(id);
+)sql",
+    // 4 -> 5: where an instrument's identity came from. Until now only the
+    // table identified itself; the IMU and the level rows were the bench file's.
+    R"sql(
+ALTER TABLE instruments ADD COLUMN source TEXT NOT NULL DEFAULT 'device'
+  CHECK (source IN ('device', 'bench file'));
+UPDATE instruments SET source = 'bench file' WHERE role <> 'table';
 )sql",
 };
 

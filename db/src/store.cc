@@ -245,14 +245,22 @@ Result<int64_t> Store::bench(const std::string& name, const std::string& bench_f
   return q.i64(0);
 }
 
-Result<int64_t> Store::add_instrument(int64_t bench_id, const std::string& role, const std::string& model,
-                                      const std::string& serial, const std::string& firmware,
-                                      std::optional<int64_t> run_id) {
+Result<int64_t> Store::add_instrument(int64_t bench_id, const InstrumentRow& i, std::optional<int64_t> run_id) {
   Stmt st(db_,
-          "INSERT INTO instruments(bench_id, role, model, serial, firmware, run_id) VALUES (?1, ?2, ?3, ?4, ?5, ?6)");
-  st.bind(1, bench_id).bind(2, role).bind(3, model).bind(4, serial).bind(5, firmware).bind(6, run_id);
-  if (st.step() != SQLITE_DONE) return sql_error("adding instrument");
+          "INSERT INTO instruments(bench_id, role, model, serial, firmware, run_id, source) "
+          "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7)");
+  st.bind(1, bench_id).bind(2, i.role).bind(3, i.model).bind(4, i.serial).bind(5, i.firmware).bind(6, run_id);
+  st.bind(7, i.source);
+  if (st.step() != SQLITE_DONE) return sql_error("adding instrument " + i.role);
   return sqlite3_last_insert_rowid(db_);
+}
+
+Status Store::update_instrument(int64_t instrument_id, const InstrumentRow& i) {
+  Stmt st(db_, "UPDATE instruments SET role = ?2, model = ?3, serial = ?4, firmware = ?5, source = ?6 WHERE id = ?1");
+  st.bind(1, instrument_id).bind(2, i.role).bind(3, i.model).bind(4, i.serial).bind(5, i.firmware).bind(6, i.source);
+  if (st.step() != SQLITE_DONE) return sql_error("updating instrument " + i.role);
+  if (sqlite3_changes(db_) != 1) return Error::fault(path_ + ": no instrument " + std::to_string(instrument_id));
+  return Status::success();
 }
 
 Result<int64_t> Store::begin_run(const RunInfo& r) {
@@ -554,10 +562,12 @@ Result<RunProvenance> Store::run_provenance(int64_t run_id) {
   p.software_version = r.text(0);
   p.bench_name = r.text(1);
   p.imu_model = r.text(2);
-  Stmt in(db_, "SELECT role, model, serial, firmware FROM instruments WHERE run_id = ?1 ORDER BY id");
+  Stmt in(db_, "SELECT role, model, serial, firmware, source FROM instruments WHERE run_id = ?1 ORDER BY id");
   in.bind(1, run_id);
   int rc;
-  while ((rc = in.step()) == SQLITE_ROW) p.instruments.push_back({in.text(0), in.text(1), in.text(2), in.text(3)});
+  while ((rc = in.step()) == SQLITE_ROW) {
+    p.instruments.push_back({in.text(0), in.text(1), in.text(2), in.text(3), in.text(4)});
+  }
   if (rc != SQLITE_DONE) return sql_error("reading the instruments of run " + std::to_string(run_id));
   return p;
 }

@@ -175,6 +175,7 @@ Result<Identity> parse_identity(const Fields& f, const std::string& fallback_mod
   RB_TRY(serial, f.text_or("serial", ""));
   id.model = model;
   id.serial = serial;
+  id.source = "bench file";
   return id;
 }
 

@@ -4,6 +4,8 @@
 #include <bit>
 #include <cmath>
 #include <cstring>
+#include <string>
+#include <utility>
 
 namespace ratebench::drivers {
 
@@ -45,6 +47,25 @@ void put_be24s(uint8_t* p, double v) {
 
 constexpr std::array<uint8_t, 4> kKvhHeader = {0xFE, 0x81, 0xFF, 0x55};
 constexpr std::array<uint8_t, 1> kStimId = {0x93};
+constexpr std::array<uint8_t, 4> kKvhIdHeader = {0xFE, 0x81, 0xFF, 0x49};
+constexpr std::array<uint8_t, 1> kStimIdId = {0xB7};
+constexpr std::array<size_t, 3> kKvhIdFields = {16, kIdentitySerialBytes, 8};
+constexpr std::array<size_t, 3> kStimIdFields = {15, kIdentitySerialBytes, 12};
+
+template <size_t N>
+std::array<uint8_t, kIdentityFrameBytes> encode_identity(const std::array<uint8_t, N>& sync,
+                                                         const std::array<size_t, 3>& widths, const Identity& id) {
+  std::array<uint8_t, kIdentityFrameBytes> f{};
+  std::copy(sync.begin(), sync.end(), f.begin());
+  size_t at = N;
+  for (size_t k = 0; k < 3; ++k) {
+    const std::string& v = k == 0 ? id.model : k == 1 ? id.serial : id.firmware;
+    std::copy_n(v.begin(), std::min(v.size(), widths[k]), f.begin() + static_cast<long>(at));
+    at += widths[k];
+  }
+  put_be32(f.data() + kIdentityFrameBytes - 4, crc32_mpeg2({f.data(), kIdentityFrameBytes - 4}));
+  return f;
+}
 
 }  // namespace
 
@@ -53,30 +74,64 @@ uint32_t crc32_mpeg2(std::span<const uint8_t> bytes, uint32_t crc) {
   return crc;
 }
 
+FrameDecoder::Kind FrameDecoder::kind_at(const uint8_t* p, size_t left) const {
+  // A whole sync is a frame's start; a buffer that ends inside one may be.
+  bool partial = false;
+  for (const auto& [sync, kind] : {std::pair{f_.sync, Kind::kData}, std::pair{f_.id_sync, Kind::kIdentity}}) {
+    if (sync.empty()) continue;
+    const size_t n = std::min(left, sync.size());
+    if (!std::equal(sync.begin(), sync.begin() + static_cast<long>(n), p)) continue;
+    if (n == sync.size()) return kind;
+    partial = true;
+  }
+  return partial ? Kind::kNeedMore : Kind::kNone;
+}
+
+Identity FrameDecoder::decode_identity(const uint8_t* frame) const {
+  std::array<std::string, 3> text;
+  size_t at = f_.id_fields_at;
+  for (size_t k = 0; k < 3; ++k) {
+    const auto* b = reinterpret_cast<const char*>(frame + at);
+    text[k].assign(b, strnlen(b, f_.id_field_bytes[k]));
+    at += f_.id_field_bytes[k];
+  }
+  return Identity{text[0], text[1], text[2], "device"};
+}
+
 void FrameDecoder::feed(std::span<const uint8_t> bytes, std::vector<ImuSample>& out) {
   buf_.insert(buf_.end(), bytes.begin(), bytes.end());
-  const size_t n_sync = f_.sync.size();
   size_t pos = 0;
-  while (buf_.size() - pos >= f_.frame_bytes) {
+  while (pos < buf_.size()) {
     const uint8_t* p = buf_.data() + pos;
-    if (!std::equal(f_.sync.begin(), f_.sync.end(), p)) {
-      // Search for the next sync; everything before it is garbage. With none
-      // found, keep the last n_sync - 1 bytes, which may begin one.
-      const uint8_t* end = buf_.data() + buf_.size();
-      const uint8_t* next = std::search(p + 1, end, f_.sync.begin(), f_.sync.end());
-      const size_t skip =
-          next != end ? static_cast<size_t>(next - p) : std::max<size_t>(1, buf_.size() - pos - (n_sync - 1));
+    const size_t left = buf_.size() - pos;
+    const Kind kind = kind_at(p, left);
+    if (kind == Kind::kNeedMore) break;
+    if (kind == Kind::kNone) {
+      // Everything before the next (possibly partial) sync is garbage.
+      size_t skip = 1;
+      while (skip < left && kind_at(p + skip, left - skip) == Kind::kNone) ++skip;
       health_.bytes_discarded += skip;
       if (synced_) ++health_.resyncs, synced_ = false;
       pos += skip;
       continue;
     }
-    if (crc32_mpeg2({p, f_.crc_covers}) != be32(p + f_.crc_covers)) {
+    const bool data = kind == Kind::kData;
+    const size_t frame_bytes = data ? f_.frame_bytes : kIdentityFrameBytes;
+    const size_t covers = data ? f_.crc_covers : kIdentityFrameBytes - 4;
+    if (left < frame_bytes) break;
+    if (crc32_mpeg2({p, covers}) != be32(p + covers)) {
       // A corrupt frame or a false sync: step one byte and search again.
       ++health_.checksum_errors;
       health_.bytes_discarded += 1;
       if (synced_) ++health_.resyncs, synced_ = false;
       pos += 1;
+      continue;
+    }
+    synced_ = true;
+    pos += frame_bytes;
+    if (!data) {
+      identity_ = decode_identity(p);
+      ++health_.identity_frames;
       continue;
     }
     int counter = 0;
@@ -87,13 +142,12 @@ void FrameDecoder::feed(std::span<const uint8_t> bytes, std::vector<ImuSample>& 
     }
     last_counter_ = counter;
     ++health_.frames;
-    synced_ = true;
-    pos += f_.frame_bytes;
   }
   buf_.erase(buf_.begin(), buf_.begin() + static_cast<long>(pos));
 }
 
-KvhDecoder::KvhDecoder(KvhOptions options) : FrameDecoder({kKvhHeader, kKvhFrameBytes, 32, 128}), o_(options) {}
+KvhDecoder::KvhDecoder(KvhOptions options)
+    : FrameDecoder({kKvhHeader, kKvhFrameBytes, 32, 128, kKvhIdHeader, 4, kKvhIdFields}), o_(options) {}
 
 ImuSample KvhDecoder::decode(const uint8_t* p, int* counter) const {
   ImuSample s;
@@ -108,7 +162,8 @@ ImuSample KvhDecoder::decode(const uint8_t* p, int* counter) const {
   return s;
 }
 
-StimDecoder::StimDecoder(StimOptions options) : FrameDecoder({kStimId, kStimDatagramBytes, 24, 256}), o_(options) {}
+StimDecoder::StimDecoder(StimOptions options)
+    : FrameDecoder({kStimId, kStimDatagramBytes, 24, 256, kStimIdId, 1, kStimIdFields}), o_(options) {}
 
 ImuSample StimDecoder::decode(const uint8_t* p, int* counter) const {
   ImuSample s;
@@ -152,6 +207,16 @@ std::array<uint8_t, kStimDatagramBytes> encode_stim(const ImuSample& s, const St
   f[23] = 0;
   put_be32(f.data() + 24, crc32_mpeg2({f.data(), 24}));
   return f;
+}
+
+std::array<uint8_t, kIdentityFrameBytes> encode_kvh_identity(const Identity& id) {
+  static_assert(4 + 16 + kIdentitySerialBytes + 8 + 4 == kIdentityFrameBytes);
+  return encode_identity(kKvhIdHeader, kKvhIdFields, id);
+}
+
+std::array<uint8_t, kIdentityFrameBytes> encode_stim_identity(const Identity& id) {
+  static_assert(1 + 15 + kIdentitySerialBytes + 12 + 4 == kIdentityFrameBytes);
+  return encode_identity(kStimIdId, kStimIdFields, id);
 }
 
 }  // namespace ratebench::drivers

@@ -1,5 +1,6 @@
 #include "ratebench/drivers/level_protocols.h"
 
+#include <array>
 #include <cctype>
 #include <charconv>
 #include <cmath>
@@ -69,6 +70,33 @@ std::string format_nivel_answer(const LevelSample& s, int node, int channel) {
   std::snprintf(b, sizeof b, "C%dN%d X:%+.4f Y:%+.4f T:%+.2f\r\n", channel, node, s.tilt_x_deg / kDegPerMrad,
                 s.tilt_y_deg / kDegPerMrad, s.temp_c);
   return b;
+}
+
+std::string nivel_identity_request(int node, int channel) {
+  char b[32];
+  std::snprintf(b, sizeof b, "\x16\x02N%dC%d G I\x03\r\n", node, channel);
+  return b;
+}
+
+std::optional<Identity> parse_nivel_identity(std::string_view raw) {
+  const std::string_view line = trim_eol(raw);
+  const size_t at = line.find(" ID:");
+  if (at == std::string_view::npos) return std::nullopt;
+  std::string_view rest = line.substr(at + 4);
+  std::array<std::string, 3> f;
+  for (size_t k = 0; k < 3; ++k) {
+    const size_t comma = rest.find(',');
+    if ((comma == std::string_view::npos) != (k == 2)) return std::nullopt;  // exactly three fields
+    f[k] = std::string(rest.substr(0, comma));
+    if (comma != std::string_view::npos) rest.remove_prefix(comma + 1);
+  }
+  if (f[0].empty()) return std::nullopt;
+  return Identity{f[0], f[1], f[2], "device"};
+}
+
+std::string format_nivel_identity(const Identity& id, int node, int channel) {
+  return "C" + std::to_string(channel) + "N" + std::to_string(node) + " ID:" + id.model + "," + id.serial + "," +
+         id.firmware + "\r\n";
 }
 
 void BeiStreamParser::feed(std::string_view bytes, std::vector<LevelSample>& out) {

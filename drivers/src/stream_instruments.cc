@@ -8,6 +8,7 @@ namespace ratebench::drivers {
 namespace {
 ImuHealth& operator+=(ImuHealth& a, const ImuHealth& b) {
   a.frames += b.frames;
+  a.identity_frames += b.identity_frames;
   a.checksum_errors += b.checksum_errors;
   a.counter_gaps += b.counter_gaps;
   a.resyncs += b.resyncs;
@@ -47,7 +48,10 @@ void StreamImu::restart() {
   // The flush cut the stream anywhere: a fresh decoder holds no partial
   // frame and no last counter, so the discarded frames are neither a
   // checksum error nor a gap. Its counts add to the earlier records'.
-  if (decoder_) earlier_ += decoder_->health();
+  if (decoder_) {
+    earlier_ += decoder_->health();
+    if (decoder_->identity()) earlier_identity_ = decoder_->identity();
+  }
   decoder_ = make_decoder();
   decoded_.clear();
 }
@@ -117,6 +121,23 @@ Result<size_t> StreamImu::poll(std::vector<ImuSample>& out, size_t max) {
   last_frame_clock_s_ = now_s;
   last_frame_wall_s_ = wall_.now_s();
   return take;
+}
+
+Result<Identity> StreamImu::identify() {
+  if (decoder_->identity()) return *decoder_->identity();
+  if (earlier_identity_) return *earlier_identity_;
+  return c_.identity;
+}
+
+Result<Identity> NivelLevel::identify() {
+  link_->flush_input();
+  pending_.clear();
+  if (Status s = link_->write(nivel_identity_request(c_.node, c_.channel)); !s) return s.error();
+  Result<std::string> line = read_line(*link_, pending_, c_.timeout_ms);
+  std::optional<Identity> said = line ? parse_nivel_identity(*line) : std::nullopt;
+  link_->flush_input();  // a late answer must not pass for a reading
+  pending_.clear();
+  return said ? *said : c_.identity;
 }
 
 Result<LevelSample> NivelLevel::read() {

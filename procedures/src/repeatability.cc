@@ -509,7 +509,7 @@ std::string instruments_text(const db::RunProvenance& p) {
   for (size_t i = 0; i < p.instruments.size(); ++i) {
     const auto& x = p.instruments[i];
     s += (i ? "; " : "") + x.role + " " + x.model + (x.serial.empty() ? "" : " s/n " + x.serial) +
-         (x.firmware.empty() ? "" : " fw " + x.firmware);
+         (x.firmware.empty() ? "" : " fw " + x.firmware) + (x.source == "device" ? "" : " (per bench file)");
   }
   if (p.instruments.empty()) s += "(instruments not recorded)";
   const bool imu_named = std::any_of(p.instruments.begin(), p.instruments.end(),
@@ -546,7 +546,8 @@ std::string render_json(const RepeatabilityReport& r) {
   for (const auto& p : r.provenance) {
     nlohmann::json in = nlohmann::json::array();
     for (const auto& i : p.instruments)
-      in.push_back({{"role", i.role}, {"model", i.model}, {"serial", i.serial}, {"firmware", i.firmware}});
+      in.push_back(
+          {{"role", i.role}, {"model", i.model}, {"serial", i.serial}, {"firmware", i.firmware}, {"source", i.source}});
     j["trial_provenance"].push_back({{"software_version", p.software_version},
                                      {"bench", p.bench_name},
                                      {"imu_model", p.imu_model},

@@ -68,7 +68,9 @@ class Runner {
   // state cannot be read (the wait then times out or watch_table reports).
   bool axis_is(int k, const std::function<bool(const TableAxisState&)>& ok);
   bool all_axes(const std::function<bool(const TableAxisState&)>& ok);
-  Status begin_trial(std::optional<double> off_before_s);
+  // powered_on: the IMU was restarted before its power came on (its first
+  // bytes, the identification, must not be flushed).
+  Status begin_trial(std::optional<double> off_before_s, bool powered_on = false);
   Status end_trial(const std::string& state);
   Status write_calibration(const Step& s, const EstimateStep& est, const estimation::PositionsResult& a);
   Status measurement(const std::string& name, const std::string& unit, double value, std::optional<double> sigma,
@@ -116,6 +118,11 @@ class Runner {
   RunResult result_;
   double lat_rad_ = 0.0, g_mps2_ = 9.80665;
   bool has_power_role_ = false;
+  int64_t bench_id_ = 0;
+  int64_t imu_instrument_id_ = 0;                  // the IMU's instruments row
+  std::optional<drivers::Identity> imu_recorded_;  // what that row holds, once the unit said it
+  int imu_identity_checked_ = 0;                   // the turn-on whose identification was checked
+  Status check_imu_identity();
   std::string store_fault_;  // the first store write that failed outside a Status path
   // Bench time: trial times are the bench clock's (simulated time on the lab), from the run's start.
   std::chrono::system_clock::time_point utc_at_start_{};
@@ -147,12 +154,12 @@ RunResult Runner::run() {
   }
   run_id_ = *run;
   result_.run_id = run_id_;
+  bench_id_ = *bench;
   for (const InstrumentRecord& i : o_.instruments) {
-    if (Result<int64_t> id =
-            store_.add_instrument(*bench, i.role, i.identity.model, i.identity.serial, i.identity.firmware, run_id_);
-        !id && store_fault_.empty()) {
-      store_fault_ = id.error().message;
-    }
+    const drivers::Identity& d = i.identity;
+    Result<int64_t> id = store_.add_instrument(*bench, {i.role, d.model, d.serial, d.firmware, d.source}, run_id_);
+    if (!id && store_fault_.empty()) store_fault_ = id.error().message;
+    if (id && i.role == "imu") imu_instrument_id_ = *id;
   }
   progress_.steps = static_cast<int>(p_.steps.size());
   Status s = Status::success();
@@ -339,7 +346,7 @@ Status Runner::perform(const Step& s, const GroupStep& g) {
   return Status::success();
 }
 
-Status Runner::begin_trial(std::optional<double> off_before_s) {
+Status Runner::begin_trial(std::optional<double> off_before_s, bool powered_on) {
   db::TrialInfo t;
   t.run_id = run_id_;
   t.imu_id = imu_id_;
@@ -371,7 +378,7 @@ Status Runner::begin_trial(std::optional<double> off_before_s) {
   window_.clear();
   window_label_.clear();
   window_open_ = false;
-  if (in_.imu) in_.imu->restart();
+  if (in_.imu && !powered_on) in_.imu->restart();
   ++result_.trials;
   return Status::success();
 }
@@ -409,9 +416,12 @@ Status Runner::perform(const Step&, const PowerStep& pw) {
   }
   const std::optional<double> off_before =
       power_off_at_s_ >= 0 ? std::optional<double>(in_.clock->now_s() - power_off_at_s_) : std::nullopt;
+  // A new time base before the power comes on: nothing of the new turn-on
+  // (its identification first) is flushed, and nothing of the last is left.
+  if (in_.imu) in_.imu->restart();
   RB_CHECK(p->set(true));
   powered_ = true;
-  return begin_trial(off_before);
+  return begin_trial(off_before, true);
 }
 
 Status Runner::perform(const Step& s, const SettleStep& st) {
@@ -497,6 +507,7 @@ Status Runner::pump() {
   batch_.clear();
   RB_TRY(n, in_.imu->poll(batch_, 1 << 16));
   (void)n;
+  RB_CHECK(check_imu_identity());
   int label_index = -1;
   if (recording_ && !label_.empty()) {
     for (size_t i = 0; i < labels_.size(); ++i) {
@@ -518,6 +529,36 @@ Status Runner::pump() {
     RB_CHECK(stream_->append(pending_));
     pending_.clear();
   }
+  return Status::success();
+}
+
+// A unit identifies itself at power-on, before its first frame: the first
+// time it does, its row takes what it said; every power-on's serial must be
+// the run's, or the trial would be another unit's history.
+Status Runner::check_imu_identity() {
+  if (imu_identity_checked_ == trial_seq_) return Status::success();
+  const std::optional<drivers::Identity> id = in_.imu->identified_since_restart();
+  if (!id) return Status::success();
+  imu_identity_checked_ = trial_seq_;
+  if (id->serial != o_.imu_serial) {
+    return Error::fault("the IMU identified itself at power-on as " + id->model + " serial \"" + id->serial +
+                        "\" (firmware " + id->firmware + "), but this run is for --imu \"" + o_.imu_serial +
+                        "\": mount that unit or give its serial; nothing of this turn-on is recorded");
+  }
+  if (imu_recorded_ && imu_recorded_->model == id->model && imu_recorded_->firmware == id->firmware) {
+    return Status::success();
+  }
+  const db::InstrumentRow row{"imu", id->model, id->serial, id->firmware, id->source};
+  if (!imu_recorded_ && imu_instrument_id_ > 0) {
+    RB_CHECK(store_.update_instrument(imu_instrument_id_, row));
+  } else {
+    RB_TRY(added, store_.add_instrument(bench_id_, row, run_id_));  // it changed between turn-ons
+    imu_instrument_id_ = added;
+  }
+  RB_TRY(imu, store_.imu(o_.imu_serial, id->model));  // the unit's model, as it says it
+  (void)imu;
+  imu_recorded_ = *id;
+  line("the IMU identified itself: " + id->model + " serial " + id->serial + " firmware " + id->firmware);
   return Status::success();
 }
 

@@ -1,8 +1,10 @@
 // libFuzzer target: both IMU frame decoders on arbitrary bytes, fed in
 // pieces whose sizes the input chooses. Invariants: every byte is accounted
-// for (decoded, discarded, or still buffered: less than one frame), and
-// every decoded frame comes out as one sample.
+// for (decoded as a frame or an identification, discarded, or still
+// buffered: less than the longest frame), and every decoded frame comes out
+// as one sample.
 
+#include <algorithm>
 #include <cstddef>
 #include <cstdint>
 #include <vector>
@@ -23,8 +25,11 @@ void run(const uint8_t* data, size_t size, size_t frame_bytes) {
     pos += n;
   }
   const auto& h = d.health();
-  const size_t accounted = h.frames * frame_bytes + h.bytes_discarded;
-  if (accounted > size || size - accounted >= frame_bytes) __builtin_trap();
+  const size_t accounted =
+      h.frames * frame_bytes + h.identity_frames * ratebench::drivers::kIdentityFrameBytes + h.bytes_discarded;
+  if (accounted > size || size - accounted >= std::max(frame_bytes, ratebench::drivers::kIdentityFrameBytes))
+    __builtin_trap();
+  if ((h.identity_frames > 0) != d.identity().has_value()) __builtin_trap();
   if (out.size() != h.frames) __builtin_trap();
 }
 

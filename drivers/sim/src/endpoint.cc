@@ -75,6 +75,13 @@ bool SimEndpoint::has_client() {
     if (kind_ == LinkKind::kTcp) drop_client();
     return false;
   }
+  // A client that has gone (its process ended) is dropped before the next
+  // write, not after: else that write, such as an IMU's power-on
+  // identification, would go to the dead connection instead of the next client.
+  if (kind_ == LinkKind::kTcp && client_fd_ >= 0) {
+    pollfd q{client_fd_, POLLRDHUP, 0};
+    if (poll(&q, 1, 0) == 1 && (q.revents & (POLLRDHUP | POLLHUP | POLLERR))) drop_client();
+  }
   return kind_ == LinkKind::kPty || accept_client(0);
 }
 

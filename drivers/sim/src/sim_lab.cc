@@ -195,7 +195,8 @@ void SimLab::imu_loop() {
   double on_at = 0.0, next_t = 0.0;
   uint32_t counter = 0;
   std::vector<uint8_t> out;
-  bool carried = false;  // a_deg holds the last sample's end angle
+  bool carried = false;   // a_deg holds the last sample's end angle
+  bool identify = false;  // this turn-on has not sent its identification yet
   while (running_) {
     wall_pause_ms(1);
     const double cur_t = table_.positions_deg(cur_deg);
@@ -217,6 +218,7 @@ void SimLab::imu_loop() {
       next_t = cur_t + o_.imu_boot_s;
       counter = 0;
       carried = false;
+      identify = true;
     }
     out.clear();
     double value = 0.0;
@@ -252,6 +254,12 @@ void SimLab::imu_loop() {
       if (fault_active(FaultKind::kImuDrop, next_t, &value) && u01(rng) < value) {
         ++frames_dropped_;
         continue;
+      }
+      if (identify) {  // the unit says who it is before its first data frame
+        identify = false;
+        const auto f = o_.imu_format == drivers::ImuFormat::kKvh ? drivers::encode_kvh_identity(o_.imu_identity)
+                                                                 : drivers::encode_stim_identity(o_.imu_identity);
+        out.insert(out.end(), f.begin(), f.end());
       }
       const size_t at_byte = out.size();
       if (o_.imu_format == drivers::ImuFormat::kKvh) {
@@ -322,6 +330,10 @@ void SimLab::level_loop() {
     for (size_t nl; (nl = pending.find('\n')) != std::string::npos;) {
       const std::string request = pending.substr(0, nl);
       pending.erase(0, nl + 1);
+      if (request.find(" G I") != std::string::npos) {
+        level_link_.write(drivers::format_nivel_identity(o_.level_identity));
+        continue;
+      }
       if (request.find(" G A") == std::string::npos) continue;  // not a measurement request
       level_link_.write(garbage ? std::string("C0N0 X:+0.1?? Y\r\n")
                                 : drivers::format_nivel_answer(level_truth()) + "\r\n");

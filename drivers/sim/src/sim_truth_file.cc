@@ -62,7 +62,11 @@ std::string SimLab::truth_json() const {
                 {"base_tilt_deg", vec2(o_.base_tilt_deg)},
                 {"base_tilt_rad", deg_to_rad(o_.base_tilt_deg)}};
   const ImuErrorModel& m = o_.imu_model;
+  const auto identity = [](const drivers::Identity& id) {
+    return json{{"model", id.model}, {"serial", id.serial}, {"firmware", id.firmware}};
+  };
   json imu = {{"grade", o_.imu_grade},
+              {"identity", identity(o_.imu_identity)},
               {"format", o_.imu_format == drivers::ImuFormat::kKvh ? "kvh" : "stim"},
               {"rate_hz", o_.imu_rate_hz},
               {"boot_s", o_.imu_boot_s},
@@ -70,7 +74,8 @@ std::string SimLab::truth_json() const {
               {"mount_rad", deg_to_rad(o_.mount_deg)},
               {"gyro", triad(m.gyro, "radps", "radpsqrts")},
               {"accel", triad(m.accel, "mps2", "mpspsqrts")}};
-  j["level"] = {{"bias_deg", vec2(o_.level_bias_deg)},
+  j["level"] = {{"identity", identity(o_.level_identity)},
+                {"bias_deg", vec2(o_.level_bias_deg)},
                 {"bias_rad", deg_to_rad(o_.level_bias_deg)},
                 {"noise_deg", o_.level_noise_deg},
                 {"noise_rad", units::deg_to_rad(o_.level_noise_deg)}};

@@ -30,7 +30,7 @@ struct sqlite3_stmt;
 
 namespace ratebench::db {
 
-inline constexpr int kSchemaVersion = 4;
+inline constexpr int kSchemaVersion = 5;
 inline constexpr size_t kMaxChunkRows = 8192;
 
 struct RunInfo {
@@ -95,6 +95,7 @@ struct RunRow {
 // they identified themselves (schema 4; older runs have none).
 struct InstrumentRow {
   std::string role, model, serial, firmware;
+  std::string source = "device";  // or "bench file": the instrument did not identify (schema 5)
 };
 struct RunProvenance {
   std::string software_version, bench_name, imu_model;
@@ -157,9 +158,10 @@ class Store {
   Result<int64_t> imu(const std::string& serial, const std::string& model = "");
   Result<int64_t> bench(const std::string& name, const std::string& bench_file);
   // An instrument as it identified itself, for the run that used it (schema 4).
-  Result<int64_t> add_instrument(int64_t bench_id, const std::string& role, const std::string& model,
-                                 const std::string& serial, const std::string& firmware,
+  Result<int64_t> add_instrument(int64_t bench_id, const InstrumentRow& row,
                                  std::optional<int64_t> run_id = std::nullopt);
+  // What an instrument said of itself later (an IMU at its first power-on).
+  Status update_instrument(int64_t instrument_id, const InstrumentRow& row);
   Result<int64_t> begin_run(const RunInfo& info);
   Status end_run(int64_t run_id, const std::string& outcome, const std::string& reason = "");
   Result<int64_t> begin_trial(const TrialInfo& info);

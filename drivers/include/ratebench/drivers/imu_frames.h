@@ -25,6 +25,15 @@
 //  22  latency           uint16, microseconds
 //  24  CRC-32 (the same CRC) over bytes 0..23 followed by zero padding to a
 //      multiple of 4 bytes (24 is one already), big-endian
+//
+// Identification, sent once at every power-on before the first data frame
+// (ratebench's layout: the vendors' documents are not public; a unit that
+// does not send it keeps the identity its bench file gives). ASCII fields,
+// NUL-padded:
+//   KVH-style, 64 bytes: header FE 81 FF 49, model 16, serial 32,
+//     firmware 8, CRC-32 over bytes 0..59
+//   STIM-style, 64 bytes: identifier 0xB7, model 15, serial 32, firmware 12,
+//     CRC-32 over bytes 0..59
 // The scale factors depend on the unit's range options; the defaults are
 // those of a 400 deg/s, 10 g unit. The vendor's document is not public: the
 // layout follows the public description in docs/wire-formats.md and is kept
@@ -32,6 +41,7 @@
 
 #include <array>
 #include <cstdint>
+#include <optional>
 #include <span>
 #include <vector>
 
@@ -44,6 +54,8 @@ uint32_t crc32_mpeg2(std::span<const uint8_t> bytes, uint32_t crc = 0xFFFFFFFFu)
 
 inline constexpr size_t kKvhFrameBytes = 36;
 inline constexpr size_t kStimDatagramBytes = 28;
+inline constexpr size_t kIdentityFrameBytes = 64;   // both formats
+inline constexpr size_t kIdentitySerialBytes = 32;  // the longest serial it carries
 
 struct KvhOptions {
   double accel_unit_mps2 = 9.80665;  // the frame's accelerometer unit (g)
@@ -62,24 +74,33 @@ struct StimOptions {
 class FrameDecoder {
  public:
   virtual ~FrameDecoder() = default;
-  // Appends decoded samples to `out`.
+  // Appends decoded samples to `out`; an identification frame sets identity().
   void feed(std::span<const uint8_t> bytes, std::vector<ImuSample>& out);
   const ImuHealth& health() const { return health_; }
+  // The last identification frame decoded, if any.
+  const std::optional<Identity>& identity() const { return identity_; }
 
  protected:
   struct Format {
-    std::span<const uint8_t> sync;  // bytes every frame starts with
-    size_t frame_bytes;             // the whole frame, CRC included
-    size_t crc_covers;              // bytes before the big-endian CRC-32
-    int counter_modulus;            // the device counter wraps here
+    std::span<const uint8_t> sync;     // bytes every frame starts with
+    size_t frame_bytes;                // the whole frame, CRC included
+    size_t crc_covers;                 // bytes before the big-endian CRC-32
+    int counter_modulus;               // the device counter wraps here
+    std::span<const uint8_t> id_sync;  // the identification frame's first bytes
+    size_t id_fields_at;               // where its model, serial and firmware start
+    std::array<size_t, 3> id_field_bytes;
   };
   explicit FrameDecoder(Format f) : f_(f) {}
   // The sample of a frame whose sync and CRC are good, and its counter.
   virtual ImuSample decode(const uint8_t* frame, int* counter) const = 0;
 
  private:
+  enum class Kind { kData, kIdentity, kNone, kNeedMore };
+  Kind kind_at(const uint8_t* p, size_t left) const;
+  Identity decode_identity(const uint8_t* frame) const;
   Format f_;
   ImuHealth health_;
+  std::optional<Identity> identity_;
   std::vector<uint8_t> buf_;
   int last_counter_ = -1;
   bool synced_ = false;
@@ -105,5 +126,8 @@ class StimDecoder final : public FrameDecoder {
 
 std::array<uint8_t, kKvhFrameBytes> encode_kvh(const ImuSample& s, const KvhOptions& o = {});
 std::array<uint8_t, kStimDatagramBytes> encode_stim(const ImuSample& s, const StimOptions& o = {});
+// The identification frame; a field longer than its slot is cut.
+std::array<uint8_t, kIdentityFrameBytes> encode_kvh_identity(const Identity& id);
+std::array<uint8_t, kIdentityFrameBytes> encode_stim_identity(const Identity& id);
 
 }  // namespace ratebench::drivers

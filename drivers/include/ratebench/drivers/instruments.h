@@ -5,6 +5,7 @@
 // file. Every call that talks to a device returns a Result: a fault is a
 // value naming the instrument and the register or field, never an exception.
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -17,6 +18,9 @@ struct Identity {
   std::string model;
   std::string serial;
   std::string firmware;  // empty where the device does not say
+  // Where it came from: "device" (the instrument said it over its protocol)
+  // or "bench file" (the instrument did not identify; the bench file names it).
+  std::string source = "device";
 };
 
 // Motion limits of one table axis, from the bench file. Drivers refuse any
@@ -62,6 +66,7 @@ class Level {
 // Link health of an IMU stream: what a technician watches during a record.
 struct ImuHealth {
   uint64_t frames = 0;
+  uint64_t identity_frames = 0;  // the unit's identification, sent at power-on
   uint64_t checksum_errors = 0;
   uint64_t counter_gaps = 0;  // frames missing by the device's counter
   uint64_t resyncs = 0;
@@ -71,7 +76,12 @@ struct ImuHealth {
 class Imu {
  public:
   virtual ~Imu() = default;
+  // The unit as it identified itself when it last did, else as the bench
+  // file names it (source "bench file").
   virtual Result<Identity> identify() = 0;
+  // What the unit said of itself since the last restart() (its power-on
+  // identification), if it said anything yet.
+  virtual std::optional<Identity> identified_since_restart() const { return std::nullopt; }
   // Appends the samples that arrived since the last call (up to max).
   virtual Result<size_t> poll(std::vector<ImuSample>& out, size_t max) = 0;
   virtual ImuHealth health() const = 0;

@@ -6,18 +6,23 @@
 // node N, channel C is "\x16\x02" "N{N}C{C} G A" "\x03\r\n"; the answer line
 // is "C{C}N{N} X:{x} Y:{y} T:{t}" with X and Y in mrad (signed, e.g. +0.123)
 // and T in degrees C.
+// Identification (ratebench's request; Leica's manual is not public, and a
+// level that does not answer it keeps its bench file identity): the request
+// "\x16\x02" "N{N}C{C} G I" "\x03\r\n", the answer "C{C}N{N} ID:{model},{serial},{firmware}".
 // BEI inclinometers (9600 8E1): a stream of "X=+00.430\r\n" "Y=-00.084\r\n"
 // lines in degrees, every 100 ms; "R" reads once. An X line and the Y line
 // after it make one sample; a Y without its X, or a malformed line, is
 // dropped and counted.
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
 
 #include "ratebench/core/result.h"
 #include "ratebench/core/samples.h"
+#include "ratebench/drivers/instruments.h"
 
 namespace ratebench::drivers {
 
@@ -25,6 +30,10 @@ std::string nivel_request(int node = 0, int channel = 0);
 // The answer line (terminator optional) as a level sample; t_s left at 0.
 Result<LevelSample> parse_nivel_answer(std::string_view line);
 std::string format_nivel_answer(const LevelSample& s, int node = 0, int channel = 0);
+std::string nivel_identity_request(int node = 0, int channel = 0);
+// The identification answer (source "device"); nothing when the line is not one.
+std::optional<Identity> parse_nivel_identity(std::string_view line);
+std::string format_nivel_identity(const Identity& id, int node = 0, int channel = 0);
 
 struct LineHealth {
   uint64_t samples = 0;

@@ -29,7 +29,7 @@ enum class ImuFormat { kKvh, kStim };
 struct StreamImuConfig {
   ImuFormat format = ImuFormat::kKvh;
   double rate_hz = 1000.0;
-  Identity identity{"IMU", "", ""};
+  Identity identity{"IMU", "", "", "bench file"};  // until the unit identifies itself
   KvhOptions kvh;
   StimOptions stim;
   double stale_s = 2.0;  // bench seconds without a frame that make a fault
@@ -39,7 +39,8 @@ class StreamImu final : public Imu {
  public:
   // `wall` (when given) outlives the driver; by default a MonotonicClock.
   StreamImu(std::unique_ptr<ByteStream> link, const StreamImuConfig& config, Clock& clock, Clock* wall = nullptr);
-  Result<Identity> identify() override { return c_.identity; }
+  Result<Identity> identify() override;
+  std::optional<Identity> identified_since_restart() const override { return decoder_->identity(); }
   Result<size_t> poll(std::vector<ImuSample>& out, size_t max) override;
   // Over the driver's life: every record's decoder counts added up.
   ImuHealth health() const override;
@@ -64,7 +65,8 @@ class StreamImu final : public Imu {
   std::unique_ptr<Clock> own_wall_;
   Clock& wall_;
   std::unique_ptr<FrameDecoder> decoder_;
-  ImuHealth earlier_;  // the counts of the records before this one
+  ImuHealth earlier_;                         // the counts of the records before this one
+  std::optional<Identity> earlier_identity_;  // what the unit said in an earlier record
   std::vector<ImuSample> decoded_;
   std::vector<uint8_t> buf_;
   int modulus_;
@@ -79,7 +81,7 @@ class StreamImu final : public Imu {
 };
 
 struct LevelConfig {
-  Identity identity{"level", "", ""};
+  Identity identity{"level", "", "", "bench file"};  // unless the level identifies itself
   int timeout_ms = 1000;
   int node = 0, channel = 0;  // Nivel addressing
 };
@@ -89,7 +91,9 @@ class NivelLevel final : public Level {
  public:
   NivelLevel(std::unique_ptr<ByteStream> link, const LevelConfig& config, Clock& clock)
       : link_(std::move(link)), c_(config), clock_(clock) {}
-  Result<Identity> identify() override { return c_.identity; }
+  // Asks the level (nivel_identity_request); a level that does not answer
+  // it within the timeout keeps the bench file's identity.
+  Result<Identity> identify() override;
   Result<LevelSample> read() override;
 
  private:

@@ -3,7 +3,8 @@
 // speaking its real wire protocol on loopback or a pseudo-terminal.
 //   table   Modbus TCP, Modbus RTU (pty) and the ASCII dialect (TCP or pty),
 //           all over one TableKinematics
-//   IMU     KVH- or STIM-style frames, streamed while the relay is on; its
+//   IMU     KVH- or STIM-style frames, streamed while the relay is on (an
+//           identification frame first at every power-up); its
 //           attitude follows the table (base heading and tilt, outer then
 //           inner axis, mounting), a new turn-on bias at every power-up
 //   level   Nivel210 request/answer or BEI stream, on the inner axis's plate
@@ -60,6 +61,10 @@ struct SimLabOptions {
   Eigen::Vector2d level_bias_deg{0.002, -0.003};
   double level_noise_deg = 0.0005;
   double imu_boot_s = 0.5;  // from power-on to the first frame
+  // What the IMU sends in its identification frame at every power-on, and
+  // what the level answers to an identification request.
+  drivers::Identity imu_identity{"RB-SIM-IMU", "SIM-0001", "1.0"};
+  drivers::Identity level_identity{"RB-SIM-NIVEL", "SIM-L001", "1.0"};
   std::vector<Fault> faults;
   std::string truth_out;  // the truth file (JSON); empty: none
 };
