@@ -30,6 +30,7 @@ ratebench_test(multiposition_test SOURCES multiposition_test.cc
   LIBS ratebench::estimation ratebench::drivers_sim LABELS unit)
 ratebench_test(statistics_test SOURCES statistics_test.cc LIBS ratebench::estimation LABELS unit)
 ratebench_test(segments_test SOURCES segments_test.cc LIBS ratebench::estimation LABELS unit)
+ratebench_test(rate_test_test SOURCES rate_test_test.cc LIBS ratebench::estimation LABELS unit)
 
 # Regenerates fixtures/logs (see the comments in the program).
 add_executable(make_fixtures tools/make_fixtures.cc)

@@ -83,7 +83,9 @@ TEST(RateTest, TheScaleFactorAndBiasSigmasCoverTheTruth) {
     std::vector<RatePoint> pts;
     for (double r : rates_degps) {
       const double w = r * M_PI / 180.0, sigma = 2e-6 * (1.0 + std::abs(r) / 50.0);
-      pts.push_back({w, (1.0 + k) * w + b + sigma * n01(rng), sigma});
+      RatePoint pt{w, (1.0 + k) * w + b + sigma * n01(rng), sigma};
+      pt.earth_radps = 0.0;  // no earth rate in this truth: the intercept is the bias
+      pts.push_back(pt);
     }
     Result<RateScaleFit> f = fit_rate_scale(pts);
     ASSERT_TRUE(f) << f.error().message;
@@ -91,10 +93,9 @@ TEST(RateTest, TheScaleFactorAndBiasSigmasCoverTheTruth) {
     cover_k += std::abs(f->scale_factor - k) <= f->sigma_scale_factor;
     cover_b += std::abs(f->bias_radps - b) <= f->sigma_bias_radps;
   }
-  // The chi2 inflation never goes below the stated sigmas, so the expected
-  // coverage is P(|z| <= max(1, sqrt(chi2_4 / 4))) = 0.725 (4 degrees of
-  // freedom: 6 points, 2 parameters; computed by quadrature outside the test).
-  const double p = 0.725, band = 4.0 * std::sqrt(p * (1.0 - p) / trials);
+  // The sigmas propagate the stated ones through the fit, uninflated (the
+  // scatter beyond them is the nonlinearity): a Gaussian's 68.3 %.
+  const double p = 0.683, band = 4.0 * std::sqrt(p * (1.0 - p) / trials);
   EXPECT_NEAR(cover_k / double(trials), p, band);
   EXPECT_NEAR(cover_b / double(trials), p, band);
 }

@@ -362,7 +362,7 @@ Result<Step> Parser::step(const YAML::Node& item) {
   } else if (kind == "repeat" || kind == "for-each") {
     return group(b, at, kind == "for-each");
   } else if (kind == "estimate") {
-    RB_CHECK(keys(b, {"method", "outputs", "calibration_file"}));
+    RB_CHECK(keys(b, {"method", "outputs", "calibration_file", "heading"}));
     EstimateStep e;
     RB_TRY(m, scalar(b["method"]));
     const std::vector<std::string_view> methods = method_names();
@@ -377,6 +377,14 @@ Result<Step> Parser::step(const YAML::Node& item) {
     if (b["calibration_file"].IsDefined()) {
       RB_TRY(c, scalar(b["calibration_file"]));
       e.calibration_file = c;
+    }
+    if (b["heading"].IsDefined()) {
+      if (m != "rate") return error(b["heading"], "heading is an input of the rate method only");
+      RB_TRY(h, scalar(b["heading"]));
+      if (h != "unknown") {
+        RB_TRY(deg, qty(b["heading"], Dimension::kAngle));
+        e.heading_deg = deg;
+      }
     }
     s.text = "estimate " + m + " (" + std::to_string(e.outputs.size()) + " outputs)";
     s.body = std::move(e);

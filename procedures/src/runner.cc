@@ -107,6 +107,13 @@ class Runner {
   size_t record_begin_ = 0;  // window index where the last record began
   size_t record_end_ = 0;
   std::vector<double> level_x_, level_y_;  // during the last record
+  // The table's readings during records (the rate method's measured rate),
+  // `at` the window index when read.
+  struct TableReading {
+    size_t at = 0;
+    std::vector<double> rate_degps, position_deg;  // per axis
+  };
+  std::vector<TableReading> table_readings_;
   double table_deg_ = 0.0;
   bool powered_ = false;
   double power_off_at_s_ = -1.0;
@@ -370,6 +377,7 @@ Status Runner::begin_trial(std::optional<double> off_before_s) {
   }
   window_.clear();
   window_label_.clear();
+  table_readings_.clear();
   window_open_ = false;
   if (in_.imu) in_.imu->restart();
   ++result_.trials;
@@ -393,6 +401,7 @@ Status Runner::end_trial(const std::string& state) {
   // to the system: a campaign's resident size stays flat.
   window_.clear();
   window_label_.clear();
+  table_readings_.clear();
   malloc_trim(0);
   return Status::success();
 }
@@ -451,6 +460,7 @@ Status Runner::perform(const Step& s, const RecordStep& r) {
   if (!window_open_) {
     window_.clear();
     window_label_.clear();
+    table_readings_.clear();
     window_open_ = true;
     const drivers::ImuHealth h = in_.imu->health();
     window_lost_frames_ = h.counter_gaps;
@@ -535,11 +545,15 @@ bool Runner::all_axes(const std::function<bool(const TableAxisState&)>& ok) {
 
 Status Runner::watch_table() {
   if (!in_.table) return Status::success();
+  TableReading reading{window_.size(), {}, {}};
   for (int k = 0; k < in_.table->axes(); ++k) {
     RB_TRY(st, in_.table->state(k));
     if (k == 0) table_deg_ = st.position_deg;
     RB_CHECK(drivers::check_axis_flags(k, st));
+    reading.rate_degps.push_back(st.rate_degps);
+    reading.position_deg.push_back(st.position_deg);
   }
+  if (recording_ && window_open_) table_readings_.push_back(std::move(reading));
   return in_.table->keep_alive();  // the supervisor's watchdog feed is healthy
 }
 
@@ -728,22 +742,76 @@ Status Runner::perform(const Step& s, const EstimateStep& est) {
     }
     if (!est.calibration_file.empty()) RB_CHECK(write_calibration(s, est, a));
   } else if (est.method == "rate") {
-    std::vector<estimation::RatePoint> pts;
+    // Per body axis (the label names it): the gyro of that axis against the
+    // table's measured rate (the mean of its readings during the record, the
+    // turning axis the fastest one) plus the earth's rate along that axis.
+    std::vector<estimation::RateRecord> recs[3];
+    struct Span {
+      int axis;
+      size_t begin, end;
+      estimation::RateRecord rec;
+    };
+    std::vector<Span> spans;
     for (const estimation::LabelRun& run : estimation::label_runs(all_labels)) {
       if (run.id < 0) continue;
-      const std::optional<double> rate_degps = estimation::parse_rate_label_degps(labels_[static_cast<size_t>(run.id)]);
-      if (!rate_degps) continue;
-      std::vector<double> z(run.end - run.begin);
-      for (size_t k = run.begin; k < run.end; ++k) z[k - run.begin] = window_[k].omega_b_radps.z();
-      const estimation::SeriesMean m = estimation::series_mean(z);
-      pts.push_back({units::deg_to_rad(*rate_degps), m.mean, m.sigma_mean});
+      const std::optional<estimation::RateLabel> l = estimation::parse_rate_label(labels_[static_cast<size_t>(run.id)]);
+      if (!l) continue;
+      estimation::RateRecord rec;
+      rec.commanded_radps = units::deg_to_rad(l->rate_degps);
+      std::vector<double> rate_sum, pos_sum;
+      int readings = 0;
+      for (const TableReading& tr : table_readings_) {
+        if (tr.at < run.begin || tr.at > run.end) continue;
+        if (rate_sum.empty()) rate_sum.assign(tr.rate_degps.size(), 0.0), pos_sum = rate_sum;
+        for (size_t k = 0; k < tr.rate_degps.size() && k < rate_sum.size(); ++k)
+          rate_sum[k] += tr.rate_degps[k], pos_sum[k] += tr.position_deg[k];
+        ++readings;
+      }
+      if (readings > 0) {
+        size_t turning = 0;
+        for (size_t k = 1; k < rate_sum.size(); ++k)
+          if (std::abs(rate_sum[k]) > std::abs(rate_sum[turning])) turning = k;
+        rec.table_radps = l->sign * units::deg_to_rad(rate_sum[turning] / readings);
+        const double outer_rad = pos_sum.size() > 1 ? units::deg_to_rad(pos_sum[1] / readings) : 0.0;
+        const std::optional<double> heading =
+            est.heading_deg ? std::optional<double>(units::deg_to_rad(*est.heading_deg)) : std::nullopt;
+        if (turning < 2) {
+          if (const std::optional<double> e = estimation::earth_rate_along_table_axis_radps(
+                  static_cast<int>(turning), turning == 0 ? outer_rad : 0.0, heading, lat_rad_))
+            rec.earth_radps = l->sign * *e;
+        }
+      }
+      spans.push_back({l->body_axis, run.begin, run.end, rec});
     }
-    if (pts.size() < 2)
-      return Error::bad_input(s.where + ": the rate method needs records labelled rate:R at two rates or more");
-    RB_TRY(fit, estimation::fit_rate_scale(pts));
-    r["scale_factor_z"] = {fit.scale_factor, fit.sigma_scale_factor};
-    r["linearity_z"] = {fit.linearity, {}};
-    r["bias_z"] = {fit.bias_radps, fit.sigma_bias_radps};
+    // The samples of each span, kept alive while the spans point at them.
+    std::vector<std::vector<double>> samples(spans.size());
+    for (size_t i = 0; i < spans.size(); ++i) {
+      samples[i].resize(spans[i].end - spans[i].begin);
+      for (size_t k = spans[i].begin; k < spans[i].end; ++k)
+        samples[i][k - spans[i].begin] = window_[k].omega_b_radps[spans[i].axis];
+      spans[i].rec.gyro_radps = samples[i];
+      recs[spans[i].axis].push_back(spans[i].rec);
+    }
+    int fitted = 0;
+    for (int a = 0; a < 3; ++a) {
+      if (recs[a].empty()) continue;
+      const std::string ax(1, "xyz"[a]);
+      Result<estimation::RateScaleFit> fit = estimation::rate_test_axis(recs[a]);
+      if (!fit) return Error::bad_input(s.where + ": axis " + ax + ": " + fit.error().message);
+      ++fitted;
+      r["scale_factor_" + ax] = {fit->scale_factor, fit->sigma_scale_factor};
+      if (std::isfinite(fit->asymmetry)) r["asymmetry_" + ax] = {fit->asymmetry, fit->sigma_asymmetry};
+      if (std::isfinite(fit->nonlinearity)) {
+        r["nonlinearity_" + ax] = {fit->nonlinearity, fit->sigma_nonlinearity};
+        if (a == 2) r["linearity_z"] = {fit->nonlinearity, {}};  // the first version's key
+      }
+      if (fit->earth_removed) r["bias_" + ax] = {fit->bias_radps, fit->sigma_bias_radps};
+      if (!fit->undetermined.empty()) event("estimate", s.where + ": rate, axis " + ax + ": " + fit->undetermined);
+    }
+    if (fitted == 0)
+      return Error::bad_input(s.where +
+                              ": the rate method needs records labelled rate:R or rate:AXIS:R at two rates "
+                              "or more");
   } else if (est.method == "allan") {
     const double dt =
         last.size() > 1 ? (last.back().t_s - last.front().t_s) / static_cast<double>(last.size() - 1) : 0.0;
@@ -772,6 +840,7 @@ Status Runner::perform(const Step& s, const EstimateStep& est) {
   window_open_ = false;
   window_.clear();
   window_label_.clear();
+  table_readings_.clear();
   record_begin_ = record_end_ = 0;
   return Status::success();
 }

@@ -449,7 +449,8 @@ std::string SimLab::bench_yaml(BenchTable pick) const {
   }
   y << "  watchdog: 2 s\n  axes:\n"
     << "    - {name: azimuth, max_rate: 200 deg/s, max_accel: 100 deg/s^2}\n";
-  if (o_.axes > 1) y << "    - {name: tilt, max_rate: 60 deg/s, max_accel: 30 deg/s^2, min: -181 deg, max: 181 deg}\n";
+  // The tilt axis has a slip ring (no travel limit): the rate test turns it at constant rate.
+  if (o_.axes > 1) y << "    - {name: tilt, max_rate: 60 deg/s, max_accel: 30 deg/s^2}\n";
   y << "level: {protocol: " << (o_.level_bei ? "bei" : "nivel") << ", link: " << link(level_link_) << "}\n";
   y << "imu: {format: " << (o_.imu_format == drivers::ImuFormat::kKvh ? "kvh" : "stim")
     << ", rate_hz: " << o_.imu_rate_hz << ", model: SIM-IMU, link: " << link(imu_link_) << "}\n";

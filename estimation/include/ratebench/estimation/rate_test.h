@@ -1,12 +1,46 @@
 #pragma once
-// The rate test: the table turns at several commanded rates about the IMU's
-// z axis and the gyro's mean rate at each is fitted with a line,
-//   omega_measured = (1 + k) omega_commanded + b,
-// k the scale-factor error, b the bias. Each rate's mean carries its own
-// batch-means sigma (statistics.h), so the fit is weighted and k and b come
-// with a 1-sigma from its covariance (inflated when the points scatter more
-// than their sigmas say). Linearity is the worst residual over full scale.
+// The rate test (IEEE Std 1293 / 528 terms, per axis): the table turns at
+// several constant rates, clockwise and counter-clockwise, about one body
+// axis at a time, and the gyro of that axis is fitted with
+//   y_i = b + S x_i + a |x_i| + r_i,   x_i = w_table,i + w_earth
+// x_i the input rate about the body axis: the table's measured rate (the
+// commanded one when the table reports none) plus the earth's rate along the
+// table's axis (its projection from the known orientation and the latitude;
+// constant while the axis stays fixed in space). So b is the gyro's bias with
+// the earth's rate removed. The scale factors for positive and negative
+// inputs are K+ = S + a and K- = S - a, and the results are
+//   scale factor error    k = S - 1                  (ratio; ppm = 1e6 k)
+//   asymmetry             A = (K+ - K-) / S = 2 a / S (ratio)
+//   nonlinearity          max_i |r_i| / (|S| max_i |x_i|): the worst residual
+//                         of the fit, relative to full-scale output (ratio)
+//   bias                  b (rad/s)
+// The fit is the standards' least-squares line (every rate weighs the same,
+// so what it estimates does not move with the noise in the sigmas); each
+// rate's gyro mean carries its batch-means sigma (statistics.h), and the
+// 1-sigmas propagate those through the fit, C = A X^T Sigma X A with
+// A = (X^T X)^-1, as stated and not inflated by the scatter: the scatter
+// beyond the sigmas is the nonlinearity itself (chi2 and its degrees of
+// freedom say how much). When a sigma is unknown, one common variance comes
+// from the residuals (none without a degree of freedom: NaN).
+// The bias is the fit's intercept: with an even nonlinearity (x^2) it is not
+// the zero-rate output.
+// Nonlinearity's sigma is that of the worst residual, sqrt(((I - H) Sigma (I - H))_jj),
+// relative to full scale: a first-order (delta-method) sigma that holds when
+// the worst rate stands out of the noise; at the noise the max of |r_i| is
+// biased upward (about the expected maximum of the |r_i| / sigma_i).
+// Asymmetry needs both signs of rate, nonlinearity a degree of freedom left
+// after the fit (three distinct rates with one sign, four with both): what
+// the data cannot determine is NaN with a reason, never 0.
+//
+// Floor: with white noise N over a dwell T per rate, sigma(S) ~ N / sqrt(T Sxx)
+// (Sxx = sum (x_i - mean)^2), sigma(b) ~ N / sqrt(n T). Limits: the gyro's
+// drift between the records is not in the sigmas (short dwells and
+// alternating signs keep it small); the scale factor multiplying the earth
+// rate is taken as nominal (k * 15 deg/h: 0.015 deg/h at 1000 ppm); table rate
+// ripple averages out only over whole revolutions of its period.
 
+#include <Eigen/Core>
+#include <limits>
 #include <optional>
 #include <span>
 #include <string>
@@ -15,24 +49,67 @@
 
 namespace ratebench::estimation {
 
-// "rate:R" with R in deg/s (what a procedure's rate record is labelled);
-// nullopt for anything else.
+// A rate record's label: "rate:R" (about z, the library's first procedure)
+// or "rate:A:R" with A the signed body axis the table's positive rate turns
+// the IMU about (x, y, z, +x ... -z), R the commanded rate in deg/s.
+struct RateLabel {
+  int body_axis = 2;  // 0 x, 1 y, 2 z
+  double sign = 1.0;  // +1: the table's positive rate is positive about the axis
+  double rate_degps = 0.0;
+};
+std::optional<RateLabel> parse_rate_label(const std::string& label);
+// The commanded rate of either form; nullopt for anything else.
 std::optional<double> parse_rate_label_degps(const std::string& label);
+
+// The earth's rate along a table axis, from the bench's geometry: the plate's
+// attitude is C_n_plate = Rz(heading) Rx(outer) Rz(inner) (NED; axis 1 inner
+// about the plate's z, axis 2 outer about the base's x; docs/simulated-lab.md,
+// the base's own tilt neglected: 0.01 deg is 0.003 deg/h). Axis 1 at outer
+// angle phi points along Rz(heading) [0, -sin phi, cos phi] (down at phi = 0,
+// where the heading does not matter); axis 2 along [cos heading, sin heading, 0].
+// nullopt when the axis has a horizontal component and the heading is not known.
+std::optional<double> earth_rate_along_table_axis_radps(int table_axis, double outer_rad,
+                                                        std::optional<double> heading_rad, double lat_rad);
 
 struct RatePoint {
   double commanded_radps = 0.0;
-  double measured_radps = 0.0;
-  double sigma_radps = 0.0;  // 1-sigma of the measured mean (<= 0: unknown)
+  double measured_radps = 0.0;  // the gyro's mean output during the record
+  double sigma_radps = 0.0;     // 1-sigma of that mean (<= 0 or NaN: unknown, the fit unweighted)
+  // The table's measured rate about the body axis (NaN: not reported; the commanded rate is used).
+  double table_radps = std::numeric_limits<double>::quiet_NaN();
+  // The earth's rate along the body axis (NaN: unknown; the bias then keeps it, undetermined).
+  double earth_radps = std::numeric_limits<double>::quiet_NaN();
 };
 
 struct RateScaleFit {
-  double scale_factor = 0.0, sigma_scale_factor = 0.0;  // k (a ratio; ppm = 1e6 k)
-  double bias_radps = 0.0, sigma_bias_radps = 0.0;
-  double linearity = 0.0;  // max |residual| / (|1 + k| max |commanded|), a ratio
+  double scale_factor = 0.0, sigma_scale_factor = 0.0;  // k = S - 1 (a ratio; ppm = 1e6 k)
+  double asymmetry = 0.0, sigma_asymmetry = 0.0;        // A = 2 a / S (ratio)
+  double nonlinearity = 0.0, sigma_nonlinearity = 0.0;  // worst residual / full-scale output (ratio)
+  double nonlinearity_at_radps = 0.0;                   // the input rate of the worst residual
+  double bias_radps = 0.0, sigma_bias_radps = 0.0;      // b, earth rate removed when known
+  bool earth_removed = false;
+  double linearity = 0.0;         // = nonlinearity (the first version's name)
+  double full_scale_radps = 0.0;  // max |x_i|
+  double chi2 = 0.0;              // sum of squared normalised residuals (stated sigmas)
+  int dof = 0;                    // points - parameters
   size_t points = 0;
+  bool weighted = true;  // false: some sigma unknown, the sigmas from the residuals
+  // Why a sigma or value above is NaN (empty when everything is determined).
+  std::string undetermined;
 };
 
-// Needs two distinct rates or more.
+// Needs two distinct rates or more; both signs for the asymmetry.
 Result<RateScaleFit> fit_rate_scale(std::span<const RatePoint> points);
+
+// One rate record of one axis: the gyro's samples and what the table did.
+struct RateRecord {
+  std::span<const double> gyro_radps;                             // the presented axis's gyro output
+  double commanded_radps = 0.0;                                   // about the body axis
+  double table_radps = std::numeric_limits<double>::quiet_NaN();  // measured, about the body axis
+  double earth_radps = std::numeric_limits<double>::quiet_NaN();
+};
+
+// Each record's mean with its batch-means sigma, then fit_rate_scale.
+Result<RateScaleFit> rate_test_axis(std::span<const RateRecord> records);
 
 }  // namespace ratebench::estimation

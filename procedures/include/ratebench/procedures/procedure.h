@@ -88,6 +88,9 @@ struct EstimateStep {
   std::string method;
   std::vector<Output> outputs;
   std::string calibration_file;  // positions: also write the calibration here (YAML)
+  // rate: heading of the table's tilt axis (the plate's x at table zero), deg,
+  // for the earth's rate along a horizontal axis; none: unknown ("unknown").
+  std::optional<double> heading_deg;
 };
 struct ReportStep {
   std::string kind;  // repeatability
