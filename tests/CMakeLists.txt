@@ -28,6 +28,8 @@ ratebench_test(fine_alignment_test SOURCES fine_alignment_test.cc
   LIBS ratebench::estimation ratebench::drivers_sim LABELS unit)
 ratebench_test(multiposition_test SOURCES multiposition_test.cc
   LIBS ratebench::estimation ratebench::drivers_sim LABELS unit)
+ratebench_test(multipos_optimum_test SOURCES multipos_optimum_test.cc
+  LIBS ratebench::estimation ratebench::drivers_sim LABELS unit)
 ratebench_test(statistics_test SOURCES statistics_test.cc LIBS ratebench::estimation LABELS unit)
 ratebench_test(segments_test SOURCES segments_test.cc LIBS ratebench::estimation LABELS unit)
 ratebench_test(rate_test_test SOURCES rate_test_test.cc LIBS ratebench::estimation LABELS unit)

@@ -572,37 +572,56 @@ def position_24(c):
 
 
 def rate_test(c):
-    """The z gyro's scale factor from constant rates about the table's axis.
+    """Per-axis rate test: z on the inner axis, x and y on the tilt axis (inner at 0 and -90 deg).
 
-    Truth: at rate R about the plate's z axis the z gyro reads e_z^T (I + M) C_b_plate [0, 0, R]
-    plus constants (bias, earth rate); the runner fits g_z = k R + b, so scale_factor_z should
-    be k - 1 = e_z^T (I + M) C_plate_b^T e_z - 1 (M_zz, and the mounting at second order).
-    bias_z: b_z + b_on,z + m_z + [(I + M) C_b_n w_ie]_z (the horizontal earth rate averages
-    out of the z axis). Sigma: each record's mean has N / sqrt(T); the slope of a least-squares
-    line through rates R_i has sigma N / sqrt(T Sxx), Sxx = sum (R_i - mean R)^2; the
-    intercept N / sqrt(T) sqrt(1/n + mean^2 / Sxx)."""
+    Truth: turning at rate R about the plate's unit vector u (z: [0, 0, 1]; x: the base's x seen
+    from the plate at inner 0, [1, 0, 0]; y: at inner -90 deg, Rz(-90)^T [1, 0, 0] = [0, 1, 0])
+    the gyros read (I + M) (R u_b + C_b_n w_ie) + b + b_on + m, u_b = C_plate_b^T u. The fit
+    y_a = b + S x + a |x| with x = R + w_ie . u_n should find S = [(I + M) u_b]_a, a = 0 (the
+    model is linear: asymmetry 0, nonlinearity 0) and, with the earth's rate along the axis
+    removed, bias_a = b_a + b_on,a + m_a (the earth rate across the axis turns with the table
+    and leaks through the misalignment and mounting at under 0.002 deg/h; the base's tilt moves
+    the axis by 0.01 deg, 0.003 deg/h). Sigma: each record's mean has s = N / sqrt(T). For the
+    symmetric rates x_i the slope is orthogonal to [1, |x|]: sigma(S) = s / sqrt(sum x_i^2); a
+    and b come from the line in |x|: sigma(a) = s / sqrt(Suu), Suu = sum (|x_i| - mean)^2, so
+    sigma(A = 2 a / S) = 2 s / sqrt(Suu); sigma(b) = s sqrt(1/n + mean^2 / Suu). The drift's
+    change across the test adds drift_sd over the rate span to the slope and drift_sd to the
+    bias. Nonlinearity (truth 0): the worst of six residuals, each of sigma at most s, is
+    held to K s over full scale."""
     dwell = 5.0
-    rates = [10, -10, 50, -50, 100, -100]
-    db, t, s, est = c.run_one_trial("rate-test", "rate-test",
-                                    ["--set", "warmup=%gs" % WARMUP, "--set", "dwell=%gs" % dwell])
+    heading = 70.0
+    rates = [10, -10, 30, -30, 50, -50]
+    db, t, s, est = c.run_one_trial("rate-test", "rate-test", [
+        "--heading", str(heading), "--set", "warmup=%gs" % WARMUP, "--set", "dwell=%gs" % dwell, "--set",
+        "heading=%g deg" % heading])
     M = eye_plus(t.gyro["scale_misalignment"])
-    axis_b = mv(tr(t.C_plate_b()), [0.0, 0.0, 1.0])
-    k = mv(M, axis_b)[2]
-    N = t.gyro["white_radpsqrts"][2]
     x = [r * DEG for r in rates]
-    mean = sum(x) / len(x)
-    sxx = sum((v - mean)**2 for v in x)
+    n = len(x)
+    sxx = sum(v * v for v in x)
+    u = [abs(v) for v in x]
+    umean = sum(u) / n
+    suu = sum((v - umean)**2 for v in u)
+    fs = max(u)
     drift, drift_sd = t.drift("gyro", 1, WARMUP, t.trial_span(1))
-    # A drift change across the test is a slope error of at most its size over the rate span.
-    sig_k = math.hypot(N / math.sqrt(dwell * sxx), drift_sd[2] / (max(x) - min(x)))
-    c.check("scale_factor_z", est["scale_factor_z"][0], k - 1.0, sig_k, "ppm", 1e-6)
-    bz = t.gyro_reading(t.C_n_b(0.0), 1, drift)[2]
-    sig_b = math.hypot(N / math.sqrt(dwell) * math.sqrt(1.0 / len(x) + mean**2 / sxx), drift_sd[2])
-    c.check("bias_z", est["bias_z"][0], bz, sig_b, "deg/h", DEGPH)
-    # The fit's own 1-sigma (weighted by each rate's batch-means sigma): no larger than twice
-    # the noise's, and there at all (a reported sigma, never 0).
-    c.bound("sigma scale_factor_z", est["scale_factor_z"][1] or 0.0, 2.0 * sig_k, "ppm", 1e-6)
-    c.bound("sigma bias_z", est["bias_z"][1] or 0.0, 2.0 * sig_b, "deg/h", DEGPH)
+    for a, ax, u_plate in ((0, "x", [1.0, 0.0, 0.0]), (1, "y", [0.0, 1.0, 0.0]), (2, "z", [0.0, 0.0, 1.0])):
+        N = t.gyro["white_radpsqrts"][a]
+        sm = N / math.sqrt(dwell)
+        u_b = mv(tr(t.C_plate_b()), u_plate)
+        S = mv(M, u_b)[a]
+        sig_k = math.hypot(sm / math.sqrt(sxx), drift_sd[a] / (max(x) - min(x)))
+        c.check("scale_factor_" + ax, est["scale_factor_" + ax][0], S - 1.0, sig_k, "ppm", 1e-6)
+        sig_a = math.hypot(2.0 * sm / math.sqrt(suu), 2.0 * drift_sd[a] / fs)
+        c.check("asymmetry_" + ax, est["asymmetry_" + ax][0], 0.0, sig_a, "ppm", 1e-6)
+        bias = t.power_ups[0]["gyro_bias_radps"][a] + drift[a]
+        sig_b = math.hypot(sm * math.sqrt(1.0 / n + umean**2 / suu), drift_sd[a])
+        c.check("bias_" + ax, est["bias_" + ax][0], bias, sig_b, "deg/h", DEGPH)
+        c.bound("nonlinearity_" + ax, est["nonlinearity_" + ax][0], K * math.hypot(sm, drift_sd[a]) / fs, "ppm",
+                1e-6)
+        # The fit's own 1-sigmas are there (never 0) and no larger than twice the noise's.
+        c.bound("sigma scale_factor_" + ax, est["scale_factor_" + ax][1] or 0.0, 2.0 * sig_k, "ppm", 1e-6)
+        c.bound("sigma asymmetry_" + ax, est["asymmetry_" + ax][1] or 0.0, 2.0 * sig_a, "ppm", 1e-6)
+        c.bound("sigma bias_" + ax, est["bias_" + ax][1] or 0.0, 2.0 * sig_b, "deg/h", DEGPH)
+        c.bound("sigma nonlinearity_" + ax, est["nonlinearity_" + ax][1] or 0.0, 2.0 * sm / fs, "ppm", 1e-6)
 
 
 def allan_static(c):

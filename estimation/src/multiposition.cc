@@ -52,12 +52,21 @@ struct NormResidual {
 };
 
 // The corrected gyro, integrated over a motion, carries the start's gravity
-// direction onto the end's.
+// direction onto the end's. The gyros sense the rotation in inertial space,
+// while gravity is fixed to the earth, which turns by omega_ie T during the
+// motion: up at the end, in the start's body axes, is Rot(omega_ie^b0 T) up_start
+// (first order: + T omega_ie^b0 x up_start; Omega T is 1e-3 rad for 15 s).
+// omega_ie^b0 is the corrected gyro of the static interval before the motion
+// (what the gyros read at rest is the earth's rate; with_earth only when the
+// latitude makes the bias separable from it).
 struct MotionResidual {
   std::vector<Eigen::Vector3d> w;  // raw gyro
   std::vector<double> dt;
   Eigen::Vector3d up_start, up_end;
   double weight;
+  Eigen::Vector3d static_raw = Eigen::Vector3d::Zero();  // raw gyro mean of the interval before
+  double T_motion_s = 0.0;
+  bool with_earth = false;
   template <typename T>
   bool operator()(const T* const Tg, const T* const bg, T* r) const {
     const Eigen::Map<const Eigen::Matrix<T, 3, 3, Eigen::RowMajor>> M(Tg);
@@ -71,8 +80,13 @@ struct MotionResidual {
       q = q * Eigen::Quaternion<T>(c, s * half.x(), s * half.y(), s * half.z());
     }
     q.normalize();
-    // Directions fixed in NED: up_end = R^T up_start, R = rotation(start <- end).
-    const Eigen::Matrix<T, 3, 1> pred = q.conjugate() * up_start.cast<T>();
+    // Directions fixed in NED: up_end = R^T Rot_earth up_start, R = rotation(start <- end).
+    Eigen::Matrix<T, 3, 1> up0 = up_start.cast<T>();
+    if (with_earth) {
+      const Eigen::Matrix<T, 3, 1> w_ie = M * (static_raw.cast<T>() - b);
+      up0 += T(T_motion_s) * w_ie.cross(up0);
+    }
+    const Eigen::Matrix<T, 3, 1> pred = q.conjugate() * up0;
     for (int i = 0; i < 3; ++i) r[i] = T(weight) * (pred[i] - T(up_end[i]));
     return true;
   }
@@ -219,9 +233,16 @@ Result<MultiposResult> multipos_orientation_free(std::span<const ImuSample> s, c
       r->dt.push_back(s[k].t_s - s[k - 1].t_s);
     }
     const double T_motion = s[e0 - 1].t_s - s[b0 - 1].t_s;
-    // Error budget of one motion: the gyro noise integrated over it, plus the
-    // earth's rotation during it, which the orientation-free model leaves out.
-    r->weight = 1.0 / std::max(1e-7, N * std::sqrt(T_motion) + earth::kRate_radps * T_motion);
+    r->static_raw = yg[i];
+    r->T_motion_s = T_motion;
+    r->with_earth = o.lat_rad.has_value();
+    // Error budget of one motion: the gyro noise integrated over it; with the
+    // earth's turn modelled, the noise of the static reading it is taken from
+    // (N / sqrt(T_static) over T); without (no latitude), the turn itself.
+    const double T_static = (*statics)[i].duration_s();
+    r->weight = 1.0 / std::max(1e-7, r->with_earth ? std::hypot(N * std::sqrt(T_motion),
+                                                                N * T_motion / std::sqrt(std::max(T_static, 1e-3)))
+                                                   : N * std::sqrt(T_motion) + earth::kRate_radps * T_motion);
     pg.AddResidualBlock(new ceres::AutoDiffCostFunction<MotionResidual, 3, 9, 3>(r), nullptr, Tg, bg);
     motions.push_back(r);
     ++out.motions_used;
@@ -264,7 +285,14 @@ Result<MultiposResult> multipos_orientation_free(std::span<const ImuSample> s, c
     G.sigma_matrix.setConstant(std::numeric_limits<double>::quiet_NaN());
     if (cov.Compute(blocks, &pg)) {
       // The weights are the noise's own: the scatter only ever widens them.
-      const double rv = residual_variance(res, o.lat_rad ? 12 : 9);
+      // Degrees of freedom: a motion's residual compares two unit vectors,
+      // so of its three components two are independent; a static interval's
+      // earth-rate residual has two; 12 parameters (9 with the bias fixed).
+      const double dof = 2.0 * static_cast<double>(motions.size()) + (o.lat_rad ? 2.0 * static_cast<double>(n) : 0.0) -
+                         (o.lat_rad ? 12.0 : 9.0);
+      double ss = 0.0;
+      for (double v : res) ss += v * v;
+      const double rv = dof > 0.0 ? ss / dof : std::numeric_limits<double>::quiet_NaN();
       const double s2 = std::isfinite(rv) ? std::max(1.0, rv) : 1.0;
       double cT[81], cb[9];
       cov.GetCovarianceBlock(Tg, Tg, cT);
