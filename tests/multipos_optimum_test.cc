@@ -100,5 +100,41 @@ TEST(OrientationFreeOptimum, NeitherPerturbationNorAGenericSolveLowersTheNormCos
   }
 }
 
+// Slow motions (20 s each) of a navigation-grade unit: the earth turns the
+// gravity direction by Omega T = 1.5e-3 rad during each, far above the
+// gyro's noise (N sqrt(T) = 3e-6 rad). Modelled, the gyro matrix lands within
+// its reported sigma of the truth (relative to the accelerometer frame, as
+// the norm fixes it).
+TEST(OrientationFreeOptimum, TheEarthsTurnDuringSlowMotionsIsModelled) {
+  const double lat = 0.75;
+  const sim::Site site{lat};
+  sim::ImuErrorModel m = sim::ImuErrorModel::navigation();
+  m.gyro.M << 1e-4, -2e-4, 1e-4, 1e-4, 2e-4, -1e-4, 0.5e-4, 1e-4, -1e-4;
+  m.gyro.gm_sigma.setZero();
+  m.accel.gm_sigma.setZero();
+  const sim::Scenario sc = sim::tumble(16, 10.0, 20.0, 4, false);
+  sim::ImuSimulator imu(site, sc, m, 100.0, 21);
+  MultiposOptions o;
+  o.g_mps2 = site.gravity_mps2();
+  o.lat_rad = lat;
+  const auto r = multipos_orientation_free(imu.all(), o);
+  ASSERT_TRUE(r) << r.error().message;
+  ASSERT_TRUE(r->gyro.fitted);
+  const Eigen::Matrix3d R = r->accel.matrix * (Eigen::Matrix3d::Identity() + m.accel.M);
+  const Eigen::Matrix3d Tg_true = R * (Eigen::Matrix3d::Identity() + m.gyro.M).inverse();
+  const double frame_sigma = r->accel.sigma_matrix.maxCoeff();
+  std::printf("accelerometer frame sigma (largest of its matrix): %.3g\n", frame_sigma);
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) {
+      const double e = r->gyro.matrix(i, j) - Tg_true(i, j), sg = r->gyro.sigma_matrix(i, j);
+      ASSERT_TRUE(std::isfinite(sg) && sg > 0.0);
+      std::printf("gyro matrix (%d,%d): error %.3g, sigma %.3g\n", i, j, e, sg);
+      // The frame the gyro matrix is compared in is the accelerometers' fit: its sigma adds.
+      EXPECT_LT(std::abs(e), 4.5 * std::hypot(sg, frame_sigma)) << i << j;
+      EXPECT_LT(sg, 5e-5) << i << j;
+    }
+  }
+}
+
 }  // namespace
 }  // namespace ratebench::estimation
