@@ -50,7 +50,8 @@ grep -q '"moving":false' out.txt || fail "rate did not stop the table: $(cat out
 # Outside the bench's limits: refused before anything moves (exit 2).
 expect_rc 2 "$RB" table move --bench bench.yaml --axis 1 --to 10 --rate 500 --accel 30
 grep -q "refused" err.txt || fail "limit message: $(cat err.txt)"
-expect_rc 2 "$RB" table move --bench bench.yaml --axis 2 --to 300 --rate 10 --accel 10
+# (the tilt axis has a slip ring, no travel limit: its rate limit, 60 deg/s)
+expect_rc 2 "$RB" table move --bench bench.yaml --axis 2 --to 300 --rate 100 --accel 10
 expect_rc 2 "$RB" table move --bench bench.yaml --axis 4 --to 1
 # Values are bounded before they reach the wire.
 expect_rc 2 "$RB" table move --bench bench.yaml --axis 1 --by inf --rate 10 --accel 10
