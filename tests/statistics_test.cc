@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -266,4 +267,25 @@ TEST(Statistics, WeightedLineUsesTheStatedSigmasAndInflatesForScatter) {
 }
 
 }  // namespace
+TEST(Statistics, RunningMeanStdMatchesTheBatchOneAndSaysUndeterminedBelowTwo) {
+  std::vector<double> x;
+  RunningMeanStd r;
+  EXPECT_TRUE(std::isnan(r.mean));
+  for (int i = 0; i < 100000; ++i) {
+    x.push_back(1e6 + 1e-3 * std::sin(0.37 * i) + 1e-4 * (i % 7));  // a large offset: the naive sum loses it
+    r.add(x.back());
+    if (i == 0) {
+      EXPECT_TRUE(std::isnan(r.std())) << "one value gives no spread";
+    }
+  }
+  const MeanStd b = mean_std(x);
+  EXPECT_EQ(r.n, b.n);
+  // Each update rounds the mean to its ulp: a random walk of sqrt(n) ulps.
+  const double ulp = std::nextafter(b.mean, 2e6) - b.mean;
+  EXPECT_NEAR(r.mean, b.mean, 4.0 * ulp * std::sqrt(static_cast<double>(x.size())));
+  EXPECT_NEAR(r.std(), b.std, 1e-9 * b.std + 1e-15);
+  EXPECT_EQ(r.min, *std::min_element(x.begin(), x.end()));
+  EXPECT_EQ(r.max, *std::max_element(x.begin(), x.end()));
+}
+
 }  // namespace ratebench::estimation

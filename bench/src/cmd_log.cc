@@ -10,24 +10,14 @@
 
 #include "commands.h"
 #include "ratebench/core/units.h"
+#include "ratebench/estimation/statistics.h"
 #include "ratebench/log/csv_log.h"
 
 namespace ratebench::cli {
 
 namespace {
 
-struct Running {  // Welford's mean and variance, stable over millions of rows
-  double n = 0, mean = 0, m2 = 0, min = INFINITY, max = -INFINITY;
-  void add(double x) {
-    n += 1;
-    const double d = x - mean;
-    mean += d / n;
-    m2 += d * (x - mean);
-    min = std::min(min, x);
-    max = std::max(max, x);
-  }
-  double std() const { return n > 1 ? std::sqrt(m2 / (n - 1)) : 0.0; }
-};
+using Running = estimation::RunningMeanStd;
 
 // What a technician reads: gyros in deg/h, accelerometers in micro-g.
 struct Display {

@@ -17,6 +17,7 @@
 // precision), not approximations.
 
 #include <Eigen/Core>
+#include <cmath>
 #include <limits>
 #include <span>
 #include <vector>
@@ -119,6 +120,28 @@ struct MeanStd {
   size_t n = 0;
 };
 MeanStd mean_std(std::span<const double> x);
+
+// The same, one value at a time (Welford's update: stable over millions of
+// values, for data streamed in chunks), with the extremes.
+struct RunningMeanStd {
+  size_t n = 0;
+  double mean = std::numeric_limits<double>::quiet_NaN();
+  double min = std::numeric_limits<double>::infinity(), max = -std::numeric_limits<double>::infinity();
+  void add(double x) {
+    if (n++ == 0) mean = 0.0;
+    const double d = x - mean;
+    mean += d / static_cast<double>(n);
+    m2_ += d * (x - mean);
+    min = x < min ? x : min;
+    max = x > max ? x : max;
+  }
+  double std() const {
+    return n > 1 ? std::sqrt(m2_ / static_cast<double>(n - 1)) : std::numeric_limits<double>::quiet_NaN();
+  }
+
+ private:
+  double m2_ = 0.0;
+};
 
 // The same for angles on a circle of `period` (360 for degrees): deviations
 // are taken from the circular mean direction (atan2 of the summed sines and
