@@ -24,6 +24,8 @@ ratebench_test(static_detection_test SOURCES static_detection_test.cc
   LIBS ratebench::estimation ratebench::drivers_sim LABELS unit)
 ratebench_test(rotation_method_test SOURCES rotation_method_test.cc
   LIBS ratebench::estimation ratebench::drivers_sim LABELS unit)
+# The rotation method's Monte Carlo on its own simulator (no drivers_sim).
+ratebench_test(rotation_mc_test SOURCES rotation_mc_test.cc LIBS ratebench::estimation LABELS unit)
 ratebench_test(fine_alignment_test SOURCES fine_alignment_test.cc
   LIBS ratebench::estimation ratebench::drivers_sim LABELS unit)
 ratebench_test(multiposition_test SOURCES multiposition_test.cc

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <memory>
 
 #include "analysis_input.h"
@@ -299,20 +300,52 @@ int run_positions(const AnalysisArgs& args) {
 
 // ------------------------------------------------------------------ rotation
 
-int run_rotation(const AnalysisArgs& args, double threshold_deg, double min_turn_deg) {
+struct RotationArgs {
+  double threshold_deg = 5.0;
+  double min_turn_deg = 30.0;
+  double false_alarm_pct = 1.0;
+  double scale_sigma_ppm = 1000.0;
+  double table_sigma_deg = 0.001;
+  bool no_table = false;
+  // Gyro noise figures (all axes); NaN: not given (white noise from the data,
+  // drift from the data where it resolves one).
+  double arw_degpsqrth = std::numeric_limits<double>::quiet_NaN();
+  double rrw_degphpsqrth = std::numeric_limits<double>::quiet_NaN();
+  double bias_instability_degph = std::numeric_limits<double>::quiet_NaN();
+  double gm_sigma_degph = std::numeric_limits<double>::quiet_NaN();
+  double gm_tau_s = std::numeric_limits<double>::quiet_NaN();
+};
+
+int run_rotation(const AnalysisArgs& args, const RotationArgs& ra) {
   Result<AnalysisInput> in = load_analysis_input(args, kGyro | kAccel, "rotation");
   if (!in) return report(in.error());
   Result<double> lat = in->require_lat("rotation");
   if (!lat) return report(lat.error());
   estimation::RotationOptions o;
   o.lat_rad = *lat;
-  o.check_threshold_rad = deg_to_rad(threshold_deg);
-  o.min_turn_rad = deg_to_rad(min_turn_deg);
-  Result<estimation::RotationResult> r = estimation::rotation_method(in->samples, o);
+  o.check_threshold_rad = deg_to_rad(ra.threshold_deg);
+  o.min_turn_rad = deg_to_rad(ra.min_turn_deg);
+  o.false_alarm = 0.01 * ra.false_alarm_pct;
+  o.scale_factor_sigma = 1e-6 * ra.scale_sigma_ppm;
+  o.table_sigma_rad = deg_to_rad(ra.table_sigma_deg);
+  const auto fill = [](Eigen::Vector3d& v, double x) { v.setConstant(x); };
+  fill(o.noise.white_radpsqrts, deg_to_rad(ra.arw_degpsqrth) / 60.0);
+  fill(o.noise.rate_random_walk_radpsps, degph_to_radps(ra.rrw_degphpsqrth) / 60.0);
+  fill(o.noise.bias_instability_radps, degph_to_radps(ra.bias_instability_degph));
+  fill(o.noise.gm_sigma_radps, degph_to_radps(ra.gm_sigma_degph));
+  fill(o.noise.gm_tau_s, ra.gm_tau_s);
+  const bool use_table = !ra.no_table && in->log.header.has(log::Column::table_deg);
+  std::span<const double> table;
+  if (use_table) table = in->log.data[log::Column::table_deg];
+  Result<estimation::RotationResult> r = estimation::rotation_method(in->samples, o, table);
   if (!r) return report(Error::bad_input(in->log.header.source + ": " + r.error().message));
   const auto& ls = r->least_squares;
   const auto& cf = r->closed_form;
   const auto& ck = r->checks;
+  const auto& te = r->test;
+  const auto degph3 = [](const Eigen::Vector3d& v) {
+    return json::array({radps_to_degph(v.x()), radps_to_degph(v.y()), radps_to_degph(v.z())});
+  };
   {
     json j;
     j["method"] = "least_squares";
@@ -323,16 +356,55 @@ int run_rotation(const AnalysisArgs& args, double threshold_deg, double min_turn
     j["sigma_rotation_deg"] = rad_to_deg(ls.sigma_rotation_rad);
     j["sigma_gyro_bias_radps"] = vec(ls.sigma_gyro_bias_radps);
     j["azimuth_floor_deg"] = rad_to_deg(r->azimuth_floor_rad);
+    // The paper's Eq. 22 values, for reference; usable is the calibrated test's.
     j["checks"] = {{"A_rotation_closed_form_deg", rad_to_deg(ck.A_rad)},
                    {"B_rotation_integrated_deg", rad_to_deg(ck.B_rad)},
                    {"C_azimuth_x_deg", rad_to_deg(ck.C_rad)},
                    {"D_azimuth_y_deg", rad_to_deg(ck.D_rad)},
-                   {"threshold_deg", threshold_deg},
+                   {"threshold_deg", ra.threshold_deg},
                    {"rotation_ok", ck.rotation_ok},
                    {"azimuth_ok", ck.azimuth_ok},
+                   {"eq22_ok", ck.rotation_ok && ck.azimuth_ok},
                    {"z_change_degph", radps_to_degph(ck.z_change_radps)},
+                   {"sigma_z_change_degph", radps_to_degph(ck.sigma_z_change_radps)},
                    {"z_ok", ck.z_ok},
-                   {"usable", ck.rotation_ok && ck.azimuth_ok}};
+                   {"usable", te.usable}};
+    j["test"] = {{"chi2", te.chi2},
+                 {"dof", te.dof},
+                 {"p_value", te.p_value},
+                 {"false_alarm", te.false_alarm},
+                 {"chi2_limit", te.chi2_limit},
+                 {"usable", te.usable},
+                 {"white_noise", te.white_source},
+                 {"drift", te.drift_source},
+                 {"sigma_drift_change_degph", degph3(r->sigma_drift_change_radps)}};
+    j["scale_factor_error_ppm"] = 1e6 * r->scale_factor_error;
+    j["sigma_scale_factor_error_ppm"] = 1e6 * r->sigma_scale_factor_error;
+    j["table_used"] = use_table;
+    if (use_table) j["table_reversed"] = r->table_reversed;
+    json periods = json::array();
+    for (const auto& p : r->periods) {
+      json q = {{"t_s", {p.interval.t_begin_s, p.interval.t_end_s}},
+                {"heading_deg", rad_to_deg(p.heading_rad)},
+                {"tilt_deg", {rad_to_deg(p.roll_rad), rad_to_deg(p.pitch_rad)}},
+                {"gyro_mean_radps", vec(p.gyro_mean_radps)},
+                {"sigma_white_degph", degph3(p.sigma_white_radps)},
+                {"residual_degph", degph3(p.residual_radps)}};
+      if (p.has_table) q["table_deg"] = rad_to_deg(p.table_rad);
+      periods.push_back(q);
+    }
+    j["periods"] = periods;
+    json turns = json::array();
+    for (const auto& t : r->turns) {
+      json q = {{"fitted_deg", rad_to_deg(t.fitted_rad)},
+                {"sigma_fitted_deg", rad_to_deg(t.sigma_fitted_rad)},
+                {"integrated_deg", rad_to_deg(t.integrated_rad)},
+                {"sigma_integrated_deg", rad_to_deg(t.sigma_integrated_rad)},
+                {"duration_s", t.duration_s}};
+      if (t.has_table) q["table_deg"] = rad_to_deg(t.table_rad), q["sigma_table_deg"] = rad_to_deg(t.sigma_table_rad);
+      turns.push_back(q);
+    }
+    j["turns"] = turns;
     j["closed_form"] = {{"azimuth_deg", rad_to_deg(cf.azimuth_rad)},
                         {"rotation_deg", rad_to_deg(cf.rotation_rad)},
                         {"gyro_bias_radps", vec(cf.gyro_bias_radps)}};
@@ -343,7 +415,8 @@ int run_rotation(const AnalysisArgs& args, double threshold_deg, double min_turn
     if (int rc = finish(args, *in, j, "rotation"); rc >= 0) return rc;
   }
   std::printf("rotation method on %s (latitude %.4f deg)\n", in->log.header.source.c_str(), rad_to_deg(*lat));
-  std::printf("  static before %.1f..%.1f s, after %.1f..%.1f s\n", r->before.t_begin_s, r->before.t_end_s,
+  std::printf("  %zu static periods, %zu turn(s)%s; closed form on %.1f..%.1f s and %.1f..%.1f s\n", r->periods.size(),
+              r->turns.size(), use_table ? ", table encoder used" : "", r->before.t_begin_s, r->before.t_end_s,
               r->after.t_begin_s, r->after.t_end_s);
   std::printf("  %-22s %12s %12s %12s\n", "", "least sq.", "1-sigma", "closed form");
   std::printf("  %-22s %12.4f %12.4f %12.4f\n", "azimuth (deg)", rad_to_deg(ls.azimuth_rad),
@@ -356,9 +429,12 @@ int run_rotation(const AnalysisArgs& args, double threshold_deg, double min_turn
                 radps_to_degph(ls.sigma_gyro_bias_radps[i]), radps_to_degph(cf.gyro_bias_radps[i]));
   }
   std::printf("  white-noise limit on azimuth: %.4f deg\n", rad_to_deg(r->azimuth_floor_rad));
-  std::printf("  Eq. 22 checks (threshold %.2f deg): |A-B| = %.3f deg %s, |C-D| = %.3f deg %s -> %s\n", threshold_deg,
-              rad_to_deg(ck.rotation_gap_rad()), ck.rotation_ok ? "ok" : "FAIL", rad_to_deg(ck.azimuth_gap_rad()),
-              ck.azimuth_ok ? "ok" : "FAIL", ck.rotation_ok && ck.azimuth_ok ? "usable" : "NOT usable");
+  std::printf("  test: chi2 %.3f on %d dof, p = %.4f (false alarm %.2g %%) -> %s\n", te.chi2, te.dof, te.p_value,
+              100.0 * te.false_alarm, te.usable ? "usable" : "NOT usable");
+  std::printf("  noise: white from the %s; drift %s\n", te.white_source.c_str(), te.drift_source.c_str());
+  std::printf("  Eq. 22 (paper, reference; threshold %.2f deg): |A-B| = %.3f deg %s, |C-D| = %.3f deg %s\n",
+              ra.threshold_deg, rad_to_deg(ck.rotation_gap_rad()), ck.rotation_ok ? "ok" : "over",
+              rad_to_deg(ck.azimuth_gap_rad()), ck.azimuth_ok ? "ok" : "over");
   std::printf("  z gyro change over the turn: %.4f deg/h (3-sigma %.4f) %s\n", radps_to_degph(ck.z_change_radps),
               3.0 * radps_to_degph(ck.sigma_z_change_radps), ck.z_ok ? "ok" : "FAIL");
   return 0;
@@ -649,19 +725,35 @@ void add_analyze_command(CLI::App& app, Action& action) {
 
   {
     auto args = std::make_shared<AnalysisArgs>();
-    auto threshold = std::make_shared<double>(5.0);
-    auto min_turn = std::make_shared<double>(30.0);
+    auto ra = std::make_shared<RotationArgs>();
     CLI::App* cmd = analyze->add_subcommand(
         "rotation",
-        "The paper's rotate-about-the-vertical method: static record, a turn of 90 deg or more about the\n"
-        "vertical, static record. Gyro biases, initial azimuth and turn angle with the Eq. 22 checks;\n"
-        "least squares (with 1-sigma) beside the corrected, tilt-compensated closed form.");
+        "The paper's rotate-about-the-vertical method: static records with turns about the vertical between\n"
+        "them (one turn of 90 deg or more; every static record and turn is used, and the table_deg column\n"
+        "when present). Gyro biases, azimuth and turns by least squares with 1-sigma, usable decided by a\n"
+        "chi-square test of its residuals; the corrected closed form and the paper's Eq. 22 beside it.");
     add_analysis_args(*cmd, *args);
-    cmd->add_option("--threshold", *threshold, "Eq. 22 consistency threshold, deg")->check(CLI::PositiveNumber);
-    cmd->add_option("--min-turn", *min_turn, "Smallest turn accepted, deg")->check(CLI::Range(5.0, 180.0));
-    cmd->callback([&action, args, threshold, min_turn] {
-      action = [args, threshold, min_turn] { return run_rotation(*args, *threshold, *min_turn); };
-    });
+    cmd->add_option("--threshold", ra->threshold_deg, "Eq. 22 threshold of the paper's reference checks, deg")
+        ->check(CLI::PositiveNumber);
+    cmd->add_option("--min-turn", ra->min_turn_deg, "Smallest turn for the closed form, deg")
+        ->check(CLI::Range(5.0, 180.0));
+    cmd->add_option("--false-alarm", ra->false_alarm_pct, "False-alarm rate of the usable test, percent")
+        ->check(CLI::Range(0.001, 49.0));
+    cmd->add_option("--scale-sigma", ra->scale_sigma_ppm, "1-sigma of the z gyro's scale factor, ppm")
+        ->check(CLI::PositiveNumber);
+    cmd->add_option("--table-sigma", ra->table_sigma_deg, "1-sigma of the table encoder's angle, deg")
+        ->check(CLI::PositiveNumber);
+    cmd->add_flag("--no-table", ra->no_table, "Ignore the table_deg column");
+    cmd->add_option("--arw", ra->arw_degpsqrth, "Gyro angle random walk, deg/rt-h (default: from the data)")
+        ->check(CLI::NonNegativeNumber);
+    cmd->add_option("--rrw", ra->rrw_degphpsqrth, "Gyro rate random walk, deg/h/rt-h (drift between the periods)")
+        ->check(CLI::NonNegativeNumber);
+    cmd->add_option("--bias-instability", ra->bias_instability_degph, "Gyro bias instability (flicker), deg/h")
+        ->check(CLI::NonNegativeNumber);
+    cmd->add_option("--gm-sigma", ra->gm_sigma_degph, "Gyro Gauss-Markov drift 1-sigma, deg/h (with --gm-tau)")
+        ->check(CLI::NonNegativeNumber);
+    cmd->add_option("--gm-tau", ra->gm_tau_s, "Gyro Gauss-Markov time constant, s")->check(CLI::PositiveNumber);
+    cmd->callback([&action, args, ra] { action = [args, ra] { return run_rotation(*args, *ra); }; });
   }
   {
     auto args = std::make_shared<AnalysisArgs>();

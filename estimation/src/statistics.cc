@@ -6,6 +6,7 @@
 #include <boost/math/distributions/normal.hpp>
 #include <boost/math/distributions/students_t.hpp>
 #include <boost/math/special_functions/beta.hpp>
+#include <boost/math/special_functions/gamma.hpp>
 #include <cassert>
 #include <cmath>
 #include <complex>
@@ -131,6 +132,11 @@ double student_t_quantile(double p, double nu) {
 
 double f_quantile(double p, double d1, double d2) {
   return boost::math::quantile(boost::math::fisher_f_distribution<double>(d1, d2), p);
+}
+
+double chi_square_survival(double x, double nu) {
+  if (!(x > 0.0)) return 1.0;
+  return boost::math::gamma_q(0.5 * nu, 0.5 * x);
 }
 
 double incomplete_beta(double a, double b, double x) {

@@ -3,7 +3,9 @@ version: 1
 description: >
   The paper's Section 4 method on one turn-on: record, turn at least 90 deg
   about the vertical, record; gyro biases and azimuth by least squares beside
-  the corrected closed form, with the Eq. 22 checks.
+  the corrected closed form. The trial is usable when the chi-square test of
+  the least-squares residuals passes at 1 % false alarm (check_p_value); the
+  paper's Eq. 22 gaps are kept for reference.
 roles: [table, imu, power]
 parameters:
   warmup: {type: time, default: 60 s, min: 0 s, max: 24 h}
@@ -26,6 +28,9 @@ steps:
         - {key: azimuth}
         - {key: sigma_azimuth}
         - {key: rotation}
-        - {key: check_rotation, pass: [0 deg, 5 deg], marginal: [0 deg, 10 deg]}
-        - {key: check_azimuth, pass: [0 deg, 5 deg], marginal: [0 deg, 20 deg]}
+        # Good trials fail this 1 % of the time, whatever the grade, heading or turn.
+        - {key: check_p_value, pass: [1 %, 100 %]}
+        - {key: check_chi2}
+        - {key: check_rotation}
+        - {key: check_azimuth}
   - power: {action: off}

@@ -4,7 +4,8 @@ description: >
   N power cycles with a fixed off time and warm-up; each turn-on records a
   static period, turns the table about the vertical and records again, and
   estimates the gyro biases and the azimuth with the rotation method (the
-  paper's Section 4, with its Eq. 22 checks). Ends with the repeatability
+  paper's Section 4; usable by a chi-square test at 1 % false alarm, the
+  paper's Eq. 22 checks kept for reference). Ends with the repeatability
   report over the IMU's trials.
 roles: [table, imu, power]
 parameters:
@@ -34,10 +35,14 @@ steps:
               - {key: azimuth}
               - {key: sigma_azimuth}
               - {key: rotation}
-              - {key: check_rotation, pass: [0 deg, 5 deg], marginal: [0 deg, 10 deg]}
-              # Eq. 22 check 2 scatters about 3.5 times the azimuth's sigma:
-              # the paper's 5 deg passes, up to 20 deg is marginal.
-              - {key: check_azimuth, pass: [0 deg, 5 deg], marginal: [0 deg, 20 deg]}
+              # The calibrated test of the least-squares residuals: a good
+              # trial fails it 1 % of the time; the paper's Eq. 22 gaps are
+              # kept for reference (their false-alarm rate depends on the
+              # noise, the heading and the turn).
+              - {key: check_p_value, pass: [1 %, 100 %]}
+              - {key: check_chi2}
+              - {key: check_rotation}
+              - {key: check_azimuth}
         - move: {axis: 1, to: 0 deg, rate: 20 deg/s, accel: 20 deg/s^2}
   - power: {action: off}
   - report: {kind: repeatability}

@@ -53,6 +53,13 @@ constexpr MethodOutput kOutputs[] = {
     angle("rotation", "sigma_azimuth"),
     angle("rotation", "check_rotation"),
     angle("rotation", "check_azimuth"),
+    // The calibrated test: P(chi2_dof > chi2) of the least-squares residuals
+    // (a pass band [1 %, 100 %] fails good logs 1 % of the time), the
+    // statistic, its degrees of freedom, and usable (1) at the default 1 %.
+    {"rotation", "check_p_value", Dimension::kRatio, "1", "%", 100.0, false},
+    {"rotation", "check_chi2", Dimension::kCount, "1", "", 1.0, false},
+    {"rotation", "check_dof", Dimension::kCount, "1", "", 1.0, false},
+    {"rotation", "usable", Dimension::kCount, "1", "", 1.0, false},
     accel("positions", "accel_bias_x"),
     accel("positions", "accel_bias_y"),
     accel("positions", "accel_bias_z"),

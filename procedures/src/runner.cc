@@ -98,7 +98,8 @@ class Runner {
   // The estimation window: samples (and labels) since the first record after
   // the previous estimate.
   std::vector<ImuSample> window_;
-  std::vector<int32_t> window_label_;  // index into labels_, -1 = none
+  std::vector<int32_t> window_label_;     // index into labels_, -1 = none
+  std::vector<double> window_table_deg_;  // the table's first axis at each sample (rotation's encoder turns)
   std::vector<std::string> labels_;
   bool window_open_ = false;
   uint64_t window_lost_frames_ = 0;  // the IMU's counter gaps when the window opened
@@ -451,6 +452,7 @@ Status Runner::perform(const Step& s, const RecordStep& r) {
   if (!window_open_) {
     window_.clear();
     window_label_.clear();
+    window_table_deg_.clear();
     window_open_ = true;
     const drivers::ImuHealth h = in_.imu->health();
     window_lost_frames_ = h.counter_gaps;
@@ -512,6 +514,7 @@ Status Runner::pump() {
     if (window_open_) {
       window_.push_back(s);
       window_label_.push_back(recording_ ? label_index : -1);
+      window_table_deg_.push_back(table_deg_);
     }
   }
   if (pending_.rows() >= 2048) {
@@ -702,14 +705,22 @@ Status Runner::perform(const Step& s, const EstimateStep& est) {
   } else if (est.method == "rotation") {
     estimation::RotationOptions ro;
     ro.lat_rad = lat_rad_;
-    RB_TRY(a, estimation::rotation_method(all, ro));
+    // The table's encoder gives each turn independently of the gyros.
+    const std::span<const double> table =
+        in_.table ? std::span<const double>(window_table_deg_.data(), record_end_) : std::span<const double>();
+    RB_TRY(a, estimation::rotation_method(all, ro, table));
     const estimation::RotationEstimate& e = a.least_squares;
     r["azimuth"] = {e.azimuth_rad, e.sigma_azimuth_rad};
     r["sigma_azimuth"] = {e.sigma_azimuth_rad, {}};
     r["rotation"] = {e.rotation_rad, e.sigma_rotation_rad};
     triad("gyro_bias_", e.gyro_bias_radps, e.sigma_gyro_bias_radps);
+    // The paper's Eq. 22 gaps, for reference; the calibrated test decides.
     r["check_rotation"] = {a.checks.rotation_gap_rad(), {}};
     r["check_azimuth"] = {a.checks.azimuth_gap_rad(), {}};
+    r["check_p_value"] = {a.test.p_value, {}};
+    r["check_chi2"] = {a.test.chi2, {}};
+    r["check_dof"] = {static_cast<double>(a.test.dof), {}};
+    r["usable"] = {a.test.usable ? 1.0 : 0.0, {}};
   } else if (est.method == "positions") {
     const estimation::PositionSegments segs = estimation::position_segments(all_labels, labels_);
     if (segs.bad) {

@@ -60,6 +60,9 @@ double chi_square_quantile_exact(double p, double nu);
 double student_t_quantile(double p, double nu);
 double f_quantile(double p, double d1, double d2);
 
+// P(X > x) for X chi-square with nu degrees of freedom (Boost.Math's gamma_q).
+double chi_square_survival(double x, double nu);
+
 // Regularised incomplete beta I_x(a, b) (Boost.Math's ibeta).
 double incomplete_beta(double a, double b, double x);
 
