@@ -236,10 +236,10 @@ TEST(RotationMethod, DriftCovarianceOfAdjacentMeansIsTwiceTheAllanVariance) {
   // tau << T: white noise of density sqrt(2 sigma^2 tau): var of each mean 2 sigma^2 tau / T.
   gm.gm_tau_s.setConstant(0.01);
   EXPECT_NEAR(diff_var(gm), 2 * 2e-12 * 0.01 / T, 1e-3 * 2 * 2e-12 * 0.01 / T);
-  // Apart by a gap g, a random walk decorrelates further: 2 K^2 (T/3 + g).
+  // Apart by a gap g, a random walk adds the gap: K^2 (2 T/3 + g).
   const double g = 40.0;
   const Eigen::MatrixXd G = drift_mean_covariance({0.0, T + g}, {T, 2 * T + g}, rw, 0);
-  EXPECT_NEAR(G(0, 0) + G(1, 1) - 2 * G(0, 1), 2e-14 * (2 * T / 3 + g), 1e-9 * 2e-14 * T);
+  EXPECT_NEAR(G(0, 0) + G(1, 1) - 2 * G(0, 1), 1e-14 * (2 * T / 3 + g), 1e-9 * 1e-14 * T);
 }
 
 TEST(RotationMethod, EveryPeriodAndTurnOfAFourPositionLogIsUsed) {

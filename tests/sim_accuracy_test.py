@@ -36,7 +36,7 @@ K = 4.5  # band in sigmas
 DEG = math.pi / 180.0
 DEGPH = DEG / 3600.0  # rad/s per deg/h
 G0 = 9.80665  # the unit "ug" is 1e-6 of standard gravity
-UNIT_TO_SI = {"deg": DEG, "deg/h": DEGPH, "ug": 1e-6 * G0, "ppm": 1e-6, "deg/sqrt(h)": DEG / 60.0, "": 1.0}
+UNIT_TO_SI = {"deg": DEG, "deg/h": DEGPH, "ug": 1e-6 * G0, "ppm": 1e-6, "%": 1e-2, "deg/sqrt(h)": DEG / 60.0, "": 1.0}
 
 
 # --- 3x3 algebra, by hand (the test needs nothing beyond Python) ---------------------------
@@ -344,6 +344,13 @@ def rotation_bias(c):
         # Eq. 22's checks are differences of angles: on the circle, at most 180 deg.
         v = est["check_azimuth"][0]
         c.bound("%d deg: check_azimuth" % heading, max(v, 1e-12), math.pi, "deg", DEG)
+        # The calibrated test: two periods, one turn, and the table's encoder angle (the runner passes
+        # it): 3 degrees of freedom; its p-value is a probability.
+        c.bound("%d deg: check_p_value" % heading, max(est["check_p_value"][0], 1e-300), 1.0, "", 1.0)
+        dof = est["check_dof"][0]
+        c.failures += 0 if dof == 3 else 1
+        c.rows.append("%-4s %-34s %g (3: 2 periods, 1 turn, encoder)" % ("ok" if dof == 3 else "FAIL",
+                                                                         "%d deg: check_dof" % heading, dof))
 
 
 def leveling(c):

@@ -454,9 +454,10 @@ Result<RotationResult> rotation_method(std::span<const ImuSample> s, const Rotat
     double chi2 = r.squaredNorm();
     for (int it = 0; it < 50; ++it) {
       const Eigen::MatrixXd H = J.transpose() * J;
-      Eigen::LDLT<Eigen::MatrixXd> ldlt(H);
+      const Eigen::VectorXd dh = H.diagonal().cwiseMax(1e-300).cwiseSqrt().cwiseInverse();
+      Eigen::LDLT<Eigen::MatrixXd> ldlt(dh.asDiagonal() * H * dh.asDiagonal());
       if (ldlt.info() != Eigen::Success) return Error::bad_input("rotation least squares: singular normal equations");
-      const Eigen::VectorXd step = ldlt.solve(-J.transpose() * r);
+      const Eigen::VectorXd step = dh.asDiagonal() * ldlt.solve(-(dh.asDiagonal() * (J.transpose() * r)));
       if (!step.allFinite()) return Error::bad_input("rotation least squares: the step is not finite");
       double lambda = 1.0;
       Eigen::VectorXd th_new, r_new;
@@ -472,11 +473,15 @@ Result<RotationResult> rotation_method(std::span<const ImuSample> s, const Rotat
       theta = th_new, r = r_new, J = J_new, chi2 = chi2_new;
       if (std::abs(gain) < 1e-10 * (1.0 + chi2) && step.dot(H * step) < 1e-12) break;
     }
+    // Conditioning judged on the normal equations scaled to a unit diagonal
+    // (the parameters' units differ by orders of magnitude).
     const Eigen::MatrixXd H = J.transpose() * J;
-    Eigen::LDLT<Eigen::MatrixXd> ldlt(H);
-    if (ldlt.info() != Eigen::Success || !(ldlt.rcond() > 1e-14))
+    const Eigen::VectorXd d = H.diagonal().cwiseMax(1e-300).cwiseSqrt().cwiseInverse();
+    const Eigen::MatrixXd Hs = d.asDiagonal() * H * d.asDiagonal();
+    Eigen::LDLT<Eigen::MatrixXd> ldlt(Hs);
+    if (ldlt.info() != Eigen::Success || !(ldlt.rcond() > 1e-13))
       return Error::bad_input("rotation least squares: singular covariance (the headings do not separate the biases)");
-    fit.cov = ldlt.solve(Eigen::MatrixXd::Identity(np, np));
+    fit.cov = d.asDiagonal() * ldlt.solve(Eigen::MatrixXd::Identity(np, np)) * d.asDiagonal();
     if (!fit.cov.allFinite()) return Error::bad_input("rotation least squares: the covariance is not finite");
     fit.theta = theta;
     fit.r = r;

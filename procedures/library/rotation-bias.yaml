@@ -31,6 +31,7 @@ steps:
         # Good trials fail this 1 % of the time, whatever the grade, heading or turn.
         - {key: check_p_value, pass: [1 %, 100 %]}
         - {key: check_chi2}
+        - {key: check_dof}
         - {key: check_rotation}
         - {key: check_azimuth}
   - power: {action: off}

@@ -41,6 +41,7 @@ steps:
               # noise, the heading and the turn).
               - {key: check_p_value, pass: [1 %, 100 %]}
               - {key: check_chi2}
+              - {key: check_dof}
               - {key: check_rotation}
               - {key: check_azimuth}
         - move: {axis: 1, to: 0 deg, rate: 20 deg/s, accel: 20 deg/s^2}
