@@ -357,9 +357,16 @@ Result<RotationResult> rotation_method(std::span<const ImuSample> s, const Rotat
       std::vector<double> x(table_deg.begin() + static_cast<std::ptrdiff_t>(iv[k].begin),
                             table_deg.begin() + static_cast<std::ptrdiff_t>(iv[k].end));
       for (double& v : x) v = units::deg_to_rad(v);
-      const MeanStd ms = mean_std(x);
-      tab_mean[k] = ms.mean;
-      tab_sd[k] = std::isfinite(ms.std) ? ms.std : 0.0;
+      // Median and the median absolute deviation (as a sigma): a stale or
+      // dropped encoder reading in a record does not move the period's angle.
+      const auto median = [](std::vector<double> v) {
+        std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+        return v[v.size() / 2];
+      };
+      tab_mean[k] = median(x);
+      std::vector<double> dev(x.size());
+      for (size_t i = 0; i < x.size(); ++i) dev[i] = std::abs(x[i] - tab_mean[k]);
+      tab_sd[k] = 1.4826 * median(dev);
     }
     double dot = 0.0;
     for (size_t j = 0; j + 1 < K; ++j) dot += (tab_mean[j + 1] - tab_mean[j]) * B[j];

@@ -52,7 +52,7 @@
 //     better; a unit outside it fails the test, as it should: its integrated
 //     turns are not what was assumed).
 //   - with the table's encoder (table_deg), each turn E_j = alpha_j: the
-//     difference of the period means of table_deg, sigma the readings' spread
+//     difference of the period medians of table_deg, sigma the readings' spread
 //     in the two periods and table_sigma_rad (the encoder's accuracy).
 // Solved by Gauss-Newton from the closed form, the turns integrated again
 // with the fitted bias and heading.
@@ -163,7 +163,7 @@ struct RotationPeriod {
   double heading_rad = 0.0;                                     // fitted, [0, 2 pi)
   Eigen::Vector3d residual_radps = Eigen::Vector3d::Zero();     // mean minus the fitted model
   bool has_table = false;
-  double table_rad = 0.0;  // mean encoder angle
+  double table_rad = 0.0;  // the encoder angle (median over the period)
 };
 
 struct RotationTurn {
