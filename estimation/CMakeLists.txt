@@ -9,6 +9,7 @@ ratebench_module(estimation
   src/fine_alignment.cc
   src/gauss_markov.cc
   src/multiposition.cc
+  src/positions.cc
   src/noise_terms.cc
   src/rate_test.cc
   src/rotation_method.cc

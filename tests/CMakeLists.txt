@@ -28,6 +28,7 @@ ratebench_test(fine_alignment_test SOURCES fine_alignment_test.cc
   LIBS ratebench::estimation ratebench::drivers_sim LABELS unit)
 ratebench_test(multiposition_test SOURCES multiposition_test.cc
   LIBS ratebench::estimation ratebench::drivers_sim LABELS unit)
+ratebench_test(positions_montecarlo_test SOURCES positions_montecarlo_test.cc LIBS ratebench::estimation LABELS unit)
 ratebench_test(statistics_test SOURCES statistics_test.cc LIBS ratebench::estimation LABELS unit)
 ratebench_test(segments_test SOURCES segments_test.cc LIBS ratebench::estimation LABELS unit)
 

@@ -175,6 +175,23 @@ json calibration_json(const estimation::TriadCalibration& c, double raw_per_si =
           {"rms_residual", c.rms_residual}};
 }
 
+// The full covariance of a calibration, when the fit gives one: the
+// parameter order is stated in the object itself (docs/contracts.md).
+void add_covariance(json& j, const estimation::TriadCalibration& c) {
+  if (!c.covariance) return;
+  json rows = json::array();
+  for (int i = 0; i < 12; ++i) {
+    json row = json::array();
+    for (int k = 0; k < 12; ++k) row.push_back((*c.covariance)(i, k));
+    rows.push_back(row);
+  }
+  j["covariance"] = {{"order",
+                      {"bias_x", "bias_y", "bias_z", "matrix_00", "matrix_01", "matrix_02", "matrix_10", "matrix_11",
+                       "matrix_12", "matrix_20", "matrix_21", "matrix_22"}},
+                     {"units", "those of bias and matrix (SI for an SI log)"},
+                     {"matrix", rows}};
+}
+
 // Scale factor error (ppm) and misalignment (micro-rad) as a technician reads
 // a calibration: matrix = (I + S + M)^-1 for a unit-scaled raw input.
 void print_calibration(const char* name, const estimation::TriadCalibration& c, bool gyro, double raw_per_si) {
@@ -235,7 +252,7 @@ int run_multipos(const AnalysisArgs& args, double gyro_raw_per_radps, double min
   return 0;
 }
 
-int run_positions(const AnalysisArgs& args) {
+int run_positions(const AnalysisArgs& args, std::optional<double> heading_deg) {
   Result<AnalysisInput> in = load_analysis_input(args, kGyro | kAccel | log::bit(log::Column::pos), "positions");
   if (!in) return report(in.error());
   // Segments: runs of one label; unlabelled samples are transitions.
@@ -250,12 +267,28 @@ int run_positions(const AnalysisArgs& args) {
   estimation::PositionsOptions o;
   o.g_mps2 = in->g_mps2;
   o.lat_rad = in->lat_rad;
-  Result<estimation::PositionsResult> r = estimation::multipos_known_orientations(in->samples, segs.segments, o);
+  if (heading_deg) o.heading_rad = units::deg_to_rad(*heading_deg);
+  // The table's encoder, when the log has it, gives the turn angles.
+  const std::vector<double>& table = d[log::Column::table_deg];
+  Result<estimation::PositionsResult> r = estimation::multipos_known_orientations(
+      in->samples, segs.segments, o,
+      in->log.header.has(log::Column::table_deg) ? std::span<const double>(table) : std::span<const double>());
   if (!r) return report(Error::bad_input(in->log.header.source + ": " + r.error().message));
   {
     json j;
     j["accel"] = calibration_json(r->accel);
-    if (r->gyro.fitted) j["gyro"] = calibration_json(r->gyro);
+    add_covariance(j["accel"], r->accel);
+    if (r->gyro.fitted) {
+      j["gyro"] = calibration_json(r->gyro);
+      add_covariance(j["gyro"], r->gyro);
+    }
+    j["weights"] = {{"gyro_arw_radpsqrts", vec(r->gyro_arw_radpsqrts)},
+                    {"accel_extra_sigma_mps2", vec(r->accel_extra_sigma_mps2)},
+                    {"gyro_extra_sigma_radps", vec(r->gyro_extra_sigma_radps)},
+                    {"accel_drift_mps3", vec(r->accel_drift_mps3)},
+                    {"gyro_drift_radps2", vec(r->gyro_drift_radps2)},
+                    {"turns_from_encoder", r->turns_from_encoder},
+                    {"segments_with_orientation", r->segments_with_orientation}};
     if (r->accel_six_position) {
       j["accel_six_position"] = {{"bias", vec(r->accel_six_position->bias)}, {"matrix", json::array()}};
       for (int i = 0; i < 3; ++i) {
@@ -691,9 +724,16 @@ void add_analyze_command(CLI::App& app, Action& action) {
         "positions",
         "Known-orientation calibration (6, 12, 24 positions; rate tests): the pos column labels static\n"
         "segments with the body axis pointing up (+x, -z, +z@90) and turns with axis and angle\n"
-        "(rot:z:-360). Least squares with residuals per segment; six-position closed form beside it.");
+        "(rot:z:-360). Weighted least squares (each equation by its own noise) with the full\n"
+        "covariance and residuals per segment; six-position closed form beside it. Turn angles from\n"
+        "the table_deg column when present.");
     add_analysis_args(*cmd, *args);
-    cmd->callback([&action, args] { action = [args] { return run_positions(*args); }; });
+    auto heading = std::make_shared<std::optional<double>>();
+    cmd->add_option("--heading", *heading,
+                    "Azimuth of the first position's body x (y when x is vertical), deg from north:\n"
+                    "the earth rate is then removed for every turn axis and static axis")
+        ->check(CLI::Range(-360.0, 360.0));
+    cmd->callback([&action, args, heading] { action = [args, heading] { return run_positions(*args, *heading); }; });
   }
   {
     auto args = std::make_shared<AnalysisArgs>();

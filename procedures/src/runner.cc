@@ -643,6 +643,18 @@ Status Runner::write_calibration(const Step& s, const EstimateStep& est, const e
       out << "    - [" << num(c.sigma_matrix(i, 0)) << ", " << num(c.sigma_matrix(i, 1)) << ", "
           << num(c.sigma_matrix(i, 2)) << "]\n";
     }
+    // The full covariance, so that a user can propagate the uncertainty
+    // (the sigmas above are the roots of its diagonal).
+    if (c.covariance) {
+      out << "  # covariance of [bias_x, bias_y, bias_z, matrix_00, matrix_01, matrix_02, matrix_10, matrix_11,\n"
+             "  #   matrix_12, matrix_20, matrix_21, matrix_22] (matrix row-major), units of bias and matrix\n"
+             "  covariance:\n";
+      for (int i = 0; i < 12; ++i) {
+        out << "    - [";
+        for (int k = 0; k < 12; ++k) out << (k ? ", " : "") << num((*c.covariance)(i, k));
+        out << "]\n";
+      }
+    }
   };
   out.precision(12);
   out << "# IMU calibration from ratebench run " << p_.name << " (run " << run_id_ << ", trial " << trial_id_

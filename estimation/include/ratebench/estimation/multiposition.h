@@ -22,16 +22,28 @@
 //     Omega and its component Omega sin L along "up" (with the latitude).
 // (b) Known orientations (IEEE 1293 multi-position and rate tests). Each
 //     labelled static segment names the body axis pointing up (it reads +g);
-//     the accelerometer model is linear, so the least squares is exact and
-//     the 6-position closed form (bias = (up + down) / 2, scale from
-//     (up - down) / 2g) runs beside it. Turn segments ("rot:x:-360") give the
-//     gyro matrix from integrated angles (the earth rate along a vertical
-//     turn axis, Omega sin L, is removed); the gyro bias comes from the
-//     up-axis readings of the static positions, which see +-Omega sin L.
-//     The classic rate-test closed form (opposite turns about each axis:
-//     difference -> scale, sum -> bias) runs beside it as a cross-check.
+//     the accelerometer model is linear, a weighted least squares per row
+//     (each static mean weighted by its own sigma), and the 6-position
+//     closed form (bias = (up + down) / 2, scale from (up - down) / 2g) runs
+//     beside it. Gyros: raw = K omega + b, one weighted least squares per
+//     row over static rows (rad/s: the static mean against the earth rate,
+//     weighted by its white-noise sigma) and turn rows divided by nothing
+//     but their own noise (rad: the integrated reading against the turn
+//     angle plus the integrated earth rate, the bias column multiplied by
+//     the turn time; weighted by ARW over the turn time and the turn angle's
+//     uncertainty). With the heading of the first position the orientation
+//     of every segment is known and the earth rate is removed for any turn
+//     axis and from all three static axes; without it only the vertical
+//     part (Omega sin L along up) is known, and the horizontal part enters
+//     the weights. Turn angles come from the table's encoder (table_deg)
+//     when given. Scatter beyond the noise (drift, positioning) is an extra
+//     variance per row, found so that chi^2 = dof (Paule-Mandel). See
+//     docs/estimation.md. The classic rate-test closed form (opposite turns
+//     about each axis: difference -> scale, sum -> bias) runs beside it as a
+//     cross-check.
 
 #include <Eigen/Core>
+#include <limits>
 #include <optional>
 #include <span>
 #include <string>
@@ -51,6 +63,11 @@ struct TriadCalibration {
   std::vector<double> residuals;  // per equation, SI (m/s^2 or rad)
   double rms_residual = 0.0;
   bool fitted = false;
+  // Full covariance of p = [bias x y z, matrix row-major m00 m01 m02 m10 ..
+  // m22] in the units of bias and matrix (SI for an SI log); the marginal
+  // sigmas above are the square roots of its diagonal. Only where the fit
+  // provides it (known orientations); NaN where undetermined.
+  std::optional<Eigen::Matrix<double, 12, 12>> covariance;
 
   Eigen::Vector3d apply(const Eigen::Vector3d& raw) const { return matrix * (raw - bias); }
   // The sensor's errors as a technician reads them, one definition for the
@@ -99,6 +116,16 @@ std::optional<PositionSegment> parse_position_label(const std::string& label);
 struct PositionsOptions {
   double g_mps2 = 9.80665;
   std::optional<double> lat_rad;
+  // Azimuth (clockwise from north) of the first labelled static position's
+  // reference body axis: x, or y when x points up or down. With it every
+  // segment's full orientation follows through the labelled turns, until an
+  // unlabelled gap turns the unit (more than 0.5 deg) or a static label
+  // disagrees with the chain.
+  std::optional<double> heading_rad;
+  // 1-sigma of a turn angle taken from its label (the table's positioning
+  // accuracy) and of one encoder reading (table_deg; a turn differences two).
+  double label_turn_sigma_rad = 0.01 * 3.14159265358979323846 / 180.0;
+  double encoder_sigma_rad = 0.001 * 3.14159265358979323846 / 180.0;
   bool IsValid(std::string* why) const;
 };
 
@@ -120,10 +147,26 @@ struct PositionsResult {
   std::optional<TriadCalibration> gyro_rate_test;
   std::vector<SegmentResidual> segments;
   std::vector<std::string> notes;
+  // What the weights used, per axis: the gyro's white noise (rad/sqrt(s),
+  // from the static segments) and the extra scatter beyond the noise found
+  // per row (accel m/s^2, gyro rad/s; 0 when the noise explains the data).
+  Eigen::Vector3d gyro_arw_radpsqrts = Eigen::Vector3d::Zero();
+  Eigen::Vector3d accel_extra_sigma_mps2 = Eigen::Vector3d::Zero();
+  Eigen::Vector3d gyro_extra_sigma_radps = Eigen::Vector3d::Zero();
+  // The biases' linear drift over the record (raw units per second; NaN
+  // when not fitted); the biases above are at the record's middle.
+  bool drift_fitted = false;
+  Eigen::Vector3d accel_drift_mps3 = Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
+  Eigen::Vector3d gyro_drift_radps2 = Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
+  size_t turns_from_encoder = 0;         // turn angles taken from table_deg
+  size_t segments_with_orientation = 0;  // segments whose full orientation was known
 };
 
+// table_deg: the table's encoder angle per sample (deg; empty when the log
+// has none); a turn's angle is then |its change| with the label's sign.
 Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> samples,
                                                     std::span<const PositionSegment> segments,
-                                                    const PositionsOptions& options);
+                                                    const PositionsOptions& options,
+                                                    std::span<const double> table_deg = {});
 
 }  // namespace ratebench::estimation
