@@ -187,6 +187,11 @@ struct Stats {
 struct Case {
   const char* name;
   bool heading_known, encoder;
+  // Without the heading the unknown horizontal earth rate is weighted as
+  // independent per turn, but it is common to them and cancels between turns
+  // both ways: the misalignment sigmas are conservative then (a known limit,
+  // docs/estimation.md), and only their upper bound is held.
+  bool misalignment_lower_bound = true;
 };
 
 class PositionsMonteCarlo : public ::testing::TestWithParam<Case> {};
@@ -244,7 +249,7 @@ TEST_P(PositionsMonteCarlo, EverySigmaMatchesItsError) {
     check(res->gyro, r.gyro_bias, Mg, g_bias, g_mat, g_chi2);
     check(res->accel, r.accel_bias, Ma, a_bias, a_mat, a_chi2);
   }
-  const auto report = [](const char* what, Stats* sb, Stats(*sm)[3], double unit_bias, const char* ub) {
+  const auto report = [&c](const char* what, Stats* sb, Stats(*sm)[3], double unit_bias, const char* ub) {
     for (int i = 0; i < 3; ++i) {
       std::printf("%s bias %c: rms %.4g %s, mean sigma %.4g, ratio %.3f\n", what, "xyz"[i],
                   std::sqrt(sb[i].ss / sb[i].n) / unit_bias, ub, sb[i].sigma / sb[i].n / unit_bias, sb[i].ratio());
@@ -255,7 +260,8 @@ TEST_P(PositionsMonteCarlo, EverySigmaMatchesItsError) {
       for (int j = 0; j < 3; ++j) {
         std::printf("%s K%d%d: rms %.4g ppm, mean sigma %.4g ppm, ratio %.3f\n", what, i, j,
                     1e6 * std::sqrt(sm[i][j].ss / sm[i][j].n), 1e6 * sm[i][j].sigma / sm[i][j].n, sm[i][j].ratio());
-        EXPECT_GT(sm[i][j].ratio(), 0.8) << what << " K " << i << j;
+        if (i == j || c.misalignment_lower_bound || what[0] == 'a')
+          EXPECT_GT(sm[i][j].ratio(), 0.8) << what << " K " << i << j;
         EXPECT_LT(sm[i][j].ratio(), 1.25) << what << " K " << i << j;
       }
     }
@@ -268,14 +274,42 @@ TEST_P(PositionsMonteCarlo, EverySigmaMatchesItsError) {
   // Mean of chi^2 with 12 degrees of freedom over the runs: 12, sd sqrt(24 / runs).
   const double sd = std::sqrt(24.0 / runs);
   std::printf("mean Mahalanobis^2: gyro %.2f, accel %.2f (12 +- %.2f)\n", g_chi2 / runs, a_chi2 / runs, sd);
-  EXPECT_NEAR(g_chi2 / runs, 12.0, 4 * sd);
+  if (c.misalignment_lower_bound) EXPECT_NEAR(g_chi2 / runs, 12.0, 4 * sd);
   EXPECT_NEAR(a_chi2 / runs, 12.0, 4 * sd);
 }
 
 INSTANTIATE_TEST_SUITE_P(Cases, PositionsMonteCarlo,
                          ::testing::Values(Case{"heading_and_encoder", true, true}, Case{"heading_labels", true, false},
-                                           Case{"labels_only", false, false}),
+                                           Case{"labels_only", false, false, false}),
                          [](const auto& p) { return std::string(p.param.name); });
+
+// The encoder's angle must agree with the label (within 5 deg): a turn
+// labelled 90 deg that the table made 180 is an error, not a fit.
+TEST(PositionsEncoder, AnEncoderThatDisagreesWithTheLabelIsAnError) {
+  std::mt19937_64 rng(7);
+  const Grade gr{0.15 * kDeg / 60.0, 0, 0, 300.0, 50e-6, 0, 0, 300.0, 0.0, 0.001 * kDeg};
+  const double lat = 0.8;
+  Record r = simulate(tumble_plan(50.0), gr, Eigen::Matrix3d::Zero(), Eigen::Matrix3d::Zero(), lat, 0.3, 50.0, rng);
+  PositionsOptions o;
+  o.g_mps2 = local_gravity(lat);
+  o.lat_rad = lat;
+  o.heading_rad = 0.3;
+  const auto ok = multipos_known_orientations(r.samples, r.segments, o, r.table_deg);
+  ASSERT_TRUE(ok) << ok.error().message;
+  EXPECT_EQ(ok->turns_from_encoder, 17u);
+  EXPECT_EQ(ok->segments_with_orientation, r.segments.size());
+  // Perfect scale and no misalignment: the fit finds them within 5 sigma.
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j)
+      EXPECT_NEAR(ok->gyro.matrix(i, j), i == j ? 1.0 : 0.0, 5 * ok->gyro.sigma_matrix(i, j)) << i << j;
+  const PositionSegment& turn = r.segments[1];
+  ASSERT_EQ(turn.kind, PositionSegment::Kind::kTurn);
+  for (size_t k = turn.begin; k < r.table_deg.size(); ++k)
+    r.table_deg[k] += 90.0 * std::min(1.0, static_cast<double>(k - turn.begin) / 10.0);
+  const auto bad = multipos_known_orientations(r.samples, r.segments, o, r.table_deg);
+  ASSERT_FALSE(bad);
+  EXPECT_NE(bad.error().message.find("encoder"), std::string::npos) << bad.error().message;
+}
 
 }  // namespace
 }  // namespace ratebench::estimation

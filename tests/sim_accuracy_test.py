@@ -503,6 +503,27 @@ def multiposition(c, proc, tag, static, positions, args, model_matrix, matrix_kn
                 n_sig = abs(v - mt) / math.hypot(sg, drift_rel)
                 c.known(what + " model", n_sig < K, "est %+.1f ppm, error model %+.1f ppm: %.1f sigma; %s" %
                         ((v - one) * 1e6, (mt - one) * 1e6, n_sig, matrix_known))
+    # The file carries the full covariance of [bias, matrix row-major] (docs/procedures.md): its
+    # diagonal is the sigmas' square, it is symmetric, and it is a covariance (Cholesky succeeds).
+    cov = cal["accel"].get("covariance", [])
+    c.check("accel covariance is 12 x 12", len(cov) * 100 + (len(cov[0]) if cov else 0), 1212, 0.5, "", 1.0)
+    if len(cov) == 12:
+        sig = cal["accel"]["bias_sigma"] + [x for row in cal["accel"]["matrix_sigma"] for x in row]
+        worst = max(abs(cov[i][i] - sig[i]**2) / sig[i]**2 for i in range(12))
+        c.check("accel covariance diagonal = sigma^2", worst, 0.0, 1e-9, "", 1.0)
+        asym = max(abs(cov[i][j] - cov[j][i]) / math.sqrt(cov[i][i] * cov[j][j]) for i in range(12) for j in range(12))
+        c.check("accel covariance symmetric", asym, 0.0, 1e-9, "", 1.0)
+        L = [[0.0] * 12 for _ in range(12)]
+        pd = True
+        for i in range(12):
+            for j in range(i + 1):
+                v = cov[i][j] - sum(L[i][m] * L[j][m] for m in range(j))
+                if i == j:
+                    pd = pd and v > 0
+                    L[i][i] = math.sqrt(max(v, 1e-300))
+                else:
+                    L[i][j] = v / L[j][j]
+        c.check("accel covariance positive definite", 0.0 if pd else 1.0, 0.0, 0.5, "", 1.0)
     for k, ax in enumerate("xyz"):
         v, sg = est["accel_scale_" + ax]
         sig = math.hypot(sg, drift_sd[k] / t.g)
