@@ -260,8 +260,9 @@ TEST_P(PositionsMonteCarlo, EverySigmaMatchesItsError) {
       for (int j = 0; j < 3; ++j) {
         std::printf("%s K%d%d: rms %.4g ppm, mean sigma %.4g ppm, ratio %.3f\n", what, i, j,
                     1e6 * std::sqrt(sm[i][j].ss / sm[i][j].n), 1e6 * sm[i][j].sigma / sm[i][j].n, sm[i][j].ratio());
-        if (i == j || c.misalignment_lower_bound || what[0] == 'a')
+        if (i == j || c.misalignment_lower_bound || what[0] == 'a') {
           EXPECT_GT(sm[i][j].ratio(), 0.8) << what << " K " << i << j;
+        }
         EXPECT_LT(sm[i][j].ratio(), 1.25) << what << " K " << i << j;
       }
     }
@@ -274,7 +275,9 @@ TEST_P(PositionsMonteCarlo, EverySigmaMatchesItsError) {
   // Mean of chi^2 with 12 degrees of freedom over the runs: 12, sd sqrt(24 / runs).
   const double sd = std::sqrt(24.0 / runs);
   std::printf("mean Mahalanobis^2: gyro %.2f, accel %.2f (12 +- %.2f)\n", g_chi2 / runs, a_chi2 / runs, sd);
-  if (c.misalignment_lower_bound) EXPECT_NEAR(g_chi2 / runs, 12.0, 4 * sd);
+  if (c.misalignment_lower_bound) {
+    EXPECT_NEAR(g_chi2 / runs, 12.0, 4 * sd);
+  }
   EXPECT_NEAR(a_chi2 / runs, 12.0, 4 * sd);
 }
 

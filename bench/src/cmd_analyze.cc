@@ -285,10 +285,13 @@ int run_positions(const AnalysisArgs& args, std::optional<double> heading_deg) {
     j["weights"] = {{"gyro_arw_radpsqrts", vec(r->gyro_arw_radpsqrts)},
                     {"accel_extra_sigma_mps2", vec(r->accel_extra_sigma_mps2)},
                     {"gyro_extra_sigma_radps", vec(r->gyro_extra_sigma_radps)},
-                    {"accel_drift_mps3", vec(r->accel_drift_mps3)},
-                    {"gyro_drift_radps2", vec(r->gyro_drift_radps2)},
                     {"turns_from_encoder", r->turns_from_encoder},
-                    {"segments_with_orientation", r->segments_with_orientation}};
+                    {"segments_with_orientation", r->segments_with_orientation},
+                    {"drift_fitted", r->drift_fitted}};
+    if (r->drift_fitted) {  // absent, not NaN, when the record cannot spare it
+      j["weights"]["accel_drift_mps3"] = vec(r->accel_drift_mps3);
+      if (r->gyro.fitted) j["weights"]["gyro_drift_radps2"] = vec(r->gyro_drift_radps2);
+    }
     if (r->accel_six_position) {
       j["accel_six_position"] = {{"bias", vec(r->accel_six_position->bias)}, {"matrix", json::array()}};
       for (int i = 0; i < 3; ++i) {
