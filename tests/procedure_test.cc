@@ -10,6 +10,7 @@
 #include <sqlite3.h>
 
 #include <atomic>
+#include <cmath>
 #include <ctime>
 #include <filesystem>
 #include <set>
@@ -553,6 +554,72 @@ TEST(Runner, AFailedLimitIsExitOne) {
   EXPECT_EQ(res.outcome, "fail");
   // Closed in the store as failed, not left running.
   EXPECT_EQ((*r.store->runs())[0].outcome, "fail");
+}
+
+// The allan method stores each noise term with its 1-sigma, or, when the
+// record does not resolve it, as undetermined (no value) with its upper
+// bound: never a 0. A limit on an unresolved term is PASS only when the
+// bound proves it; otherwise UNRESOLVED, which is no failure (exit 0).
+TEST(Runner, AllanTermsCarryTheirSigmaOrAnUpperBoundNeverAZero) {
+  Rig r("", 100.0);
+  auto p = parse_procedure(R"(procedure: noise
+version: 1
+roles: [imu, power]
+steps:
+  - power: {action: on}
+  - record: {duration: 120 s, label: static}
+  - estimate:
+      method: allan
+      outputs:
+        - {key: arw_x, pass: [0 deg/sqrt(h), 0.5 deg/sqrt(h)]}
+        - {key: arw_y}
+        - {key: bias_instability_x, name: bi_wide, pass: [0 deg/h, 1000 deg/h]}
+        - {key: bias_instability_x, name: bi_tight, pass: [0 deg/h, 0.000001 deg/h]}
+        - {key: bias_instability_y}
+        - {key: bias_instability_z}
+  - power: {action: off}
+)",
+                           "noise.yaml");
+  ASSERT_TRUE(p) << p.error().message;
+  RunResult res = r.run(*p);
+  EXPECT_EQ(res.exit_code, 0) << res.reason;
+  EXPECT_EQ(res.failed, 0);
+  auto trials = r.store->trials("SN-T");
+  ASSERT_TRUE(trials && trials->size() == 1u);
+  auto ms = r.store->measurements((*trials)[0].id);
+  ASSERT_TRUE(ms);
+  ASSERT_EQ(ms->size(), 6u);
+  int bounded = 0;
+  for (const db::Measurement& m : *ms) {
+    if (m.upper_bound) {
+      ++bounded;
+      EXPECT_TRUE(std::isnan(m.value)) << m.name;
+      EXPECT_FALSE(m.sigma) << m.name;
+      EXPECT_GT(*m.upper_bound, 0.0) << m.name;
+      EXPECT_FALSE(m.reason.empty()) << m.name;
+      EXPECT_TRUE(m.verdict == "UNRESOLVED" || m.verdict == "PASS") << m.name << " " << m.verdict;
+      if (m.name == "bi_wide") {
+        // The bound of a 120 s record is far below 1000 deg/h: proven.
+        EXPECT_EQ(m.verdict, "PASS");
+      } else if (m.name == "bi_tight") {
+        EXPECT_EQ(m.verdict, "UNRESOLVED");
+      } else {
+        EXPECT_EQ(m.verdict, "UNRESOLVED") << m.name;  // no limit: still not a number
+      }
+    } else {
+      ASSERT_TRUE(std::isfinite(m.value)) << m.name;
+      ASSERT_TRUE(m.sigma) << m.name << ": a resolved term has its 1-sigma";
+      EXPECT_GT(m.value, 0.0) << m.name;
+      EXPECT_LT(*m.sigma, m.value) << m.name;  // resolved: above its own uncertainty
+    }
+  }
+  // White noise dominates 120 s of a tactical gyro: the ARW is resolved and
+  // within its band; the bias instability is not resolved by so short a record.
+  EXPECT_FALSE((*ms)[0].upper_bound);
+  EXPECT_EQ((*ms)[0].verdict, "PASS");
+  EXPECT_TRUE((*ms)[2].upper_bound);
+  EXPECT_GE(bounded, 2);
+  EXPECT_EQ(res.unresolved, (*ms)[3].verdict == "UNRESOLVED" ? 1 : 0);
 }
 
 // A record and its estimate after a power-on, in a group with `retries` retries.

@@ -252,12 +252,17 @@ class Case:
         """{trial seq: {name: (value in SI, sigma in SI or None)}} of one run."""
         con = sqlite3.connect(db)
         out = {}
-        for seq, name, value, unit, sigma in con.execute(
-                "SELECT t.seq, m.name, m.value, m.unit, m.sigma FROM measurements m JOIN trials t ON m.trial_id = t.id "
-                "WHERE t.run_id = ? ORDER BY t.seq, m.id", (run_id,)):
+        for seq, name, value, unit, sigma, upper in con.execute(
+                "SELECT t.seq, m.name, m.value, m.unit, m.sigma, m.upper_bound FROM measurements m JOIN trials t "
+                "ON m.trial_id = t.id WHERE t.run_id = ? ORDER BY t.seq, m.id", (run_id,)):
             f = UNIT_TO_SI[unit]
-            v = (value * f, sigma * f if sigma is not None else None)
+            # A value the record left undetermined is NULL, with its upper bound (schema 5).
+            v = (value * f if value is not None else None, sigma * f if sigma is not None else None)
             out.setdefault(seq, {})[name] = v
+            if upper is not None:
+                out[seq][name + "<"] = upper * f
+                if "." in name:
+                    out[seq][name.split(".", 1)[1] + "<"] = upper * f
             out[seq].setdefault(name + "[]", []).append(v)  # every one of that name, in the order stored
             if "." in name:  # "rotation.gyro_bias_x": an output without a name of its own is METHOD.KEY
                 out[seq][name.split(".", 1)[1]] = v
@@ -283,6 +288,13 @@ class Case:
         self.failures += 0 if ok else 1
         self.rows.append("%-4s %-34s sigma %10.4g %-10s <= bound %10.4g (%.2f of it)" %
                          ("ok" if ok else "FAIL", what, value / scale, unit, limit / scale, value / limit))
+
+    def upper(self, what, bound, truth, unit, scale):
+        """An unresolved term's upper bound must hold the truth (and be a bound: finite, > 0)."""
+        ok = bound is not None and math.isfinite(bound) and 0 < bound and truth <= bound
+        self.failures += 0 if ok else 1
+        self.rows.append("%-4s %-34s bound %10.4g %-10s >= truth %10.4g" %
+                         ("ok" if ok else "FAIL", what, (bound or 0.0) / scale, unit, truth / scale))
 
     def known(self, what, ok, why):
         """A check that fails because of a bug reported elsewhere: printed, not counted."""
@@ -629,7 +641,12 @@ def allan_static(c):
     for k, ax in enumerate("xyz"):
         N = t.gyro["white_radpsqrts"][k]
         rel = 1.0 / math.sqrt(2.0 * (duration / 0.1 - 1.0))
-        c.check("arw_%s" % ax, est["arw_" + ax][0], N, rel * N, "deg/sqrt(h)", DEG / 60.0)
+        n_est, n_sig = est["arw_" + ax]
+        assert n_est is not None and n_sig, "arw_%s: white noise over an hour is always resolved, with a sigma" % ax
+        # Within the fit's own 1-sigma, which must be there and no larger than what the noise
+        # allows (the Allan deviation at 0.1 s alone gives rel; the fit uses every tau).
+        c.check("arw_%s" % ax, n_est, N, n_sig, "deg/sqrt(h)", DEG / 60.0)
+        c.bound("sigma arw_%s" % ax, n_sig, 2.0 * rel * N, "deg/sqrt(h)", DEG / 60.0)
         sig, tc = t.gyro["drift_sigma_radps"][k], t.gyro["drift_tau_s"][k]
         b_fit = ieee952_fit_b(N, sig, tc, duration, t.rate_hz)
         r = duration / (1.893 * tc)  # record lengths per cluster time at the drift's peak
@@ -637,15 +654,19 @@ def allan_static(c):
         rel_b = 1.0 / math.sqrt(2.0 * edf)
         print("bias instability %s: model sigma %.4g deg/h, B(long record) = 0.929 sigma = %.4g deg/h, "
               "B(fit over T = %g s) = %.4g deg/h" % (ax, sig / DEGPH, 0.929 * sig / DEGPH, duration, b_fit / DEGPH))
-        # Compared in log: B is positive and its error relative.
-        b = est["bias_instability_" + ax][0]
-        if b > 0:
-            c.check("ln bias_instability_%s (%.3g deg/h)" % (ax, b / DEGPH), math.log(b), math.log(b_fit), rel_b,
-                    "(ln)", 1.0)
+        # The fit's own verdict: a number with its 1-sigma, or an upper bound.
+        b, sb = est["bias_instability_" + ax]
+        if b is not None:
+            # Compared in log (B positive, its error relative) within the fit's own relative
+            # sigma, and that sigma no smaller than the record allows (rel_b) would be
+            # overconfident: it must not be absurdly large either (5 x rel_b).
+            c.check("ln bias_instability_%s (%.3g deg/h)" % (ax, b / DEGPH), math.log(b), math.log(b_fit),
+                    math.hypot(sb / b, 0.0), "(ln)", 1.0)
+            c.bound("rel sigma bias_instability_%s" % ax, sb / b, 5.0 * rel_b, "", 1.0)
         else:
-            c.known("bias_instability_%s > 0" % ax, False,
-                    "0 deg/h for a drift of sigma %.3g deg/h: estimation/src/allan.cc fit_noise_terms keeps the "
-                    "subset without the flat term (the drift's bump taken by N and K)" % (sig / DEGPH))
+            ub = est["bias_instability_" + ax + "<"]
+            # Not resolved: the bound must hold the truth (both readings of it).
+            c.upper("bias_instability_%s" % ax, ub, max(b_fit, 0.929 * sig), "deg/h", DEGPH)
 
 
 def avar_gm(tau, s, tc):

@@ -315,6 +315,70 @@ TEST(Store, MeasurementsAndEventsAreKept) {
   EXPECT_TRUE(std::isnan(all->back().value));
   EXPECT_EQ(all->back().verdict, "FAIL");
   EXPECT_EQ(all->back().reason, "the estimator gave NaN");
+
+  // A term the record cannot resolve: undetermined (NULL value) with its
+  // upper bound and verdict UNRESOLVED; a bound never rides on a number.
+  Measurement term = m;
+  term.name = "bias_instability_x";
+  term.value = std::nan("");
+  term.sigma.reset();
+  term.verdict = "UNRESOLVED";
+  term.upper_bound = 0.02;
+  EXPECT_FALSE(s->add_measurement(term));  // no reason
+  term.reason = "not resolved by this record";
+  ASSERT_TRUE(s->add_measurement(term));
+  Measurement no_bound = term;
+  no_bound.upper_bound.reset();
+  EXPECT_FALSE(s->add_measurement(no_bound));  // UNRESOLVED needs its bound
+  Measurement bound_on_number = term;
+  bound_on_number.value = 0.01;
+  EXPECT_FALSE(s->add_measurement(bound_on_number));
+  all = s->measurements(trial);
+  ASSERT_EQ(all->size(), 6u);
+  EXPECT_TRUE(std::isnan(all->back().value));
+  EXPECT_EQ(all->back().verdict, "UNRESOLVED");
+  ASSERT_TRUE(all->back().upper_bound);
+  EXPECT_EQ(*all->back().upper_bound, 0.02);
+  EXPECT_FALSE(all->back().sigma);
+  EXPECT_FALSE((*all)[4].upper_bound);  // the FAIL above has none
+}
+
+TEST(Store, AVersion4StoreIsMigratedAndTakesUnresolvedTerms) {
+  testutil::TempDir dir;
+  const std::string path = dir.file("v4.sqlite");
+  {
+    RawDb raw(path);  // the schema as version 4 left it, by its own SQL
+    for (size_t i = 0; i < 4; ++i) raw.exec(kMigrations[i]);
+    raw.exec("PRAGMA user_version=4");
+    raw.exec("INSERT INTO imus(serial) VALUES ('SN1')");
+    raw.exec("INSERT INTO runs(procedure_name, started_utc, writer_pid, writer_host) VALUES ('p', 'x', 1, 'h')");
+    raw.exec("INSERT INTO trials(run_id, imu_id, seq, power_on_utc, state) VALUES (1, 1, 1, 'x', 'complete')");
+    raw.exec(
+        "INSERT INTO measurements(trial_id, name, value, unit, verdict, created_utc, reason) "
+        "VALUES (1, 'allan.arw_x', 0.05, 'deg/sqrt(h)', 'PASS', 'x', ''), "
+        "(1, 'rotation.azimuth', NULL, 'deg', 'FAIL', 'x', 'NaN')");
+  }
+  auto s = Store::open(path);
+  ASSERT_TRUE(s) << s.error().message;
+  EXPECT_EQ(s->schema_version(), kSchemaVersion);
+  auto ms = s->measurements(1);
+  ASSERT_TRUE(ms);
+  ASSERT_EQ(ms->size(), 2u);
+  EXPECT_EQ((*ms)[0].value, 0.05);
+  EXPECT_EQ((*ms)[0].verdict, "PASS");
+  EXPECT_TRUE(std::isnan((*ms)[1].value));
+  EXPECT_EQ((*ms)[1].reason, "NaN");
+  EXPECT_FALSE((*ms)[1].upper_bound);
+  Measurement term;
+  term.trial_id = 1;
+  term.name = "allan.bias_instability_x";
+  term.value = std::nan("");
+  term.unit = "deg/h";
+  term.verdict = "UNRESOLVED";
+  term.upper_bound = 0.1;
+  term.reason = "not resolved by this record";
+  ASSERT_TRUE(s->add_measurement(term)) << "the migrated CHECK takes UNRESOLVED";
+  EXPECT_EQ(*s->integrity_check(), "ok");
 }
 
 TEST(Store, AVersion2StoreIsMigratedAndKeepsItsMeasurements) {

@@ -50,7 +50,8 @@ Result<double> AnalysisInput::require_lat(const std::string& method) const {
                           " needs the latitude: pass --lat DEG, or record '# lat_deg=DEG' in the log's header");
 }
 
-Result<AnalysisInput> load_analysis_input(const AnalysisArgs& args, uint32_t needs, const std::string& method) {
+Result<AnalysisInput> load_analysis_input(const AnalysisArgs& args, uint32_t needs, const std::string& method,
+                                          bool with_samples) {
   if (args.csv.empty() == args.db.empty()) {
     return Error::bad_input(method + ": give either --csv FILE or --db FILE --trial ID");
   }
@@ -78,8 +79,9 @@ Result<AnalysisInput> load_analysis_input(const AnalysisArgs& args, uint32_t nee
   }
   const size_t n = in.log.data.rows();
   if (n < 2) return Error::bad_input(args.csv + ": " + std::to_string(n) + " samples: too short for " + method);
-  in.samples = log::imu_samples(in.log);
-  in.rate_hz = static_cast<double>(n - 1) / (in.samples.back().t_s - in.samples.front().t_s);
+  if (with_samples) in.samples = log::imu_samples(in.log);
+  const auto& t = in.log.data[log::Column::t];
+  in.rate_hz = static_cast<double>(n - 1) / (t.back() - t.front());
 
   std::string bad;
   std::optional<double> lat_deg = args.lat_deg;

@@ -44,8 +44,10 @@ struct AnalysisInput {
 };
 
 // Reads and checks the log; `needs` is a bitmask of log::bit(column)s that the
-// method cannot do without.
-Result<AnalysisInput> load_analysis_input(const AnalysisArgs& args, uint32_t needs, const std::string& method);
+// method cannot do without. `with_samples` false leaves `samples` empty (a
+// method that reads the log's columns alone is spared a copy of the record).
+Result<AnalysisInput> load_analysis_input(const AnalysisArgs& args, uint32_t needs, const std::string& method,
+                                          bool with_samples = true);
 
 // Fails if any number in the JSON is not finite (the output never holds a NaN).
 Status check_finite(const nlohmann::json& j, const std::string& path = "");

@@ -4,9 +4,11 @@
 // unless a key names its unit).
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <memory>
+#include <thread>
 
 #include "analysis_input.h"
 #include "commands.h"
@@ -462,7 +464,7 @@ int run_allan(const AnalysisArgs& args, int per_octave, const std::string& kind_
   if (format == "kalibr" && (args.json || args.save)) {
     return report(Error::bad_input("--format kalibr writes YAML: leave out --json and --save"));
   }
-  Result<AnalysisInput> in = load_analysis_input(args, 0, "allan");
+  Result<AnalysisInput> in = load_analysis_input(args, 0, "allan", false);  // the columns alone
   if (!in) return report(in.error());
   if (Status s = check_uniform(*in, "allan"); !s) return report(s.error());
   estimation::AllanKind kind = estimation::AllanKind::adev;
@@ -484,10 +486,43 @@ int run_allan(const AnalysisArgs& args, int per_octave, const std::string& kind_
     for (double x : v) a.push_back(std::isfinite(x) ? json(x) : json(nullptr));
     return a;
   };
+  // The channels are independent: up to two at once, each on one thread (the
+  // whole of each estimator parallel, not just its sums). Results are
+  // assembled in channel order, so the output does not depend on the timing.
+  struct ChannelResult {
+    Result<estimation::AllanCurve> curve = Error::bad_input("not computed");
+    Result<estimation::AllanCurve> other = Error::bad_input("not computed");
+    estimation::NoiseTerms terms;
+  };
+  const std::vector<Channel> chans = channels_of(in->log.header);
+  std::vector<ChannelResult> res(chans.size());
+  {
+    estimation::AllanOptions one = o;
+    one.threads = chans.size() == 1 ? 0 : 1;  // one channel: its sums on both cores
+    std::atomic<size_t> next{0};
+    const auto work = [&] {
+      for (size_t i; (i = next.fetch_add(1)) < chans.size();) {
+        const auto& x = in->log.data[chans[i].column];
+        res[i].curve = estimation::allan_deviation(x, 1.0 / in->rate_hz, one);
+        if (!res[i].curve) continue;
+        res[i].terms = estimation::fit_noise_terms(*res[i].curve);
+        if (kind != estimation::AllanKind::adev) {
+          estimation::AllanOptions ok = one;
+          ok.kind = kind;
+          res[i].other = estimation::allan_deviation(x, 1.0 / in->rate_hz, ok);
+        }
+      }
+    };
+    const unsigned hw = std::clamp(std::thread::hardware_concurrency(), 1u, 2u);
+    std::vector<std::thread> pool;
+    for (unsigned t = 1; t < std::min<size_t>(hw, chans.size()); ++t) pool.emplace_back(work);
+    work();
+    for (auto& t : pool) t.join();
+  }
   std::vector<std::pair<Channel, estimation::NoiseTerms>> terms;
-  for (const Channel& ch : channels_of(in->log.header)) {
-    const auto& x = in->log.data[ch.column];
-    Result<estimation::AllanCurve> c = estimation::allan_deviation(x, 1.0 / in->rate_hz, o);
+  for (size_t i = 0; i < chans.size(); ++i) {
+    const Channel& ch = chans[i];
+    const Result<estimation::AllanCurve>& c = res[i].curve;
     if (!c) return report(Error::bad_input(in->log.header.source + ": " + c.error().message));
     const std::string name(log::column_name(ch.column));
     j["tau_s"] = c->tau_s;
@@ -499,9 +534,7 @@ int run_allan(const AnalysisArgs& args, int per_octave, const std::string& kind_
     for (int a : c->alpha) t.push_back(noise_type_name(a));
     types[name] = t;
     if (kind != estimation::AllanKind::adev) {
-      estimation::AllanOptions ok = o;
-      ok.kind = kind;
-      Result<estimation::AllanCurve> k = estimation::allan_deviation(x, 1.0 / in->rate_hz, ok);
+      const Result<estimation::AllanCurve>& k = res[i].other;
       if (!k) return report(Error::bad_input(in->log.header.source + ": " + k.error().message));
       const std::string key = estimation::allan_kind_name(kind);
       j[key][name] = k->adev;
@@ -509,7 +542,7 @@ int run_allan(const AnalysisArgs& args, int per_octave, const std::string& kind_
       j[key + "_hi"][name] = finite_or_null(k->adev_hi);
       j[key + "_edf"][name] = k->edf;
     }
-    const estimation::NoiseTerms nt = estimation::fit_noise_terms(*c);
+    const estimation::NoiseTerms& nt = res[i].terms;
     noise[name] = {{"N", nt.N}, {"B", nt.B}, {"K", nt.K}};
     j["noise_terms"][name] = terms_json(nt);
     terms.emplace_back(ch, nt);
@@ -525,7 +558,7 @@ int run_allan(const AnalysisArgs& args, int per_octave, const std::string& kind_
     if (int rc = finish(args, *in, j, "allan"); rc >= 0) return rc;
   }
   std::printf("Allan deviation of %s: %zu samples at %.2f Hz, %zu cluster sizes from %.4g to %.4g s\n",
-              in->log.header.source.c_str(), in->samples.size(), in->rate_hz, j["tau_s"].size(),
+              in->log.header.source.c_str(), in->log.data.rows(), in->rate_hz, j["tau_s"].size(),
               j["tau_s"].front().get<double>(), j["tau_s"].back().get<double>());
   std::printf(
       "  IEEE 952 terms, 1-sigma from the fit's covariance; \"<\": not resolved by this record (about 97.7 %% "

@@ -3,6 +3,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <cmath>
 #include <cstdio>
 #include <iostream>
 #include <memory>
@@ -50,20 +51,28 @@ int run_list(const std::string& db_path, const std::string& what, const std::str
     auto r = store->measurements(trial);
     if (!r) return report(r.error());
     if (!json)
-      std::printf("%-36s %14s %12s  %-10s %-8s  %s\n", "name", "value", "1-sigma", "unit", "verdict", "estimator");
+      std::printf("%-36s %14s %12s  %-10s %-10s  %s\n", "name", "value", "1-sigma", "unit", "verdict", "estimator");
     for (const db::Measurement& m : *r) {
       if (json) {
         nlohmann::json x = {{"name", m.name},           {"value", m.value},
                             {"unit", m.unit},           {"verdict", m.verdict},
                             {"estimator", m.estimator}, {"estimator_version", m.estimator_version}};
         x["sigma"] = m.sigma ? nlohmann::json(*m.sigma) : nlohmann::json();
+        if (!std::isfinite(m.value)) x["value"] = nullptr;  // undetermined (a FAIL's reason, or a bound)
+        if (m.upper_bound) x["upper_bound"] = *m.upper_bound;
+        if (!m.reason.empty()) x["reason"] = m.reason;
         if (m.lo) x["lo"] = *m.lo;
         if (m.hi) x["hi"] = *m.hi;
         j.push_back(x);
       } else {
-        char sigma[32] = "-";
+        char sigma[32] = "-", value[32];
         if (m.sigma) std::snprintf(sigma, sizeof sigma, "%.4g", *m.sigma);
-        std::printf("%-36s %14.8g %12s  %-10s %-8s  %s\n", m.name.c_str(), m.value, sigma, m.unit.c_str(),
+        if (m.upper_bound) {
+          std::snprintf(value, sizeof value, "< %.6g", *m.upper_bound);  // undetermined: at most this
+        } else {
+          std::snprintf(value, sizeof value, "%.8g", m.value);
+        }
+        std::printf("%-36s %14s %12s  %-10s %-10s  %s\n", m.name.c_str(), value, sigma, m.unit.c_str(),
                     m.verdict.c_str(), m.estimator.c_str());
       }
     }

@@ -196,14 +196,16 @@ int run_run(const RunArgs& a) {
   const procedures::RunResult r = procedures::run_procedure(proc, in, store, o);
   table.reset();  // at rest (the runner stopped it); releases the bench lock
   if (lab) lab->stop();
-  const json summary{{"run_id", r.run_id}, {"outcome", r.outcome},    {"reason", r.reason}, {"trials", r.trials},
-                     {"passed", r.passed}, {"marginal", r.marginal},  {"failed", r.failed}, {"reports", r.reports},
+  const json summary{{"run_id", r.run_id}, {"outcome", r.outcome},       {"reason", r.reason},
+                     {"trials", r.trials}, {"passed", r.passed},         {"marginal", r.marginal},
+                     {"failed", r.failed}, {"unresolved", r.unresolved}, {"reports", r.reports},
                      {"db", a.db},         {"exit_code", r.exit_code}};
   if (a.json) {
     std::cout << summary.dump() << "\n";
   } else {
     std::cout << proc.name << ": run " << r.run_id << " " << r.outcome << ", " << r.trials << " trial(s), " << r.passed
               << " pass, " << r.marginal << " marginal, " << r.failed << " fail";
+    if (r.unresolved) std::cout << ", " << r.unresolved << " unresolved";
     if (!r.reason.empty()) std::cout << " (" << r.reason << ")";
     std::cout << "\n";
     for (const std::string& f : r.reports) std::cout << "report: " << f << "\n";

@@ -6,7 +6,7 @@
 
 namespace ratebench::db {
 
-inline constexpr std::array<const char*, 4> kMigrations = {
+inline constexpr std::array<const char*, 5> kMigrations = {
     R"sql(
 CREATE TABLE benches (
   id INTEGER PRIMARY KEY,
@@ -173,6 +173,37 @@ DROP TABLE measurements;
 ALTER TABLE measurements_v4 RENAME TO measurements;
 CREATE INDEX measurements_trial ON measurements(trial_id, name);
 ALTER TABLE instruments ADD COLUMN run_id INTEGER REFERENCES runs(id);
+)sql",
+    // 5: a quantity the record cannot resolve (an IEEE 952 noise term below
+    // its own uncertainty) is kept as undetermined: a NULL value with its
+    // upper bound, and the verdict UNRESOLVED (neither PASS nor FAIL) unless
+    // the bound proves the limit held.
+    R"sql(
+CREATE TABLE measurements_v5 (
+  id INTEGER PRIMARY KEY,
+  trial_id INTEGER NOT NULL REFERENCES trials(id),
+  step_id INTEGER REFERENCES steps(id),
+  name TEXT NOT NULL,
+  value REAL CHECK (value IS NOT NULL OR verdict = 'FAIL' OR upper_bound IS NOT NULL),
+  unit TEXT NOT NULL DEFAULT '',
+  sigma REAL,
+  lo REAL,
+  hi REAL,
+  verdict TEXT NOT NULL DEFAULT 'INFO' CHECK (verdict IN ('PASS', 'MARGINAL', 'FAIL', 'INFO', 'UNRESOLVED')),
+  estimator TEXT NOT NULL DEFAULT '',
+  estimator_version TEXT NOT NULL DEFAULT '',
+  created_utc TEXT NOT NULL,
+  reason TEXT NOT NULL DEFAULT '',
+  upper_bound REAL
+);
+INSERT INTO measurements_v5(id, trial_id, step_id, name, value, unit, sigma, lo, hi, verdict, estimator,
+                            estimator_version, created_utc, reason)
+  SELECT id, trial_id, step_id, name, value, unit, sigma, lo, hi, verdict, estimator, estimator_version, created_utc,
+         reason
+  FROM measurements;
+DROP TABLE measurements;
+ALTER TABLE measurements_v5 RENAME TO measurements;
+CREATE INDEX measurements_trial ON measurements(trial_id, name);
 )sql",
 };
 

@@ -317,15 +317,24 @@ Status Store::end_step(int64_t step_id, const std::string& outcome, const std::s
 Result<int64_t> Store::add_measurement(const Measurement& m) {
   Stmt st(db_,
           "INSERT INTO measurements(trial_id, step_id, name, value, unit, sigma, lo, hi, verdict, estimator, "
-          "estimator_version, created_utc, reason) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13)");
-  // A non-finite value is stored as NULL (SQLite has no NaN), and only as a FAIL with its reason.
+          "estimator_version, created_utc, reason, upper_bound) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, "
+          "?12, ?13, ?14)");
+  // A non-finite value is stored as NULL (SQLite has no NaN), and only as a
+  // FAIL with its reason, or as undetermined with its upper bound and reason.
   const bool finite = std::isfinite(m.value);
-  if (!finite && (m.verdict != "FAIL" || m.reason.empty()))
+  const bool bounded = m.upper_bound && std::isfinite(*m.upper_bound);
+  if (m.upper_bound && (!bounded || finite || m.reason.empty()))
+    return Error::bad_input("measurement " + m.name +
+                            ": an upper bound is stored only for an undetermined value (NaN), with its reason");
+  if (m.verdict == "UNRESOLVED" && !bounded)
+    return Error::bad_input("measurement " + m.name + ": UNRESOLVED needs the upper bound the data do give");
+  if (!finite && !bounded && (m.verdict != "FAIL" || m.reason.empty()))
     return Error::bad_input("measurement " + m.name + ": a non-finite value is stored only as a FAIL with its reason");
   st.bind(1, m.trial_id).bind(2, m.step_id).bind(3, m.name).bind(5, m.unit).bind(6, m.sigma);
   st.bind(4, finite ? std::optional<double>(m.value) : std::nullopt);
   st.bind(7, m.lo).bind(8, m.hi).bind(9, m.verdict.empty() ? std::string("INFO") : m.verdict);
   st.bind(10, m.estimator).bind(11, m.estimator_version).bind(12, utc_now()).bind(13, m.reason);
+  st.bind(14, bounded ? m.upper_bound : std::nullopt);
   if (st.step() != SQLITE_DONE) return sql_error("adding measurement " + m.name);
   return sqlite3_last_insert_rowid(db_);
 }
@@ -578,8 +587,8 @@ Result<std::vector<std::pair<int64_t, std::string>>> Store::benches() {
 
 Result<std::vector<Measurement>> Store::measurements(int64_t trial_id) {
   Stmt st(db_,
-          "SELECT trial_id, step_id, name, value, unit, sigma, lo, hi, verdict, estimator, estimator_version, reason "
-          "FROM measurements WHERE trial_id = ?1 ORDER BY id");
+          "SELECT trial_id, step_id, name, value, unit, sigma, lo, hi, verdict, estimator, estimator_version, reason, "
+          "upper_bound FROM measurements WHERE trial_id = ?1 ORDER BY id");
   st.bind(1, trial_id);
   std::vector<Measurement> out;
   while (st.step() == SQLITE_ROW) {
@@ -596,6 +605,7 @@ Result<std::vector<Measurement>> Store::measurements(int64_t trial_id) {
     m.estimator = st.text(9);
     m.estimator_version = st.text(10);
     m.reason = st.text(11);
+    if (!st.null(12)) m.upper_bound = st.f64(12);
     out.push_back(m);
   }
   return out;

@@ -2,11 +2,17 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <limits>
 #include <map>
 #include <mutex>
 #include <thread>
 #include <tuple>
+#include <utility>
+
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
 
 #include "ratebench/estimation/statistics.h"
 
@@ -57,30 +63,84 @@ double chi_square_quantile(double p, double nu) { return chi_square_quantile_exa
 namespace {
 
 // Sum over start points j in [b0, b1) of (th[j+2m] - 2 th[j+m] + th[j])^2.
-// Four independent accumulators let the adds pipeline and vectorise (the
-// order of a floating-point sum is fixed, so the compiler will not do this).
+// Sixteen independent accumulators in vectors of four (the order of a
+// floating-point sum is fixed, so the compiler will not reorder it on its
+// own); compiled twice, for AVX2 and for the baseline, and chosen at load
+// time. The same additions in the same order either way (no fused
+// multiply-add: AVX2 alone does not have it), so the result does not depend
+// on the machine.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define RATEBENCH_ALLAN_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define RATEBENCH_ALLAN_CLONES
+#endif
+// Four doubles at any double's alignment (GCC lets a vector alias its element type).
+typedef double Vec4 __attribute__((vector_size(32), aligned(8)));
+
+RATEBENCH_ALLAN_CLONES
 double second_difference_sum(const double* th, size_t m, size_t b0, size_t b1) {
-  size_t j = b0;
-  double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
   const double* a = th;
   const double* b = th + m;
   const double* c = th + 2 * m;
-  for (; j + 4 <= b1; j += 4) {
-    const double d0 = (c[j] + a[j]) - 2.0 * b[j];
-    const double d1 = (c[j + 1] + a[j + 1]) - 2.0 * b[j + 1];
-    const double d2 = (c[j + 2] + a[j + 2]) - 2.0 * b[j + 2];
-    const double d3 = (c[j + 3] + a[j + 3]) - 2.0 * b[j + 3];
+#define load(p) (*reinterpret_cast<const Vec4*>(p))
+  Vec4 s0 = {0, 0, 0, 0}, s1 = s0, s2 = s0, s3 = s0;
+  size_t j = b0;
+  for (; j + 16 <= b1; j += 16) {
+    const Vec4 d0 = (load(c + j) + load(a + j)) - 2.0 * load(b + j);
+    const Vec4 d1 = (load(c + j + 4) + load(a + j + 4)) - 2.0 * load(b + j + 4);
+    const Vec4 d2 = (load(c + j + 8) + load(a + j + 8)) - 2.0 * load(b + j + 8);
+    const Vec4 d3 = (load(c + j + 12) + load(a + j + 12)) - 2.0 * load(b + j + 12);
     s0 += d0 * d0;
     s1 += d1 * d1;
     s2 += d2 * d2;
     s3 += d3 * d3;
   }
+  double tail = 0.0;
   for (; j < b1; ++j) {
     const double d = (c[j] + a[j]) - 2.0 * b[j];
-    s0 += d * d;
+    tail += d * d;
   }
-  return (s0 + s1) + (s2 + s3);
+  const Vec4 s = (s0 + s1) + (s2 + s3);
+  return ((s[0] + s[1]) + (s[2] + s[3])) + tail;
+#undef load
 }
+
+// The phase of a long record is hundreds of MB, written once and read at
+// every tau: left uninitialised until written (no zeroing pass) and, on
+// Linux, on transparent huge pages (a fresh 80 MB in 4 KiB pages costs
+// 20,000 page faults, which took as long as the sums themselves).
+template <typename T>
+struct PhaseAllocator {
+  using value_type = T;
+  PhaseAllocator() = default;
+  template <typename U>
+  PhaseAllocator(const PhaseAllocator<U>&) {}
+  T* allocate(size_t count) {
+    constexpr size_t kHuge = size_t{2} << 20;
+    const size_t bytes = count * sizeof(T);
+    if (bytes < kHuge) return static_cast<T*>(::operator new(bytes));
+    void* p = std::aligned_alloc(kHuge, (bytes + kHuge - 1) / kHuge * kHuge);
+    if (!p) throw std::bad_alloc();
+#ifdef MADV_HUGEPAGE
+    (void)madvise(p, bytes, MADV_HUGEPAGE);  // advice only: without it the pages are small
+#endif
+    return static_cast<T*>(p);
+  }
+  void deallocate(T* p, size_t count) {
+    if (count * sizeof(T) < (size_t{2} << 20)) {
+      ::operator delete(p);
+    } else {
+      std::free(p);
+    }
+  }
+  template <typename U>
+  void construct(U*) noexcept {}  // default-initialised: every element is written before it is read
+  template <typename U, typename... Args>
+  void construct(U* p, Args&&... args) {
+    ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...);
+  }
+  friend bool operator==(const PhaseAllocator&, const PhaseAllocator&) { return true; }
+};
 
 // Runs fn(begin, end, slot) on `threads` contiguous parts of [0, n).
 template <typename Fn>
@@ -100,7 +160,7 @@ void parallel_parts(size_t n, int threads, Fn fn) {
 }
 
 // Fully overlapping Allan sums: sums[i] = sum_k d_k^2 at ms[i], k = 0 .. n - 2 m.
-std::vector<double> adev_sums(const std::vector<double>& theta, const std::vector<size_t>& ms, int threads) {
+std::vector<double> adev_sums(std::span<const double> theta, const std::vector<size_t>& ms, int threads) {
   const size_t n = theta.size() - 1;
   const double* th = theta.data();
   constexpr size_t kBlock = 8192;
@@ -153,7 +213,7 @@ double mdev_sum(const double* th, size_t m, size_t j0, size_t j1) {
 }
 
 // Total variance sums over i = 1 .. N-2 of (x*_{i-m} - 2 x_i + x*_{i+m})^2.
-double tdev_sum(const std::vector<double>& x, size_t m, size_t i0, size_t i1) {
+double tdev_sum(std::span<const double> x, size_t m, size_t i0, size_t i1) {
   const size_t N = x.size();
   const auto xs = [&x, N](long j) {
     if (j < 0) return 2.0 * x[0] - x[static_cast<size_t>(-j)];
@@ -302,40 +362,86 @@ double allan_edf(AllanKind kind, int alpha, size_t m, size_t N) {
 namespace {
 
 // The m-averages of the rate from the phase (the differences of theta; a
-// common factor does not change an autocorrelation).
-bool identify_noise_phase(const std::vector<double>& theta, size_t m, int* alpha) {
-  const size_t K = (theta.size() - 1) / m;
-  if (K < 30) return false;
-  std::vector<double> z(K, 0.0);
-  for (size_t j = 0; j < K; ++j) z[j] = theta[(j + 1) * m] - theta[j * m];
-  // Remove a straight line (a rate ramp would read as random walk).
-  {
-    double st = 0, sz = 0, stt = 0, stz = 0;
-    const double k = static_cast<double>(K);
-    for (size_t j = 0; j < K; ++j) {
-      const double t = static_cast<double>(j);
-      st += t, sz += z[j], stt += t * t, stz += t * z[j];
-    }
-    const double slope = (k * stz - st * sz) / (k * stt - st * st), icpt = (sz - slope * st) / k;
-    for (size_t j = 0; j < K; ++j) z[j] -= icpt + slope * static_cast<double>(j);
+// common factor does not change an autocorrelation), streamed in one pass:
+// no copy of the averages (at m = 1 that would be a copy of the record per
+// tau) and one read of the phase per tau (at small m each pass reads the
+// whole record from memory). z_j = theta[(j+1) m] - theta[j m], j < K, less
+// its least-squares line r_j = z_j - (c + b j) (a rate ramp would read as
+// random walk), differenced d times. The sums of z, j z, z^2, z_j z_{j+1}
+// and of its first and second differences give every autocorrelation: the
+// line's terms are expanded (r's first difference is z's less b, its second
+// z's). The expansion cancels where a line dominates the noise by orders of
+// magnitude, which costs digits the rounding to a noise type does not need.
+struct Lag1Sums {
+  double n = 0.0, sum = 0.0, sum2 = 0.0, lag = 0.0, first = 0.0, last = 0.0;
+  // Lag-1 autocorrelation of v_i + shift (the sums are of v).
+  double r1(double shift) const {
+    const double s = sum + n * shift, s2 = sum2 + 2.0 * shift * sum + n * shift * shift;
+    const double l = lag + shift * ((sum - last) + (sum - first)) + (n - 1.0) * shift * shift;
+    const double f = first + shift, e = last + shift, mean = s / n;
+    const double den = s2 - n * mean * mean;
+    const double num = l - mean * ((s - e) + (s - f)) + (n - 1.0) * mean * mean;
+    return den > 0.0 ? num / den : 0.0;
   }
+};
+
+bool identify_noise_phase(const double* theta, size_t n_phase, size_t m, int* alpha) {
+  const size_t K = (n_phase - 1) / m;
+  if (K < 30) return false;
+  // z_0, z_1, z_2 and the first differences between them start the sums.
+  const double z0 = theta[m] - theta[0], z1 = theta[2 * m] - theta[m], z2 = theta[3 * m] - theta[2 * m];
+  double sz = z0 + z1 + z2, stz = z1 + 2.0 * z2, szz = z0 * z0 + z1 * z1 + z2 * z2, slag = z0 * z1 + z1 * z2;
+  double dz_prev = z2 - z1, dd_prev = (z2 - z1) - (z1 - z0);
+  double s1 = (z1 - z0) + dz_prev, s11 = (z1 - z0) * (z1 - z0) + dz_prev * dz_prev, l1 = (z1 - z0) * dz_prev;
+  double s2 = dd_prev, s22 = dd_prev * dd_prev, l2 = 0.0;
+  double z_prev = z2, x0 = theta[3 * m], jd = 3.0;
+  for (size_t j = 3; j < K; ++j, jd += 1.0) {
+    const double x1 = theta[(j + 1) * m], z = x1 - x0;
+    const double dz = z - z_prev, dd = dz - dz_prev;
+    sz += z;
+    stz += jd * z;
+    szz += z * z;
+    slag += z_prev * z;
+    s1 += dz;
+    s11 += dz * dz;
+    l1 += dz_prev * dz;
+    s2 += dd;
+    s22 += dd * dd;
+    l2 += dd_prev * dd;
+    x0 = x1;
+    z_prev = z;
+    dz_prev = dz;
+    dd_prev = dd;
+  }
+  const double k = static_cast<double>(K);
+  const double st = k * (k - 1.0) / 2.0, stt = (k - 1.0) * k * (2.0 * k - 1.0) / 6.0;
+  const double b = (k * stz - st * sz) / (k * stt - st * st), c = (sz - b * st) / k;
+  // The residuals' sums: r_j = z_j - c - b j.
+  const double zf = z0, zl = z_prev;  // first and last z
+  // sum_{j<K-1} j z_{j+1} + sum_{j<K-1} (j+1) z_j: from stz, sz and the ends.
+  const double tz_next = stz - sz + zf;                                       // sum_{j<K-1} j z_{j+1}
+  const double tz_prev = stz + sz - k * zl;                                   // sum_{j<K-1} (j + 1) z_j
+  const double s_t1 = (k - 1.0) * (k - 2.0) / 2.0;                            // sum_{j<K-1} j
+  const double s_tt1 = (k - 2.0) * (k - 1.0) * (2.0 * k - 3.0) / 6.0 + s_t1;  // sum_{j<K-1} j (j + 1)
+  Lag1Sums d0;
+  d0.n = k;
+  d0.sum = sz - k * c - b * st;
+  d0.sum2 = szz - 2.0 * c * sz - 2.0 * b * stz + k * c * c + 2.0 * b * c * st + b * b * stt;
+  // sum (z_j - c - b j)(z_{j+1} - c - b (j+1)), j < K-1
+  d0.lag = slag - c * ((sz - zl) + (sz - zf)) - b * (tz_next + tz_prev) + (k - 1.0) * c * c +
+           b * c * (2.0 * s_t1 + (k - 1.0)) + b * b * s_tt1;
+  d0.first = zf - c;
+  d0.last = zl - c - b * (k - 1.0);
+  Lag1Sums d1{k - 1.0, s1, s11, l1, z1 - z0, 0.0};
+  d1.last = dz_prev;
+  Lag1Sums d2{k - 2.0, s2, s22, l2, (z2 - z1) - (z1 - z0), dd_prev};
   for (int d = 0;; ++d) {
-    double mean = 0.0;
-    for (double v : z) mean += v;
-    mean /= static_cast<double>(z.size());
-    double num = 0.0, den = 0.0;
-    for (size_t i = 0; i < z.size(); ++i) {
-      den += (z[i] - mean) * (z[i] - mean);
-      if (i + 1 < z.size()) num += (z[i] - mean) * (z[i + 1] - mean);
-    }
-    const double r1 = den > 0.0 ? num / den : 0.0;
+    const double r1 = d == 0 ? d0.r1(0.0) : d == 1 ? d1.r1(-b) : d2.r1(0.0);
     const double rho = r1 / (1.0 + r1);
     if (rho < 0.25 || d >= 2) {
       *alpha = std::clamp(static_cast<int>(-std::lround(2.0 * rho)) - 2 * d, -2, 2);
       return true;
     }
-    for (size_t i = 0; i + 1 < z.size(); ++i) z[i] = z[i + 1] - z[i];
-    z.pop_back();
   }
 }
 
@@ -344,7 +450,7 @@ bool identify_noise_phase(const std::vector<double>& theta, size_t m, int* alpha
 bool identify_noise(std::span<const double> y, size_t m, int* alpha) {
   std::vector<double> theta(y.size() + 1, 0.0);
   for (size_t i = 0; i < y.size(); ++i) theta[i + 1] = theta[i] + y[i];
-  return identify_noise_phase(theta, m, alpha);
+  return identify_noise_phase(theta.data(), theta.size(), m, alpha);
 }
 
 Result<AllanCurve> allan_deviation(std::span<const double> rate, double tau0, const AllanOptions& o) {
@@ -360,7 +466,7 @@ Result<AllanCurve> allan_deviation(std::span<const double> rate, double tau0, co
   double mean = 0.0;
   for (double v : rate) mean += v;
   mean /= static_cast<double>(n);
-  std::vector<double> theta(n + 1);
+  std::vector<double, PhaseAllocator<double>> theta(n + 1);
   theta[0] = 0.0;
   double acc = 0.0;
   for (size_t i = 0; i < n; ++i) {
@@ -415,7 +521,7 @@ Result<AllanCurve> allan_deviation(std::span<const double> rate, double tau0, co
   // of the last octave that was identified.
   std::vector<int> alpha(ms.size(), 0);
   std::vector<bool> known(ms.size(), false);
-  for (size_t i = 0; i < ms.size(); ++i) known[i] = identify_noise_phase(theta, ms[i], &alpha[i]);
+  for (size_t i = 0; i < ms.size(); ++i) known[i] = identify_noise_phase(theta.data(), theta.size(), ms[i], &alpha[i]);
   size_t last_known = ms.size();
   for (size_t k = 0; k < ms.size(); ++k) {
     if (known[k]) last_known = k;

@@ -8,6 +8,7 @@
 #include <limits>
 
 #include "ratebench/estimation/chebyshev.h"
+#include "ratebench/estimation/statistics.h"
 
 namespace ratebench::estimation {
 
@@ -80,11 +81,10 @@ Result<GaussMarkovFit> fit_gauss_markov(std::span<const double> x, double fs, co
   const size_t n = d.size();
   const size_t max_lag = std::max<size_t>(3, static_cast<size_t>(o.max_lag_fraction * static_cast<double>(n)));
   GaussMarkovFit out;
-  for (size_t L = 0; L <= max_lag && L < n; ++L) {
-    double s = 0.0;
-    for (size_t i = 0; i + L < n; ++i) s += d[i] * d[i + L];
+  const std::vector<double> sums = lagged_product_sums(d, max_lag);  // by FFT: O(n log n), not O(n max_lag)
+  for (size_t L = 0; L < sums.size(); ++L) {
     out.lag_s.push_back(static_cast<double>(L) * dt);
-    out.autocorrelation.push_back(s / static_cast<double>(n));  // biased estimator: lower variance at long lags
+    out.autocorrelation.push_back(sums[L] / static_cast<double>(n));  // biased estimator: lower variance at long lags
   }
   // The white noise inside the passband survives the low-pass, and its
   // autocorrelation rings (negative lobes) for a few filter periods; where

@@ -25,16 +25,9 @@ double tau_int(const std::vector<double>& x) {
   double mean = 0.0;
   for (double v : x) mean += v;
   mean /= static_cast<double>(n);
-  size_t nfft = 1;
-  while (nfft < 2 * n) nfft <<= 1;
-  std::vector<double> buf(nfft, 0.0);
-  for (size_t i = 0; i < n; ++i) buf[i] = x[i] - mean;
-  Eigen::FFT<double> fft;
-  std::vector<std::complex<double>> spec;
-  fft.fwd(spec, buf);
-  for (auto& c : spec) c = std::complex<double>(std::norm(c), 0.0);
-  std::vector<double> acf;
-  fft.inv(acf, spec);
+  std::vector<double> c(n);
+  for (size_t i = 0; i < n; ++i) c[i] = x[i] - mean;
+  const std::vector<double> acf = lagged_product_sums(c, n / 2);
   if (!(acf[0] > 0.0)) return 1.0;
   double t = 1.0;
   for (size_t l = 1; l < n / 2; ++l) {
@@ -43,6 +36,28 @@ double tau_int(const std::vector<double>& x) {
   }
   return std::max(1.0, t);
 }
+
+}  // namespace
+
+std::vector<double> lagged_product_sums(std::span<const double> x, size_t max_lag) {
+  const size_t n = x.size();
+  if (n == 0) return {};
+  max_lag = std::min(max_lag, n - 1);
+  size_t nfft = 1;
+  while (nfft < 2 * n) nfft <<= 1;  // no wrap-around: the padding is at least n
+  std::vector<double> buf(nfft, 0.0);
+  std::copy(x.begin(), x.end(), buf.begin());
+  Eigen::FFT<double> fft;  // inv() divides by nfft: the sums themselves
+  std::vector<std::complex<double>> spec;
+  fft.fwd(spec, buf);
+  for (auto& c : spec) c = std::complex<double>(std::norm(c), 0.0);
+  std::vector<double> acf;
+  fft.inv(acf, spec);
+  acf.resize(max_lag + 1);
+  return acf;
+}
+
+namespace {
 
 SeriesMean batch_mean(const std::vector<double>& x, int batches) {
   SeriesMean out;

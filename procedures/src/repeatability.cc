@@ -398,8 +398,16 @@ Result<RepeatabilityReport> build_repeatability(db::Store& store, const Repeatab
           r.measurements.push_back(x);
         }
         MeasurementRepeatability& x = r.measurements[it->second];
-        (m.verdict == "PASS" ? x.pass : m.verdict == "MARGINAL" ? x.marginal : m.verdict == "FAIL" ? x.fail : x.info)++;
-        if (!std::isfinite(m.value)) continue;  // a FAIL without a value (its reason is stored)
+        (m.verdict == "PASS"         ? x.pass
+         : m.verdict == "MARGINAL"   ? x.marginal
+         : m.verdict == "FAIL"       ? x.fail
+         : m.verdict == "UNRESOLVED" ? x.unresolved
+                                     : x.info)++;
+        if (m.upper_bound) {  // undetermined by that trial's record: its bound, not a value
+          x.upper_bounds.push_back(*m.upper_bound);
+          x.bound_trials.push_back(r.trials[ti].id);
+        }
+        if (!std::isfinite(m.value)) continue;  // a FAIL without a value, or a bound (its reason is stored)
         x.values.push_back(m.value);
         x.sigmas.push_back(m.sigma);
         x.trials.push_back(r.trials[ti].id);
@@ -407,7 +415,13 @@ Result<RepeatabilityReport> build_repeatability(db::Store& store, const Repeatab
     }
     std::erase_if(r.measurements, [&r](const MeasurementRepeatability& x) {
       if (!x.values.empty()) return false;
-      r.notes.push_back(x.name + ": no trial gave a value (" + std::to_string(x.fail) + " FAIL)");
+      r.notes.push_back(x.name + ": no trial gave a value (" + std::to_string(x.fail) + " FAIL" +
+                        (x.upper_bounds.empty()
+                             ? std::string()
+                             : ", " + std::to_string(x.upper_bounds.size()) + " not resolved by the record, at most " +
+                                   fmt(*std::max_element(x.upper_bounds.begin(), x.upper_bounds.end())) + " " +
+                                   x.unit) +
+                        ")");
       return true;
     });
     for (MeasurementRepeatability& x : r.measurements) {
@@ -568,7 +582,14 @@ std::string render_json(const RepeatabilityReport& r) {
         {"sigmas", sig},
         {"trials", m.trials},
         {"circular", m.circular},
-        {"verdicts", {{"PASS", m.pass}, {"MARGINAL", m.marginal}, {"FAIL", m.fail}, {"INFO", m.info}}}};
+        {"verdicts",
+         {{"PASS", m.pass},
+          {"MARGINAL", m.marginal},
+          {"FAIL", m.fail},
+          {"INFO", m.info},
+          {"UNRESOLVED", m.unresolved}}},
+        {"upper_bounds", m.upper_bounds},
+        {"upper_bound_trials", m.bound_trials}};
   }
   for (const auto& c : r.channels) j["channels"][c.name] = channel_json(c, r.trend_shown);
   j["labels"] = nlohmann::json::object();
@@ -618,12 +639,17 @@ std::string render_markdown(const RepeatabilityReport& r) {
   o << r.trials.size() << " trials, " << r.trials.front().power_on_utc << " to " << r.trials.back().power_on_utc
     << "; generated " << r.generated_utc << ".\n\n";
   if (!r.measurements.empty()) {
-    o << "## Estimates\n\n| estimate | n | mean | turn-on std (95 % CI) | unit | PASS | MARGINAL | FAIL |\n"
-      << "|---|---|---|---|---|---|---|---|\n";
+    o << "## Estimates\n\n| estimate | n | mean | turn-on std (95 % CI) | unit | PASS | MARGINAL | FAIL | UNRESOLVED "
+         "|\n"
+      << "|---|---|---|---|---|---|---|---|---|\n";
     for (const auto& m : r.measurements) {
       o << "| " << m.name << " | " << m.n << " | " << g(m.mean, 6) << " | " << opt_text(m.std);
       if (m.std_ci95) o << " (" << g(m.std_ci95->lo, 4) << " - " << g(m.std_ci95->hi, 4) << ")";
-      o << " | " << m.unit << " | " << m.pass << " | " << m.marginal << " | " << m.fail << " |\n";
+      o << " | " << m.unit << " | " << m.pass << " | " << m.marginal << " | " << m.fail << " | " << m.unresolved;
+      if (!m.upper_bounds.empty()) {
+        o << " (at most " << g(*std::max_element(m.upper_bounds.begin(), m.upper_bounds.end()), 4) << ")";
+      }
+      o << " |\n";
     }
     o << "\nPer turn-on (trial: value, 1-sigma where the estimator gave one):\n\n| estimate | values |\n|---|---|\n";
     for (const auto& m : r.measurements) {
@@ -766,13 +792,18 @@ std::string render_html(const RepeatabilityReport& r) {
   const auto next_id = [&chart_no] { return "chart" + std::to_string(++chart_no); };
   if (!r.measurements.empty()) {
     o << "<h2>Estimates</h2><table id='measurements'><tr><th>estimate</th><th>n</th><th>mean</th>"
-      << "<th>turn-on std</th><th>95 % CI</th><th>unit</th><th>PASS</th><th>MARGINAL</th><th>FAIL</th></tr>";
+      << "<th>turn-on std</th><th>95 % CI</th><th>unit</th><th>PASS</th><th>MARGINAL</th><th>FAIL</th>"
+      << "<th title='not resolved by the record: an upper bound, neither pass nor fail'>UNRESOLVED</th></tr>";
     for (const auto& m : r.measurements) {
       o << "<tr><td>" << esc(m.name) << "</td><td>" << m.n << "</td><td>" << g(m.mean, 6) << "</td><td>"
         << opt_text(m.std) << "</td><td>"
         << (m.std_ci95 ? g(m.std_ci95->lo, 4) + " - " + g(m.std_ci95->hi, 4) : std::string("-")) << "</td><td>"
         << esc(m.unit) << "</td><td>" << m.pass << "</td><td>" << m.marginal << "</td><td"
-        << (m.fail ? " class='fail'" : "") << ">" << m.fail << "</td></tr>";
+        << (m.fail ? " class='fail'" : "") << ">" << m.fail << "</td><td>" << m.unresolved
+        << (m.upper_bounds.empty()
+                ? std::string()
+                : " (at most " + g(*std::max_element(m.upper_bounds.begin(), m.upper_bounds.end()), 4) + ")")
+        << "</td></tr>";
     }
     o << "</table><div class='plots'>";
     for (const auto& m : r.measurements) {

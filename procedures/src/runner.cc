@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <limits>
 #include <map>
 
 #include <malloc.h>
@@ -71,8 +72,10 @@ class Runner {
   Status begin_trial(std::optional<double> off_before_s);
   Status end_trial(const std::string& state);
   Status write_calibration(const Step& s, const EstimateStep& est, const estimation::PositionsResult& a);
+  // upper_bound: the value is undetermined (NaN) and at most this (an
+  // unresolved noise term): stored UNRESOLVED, or PASS when the bound proves the limit.
   Status measurement(const std::string& name, const std::string& unit, double value, std::optional<double> sigma,
-                     const Output* limits);
+                     const Output* limits, std::optional<double> upper_bound = std::nullopt);
   void line(const std::string& s) const {
     if (o_.on_line) o_.on_line(s);
   }
@@ -586,7 +589,7 @@ Status Runner::wait(double t_end_s, const std::function<bool()>& done, const cha
 }
 
 Status Runner::measurement(const std::string& name, const std::string& unit, double value, std::optional<double> sigma,
-                           const Output* o) {
+                           const Output* o, std::optional<double> upper_bound) {
   db::Measurement m;
   m.trial_id = trial_id_;
   m.name = name;
@@ -601,7 +604,25 @@ Status Runner::measurement(const std::string& name, const std::string& unit, dou
     m.lo = o->pass->lo;
     m.hi = o->pass->hi;
   }
-  if (!std::isfinite(value)) {
+  if (!std::isfinite(value) && upper_bound && std::isfinite(*upper_bound)) {
+    // Undetermined, but bounded: the quantity (a noise coefficient, never
+    // negative) lies in [0, bound]. That proves a limit only when the whole
+    // of it is inside the band; otherwise the record cannot tell: neither
+    // PASS nor FAIL.
+    m.value = std::numeric_limits<double>::quiet_NaN();
+    m.sigma.reset();
+    m.upper_bound = *upper_bound;
+    const bool limited = o && o->pass && !o->circular;
+    const bool proven = limited && o->within(*o->pass, 0.0) && o->within(*o->pass, *upper_bound);
+    const bool below = limited && *upper_bound < o->pass->lo && (!o->marginal || *upper_bound < o->marginal->lo);
+    m.verdict = proven ? "PASS" : below ? "FAIL" : "UNRESOLVED";
+    m.reason = "not resolved by this record: at most " + fmt(*upper_bound, 4) + " " + unit +
+               (proven    ? ", within the limit"
+                : below   ? ", below the limit"
+                : limited ? ", which does not decide the limit"
+                          : "");
+    if (limited) (proven ? result_.passed : below ? result_.failed : result_.unresolved)++;
+  } else if (!std::isfinite(value)) {
     // Stored as a FAIL with its reason; never a pass, and never lost.
     m.verdict = "FAIL";
     m.reason = "the estimator gave a non-finite value (" + fmt(value) + ")";
@@ -614,9 +635,9 @@ Status Runner::measurement(const std::string& name, const std::string& unit, dou
   }
   RB_TRY(id, store_.add_measurement(m));
   (void)id;
-  line("  " + name + " = " + fmt(value, 6) + " " + unit + (m.sigma ? " (1-sigma " + fmt(*m.sigma, 3) + ")" : "") +
-       "  " + m.verdict + (m.lo ? " [" + fmt(*m.lo) + ", " + fmt(*m.hi) + "]" : "") +
-       (m.reason.empty() ? "" : ": " + m.reason));
+  line("  " + name + " = " + (m.upper_bound ? "< " + fmt(*m.upper_bound, 6) : fmt(value, 6)) + " " + unit +
+       (m.sigma ? " (1-sigma " + fmt(*m.sigma, 3) + ")" : "") + "  " + m.verdict +
+       (m.lo ? " [" + fmt(*m.lo) + ", " + fmt(*m.hi) + "]" : "") + (m.reason.empty() ? "" : ": " + m.reason));
   return Status::success();
 }
 
@@ -670,6 +691,7 @@ Status Runner::perform(const Step& s, const EstimateStep& est) {
   const std::span<const int32_t> all_labels(window_label_.data(), record_end_);
   // key -> value, sigma in the estimator's SI unit (method_outputs.h converts to the stored unit)
   std::map<std::string, std::pair<double, std::optional<double>>> r;
+  std::map<std::string, double> bound;  // key -> upper bound (SI) of a value the record does not resolve (NaN in r)
   const auto triad = [&r](const std::string& prefix, const Eigen::Vector3d& v, const Eigen::Vector3d& sigma) {
     for (int i = 0; i < 3; ++i) r[prefix + "xyz"[i]] = {v[i], sigma[i]};
   };
@@ -752,8 +774,18 @@ Status Runner::perform(const Step& s, const EstimateStep& est) {
       for (size_t k = 0; k < last.size(); ++k) x[k] = last[k].omega_b_radps[i];
       RB_TRY(curve, estimation::allan_deviation(x, dt));
       const estimation::NoiseTerms nt = estimation::fit_noise_terms(curve);
-      r[std::string("arw_") + "xyz"[i]] = {nt.N, {}};
-      r[std::string("bias_instability_") + "xyz"[i]] = {nt.B, {}};
+      // Each IEEE 952 term with its 1-sigma, or, where the fit cannot resolve
+      // it, undetermined with its upper bound (never a 0).
+      const auto term = [&](const std::string& key, const estimation::NoiseTermEstimate& t) {
+        if (t.resolved) {
+          r[key] = {t.value, t.sigma};
+        } else {
+          r[key] = {std::numeric_limits<double>::quiet_NaN(), {}};
+          bound[key] = t.upper_bound;
+        }
+      };
+      term(std::string("arw_") + "xyz"[i], nt.N_term);
+      term(std::string("bias_instability_") + "xyz"[i], nt.B_term);
     }
   }
   for (const Output& o : est.outputs) {
@@ -766,7 +798,10 @@ Status Runner::perform(const Step& s, const EstimateStep& est) {
     const double value = mo->circular ? wrap_two_pi(v->second.first) : v->second.first;
     const std::optional<double> sigma =
         v->second.second ? std::optional<double>(*v->second.second * mo->from_si) : std::nullopt;
-    RB_CHECK(measurement(o.name, o.unit, value * mo->from_si, sigma, &o));
+    const auto b = bound.find(o.key);
+    const std::optional<double> upper =
+        b != bound.end() ? std::optional<double>(b->second * mo->from_si) : std::nullopt;
+    RB_CHECK(measurement(o.name, o.unit, value * mo->from_si, sigma, &o, upper));
   }
   // The next estimate starts a new window.
   window_open_ = false;

@@ -30,7 +30,7 @@ struct sqlite3_stmt;
 
 namespace ratebench::db {
 
-inline constexpr int kSchemaVersion = 4;
+inline constexpr int kSchemaVersion = 5;
 inline constexpr size_t kMaxChunkRows = 8192;
 
 struct RunInfo {
@@ -64,9 +64,13 @@ struct Measurement {
   std::string unit;
   std::optional<double> sigma;
   std::optional<double> lo, hi;  // limits
-  std::string verdict;           // PASS, MARGINAL, FAIL or INFO
+  std::string verdict;           // PASS, MARGINAL, FAIL, INFO or UNRESOLVED
   std::string reason;            // why a FAIL is one when the value cannot say (a non-finite value: NaN, stored NULL)
-  std::string estimator;         // e.g. "analyze align"
+  // Undetermined by the data (value NaN, stored NULL) but bounded: the
+  // quantity is at most this (schema 5). Its verdict is UNRESOLVED, or PASS
+  // when the bound proves the limit, with the reason.
+  std::optional<double> upper_bound;
+  std::string estimator;  // e.g. "analyze align"
   std::string estimator_version;
 };
 

@@ -5,8 +5,8 @@
 // constant is 1 / beta.
 //
 // The low-passed signal is decimated to about 10 samples per stopband period
-// before the (direct) autocorrelation, which then costs O(n L) on a few
-// thousand samples. Lags shorter than one stopband period carry the residual
+// before the autocorrelation (by FFT, O(n log n): a record of 200 tau costs
+// milliseconds). Lags shorter than one stopband period carry the residual
 // white noise and are left out of the fit; lags beyond max_lag_fraction of
 // the record are too noisy to use. The fit is a Ceres least-squares on
 // (sigma^2, beta), started from a log-linear fit.

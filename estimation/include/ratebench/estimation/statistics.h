@@ -45,6 +45,12 @@ TriadMean triad_mean(std::span<const ImuSample> samples, bool gyro, int batches 
 // correlated data; Sokal's automatic window, c = 5).
 double integrated_correlation_samples(std::span<const double> x);
 
+// Lagged products s_L = sum_{i=0}^{n-1-L} x_i x_{i+L} for L = 0 .. max_lag
+// (clipped to n - 1), x as given (remove its mean first for an
+// autocovariance). By FFT of the zero-padded series, O(n log n) (the plain
+// double sum is O(n max_lag)); the rounding is about 1e-16 of s_0 at every lag.
+std::vector<double> lagged_product_sums(std::span<const double> x, size_t max_lag);
+
 // Mean of one series with its batch-means sigma (batches sized as above).
 struct SeriesMean {
   double mean = 0.0, sigma_mean = 0.0, std = 0.0, correlation_samples = 1.0;

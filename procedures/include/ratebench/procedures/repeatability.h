@@ -85,6 +85,9 @@ struct MeasurementRepeatability {
   std::optional<estimation::Interval95> std_ci95;
   bool circular = false;  // averaged on the circle (deg)
   int pass = 0, marginal = 0, fail = 0, info = 0;
+  int unresolved = 0;                 // the record could not decide (an unresolved noise term): neither pass nor fail
+  std::vector<double> upper_bounds;   // of the trials whose record left the value undetermined
+  std::vector<int64_t> bound_trials;  // their trials
 };
 
 struct AlignmentRepeatability {

@@ -81,6 +81,7 @@ struct RunResult {
   std::string outcome;  // complete, fail (a limit failed), aborted
   std::string reason;
   int trials = 0, passed = 0, marginal = 0, failed = 0;
+  int unresolved = 0;  // limits the record could not decide (an unresolved noise term): neither pass nor fail
   std::vector<std::string> reports;  // files written
 };
 
