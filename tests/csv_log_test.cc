@@ -139,6 +139,75 @@ TEST(CsvLog, RowsBeforeAnErrorAreKept) {
   EXPECT_EQ(data[Column::gx].size(), 2u);
 }
 
+// A file large enough to be read in two halves at once gives what one pass
+// gives: the same rows, and the same message (its line counted from the
+// file's start) for an error in the second half, a blank line anywhere, or a
+// time step back exactly at the first line of the second half.
+TEST(CsvLog, TwoHalvesReadAsOnePass) {
+  testutil::TempDir dir;
+  const std::string head = "# big\nt,gx,gy\n";
+  std::string body;
+  std::vector<size_t> line_start;  // byte offset of each data line in the file
+  const size_t rows = 1'800'000;   // about 40 MB: above the 32 MB split threshold
+  char buf[64];
+  for (size_t i = 0; i < rows; ++i) {
+    line_start.push_back(head.size() + body.size());
+    const int len = std::snprintf(buf, sizeof buf, "%zu.0025,%zu,-%zu.5\n", i, i % 977, i % 131);
+    body.append(buf, static_cast<size_t>(len));
+  }
+  const auto write = [&](const std::string& name, const std::string& b) {
+    const std::string path = dir.file(name);
+    std::FILE* f = std::fopen(path.c_str(), "wb");
+    std::fwrite(head.data(), 1, head.size(), f);
+    std::fwrite(b.data(), 1, b.size(), f);
+    std::fclose(f);
+    return path;
+  };
+  {
+    const Result<Log> r = read_log(write("ok.csv", body));
+    ASSERT_TRUE(r) << r.error().message;
+    ASSERT_EQ(r->data.rows(), rows);
+    for (size_t i : {size_t{0}, rows / 2 - 1, rows / 2, rows / 2 + 1, rows - 1}) {
+      EXPECT_EQ(r->data[Column::t][i], static_cast<double>(i) + 0.0025) << i;
+      EXPECT_EQ(r->data[Column::gx][i], static_cast<double>(i % 977)) << i;
+      EXPECT_EQ(r->data[Column::gy][i], -static_cast<double>(i % 131) - 0.5) << i;
+    }
+  }
+  const auto line_of = [&](size_t row) { return std::to_string(row + 3); };  // comment and header first
+  const auto with_line = [&](size_t row, const std::string& text) {
+    std::string b = body;
+    const size_t at = line_start[row] - head.size(), end = b.find('\n', at);
+    b.replace(at, end - at, text);
+    return b;
+  };
+  {  // an error in the second half names its line in the file
+    const size_t row = rows * 3 / 4;
+    const Result<Log> r = read_log(write("bad.csv", with_line(row, std::to_string(row) + ".0025,1,oops")));
+    ASSERT_FALSE(r);
+    EXPECT_THAT(r.error().message, HasSubstr("bad.csv:" + line_of(row) + ":3 (gy): non-numeric value"));
+  }
+  {  // the line where the second half starts (the same rule as the reader's) steps back in time
+    const uint64_t size = head.size() + body.size(), mid = head.size() + (size - head.size()) / 2;
+    size_t row = 0;
+    while (line_start[row] < mid) ++row;  // the first line start after the middle
+    if (line_start[row] == mid) ++row;    // the split is after the newline that follows the middle
+    // Its time, earlier and of the same length, so that the file and its middle stay where they were.
+    const std::string t = std::to_string(row) + ".0025";
+    const std::string line = body.substr(line_start[row] - head.size(), body.find('\n', line_start[row] - head.size()) -
+                                                                            (line_start[row] - head.size()));
+    const Result<Log> r =
+        read_log(write("join.csv", with_line(row, "0." + std::string(t.size() - 2, '5') + line.substr(t.size()))));
+    ASSERT_FALSE(r);
+    EXPECT_THAT(r.error().message, HasSubstr("join.csv:" + line_of(row) + ":1 (t): time does not increase"));
+  }
+  {  // a blank line in the first half
+    const size_t row = rows / 4;
+    const Result<Log> r = read_log(write("blank.csv", with_line(row, "")));
+    ASSERT_FALSE(r);
+    EXPECT_THAT(r.error().message, HasSubstr("blank.csv:" + line_of(row) + ": blank line inside the data"));
+  }
+}
+
 TEST(CsvLog, MissingFileIsAnError) {
   Result<Log> r = read_log("/nonexistent/dir/log.csv");
   ASSERT_FALSE(r);

@@ -108,7 +108,6 @@ void coverage(double T_over_tau, int records, uint64_t seed0, double* frac_tau, 
   }
   ASSERT_GT(used, records / 2);
   if (identified) *identified = used;
-  if (identified) *identified = used;
   std::sort(ratio.begin(), ratio.end());
   *frac_tau = double(ct) / used;
   *frac_sigma = double(cs) / used;

@@ -634,7 +634,12 @@ def allan_static(c):
     with edf = 1.5 T/tau (white FM, overlapping). Its sigma: near its peak the drift's Allan
     deviation is flat, flicker-FM-like; NIST SP 1065 gives the overlapping estimator there
     edf = 5 r / (4 (1 + 3/r)), r = T / (1.893 Tc), so B (a square root of a variance) has
-    relative sigma 1 / sqrt(2 edf), compared in logarithm (0.30 for an hour of a 300 s drift)."""
+    relative sigma 1 / sqrt(2 edf), compared in logarithm (0.30 for an hour of a 300 s drift).
+
+    The run stores each term as the fit gives it: a number with the fit's own 1-sigma, or,
+    when the record does not resolve it, no number and an upper bound (schema 5). A number
+    is held to K of its own sigma (which must also be no larger than the noise allows, so a
+    wide sigma cannot pass anything); a bound must hold the truth."""
     duration = 3600.0
     db, t, s, est = c.run_one_trial("allan-static", "allan-static", [
         "--grade", "mems", "--set", "warmup=%gs" % WARMUP, "--set", "duration=%gs" % duration], speed=100)

@@ -7,6 +7,8 @@
 #include <charconv>
 #include <cmath>
 #include <cstring>
+#include <filesystem>
+#include <thread>
 #include <unordered_map>
 
 namespace ratebench::log {
@@ -117,6 +119,8 @@ LogReader& LogReader::operator=(LogReader&& o) noexcept {
     field_column_ = std::move(o.field_column_);
     last_t_s_ = o.last_t_s_;
     have_t_ = o.have_t_;
+    file_read_ = o.file_read_;
+    stop_at_ = o.stop_at_;
   }
   return *this;
 }
@@ -138,6 +142,7 @@ Result<LogReader> LogReader::from_string(std::string name, std::string text) {
   LogReader r;
   r.header_.source = std::move(name);
   r.buffer_ = std::move(text);
+  r.file_read_ = r.buffer_.size();  // all of it is in the buffer
   r.eof_ = true;
   if (Status s = r.parse_header(); !s) return s.error();
   return r;
@@ -157,6 +162,7 @@ Error LogReader::error_at(size_t field, std::string_view what) const {
 
 Result<bool> LogReader::next_line(std::string_view& line) {
   for (;;) {
+    if (position() >= stop_at_) return false;  // the next part's first line
     const char* base = buffer_.data() + begin_;
     const size_t avail = buffer_.size() - begin_;
     if (const void* nl = std::memchr(base, '\n', avail)) {
@@ -182,6 +188,7 @@ Result<bool> LogReader::next_line(std::string_view& line) {
     buffer_.resize(old + kChunkBytes);
     const size_t got = std::fread(buffer_.data() + old, 1, kChunkBytes, file_);
     buffer_.resize(old + got);
+    file_read_ += got;
     if (got < kChunkBytes) {
       if (std::ferror(file_)) return Error::fault(header_.source + ": read error: " + std::strerror(errno));
       eof_ = true;
@@ -317,7 +324,21 @@ Result<size_t> LogReader::read(LogData& out, size_t max_rows) {
   return n;
 }
 
-Result<Log> read_log(const std::string& path) {
+Result<LogReader> LogReader::part_from(const std::string& path, uint64_t offset) const {
+  LogReader r;
+  r.header_ = header_;
+  r.header_.warnings.clear();  // said once, by the first part
+  r.field_column_ = field_column_;
+  r.file_ = std::fopen(path.c_str(), "rb");
+  if (!r.file_ || std::fseek(r.file_, static_cast<long>(offset), SEEK_SET) != 0)
+    return Error::bad_input(path + ": cannot open: " + std::strerror(errno));
+  r.file_read_ = offset;
+  return r;
+}
+
+namespace {
+
+Result<Log> read_log_sequential(const std::string& path) {
   Result<LogReader> reader = LogReader::open_file(path);
   if (!reader) return reader.error();
   Log log;
@@ -326,6 +347,63 @@ Result<Log> read_log(const std::string& path) {
     Result<size_t> n = reader->read(log.data, size_t{1} << 16);
     if (!n) return n.error();
     if (*n == 0) break;
+  }
+  return log;
+}
+
+}  // namespace
+
+Result<Log> read_log(const std::string& path) {
+  constexpr uint64_t kSplitBytes = uint64_t{32} << 20;  // below this a second thread does not pay
+  Result<LogReader> reader = LogReader::open_file(path);
+  if (!reader) return reader.error();
+  std::error_code ec;
+  const uint64_t size = std::filesystem::file_size(path, ec);
+  const uint64_t data_begin = reader->position();
+  if (ec || size < data_begin + kSplitBytes || std::thread::hardware_concurrency() < 2 ||
+      reader->header().has(Column::pos)) {  // labels are numbered in first-seen order: one pass
+    return read_log_sequential(path);
+  }
+  // The second part starts at the first line start after the middle.
+  uint64_t split = 0;
+  {
+    std::FILE* f = std::fopen(path.c_str(), "rb");
+    const uint64_t mid = data_begin + (size - data_begin) / 2;
+    if (f && std::fseek(f, static_cast<long>(mid), SEEK_SET) == 0) {
+      std::string probe(1 << 16, '\0');
+      const size_t got = std::fread(probe.data(), 1, probe.size(), f);
+      if (const void* nl = std::memchr(probe.data(), '\n', got))
+        split = mid + static_cast<uint64_t>(static_cast<const char*>(nl) - probe.data()) + 1;
+    }
+    if (f) std::fclose(f);
+  }
+  if (split == 0 || split >= size) return read_log_sequential(path);
+  Result<LogReader> second = reader->part_from(path, split);
+  if (!second) return read_log_sequential(path);
+  reader->stop_at_ = split;
+  const auto drain = [](LogReader& r, LogData& d) -> Status {
+    for (;;) {
+      Result<size_t> n = r.read(d, size_t{1} << 16);
+      if (!n) return n.error();
+      if (*n == 0) return Status::success();
+    }
+  };
+  Log log;
+  log.header = reader->header();
+  LogData tail;
+  Status second_ok = Status::success();
+  std::thread worker([&] { second_ok = drain(*second, tail); });
+  const Status first_ok = drain(*reader, log.data);
+  worker.join();
+  const auto& t1 = log.data[Column::t];
+  const auto& t2 = tail[Column::t];
+  // What only one pass can judge: an error (its line number counts from the
+  // file's start), a blank line before the join, time not increasing across it.
+  if (!first_ok || !second_ok || reader->blank_line_ != 0 || t1.empty() || t2.empty() || !(t2.front() > t1.back())) {
+    return read_log_sequential(path);
+  }
+  for (size_t c = 0; c < log.data.values.size(); ++c) {
+    log.data.values[c].insert(log.data.values[c].end(), tail.values[c].begin(), tail.values[c].end());
   }
   return log;
 }

@@ -114,7 +114,12 @@ class LogReader {
   size_t line() const { return line_; }
 
  private:
+  friend Result<Log> read_log(const std::string& path);
   LogReader() = default;
+  // A reader of the same file from byte `offset` (a line start) on, with
+  // this one's header; its line numbers count from there.
+  Result<LogReader> part_from(const std::string& path, uint64_t offset) const;
+  uint64_t position() const { return file_read_ - (buffer_.size() - begin_); }
   Status parse_header();
   // Next line without its terminator; false at end of input.
   Result<bool> next_line(std::string_view& line);
@@ -131,8 +136,14 @@ class LogReader {
   std::vector<int> field_column_;  // per field: Column, or -1 for an unknown one
   double last_t_s_ = 0.0;
   bool have_t_ = false;
+  uint64_t file_read_ = 0;         // bytes read from the file so far
+  uint64_t stop_at_ = UINT64_MAX;  // end of input at this byte (a part's end)
 };
 
+// The whole log. A large file is parsed in two halves at once (two cores);
+// anything the halves cannot settle between them (an error anywhere, a blank
+// line or a time step at the join) is read again in one pass, so the result
+// and every message are those of the plain reader.
 Result<Log> read_log(const std::string& path);
 
 class LogWriter {
