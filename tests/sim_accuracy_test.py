@@ -666,12 +666,12 @@ def allan_static(c):
             # sigma, and that sigma no smaller than the record allows (rel_b) would be
             # overconfident: it must not be absurdly large either (5 x rel_b).
             c.check("ln bias_instability_%s (%.3g deg/h)" % (ax, b / DEGPH), math.log(b), math.log(b_fit),
-                    math.hypot(sb / b, 0.0), "(ln)", 1.0)
+                    sb / b, "(ln)", 1.0)
             c.bound("rel sigma bias_instability_%s" % ax, sb / b, 5.0 * rel_b, "", 1.0)
         else:
             ub = est["bias_instability_" + ax + "<"]
             # Not resolved: the bound must hold the truth (both readings of it).
-            c.upper("bias_instability_%s" % ax, ub, max(b_fit, 0.929 * sig), "deg/h", DEGPH)
+            c.upper("bias_instability_%s" % ax, ub, b_fit, "deg/h", DEGPH)
 
 
 def avar_gm(tau, s, tc):

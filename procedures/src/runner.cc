@@ -72,10 +72,10 @@ class Runner {
   Status begin_trial(std::optional<double> off_before_s);
   Status end_trial(const std::string& state);
   Status write_calibration(const Step& s, const EstimateStep& est, const estimation::PositionsResult& a);
-  // upper_bound: the value is undetermined (NaN) and at most this (an
+  // upper_bound (finite): the value is undetermined (NaN) and at most this (an
   // unresolved noise term): stored UNRESOLVED, or PASS when the bound proves the limit.
   Status measurement(const std::string& name, const std::string& unit, double value, std::optional<double> sigma,
-                     const Output* limits, std::optional<double> upper_bound = std::nullopt);
+                     const Output* limits, double upper_bound = std::numeric_limits<double>::quiet_NaN());
   void line(const std::string& s) const {
     if (o_.on_line) o_.on_line(s);
   }
@@ -589,7 +589,7 @@ Status Runner::wait(double t_end_s, const std::function<bool()>& done, const cha
 }
 
 Status Runner::measurement(const std::string& name, const std::string& unit, double value, std::optional<double> sigma,
-                           const Output* o, std::optional<double> upper_bound) {
+                           const Output* o, double upper_bound) {
   db::Measurement m;
   m.trial_id = trial_id_;
   m.name = name;
@@ -604,19 +604,19 @@ Status Runner::measurement(const std::string& name, const std::string& unit, dou
     m.lo = o->pass->lo;
     m.hi = o->pass->hi;
   }
-  if (!std::isfinite(value) && upper_bound && std::isfinite(*upper_bound)) {
+  if (!std::isfinite(value) && std::isfinite(upper_bound)) {
     // Undetermined, but bounded: the quantity (a noise coefficient, never
     // negative) lies in [0, bound]. That proves a limit only when the whole
     // of it is inside the band; otherwise the record cannot tell: neither
     // PASS nor FAIL.
     m.value = std::numeric_limits<double>::quiet_NaN();
     m.sigma.reset();
-    m.upper_bound = *upper_bound;
+    m.upper_bound = upper_bound;
     const bool limited = o && o->pass && !o->circular;
-    const bool proven = limited && o->within(*o->pass, 0.0) && o->within(*o->pass, *upper_bound);
-    const bool below = limited && *upper_bound < o->pass->lo && (!o->marginal || *upper_bound < o->marginal->lo);
+    const bool proven = limited && o->within(*o->pass, 0.0) && o->within(*o->pass, upper_bound);
+    const bool below = limited && upper_bound < o->pass->lo && (!o->marginal || upper_bound < o->marginal->lo);
     m.verdict = proven ? "PASS" : below ? "FAIL" : "UNRESOLVED";
-    m.reason = "not resolved by this record: at most " + fmt(*upper_bound, 4) + " " + unit +
+    m.reason = "not resolved by this record: at most " + fmt(upper_bound, 4) + " " + unit +
                (proven    ? ", within the limit"
                 : below   ? ", below the limit"
                 : limited ? ", which does not decide the limit"
@@ -799,8 +799,7 @@ Status Runner::perform(const Step& s, const EstimateStep& est) {
     const std::optional<double> sigma =
         v->second.second ? std::optional<double>(*v->second.second * mo->from_si) : std::nullopt;
     const auto b = bound.find(o.key);
-    const std::optional<double> upper =
-        b != bound.end() ? std::optional<double>(b->second * mo->from_si) : std::nullopt;
+    const double upper = b != bound.end() ? b->second * mo->from_si : std::numeric_limits<double>::quiet_NaN();
     RB_CHECK(measurement(o.name, o.unit, value * mo->from_si, sigma, &o, upper));
   }
   // The next estimate starts a new window.
