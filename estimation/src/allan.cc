@@ -10,10 +10,6 @@
 #include <tuple>
 #include <utility>
 
-#if defined(__linux__)
-#include <sys/mman.h>
-#endif
-
 #include "ratebench/estimation/statistics.h"
 
 namespace ratebench::estimation {
@@ -106,9 +102,11 @@ double second_difference_sum(const double* th, size_t m, size_t b0, size_t b1) {
 }
 
 // The phase of a long record is hundreds of MB, written once and read at
-// every tau: left uninitialised until written (no zeroing pass) and, on
-// Linux, on transparent huge pages (a fresh 80 MB in 4 KiB pages costs
-// 20,000 page faults, which took as long as the sums themselves).
+// every tau: left uninitialised until written (no zeroing pass), aligned to
+// 2 MiB so that the kernel can back it with transparent huge pages where it
+// does so unasked. (Asking, madvise(MADV_HUGEPAGE), halved the cost of a
+// fresh 80 MB phase in 4 KiB pages, 20,000 page faults; estimation/ may not
+// include system headers, so the advice is left to a core/ allocator.)
 template <typename T>
 struct PhaseAllocator {
   using value_type = T;
@@ -121,9 +119,6 @@ struct PhaseAllocator {
     if (bytes < kHuge) return static_cast<T*>(::operator new(bytes));
     void* p = std::aligned_alloc(kHuge, (bytes + kHuge - 1) / kHuge * kHuge);
     if (!p) throw std::bad_alloc();
-#ifdef MADV_HUGEPAGE
-    (void)madvise(p, bytes, MADV_HUGEPAGE);  // advice only: without it the pages are small
-#endif
     return static_cast<T*>(p);
   }
   void deallocate(T* p, size_t count) {
