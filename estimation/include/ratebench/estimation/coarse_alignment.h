@@ -18,6 +18,7 @@
 #include <string>
 
 #include "ratebench/core/attitude.h"
+#include "ratebench/core/result.h"
 #include "ratebench/core/samples.h"
 
 namespace ratebench::estimation {
@@ -51,5 +52,29 @@ Leveling level_from_accel(const Eigen::Vector3d& mean_f_b_mps2, const Eigen::Vec
 double gyrocompass_yaw(const Leveling& level, const Eigen::Vector3d& mean_omega_b_radps);
 
 CoarseAlignment coarse_align(std::span<const ImuSample> samples, const CoarseAlignmentOptions& options);
+
+// Inertial-frame coarse alignment, for a base that sways or vibrates (the
+// means of a moving IMU do not point at gravity and the earth rate).
+// Frames: b0 = the body at the first sample, n0 = NED at the first sample,
+// both frozen in inertial space. The gyros give C_b0_b(t) (integrated from
+// the start, rotation-vector steps); the earth's rotation gives
+// C_n0_n(t) = exp([w_ie_n x] t) (NED turns with the earth at w_ie_n). On a
+// base that only rotates (or vibrates about a fixed point), the specific
+// force is -g in NED, so
+//   v_n0(t) = int_0^t C_n0_n f_n = (t I + (1 - cos Wt)/W^2 [w x] + (Wt - sin Wt)/W^3 [w x]^2) f_n
+//   v_b0(t) = int_0^t C_b0_b f_b,       v_n0(t) = C_n0_b0 v_b0(t)
+// (integrating the specific force averages the sway and vibration out). The
+// constant C_n0_b0 = C_n_b(t0) is the Wahba solution (SVD) over every sample;
+// gravity's apparent turn about the earth axis gives the azimuth. At the end:
+//   C_n_b(T) = C_n0_n(T)^T C_n0_b0 C_b0_b(T).
+// Its error is of the order of the static gyrocompass's: an east gyro bias
+// turns the azimuth by eps_E / (omega_ie cos L), white gyro noise gives a few
+// times N / (sqrt(T) omega_ie cos L); lever-arm accelerations of the sway
+// that do not average out over T bias it.
+struct InertialFrameAlignment {
+  Eigen::Matrix3d C_n_b;        // at the last sample
+  Eigen::Matrix3d C_n_b_start;  // at the first sample
+};
+Result<InertialFrameAlignment> inertial_frame_align(std::span<const ImuSample> samples, double lat_rad, double g_mps2);
 
 }  // namespace ratebench::estimation
