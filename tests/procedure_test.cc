@@ -157,6 +157,23 @@ struct Bad {
   std::string text;
   const char* message;
 };
+TEST(Procedure, AnAlignStepChainsTheRotationBiases) {
+  std::string text = kGood;
+  const std::string from =
+      "method: static\n            outputs:\n              - {key: gyro_z, pass: [-100 deg/h, 100 deg/h]}";
+  ASSERT_NE(text.find(from), std::string::npos);
+  text.replace(text.find(from), from.size(),
+               "method: align\n            gyro_bias: rotation\n            base: static\n            outputs:\n"
+               "              - {key: yaw}");
+  auto p = parse_procedure(text, "p.yaml");
+  ASSERT_TRUE(p) << p.error().message;
+  const auto& g = std::get<GroupStep>(p->steps[2].body);
+  const auto& est = std::get<EstimateStep>(g.bodies[0][4].body);
+  EXPECT_EQ(est.method, "align");
+  EXPECT_EQ(est.gyro_bias, "rotation");
+  EXPECT_EQ(est.base, "static");
+}
+
 class BadProcedures : public ::testing::TestWithParam<Bad> {};
 
 std::string with(const std::string& from, const std::string& to) {
@@ -192,6 +209,14 @@ INSTANTIATE_TEST_SUITE_P(
         Bad{"estimate_key", with("key: gyro_z", "key: gyro_w"), "method static has no result \"gyro_w\""},
         Bad{"band", with("pass: [-100 deg/h, 100 deg/h]", "pass: [100 deg/h, -100 deg/h]"), "low above high"},
         Bad{"count", with("count: 2", "count: two"), "not a whole number"},
+        Bad{"gyro_bias_not_align", with("method: static", "method: static\n            gyro_bias: rotation"),
+            "gyro_bias is an option of the align method"},
+        Bad{"gyro_bias_source",
+            with("method: static\n            outputs:\n              - {key: gyro_z, pass: [-100 deg/h, 100 deg/h]}",
+                 "method: align\n            gyro_bias: multipos\n            outputs:\n              - {key: yaw}"),
+            "gyro_bias must be rotation"},
+        Bad{"align_base", with("method: static", "method: align\n            base: wobbly"),
+            "base must be static, disturbed or auto"},
         Bad{"nested_repeats",
             with("        - record: {duration: $hold, label: before}",
                  "        - repeat: {count: 100000, steps: [{repeat: {count: 100000, steps: [{settle: {time: 1 "

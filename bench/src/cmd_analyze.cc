@@ -6,12 +6,14 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <fstream>
 #include <memory>
 
 #include "analysis_input.h"
 #include "commands.h"
 #include "ratebench/core/attitude.h"
 #include "ratebench/core/units.h"
+#include "ratebench/db/store.h"
 #include "ratebench/estimation/allan.h"
 #include "ratebench/estimation/fine_alignment.h"
 #include "ratebench/estimation/gauss_markov.h"
@@ -75,7 +77,70 @@ struct AlignArgs {
   double vrw_ug_psqrthz = 0.0;
   bool no_adaptive = false;
   std::string history_csv;
+  std::string base = "auto";
+  std::string gyro_bias_file;   // the JSON of `analyze rotation`
+  int64_t gyro_bias_trial = 0;  // or the `analyze rotation --save` measurements of a stored trial
+  std::string gyro_bias_db;     // its store (default: --db)
 };
+
+// Gyro biases with their 1-sigma from a rotation-method result: the JSON that
+// `analyze rotation --json` prints (gyro_bias_radps, sigma_gyro_bias_radps),
+// or what `analyze rotation --save` stored in a trial
+// (rotation.gyro_bias_radps[i], rotation.sigma_gyro_bias_radps[i]).
+struct GivenBias {
+  Eigen::Vector3d b_radps, sigma_radps;
+  std::string source;
+};
+Result<GivenBias> given_bias_from_json(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) return Error::bad_input(path + ": cannot open the rotation result");
+  json j = json::parse(in, nullptr, false);
+  if (j.is_discarded()) return Error::bad_input(path + ": not JSON (give the output of analyze rotation --json)");
+  GivenBias g;
+  g.source = path;
+  for (const char* key : {"gyro_bias_radps", "sigma_gyro_bias_radps"}) {
+    if (!j.contains(key) || !j[key].is_array() || j[key].size() != 3) {
+      return Error::bad_input(path + ": no " + key + " [3] (give the output of analyze rotation --json)");
+    }
+    for (int i = 0; i < 3; ++i) {
+      if (!j[key][i].is_number()) {
+        return Error::bad_input(path + ": " + key + "[" + std::to_string(i) + "] is not a number (undetermined)");
+      }
+      (std::string(key) == "gyro_bias_radps" ? g.b_radps : g.sigma_radps)[i] = j[key][i].get<double>();
+    }
+  }
+  return g;
+}
+Result<GivenBias> given_bias_from_trial(const std::string& db_path, int64_t trial) {
+  if (db_path.empty()) return Error::bad_input("--gyro-bias-trial needs a store: --db FILE or --gyro-bias-db FILE");
+  Result<db::Store> store = db::Store::open(db_path);
+  if (!store) return store.error();
+  Result<std::vector<db::Measurement>> ms = store->measurements(trial);
+  if (!ms) return ms.error();
+  GivenBias g;
+  g.source = db_path + " trial " + std::to_string(trial);
+  int found = 0;
+  for (int i = 0; i < 3; ++i) {
+    const std::string idx = "[" + std::to_string(i) + "]";
+    bool have_b = false, have_s = false;
+    for (const db::Measurement& m : *ms) {  // the last stored wins
+      if (m.name == "rotation.gyro_bias_radps" + idx) {
+        g.b_radps[i] = m.value;
+        have_b = true;
+      } else if (m.name == "rotation.sigma_gyro_bias_radps" + idx) {
+        g.sigma_radps[i] = m.value;
+        have_s = true;
+      }
+    }
+    found += have_b && have_s;
+  }
+  if (found != 3) {
+    return Error::bad_input(g.source +
+                            ": no rotation-method biases with sigmas (store them with analyze rotation --db " +
+                            db_path + " --trial " + std::to_string(trial) + " --save)");
+  }
+  return g;
+}
 
 int run_align(const AnalysisArgs& args, const AlignArgs& a) {
   Result<AnalysisInput> in = load_analysis_input(args, kGyro | kAccel, "align");
@@ -94,6 +159,26 @@ int run_align(const AnalysisArgs& args, const AlignArgs& a) {
   o.gyro_arw_radpsqrts = deg_to_rad(a.arw_degpsqrth) / 60.0;
   o.accel_vrw_mpspsqrts = ug_to_mps2(a.vrw_ug_psqrthz);
   o.adaptive = !a.no_adaptive;
+  o.base = a.base == "static"      ? estimation::AlignBase::kStatic
+           : a.base == "disturbed" ? estimation::AlignBase::kDisturbed
+                                   : estimation::AlignBase::kAuto;
+  if (!a.gyro_bias_file.empty() && a.gyro_bias_trial != 0) {
+    return report(Error::bad_input("align: give --gyro-bias FILE or --gyro-bias-trial ID, not both"));
+  }
+  std::optional<GivenBias> given;
+  if (!a.gyro_bias_file.empty() || a.gyro_bias_trial != 0) {
+    Result<GivenBias> gb =
+        !a.gyro_bias_file.empty()
+            ? given_bias_from_json(a.gyro_bias_file)
+            : given_bias_from_trial(a.gyro_bias_db.empty() ? args.db : a.gyro_bias_db, a.gyro_bias_trial);
+    if (!gb) return report(gb.error());
+    if (!gb->b_radps.allFinite() || !gb->sigma_radps.allFinite() || !(gb->sigma_radps.minCoeff() > 0.0)) {
+      return report(Error::bad_input(gb->source + ": the gyro biases need finite values and positive sigmas"));
+    }
+    o.gyro_bias_given_radps = gb->b_radps;
+    o.gyro_bias_given_sigma_radps = gb->sigma_radps;
+    given = *gb;
+  }
   Result<estimation::FineAlignmentResult> r = estimation::fine_align(in->samples, o);
   if (!r) return report(Error::bad_input(in->log.header.source + ": " + r.error().message));
   if (!a.history_csv.empty()) {
@@ -130,6 +215,24 @@ int run_align(const AnalysisArgs& args, const AlignArgs& a) {
                              {"yaw_deg", rad_to_deg(wrap_two_pi(r->initial_smoothed.yaw_rad))},
                              {"sigma_deg", vec(r->sigma_initial_smoothed_rad * rad_to_deg(1.0))}};
     j["noise"] = {{"gyro_arw_radpsqrts", r->gyro_arw_radpsqrts}, {"accel_vrw_mpspsqrts", r->accel_vrw_mpspsqrts}};
+    // What limits each angle, and the floors (docs/estimation.md).
+    j["tilt_floor_deg"] = rad_to_deg(r->tilt_floor_rad);
+    j["sigma_tilt_bias_limited_deg"] = {rad_to_deg(r->sigma_tilt_bias_limited_rad.x()),
+                                        rad_to_deg(r->sigma_tilt_bias_limited_rad.y())};
+    j["yaw_limited_by"] = r->yaw_limited_by;
+    j["yaw_floor_deg"] = rad_to_deg(r->yaw_floor_rad);
+    j["sigma_yaw_data_limited_deg"] = rad_to_deg(r->sigma_yaw_data_limited_rad);
+    j["sigma_yaw_bias_limited_deg"] = rad_to_deg(r->sigma_yaw_bias_limited_rad);
+    if (!r->gyrocompass_feasible) j["feasibility_reason"] = r->feasibility_reason;
+    j["base"] = estimation::align_base_name(r->base);
+    j["base_detected"] = r->base_detected;
+    j["disturbance_ratio"] = {r->disturbance_ratio.x(), r->disturbance_ratio.y()};
+    j["gyro_bias_given"] = r->gyro_bias_given;
+    if (given) {
+      j["gyro_bias_given_from"] = given->source;
+      j["gyro_bias_given_radps"] = vec(given->b_radps);
+      j["sigma_gyro_bias_given_radps"] = vec(given->sigma_radps);
+    }
     if (int rc = finish(args, *in, j, "align"); rc >= 0) return rc;
   }
   std::printf("fine alignment of %s (latitude %.4f deg, g %.5f m/s^2, %zu filter steps)\n",
@@ -140,9 +243,19 @@ int run_align(const AnalysisArgs& args, const AlignArgs& a) {
   std::printf("    pitch %11.5f deg  +- %.5f deg (%.1f arcsec)\n", rad_to_deg(r->euler.pitch_rad), sig.y(),
               sig.y() * 3600);
   std::printf("    yaw   %11.4f deg  +- %.4f deg\n", rad_to_deg(wrap_two_pi(r->euler.yaw_rad)), sig.z());
+  std::printf("  base: %s%s (spread / white noise: gyro %.3g, accel %.3g)\n", estimation::align_base_name(r->base),
+              r->base_detected ? ", detected" : "", r->disturbance_ratio.x(), r->disturbance_ratio.y());
+  std::printf(
+      "  tilt is the gravity direction (floor %.6f deg); the body's tilt, limited by the accelerometer\n"
+      "  bias prior: +- %.5f / %.5f deg (roll / pitch)\n",
+      rad_to_deg(r->tilt_floor_rad), rad_to_deg(r->sigma_tilt_bias_limited_rad.x()),
+      rad_to_deg(r->sigma_tilt_bias_limited_rad.y()));
+  std::printf("  yaw limited by %s: floor %.4f deg (data %.4f deg, gyro bias %.4f deg%s)\n", r->yaw_limited_by.c_str(),
+              rad_to_deg(r->yaw_floor_rad), rad_to_deg(r->sigma_yaw_data_limited_rad),
+              rad_to_deg(r->sigma_yaw_bias_limited_rad), given ? ", biases given" : ", the prior");
+  if (given) std::printf("  gyro biases given from %s\n", given->source.c_str());
   if (!r->gyrocompass_feasible) {
-    std::printf(
-        "  warning: the gyros are too poor to gyrocompass (coarse azimuth sigma > 20 deg); yaw is not meaningful\n");
+    std::printf("  warning: cannot gyrocompass: %s; yaw is not meaningful\n", r->feasibility_reason.c_str());
   }
   std::printf("  gyro bias (deg/h): %.4f %.4f %.4f (+- %.4f %.4f %.4f)\n", radps_to_degph(r->gyro_bias_radps.x()),
               radps_to_degph(r->gyro_bias_radps.y()), radps_to_degph(r->gyro_bias_radps.z()),
@@ -642,6 +755,17 @@ void add_analyze_command(CLI::App& app, Action& action) {
     cmd->add_option("--vrw", a->vrw_ug_psqrthz, "Accelerometer white noise, micro-g/rt-Hz (default: from the data)")
         ->check(CLI::NonNegativeNumber);
     cmd->add_flag("--no-adaptive", a->no_adaptive, "Keep the measurement covariance fixed");
+    cmd->add_option("--base", a->base,
+                    "static, disturbed (sway, vibration: inertial-frame coarse alignment, no rate measurement)\n"
+                    "or auto (the default: from the gyro and accelerometer spread against their noise)")
+        ->check(CLI::IsMember({"auto", "static", "disturbed"}));
+    cmd->add_option("--gyro-bias", a->gyro_bias_file,
+                    "Gyro biases with their sigmas from a rotation-method result (the JSON of analyze rotation\n"
+                    "--json): subtracted from the data, the sigmas replace the prior");
+    cmd->add_option("--gyro-bias-trial", a->gyro_bias_trial,
+                    "Or from a stored trial's rotation measurements (analyze rotation --save), in --db or\n"
+                    "--gyro-bias-db");
+    cmd->add_option("--gyro-bias-db", a->gyro_bias_db, "The store of --gyro-bias-trial (default: --db)");
     cmd->add_option("--history", a->history_csv,
                     "Write the estimates and 1-sigma bounds per filter step to a CSV file");
     cmd->callback([&action, args, a] { action = [args, a] { return run_align(*args, *a); }; });

@@ -71,17 +71,29 @@ EulerZyx corrected(const Eigen::Matrix3d& C, const Eigen::Vector3d& eps) {
   return euler_from_dcm(orthonormalize((Eigen::Matrix3d::Identity() + skew(eps)) * C));
 }
 
-// White noise density from first differences: var(diff) = 2 sigma^2.
-double white_density(std::span<const ImuSample> s, bool gyro) {
+// White noise density from n-th differences: for white noise var(diff_n) =
+// C(2n, n) sigma^2. First differences on a still base; on a swaying one the
+// sway's own differences dominate the first ones (a 4 deg sway at 2 Hz
+// sampled at 100 Hz changes the rate by 0.1 rad/s between samples), while
+// each order shrinks them by 2 pi f dt and the noise only by about 2: the
+// sixth differences leave the noise.
+double white_density(std::span<const ImuSample> s, bool gyro, int order) {
   double sum = 0.0;
   size_t n = 0;
-  for (size_t i = 1; i < s.size(); ++i) {
-    const Eigen::Vector3d d = gyro ? s[i].omega_b_radps - s[i - 1].omega_b_radps : s[i].f_b_mps2 - s[i - 1].f_b_mps2;
-    sum += d.squaredNorm();
-    n += 3;
+  std::vector<double> d(s.size());
+  for (int axis = 0; axis < 3; ++axis) {
+    for (size_t i = 0; i < s.size(); ++i) d[i] = gyro ? s[i].omega_b_radps[axis] : s[i].f_b_mps2[axis];
+    size_t len = s.size();
+    for (int r = 0; r < order && len > 1; ++r, --len) {
+      for (size_t i = 0; i + 1 < len; ++i) d[i] = d[i + 1] - d[i];
+    }
+    for (size_t i = 0; i < len; ++i) sum += d[i] * d[i];
+    n += len;
   }
+  double c = 1.0;  // C(2 order, order)
+  for (int i = 1; i <= order; ++i) c = c * (order + i) / i;
   const double dt = (s.back().t_s - s.front().t_s) / static_cast<double>(s.size() - 1);
-  return std::sqrt(0.5 * sum / static_cast<double>(n) * dt);
+  return std::sqrt(sum / (c * static_cast<double>(std::max<size_t>(n, 1))) * dt);
 }
 
 // Variance of the mean over T of a first-order Gauss-Markov process (sigma, tau).
@@ -189,10 +201,11 @@ Result<FineAlignmentResult> fine_align(std::span<const ImuSample> s, const FineA
   for (ImuSample& x : cw) x.omega_b_radps -= b_given;
   // Noise from the data, floored (0.0001 deg/rt-h, 0.1 ug/rt-Hz) so that
   // quantised or noise-free records keep R positive definite.
+  const int diff_order = disturbed ? 6 : 1;
   const double N = std::max(1e-4 * 1.7453292519943295e-2 / 60.0,
-                            o.gyro_arw_radpsqrts > 0.0 ? o.gyro_arw_radpsqrts : white_density(cw, true));
-  const double VRW =
-      std::max(1e-7 * 9.80665, o.accel_vrw_mpspsqrts > 0.0 ? o.accel_vrw_mpspsqrts : white_density(cw, false));
+                            o.gyro_arw_radpsqrts > 0.0 ? o.gyro_arw_radpsqrts : white_density(cw, true, diff_order));
+  const double VRW = std::max(
+      1e-7 * 9.80665, o.accel_vrw_mpspsqrts > 0.0 ? o.accel_vrw_mpspsqrts : white_density(cw, false, diff_order));
   const double T_coarse = s[n_coarse - 1].t_s - s.front().t_s + (s[1].t_s - s[0].t_s);
   Eigen::Matrix3d C;
   double s_tilt = VRW / std::sqrt(T_coarse) / g, s_az = N / std::sqrt(T_coarse) / wN;

@@ -362,7 +362,7 @@ Result<Step> Parser::step(const YAML::Node& item) {
   } else if (kind == "repeat" || kind == "for-each") {
     return group(b, at, kind == "for-each");
   } else if (kind == "estimate") {
-    RB_CHECK(keys(b, {"method", "outputs", "calibration_file"}));
+    RB_CHECK(keys(b, {"method", "outputs", "calibration_file", "gyro_bias", "base"}));
     EstimateStep e;
     RB_TRY(m, scalar(b["method"]));
     const std::vector<std::string_view> methods = method_names();
@@ -377,6 +377,22 @@ Result<Step> Parser::step(const YAML::Node& item) {
     if (b["calibration_file"].IsDefined()) {
       RB_TRY(c, scalar(b["calibration_file"]));
       e.calibration_file = c;
+    }
+    if (b["gyro_bias"].IsDefined()) {
+      RB_TRY(gb, scalar(b["gyro_bias"]));
+      if (m != "align") return error(b["gyro_bias"], "gyro_bias is an option of the align method");
+      if (gb != "rotation") {
+        return error(b["gyro_bias"], "gyro_bias must be rotation (the rotation estimate earlier in the trial)");
+      }
+      e.gyro_bias = gb;
+    }
+    if (b["base"].IsDefined()) {
+      RB_TRY(bs, scalar(b["base"]));
+      if (m != "align") return error(b["base"], "base is an option of the align method");
+      if (bs != "static" && bs != "disturbed" && bs != "auto") {
+        return error(b["base"], "base must be static, disturbed or auto");
+      }
+      e.base = bs;
     }
     s.text = "estimate " + m + " (" + std::to_string(e.outputs.size()) + " outputs)";
     s.body = std::move(e);

@@ -115,6 +115,9 @@ class Runner {
   Progress progress_;
   RunResult result_;
   double lat_rad_ = 0.0, g_mps2_ = 9.80665;
+  // The last rotation estimate's gyro biases and sigmas, and its trial (for align's gyro_bias: rotation).
+  std::optional<std::pair<Eigen::Vector3d, Eigen::Vector3d>> rotation_bias_;
+  int64_t rotation_bias_trial_ = -1;
   bool has_power_role_ = false;
   std::string store_fault_;  // the first store write that failed outside a Status path
   // Bench time: trial times are the bench clock's (simulated time on the lab), from the run's start.
@@ -693,6 +696,16 @@ Status Runner::perform(const Step& s, const EstimateStep& est) {
     estimation::FineAlignmentOptions fo;
     fo.lat_rad = lat_rad_;
     fo.g_mps2 = g_mps2_;
+    fo.base = est.base == "static"      ? estimation::AlignBase::kStatic
+              : est.base == "disturbed" ? estimation::AlignBase::kDisturbed
+                                        : estimation::AlignBase::kAuto;
+    if (est.gyro_bias == "rotation") {
+      if (!rotation_bias_ || rotation_bias_trial_ != trial_id_) {
+        return Error::bad_input(s.where + ": gyro_bias: rotation needs a rotation estimate earlier in the same trial");
+      }
+      fo.gyro_bias_given_radps = rotation_bias_->first;
+      fo.gyro_bias_given_sigma_radps = rotation_bias_->second;
+    }
     RB_TRY(a, estimation::fine_align(last, fo));
     r["roll"] = {a.euler.roll_rad, a.sigma_rad[0]};
     r["pitch"] = {a.euler.pitch_rad, a.sigma_rad[1]};
@@ -704,6 +717,10 @@ Status Runner::perform(const Step& s, const EstimateStep& est) {
     ro.lat_rad = lat_rad_;
     RB_TRY(a, estimation::rotation_method(all, ro));
     const estimation::RotationEstimate& e = a.least_squares;
+    if (e.sigma_gyro_bias_radps.allFinite() && e.sigma_gyro_bias_radps.minCoeff() > 0.0) {
+      rotation_bias_.emplace(e.gyro_bias_radps, e.sigma_gyro_bias_radps);
+      rotation_bias_trial_ = trial_id_;
+    }
     r["azimuth"] = {e.azimuth_rad, e.sigma_azimuth_rad};
     r["sigma_azimuth"] = {e.sigma_azimuth_rad, {}};
     r["rotation"] = {e.rotation_rad, e.sigma_rotation_rad};

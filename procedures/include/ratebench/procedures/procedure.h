@@ -88,6 +88,10 @@ struct EstimateStep {
   std::string method;
   std::vector<Output> outputs;
   std::string calibration_file;  // positions: also write the calibration here (YAML)
+  // align: "rotation" takes the gyro biases, with their sigmas, from the
+  // rotation estimate made earlier in the same trial (the paper's chain).
+  std::string gyro_bias;
+  std::string base = "auto";  // align: static, disturbed or auto
 };
 struct ReportStep {
   std::string kind;  // repeatability
