@@ -362,7 +362,7 @@ Result<Step> Parser::step(const YAML::Node& item) {
   } else if (kind == "repeat" || kind == "for-each") {
     return group(b, at, kind == "for-each");
   } else if (kind == "estimate") {
-    RB_CHECK(keys(b, {"method", "outputs", "calibration_file", "heading"}));
+    RB_CHECK(keys(b, {"method", "outputs", "calibration_file", "heading", "gyro_bias", "base"}));
     EstimateStep e;
     RB_TRY(m, scalar(b["method"]));
     const std::vector<std::string_view> methods = method_names();
@@ -385,6 +385,22 @@ Result<Step> Parser::step(const YAML::Node& item) {
         RB_TRY(deg, qty(b["heading"], Dimension::kAngle));
         e.heading_deg = deg;
       }
+    }
+    if (b["gyro_bias"].IsDefined()) {
+      RB_TRY(gb, scalar(b["gyro_bias"]));
+      if (m != "align") return error(b["gyro_bias"], "gyro_bias is an option of the align method");
+      if (gb != "rotation") {
+        return error(b["gyro_bias"], "gyro_bias must be rotation (the rotation estimate earlier in the trial)");
+      }
+      e.gyro_bias = gb;
+    }
+    if (b["base"].IsDefined()) {
+      RB_TRY(bs, scalar(b["base"]));
+      if (m != "align") return error(b["base"], "base is an option of the align method");
+      if (bs != "static" && bs != "disturbed" && bs != "auto") {
+        return error(b["base"], "base must be static, disturbed or auto");
+      }
+      e.base = bs;
     }
     s.text = "estimate " + m + " (" + std::to_string(e.outputs.size()) + " outputs)";
     s.body = std::move(e);

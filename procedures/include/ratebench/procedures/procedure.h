@@ -91,6 +91,10 @@ struct EstimateStep {
   // rate: heading of the table's tilt axis (the plate's x at table zero), deg,
   // for the earth's rate along a horizontal axis; none: unknown ("unknown").
   std::optional<double> heading_deg;
+  // align: "rotation" takes the gyro biases, with their sigmas, from the
+  // rotation estimate made earlier in the same trial (the paper's chain).
+  std::string gyro_bias;
+  std::string base = "auto";  // align: static, disturbed or auto
 };
 struct ReportStep {
   std::string kind;  // repeatability
