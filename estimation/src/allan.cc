@@ -64,8 +64,9 @@ namespace {
 // own); compiled twice, for AVX2 and for the baseline, and chosen at load
 // time. The same additions in the same order either way (no fused
 // multiply-add: AVX2 alone does not have it), so the result does not depend
-// on the machine.
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+// on the machine. Not under ThreadSanitizer: the load-time resolver would
+// run, instrumented, before its runtime starts (a crash at startup).
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(__SANITIZE_THREAD__)
 #define RATEBENCH_ALLAN_CLONES __attribute__((target_clones("avx2", "default")))
 #else
 #define RATEBENCH_ALLAN_CLONES
