@@ -69,9 +69,7 @@ class Runner {
   // state cannot be read (the wait then times out or watch_table reports).
   bool axis_is(int k, const std::function<bool(const TableAxisState&)>& ok);
   bool all_axes(const std::function<bool(const TableAxisState&)>& ok);
-  // powered_on: the IMU was restarted before its power came on (its first
-  // bytes, the identification, must not be flushed).
-  Status begin_trial(std::optional<double> off_before_s, bool powered_on = false);
+  Status begin_trial(std::optional<double> off_before_s);
   Status end_trial(const std::string& state);
   Status write_calibration(const Step& s, const EstimateStep& est, const estimation::PositionsResult& a);
   // upper_bound (finite): the value is undetermined (NaN) and at most this (an
@@ -360,7 +358,7 @@ Status Runner::perform(const Step& s, const GroupStep& g) {
   return Status::success();
 }
 
-Status Runner::begin_trial(std::optional<double> off_before_s, bool powered_on) {
+Status Runner::begin_trial(std::optional<double> off_before_s) {
   db::TrialInfo t;
   t.run_id = run_id_;
   t.imu_id = imu_id_;
@@ -393,7 +391,9 @@ Status Runner::begin_trial(std::optional<double> off_before_s, bool powered_on) 
   window_label_.clear();
   table_readings_.clear();
   window_open_ = false;
-  if (in_.imu && !powered_on) in_.imu->restart();
+  // Behind a power relay the IMU was restarted before its power came on
+  // (perform(PowerStep)), so its first bytes, the identification, are kept.
+  if (in_.imu && !has_power_role_) in_.imu->restart();
   ++result_.trials;
   return Status::success();
 }
@@ -437,7 +437,7 @@ Status Runner::perform(const Step&, const PowerStep& pw) {
   if (in_.imu) in_.imu->restart();
   RB_CHECK(p->set(true));
   powered_ = true;
-  return begin_trial(off_before, true);
+  return begin_trial(off_before);
 }
 
 Status Runner::perform(const Step& s, const SettleStep& st) {
