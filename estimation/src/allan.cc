@@ -10,6 +10,7 @@
 #include <tuple>
 #include <utility>
 
+#include "ratebench/core/large_array.h"
 #include "ratebench/estimation/statistics.h"
 
 namespace ratebench::estimation {
@@ -102,42 +103,6 @@ double second_difference_sum(const double* th, size_t m, size_t b0, size_t b1) {
 #undef load
 }
 
-// The phase of a long record is hundreds of MB, written once and read at
-// every tau: left uninitialised until written (no zeroing pass), aligned to
-// 2 MiB so that the kernel can back it with transparent huge pages where it
-// does so unasked. (Asking, madvise(MADV_HUGEPAGE), halved the cost of a
-// fresh 80 MB phase in 4 KiB pages, 20,000 page faults; estimation/ may not
-// include system headers, so the advice is left to a core/ allocator.)
-template <typename T>
-struct PhaseAllocator {
-  using value_type = T;
-  PhaseAllocator() = default;
-  template <typename U>
-  PhaseAllocator(const PhaseAllocator<U>&) {}
-  T* allocate(size_t count) {
-    constexpr size_t kHuge = size_t{2} << 20;
-    const size_t bytes = count * sizeof(T);
-    if (bytes < kHuge) return static_cast<T*>(::operator new(bytes));
-    void* p = std::aligned_alloc(kHuge, (bytes + kHuge - 1) / kHuge * kHuge);
-    if (!p) throw std::bad_alloc();
-    return static_cast<T*>(p);
-  }
-  void deallocate(T* p, size_t count) {
-    if (count * sizeof(T) < (size_t{2} << 20)) {
-      ::operator delete(p);
-    } else {
-      std::free(p);
-    }
-  }
-  template <typename U>
-  void construct(U*) noexcept {}  // default-initialised: every element is written before it is read
-  template <typename U, typename... Args>
-  void construct(U* p, Args&&... args) {
-    ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...);
-  }
-  friend bool operator==(const PhaseAllocator&, const PhaseAllocator&) { return true; }
-};
-
 // Runs fn(begin, end, slot) on `threads` contiguous parts of [0, n).
 template <typename Fn>
 void parallel_parts(size_t n, int threads, Fn fn) {
@@ -156,28 +121,25 @@ void parallel_parts(size_t n, int threads, Fn fn) {
 }
 
 // Fully overlapping Allan sums: sums[i] = sum_k d_k^2 at ms[i], k = 0 .. n - 2 m.
+// Block by block over the start points, every cluster size within a block:
+// the block and its neighbours stay in cache across cluster sizes, and for
+// the long clusters one size's 2m stream is the next octave's m stream (4
+// sizes later, m' = 2m or 2m + 1), so the phase is read from memory about
+// once per cluster size instead of three times.
 std::vector<double> adev_sums(std::span<const double> theta, const std::vector<size_t>& ms, int threads) {
   const size_t n = theta.size() - 1;
   const double* th = theta.data();
-  constexpr size_t kBlock = 8192;
-  constexpr size_t kBlockedM = 4096;
-  size_t n_blocked = 0;
-  while (n_blocked < ms.size() && ms[n_blocked] <= kBlockedM) ++n_blocked;
+  constexpr size_t kBlock = 16384;
   std::vector<std::vector<double>> part(static_cast<size_t>(std::max(1, threads)), std::vector<double>(ms.size(), 0.0));
   parallel_parts(n, threads, [&](size_t p0, size_t p1, int slot) {
     std::vector<double>& sums = part[static_cast<size_t>(slot)];
-    // Short clusters block by block: the block and the 2m after it stay in cache for all of them.
     for (size_t b0 = p0; b0 < p1; b0 += kBlock) {
       const size_t b1 = std::min(p1, b0 + kBlock);
-      for (size_t i = 0; i < n_blocked; ++i) {
+      for (size_t i = 0; i < ms.size(); ++i) {
         const size_t end = n - 2 * ms[i] + 1;  // start points 0 .. n - 2m
-        if (b0 >= end) continue;
+        if (b0 >= end) break;                  // ms ascend: the longer ones end earlier still
         sums[i] += second_difference_sum(th, ms[i], b0, std::min(b1, end));
       }
-    }
-    for (size_t i = n_blocked; i < ms.size(); ++i) {
-      const size_t end = std::min(p1, n - 2 * ms[i] + 1);
-      if (p0 < end) sums[i] += second_difference_sum(th, ms[i], p0, end);
     }
   });
   std::vector<double> sums(ms.size(), 0.0);
@@ -381,34 +343,83 @@ struct Lag1Sums {
   }
 };
 
+// The sums over the cluster averages z_j = theta[(j+1) m] - theta[j m], j < K
+// (times m), their first differences dz_j = z_{j+1} - z_j and second
+// differences dd_j = dz_{j+1} - dz_j, with the lag-1 products of each. The
+// z of a block are gathered first, then summed four at a time (the order of
+// the additions does not matter here: they feed a rounded noise type).
+struct ClusterSums {
+  double sz = 0.0, stz = 0.0, szz = 0.0, slag = 0.0, s11 = 0.0, l1 = 0.0, s22 = 0.0, l2 = 0.0;
+};
+
+RATEBENCH_ALLAN_CLONES
+ClusterSums cluster_sums(const double* theta, size_t m, size_t K) {
+  constexpr size_t kBlock = 2048;
+  double z[kBlock + 3];
+  Vec4 sz = {0, 0, 0, 0}, stz = sz, szz = sz, slag = sz, s11 = sz, l1 = sz, s22 = sz, l2 = sz;
+  ClusterSums tail;
+  for (size_t j0 = 0; j0 < K; j0 += kBlock) {
+    const size_t own = std::min(kBlock, K - j0), have = std::min(kBlock + 3, K - j0);
+    const double* x = theta + j0 * m;
+    for (size_t t = 0; t < have; ++t) z[t] = x[(t + 1) * m] - x[t * m];
+    // Every term exists while j + 3 < K; the last three j lack some.
+    const size_t full = have >= 3 ? std::min(own, have - 3) : 0;
+    size_t t = 0;
+    Vec4 jv = {static_cast<double>(j0), static_cast<double>(j0 + 1), static_cast<double>(j0 + 2),
+               static_cast<double>(j0 + 3)};
+    for (; t + 4 <= full; t += 4, jv += 4.0) {
+      const Vec4 z0 = *reinterpret_cast<const Vec4*>(z + t), z1 = *reinterpret_cast<const Vec4*>(z + t + 1);
+      const Vec4 z2 = *reinterpret_cast<const Vec4*>(z + t + 2), z3 = *reinterpret_cast<const Vec4*>(z + t + 3);
+      const Vec4 dz0 = z1 - z0, dz1 = z2 - z1, dz2 = z3 - z2;
+      const Vec4 dd0 = dz1 - dz0, dd1 = dz2 - dz1;
+      sz += z0;
+      stz += jv * z0;
+      szz += z0 * z0;
+      slag += z0 * z1;
+      s11 += dz0 * dz0;
+      l1 += dz0 * dz1;
+      s22 += dd0 * dd0;
+      l2 += dd0 * dd1;
+    }
+    for (; t < own; ++t) {
+      const double j = static_cast<double>(j0 + t);
+      tail.sz += z[t];
+      tail.stz += j * z[t];
+      tail.szz += z[t] * z[t];
+      if (t + 1 >= have) continue;
+      const double dz0 = z[t + 1] - z[t];
+      tail.slag += z[t] * z[t + 1];
+      tail.s11 += dz0 * dz0;
+      if (t + 2 >= have) continue;
+      const double dz1 = z[t + 2] - z[t + 1], dd0 = dz1 - dz0;
+      tail.l1 += dz0 * dz1;
+      tail.s22 += dd0 * dd0;
+      if (t + 3 >= have) continue;
+      tail.l2 += dd0 * ((z[t + 3] - z[t + 2]) - dz1);
+    }
+  }
+  const auto h = [](const Vec4& v) { return (v[0] + v[1]) + (v[2] + v[3]); };
+  tail.sz += h(sz);
+  tail.stz += h(stz);
+  tail.szz += h(szz);
+  tail.slag += h(slag);
+  tail.s11 += h(s11);
+  tail.l1 += h(l1);
+  tail.s22 += h(s22);
+  tail.l2 += h(l2);
+  return tail;
+}
+
 bool identify_noise_phase(const double* theta, size_t n_phase, size_t m, int* alpha) {
   const size_t K = (n_phase - 1) / m;
   if (K < 30) return false;
-  // z_0, z_1, z_2 and the first differences between them start the sums.
-  const double z0 = theta[m] - theta[0], z1 = theta[2 * m] - theta[m], z2 = theta[3 * m] - theta[2 * m];
-  double sz = z0 + z1 + z2, stz = z1 + 2.0 * z2, szz = z0 * z0 + z1 * z1 + z2 * z2, slag = z0 * z1 + z1 * z2;
-  double dz_prev = z2 - z1, dd_prev = (z2 - z1) - (z1 - z0);
-  double s1 = (z1 - z0) + dz_prev, s11 = (z1 - z0) * (z1 - z0) + dz_prev * dz_prev, l1 = (z1 - z0) * dz_prev;
-  double s2 = dd_prev, s22 = dd_prev * dd_prev, l2 = 0.0;
-  double z_prev = z2, x0 = theta[3 * m], jd = 3.0;
-  for (size_t j = 3; j < K; ++j, jd += 1.0) {
-    const double x1 = theta[(j + 1) * m], z = x1 - x0;
-    const double dz = z - z_prev, dd = dz - dz_prev;
-    sz += z;
-    stz += jd * z;
-    szz += z * z;
-    slag += z_prev * z;
-    s1 += dz;
-    s11 += dz * dz;
-    l1 += dz_prev * dz;
-    s2 += dd;
-    s22 += dd * dd;
-    l2 += dd_prev * dd;
-    x0 = x1;
-    z_prev = z;
-    dz_prev = dz;
-    dd_prev = dd;
-  }
+  const ClusterSums cs = cluster_sums(theta, m, K);
+  const double sz = cs.sz, stz = cs.stz, szz = cs.szz, slag = cs.slag, s11 = cs.s11, l1 = cs.l1, s22 = cs.s22,
+               l2 = cs.l2;
+  const auto zk = [theta, m](size_t j) { return theta[(j + 1) * m] - theta[j * m]; };
+  const double z0 = zk(0), z1 = zk(1), z2 = zk(2), z_prev = zk(K - 1), z_k2 = zk(K - 2), z_k3 = zk(K - 3);
+  const double dz_prev = z_prev - z_k2, dd_prev = dz_prev - (z_k2 - z_k3);
+  const double s1 = z_prev - z0, s2 = dz_prev - (z1 - z0);  // the differences' sums telescope
   const double k = static_cast<double>(K);
   const double st = k * (k - 1.0) / 2.0, stt = (k - 1.0) * k * (2.0 * k - 1.0) / 6.0;
   const double b = (k * stz - st * sz) / (k * stt - st * st), c = (sz - b * st) / k;
@@ -462,7 +473,7 @@ Result<AllanCurve> allan_deviation(std::span<const double> rate, double tau0, co
   double mean = 0.0;
   for (double v : rate) mean += v;
   mean /= static_cast<double>(n);
-  std::vector<double, PhaseAllocator<double>> theta(n + 1);
+  LargeArray theta(n + 1);  // the phase: written once, read at every tau
   theta[0] = 0.0;
   double acc = 0.0;
   for (size_t i = 0; i < n; ++i) {
@@ -495,7 +506,7 @@ Result<AllanCurve> allan_deviation(std::span<const double> rate, double tau0, co
   std::vector<double> sums(ms.size(), 0.0);
   std::vector<size_t> terms(ms.size(), 0);
   if (o.kind == AllanKind::adev) {
-    sums = adev_sums(theta, ms, threads);
+    sums = adev_sums(std::span<const double>(theta.data(), theta.size()), ms, threads);
     for (size_t i = 0; i < ms.size(); ++i) terms[i] = N - 2 * ms[i];
   } else {
     for (size_t i = 0; i < ms.size(); ++i) {
@@ -505,7 +516,8 @@ Result<AllanCurve> allan_deviation(std::span<const double> rate, double tau0, co
       std::vector<double> part(static_cast<size_t>(threads), 0.0);
       parallel_parts(count, threads, [&](size_t b, size_t e, int slot) {
         part[static_cast<size_t>(slot)] =
-            o.kind == AllanKind::mdev ? mdev_sum(theta.data(), m, b, e) : tdev_sum(theta, m, b + 1, e + 1);
+            o.kind == AllanKind::mdev ? mdev_sum(theta.data(), m, b, e)
+                                      : tdev_sum(std::span<const double>(theta.data(), theta.size()), m, b + 1, e + 1);
       });
       for (double p : part) sums[i] += p;
     }

@@ -1,5 +1,7 @@
 #include "ratebench/log/csv_log.h"
 
+#include "ratebench/core/large_array.h"
+
 #include <fast_float/fast_float.h>
 
 #include <algorithm>
@@ -247,12 +249,32 @@ Status LogReader::parse_row(std::string_view line, LogData& out) {
   size_t field = 0;
   double t_s = 0.0;
   for (;;) {
-    const char* comma = static_cast<const char*>(std::memchr(p, ',', static_cast<size_t>(end - p)));
-    const char* fend = comma ? comma : end;
     if (field >= nfields) {
       return error_at(field + 1, "too many fields: the header names " + std::to_string(nfields) + " columns");
     }
     const int col = field_column_[field];
+    if (col >= 0 && col != static_cast<int>(Column::pos)) {
+      // The usual field, a finite number with optional blanks, in one pass;
+      // anything else takes the careful path below (and its message).
+      const char* b = p;
+      while (b < end && (*b == ' ' || *b == '\t')) ++b;
+      double v = 0.0;
+      const auto res = fast_float::from_chars(b, end, v);
+      const char* q = res.ptr;
+      if (res.ec == std::errc() && q > b && std::isfinite(v)) {
+        while (q < end && (*q == ' ' || *q == '\t')) ++q;
+        if (q == end || *q == ',') {
+          out.values[static_cast<size_t>(col)].push_back(v);
+          if (col == static_cast<int>(Column::t)) t_s = v;
+          ++field;
+          if (q == end) break;
+          p = q + 1;
+          continue;
+        }
+      }
+    }
+    const char* comma = static_cast<const char*>(std::memchr(p, ',', static_cast<size_t>(end - p)));
+    const char* fend = comma ? comma : end;
     if (col == static_cast<int>(Column::pos)) {
       out.pos.push_back(out.intern_label(trim(std::string_view(p, static_cast<size_t>(fend - p)))));
     } else if (col >= 0) {
@@ -338,16 +360,43 @@ Result<LogReader> LogReader::part_from(const std::string& path, uint64_t offset)
 
 namespace {
 
+uint64_t file_bytes(const std::string& path) {
+  std::error_code ec;
+  const uint64_t size = std::filesystem::file_size(path, ec);
+  return ec ? 0 : size;
+}
+
+// Reads rows until the reader's end. After the first few thousand rows the
+// columns are reserved for the rows that `end_byte` implies (2 % spare), so
+// that a large log is not copied at every doubling of its columns and is
+// written into huge pages; a short estimate only means the vectors grow.
+Status read_all(LogReader& r, LogData& d, uint64_t end_byte) {
+  constexpr size_t kProbeRows = 4096;
+  const uint64_t begin = r.position();
+  bool reserved = false;
+  for (;;) {
+    Result<size_t> n = r.read(d, reserved ? size_t{1} << 16 : kProbeRows);
+    if (!n) return n.error();
+    if (*n == 0) return Status::success();
+    const uint64_t used = r.position() - begin;
+    if (!reserved && used > 0 && end_byte > r.position()) {
+      const double rows =
+          static_cast<double>(d.rows()) * static_cast<double>(end_byte - begin) / static_cast<double>(used);
+      const auto want = static_cast<size_t>(rows * 1.02) + 16;
+      for (auto& v : d.values) {
+        if (!v.empty()) reserve_large(v, want);
+      }
+    }
+    reserved = true;
+  }
+}
+
 Result<Log> read_log_sequential(const std::string& path) {
   Result<LogReader> reader = LogReader::open_file(path);
   if (!reader) return reader.error();
   Log log;
   log.header = reader->header();
-  for (;;) {
-    Result<size_t> n = reader->read(log.data, size_t{1} << 16);
-    if (!n) return n.error();
-    if (*n == 0) break;
-  }
+  if (Status s = read_all(*reader, log.data, file_bytes(path)); !s) return s.error();
   return log;
 }
 
@@ -381,19 +430,13 @@ Result<Log> read_log(const std::string& path) {
   Result<LogReader> second = reader->part_from(path, split);
   if (!second) return read_log_sequential(path);
   reader->stop_at_ = split;
-  const auto drain = [](LogReader& r, LogData& d) -> Status {
-    for (;;) {
-      Result<size_t> n = r.read(d, size_t{1} << 16);
-      if (!n) return n.error();
-      if (*n == 0) return Status::success();
-    }
-  };
   Log log;
   log.header = reader->header();
   LogData tail;
   Status second_ok = Status::success();
-  std::thread worker([&] { second_ok = drain(*second, tail); });
-  const Status first_ok = drain(*reader, log.data);
+  // The first part's columns are reserved for the whole file: the second's are appended to them.
+  std::thread worker([&] { second_ok = read_all(*second, tail, size); });
+  const Status first_ok = read_all(*reader, log.data, size);
   worker.join();
   const auto& t1 = log.data[Column::t];
   const auto& t2 = tail[Column::t];

@@ -112,6 +112,8 @@ class LogReader {
   Result<size_t> read(LogData& out, size_t max_rows);
   // 1-based number of the last line consumed.
   size_t line() const { return line_; }
+  // Byte offset of the first input byte not yet consumed.
+  uint64_t position() const { return file_read_ - (buffer_.size() - begin_); }
 
  private:
   friend Result<Log> read_log(const std::string& path);
@@ -119,7 +121,6 @@ class LogReader {
   // A reader of the same file from byte `offset` (a line start) on, with
   // this one's header; its line numbers count from there.
   Result<LogReader> part_from(const std::string& path, uint64_t offset) const;
-  uint64_t position() const { return file_read_ - (buffer_.size() - begin_); }
   Status parse_header();
   // Next line without its terminator; false at end of input.
   Result<bool> next_line(std::string_view& line);
