@@ -288,6 +288,40 @@ TEST(Allan, EdfOfWhiteFmAgreesWithSp1065Table5) {
   }
 }
 
+TEST(Allan, GreenhallEdfAgreesWithTheExactComputationAndTheTables) {
+  // The flicker types' edf come from Greenhall and Riley's algorithm. For the
+  // integer types the same code must reproduce the exact edf (computed from
+  // the estimator's finite filter): its basic sum is exact where J <= 100,
+  // its tables within a percent or two beyond, for m >= 4. Below, its
+  // continuous model (the phase average of mdev, the random walk of the
+  // rate) is not the discrete one: 10-25 % apart at m = 1 and 2.
+  for (AllanKind kind : {AllanKind::adev, AllanKind::mdev}) {
+    for (int alpha : {0, -2}) {
+      for (size_t N : {1025u, 100001u}) {
+        for (size_t m : {1u, 2u, 5u, 16u, 33u, 64u, 128u}) {
+          if (3 * m > N / 4) continue;
+          const double exact = allan_edf(kind, alpha, m, N), g = allan_edf_greenhall(kind, alpha, m, N);
+          EXPECT_NEAR(g / exact, 1.0, m >= 4 ? 0.03 : 0.25)
+              << allan_kind_name(kind) << " alpha " << alpha << " N " << N << " m " << m;
+        }
+      }
+    }
+  }
+  // Flicker FM against SP 1065 Table 5's approximation, 5 N^2 / (4 m (N + 3 m)) for m >= 2
+  // (Greenhall's is the more exact; the table's is stated to about 10-15 %).
+  for (size_t m : {2u, 8u, 64u, 256u}) {
+    const double Nd = 4097.0, md = static_cast<double>(m);
+    const double table = 5.0 * Nd * Nd / (4.0 * md * (Nd + 3.0 * md));
+    EXPECT_NEAR(allan_edf(AllanKind::adev, -1, m, 4097) / table, 1.0, 0.2) << "m " << m;
+  }
+  // Between its neighbours: flicker FM is less smooth than white FM, smoother than random walk.
+  for (size_t m : {4u, 64u}) {
+    const double ffm = allan_edf(AllanKind::adev, -1, m, 10001);
+    EXPECT_LT(ffm, allan_edf(AllanKind::adev, 0, m, 10001)) << m;
+    EXPECT_GT(ffm, allan_edf(AllanKind::adev, -2, m, 10001)) << m;
+  }
+}
+
 // The exact expectation of the Allan variance of the discrete processes
 // generated above: white rate of variance s^2: s^2 / m; random walk of the
 // rate with steps of variance q^2: q^2 (2 m^2 + 1) / (6 m).
@@ -322,6 +356,69 @@ void run_coverage(bool walk, size_t n, const std::vector<size_t>& ms, int trials
         "%s, N = %zu, m = %4zu: 68.3 %% interval covered the truth in %.1f %% of %d records (binomial sd %.1f %%)\n",
         walk ? "random walk" : "white", n, ms[i], 100.0 * frac, trials, 100.0 * sd);
     EXPECT_NEAR(frac, p, 0.05) << (walk ? "random walk" : "white") << " m = " << ms[i];
+  }
+}
+
+// Flicker FM, approximated as in the exactness tests by a sum of AR(1)
+// (Gauss-Markov) processes with time constants an octave apart and equal
+// variances: a 1/f spectrum between about 1/(2 pi 512) and 1/(2 pi 2) per
+// sample. Its exact Allan variance is the sum of each AR(1)'s:
+//   avar(m) = (Var(S) - Cov(S1, S2)) / m^2, S a sum of m consecutive samples,
+//   Var(S) = s^2 [m + 2 sum_{k<m} (m - k) phi^k], Cov = s^2 phi (1 - phi^m)^2 / (1 - phi)^2.
+// The intervals at taus inside the band, where flicker FM is identified,
+// use Greenhall's edf; they must cover at their stated rate.
+TEST(AllanMonteCarlo, IntervalsCoverFlickerFmInsideItsBand) {
+  constexpr size_t n = 16384;
+  constexpr int kProcesses = 10;  // tau_c = 1, 2, 4 .. 512 samples
+  const std::vector<size_t> ms = {8, 16, 32, 64};
+  const int trials = 400;
+  const auto avar_ar1 = [](double m, double phi) {
+    double var_s = m;
+    double pk = 1.0;
+    for (int k = 1; k < static_cast<int>(m); ++k) {
+      pk *= phi;
+      var_s += 2.0 * (m - k) * pk;
+    }
+    const double cov = phi * (1.0 - std::pow(phi, m)) * (1.0 - std::pow(phi, m)) / ((1.0 - phi) * (1.0 - phi));
+    return (var_s - cov) / (m * m);
+  };
+  AllanOptions o;
+  o.cluster_sizes = ms;
+  std::vector<int> covered(ms.size(), 0), flicker(ms.size(), 0);
+  std::mt19937_64 rng(777);
+  std::normal_distribution<double> g(0.0, 1.0);
+  for (int r = 0; r < trials; ++r) {
+    std::vector<double> y(n, 0.0);
+    for (int p = 0; p < kProcesses; ++p) {
+      const double phi = std::exp(-1.0 / std::pow(2.0, p)), drive = std::sqrt(1.0 - phi * phi);
+      double x = g(rng);  // stationary start, unit variance
+      for (size_t i = 0; i < n; ++i) {
+        y[i] += x;
+        x = phi * x + drive * g(rng);
+      }
+    }
+    const auto c = allan_deviation(y, 1.0, o);
+    ASSERT_TRUE(c);
+    for (size_t i = 0; i < ms.size(); ++i) {
+      double truth = 0.0;
+      for (int p = 0; p < kProcesses; ++p)
+        truth += avar_ar1(static_cast<double>(ms[i]), std::exp(-1.0 / std::pow(2.0, p)));
+      truth = std::sqrt(truth);
+      covered[i] += c->adev_lo[i] <= truth && truth <= c->adev_hi[i];
+      flicker[i] += c->alpha[i] == -1;
+    }
+  }
+  const double p = 0.6826894921370859, sd = std::sqrt(p * (1.0 - p) / trials);
+  for (size_t i = 0; i < ms.size(); ++i) {
+    const double frac = static_cast<double>(covered[i]) / trials;
+    std::printf(
+        "flicker FM, N = %zu, m = %3zu: identified as flicker FM in %d of %d; 68.3 %% interval covered in %.1f %% "
+        "(binomial sd %.1f %%)\n",
+        n, ms[i], flicker[i], trials, 100.0 * frac, 100.0 * sd);
+    // Lag-1 identification of ~500-2000 averages names the nearest type; the
+    // neighbours (white FM, random walk) take the rest, and their edf too.
+    EXPECT_GE(flicker[i], trials * 35 / 100) << "m = " << ms[i];
+    EXPECT_NEAR(frac, p, 0.05 + sd) << "m = " << ms[i];
   }
 }
 

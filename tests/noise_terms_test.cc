@@ -104,7 +104,9 @@ TEST(NoiseTerms, WhiteNoiseAloneGivesNAndUpperBoundsForTheRest) {
   print("white", t);
   expect_within(t.N_term, s.N, 4.0, "N");
   EXPECT_EQ(t.N, t.N_term.value);
-  for (const NoiseTermEstimate* e : {&t.Q_term, &t.B_term, &t.K_term, &t.R_term}) {
+  EXPECT_EQ(t.B, t.B_term.upper_bound);  // the plain numbers of an unresolved term are its bound
+  EXPECT_EQ(t.K, t.K_term.upper_bound);
+  for (const NoiseTermEstimate* e : {&t.Q_term, &t.B_term, &t.K_term, &t.R_term, &t.B_flat}) {
     EXPECT_FALSE(e->resolved);
     EXPECT_TRUE(std::isfinite(e->upper_bound));
     EXPECT_TRUE(std::isnan(e->sigma));  // a bound, not a number with sigma 0
@@ -263,6 +265,31 @@ TEST(NoiseTermsMonteCarlo, OneSigmaOfNAndKCoversTheTruth) {
   EXPECT_GE(resolved_k, records * 9 / 10);
   EXPECT_NEAR(fk, p, 3 * sd);
   EXPECT_EQ(bound_k, records - resolved_k);
+}
+
+// White noise has no floor: its Allan deviation falls to the longest tau,
+// and the lowest of its scattered last points must not be read as a bias
+// instability. Over many records the flat minimum and the fitted B come out
+// as upper bounds, each resolved at most at the fit's own false-alarm rate
+// (a term resolved at 2 sigma of itself: about 2.3 % one-sided).
+TEST(NoiseTermsMonteCarlo, WhiteNoiseHasNoBiasInstabilityFloor) {
+  Spec s;
+  s.dt = 0.01;
+  s.n = 40000;
+  s.N = 0.1 * kDeg / 60.0;
+  const int records = 120;
+  int flat = 0, fitted = 0, above = 0;
+  for (int r = 0; r < records; ++r) {
+    const NoiseTerms t = terms_of(generate(s, 9000 + static_cast<uint64_t>(r)), s.dt);
+    flat += t.B_flat.resolved;
+    fitted += t.B_term.resolved;
+    above += !t.B_flat.resolved && t.B_flat.upper_bound > 0.0;
+  }
+  std::printf("white noise, %d records: B_flat resolved on %d, fitted B resolved on %d\n", records, flat, fitted);
+  // Binomial: at 2.3 % of 120 records (2.8 expected), P(more than 8) < 0.3 %.
+  EXPECT_LE(flat, 8);
+  EXPECT_LE(fitted, 8);
+  EXPECT_EQ(above, records - flat);
 }
 
 }  // namespace

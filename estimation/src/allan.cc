@@ -5,6 +5,7 @@
 #include <cstdlib>
 #include <limits>
 #include <map>
+#include <memory>
 #include <mutex>
 #include <thread>
 #include <tuple>
@@ -201,7 +202,16 @@ struct Cumulants {
   double k2 = 0.0, k3 = 0.0;
 };
 
-Cumulants cumulants_from_filter(const std::vector<double>& g, double M) {
+// What the cumulants need of the filter, apart from M: the weights of each
+// count. s2 = sum_l (M - |l|)+ rho(l)^2 and s3 = sum_{a,b} (M - (hi - lo))+
+// rho(a) rho(b) rho(a + b) are, grouped by d = |l| and d = hi - lo,
+// sum_d (M - d)+ w2[d] and sum_d (M - d)+ w3[d]: one pass over the filter
+// serves every record length.
+struct FilterWeights {
+  std::vector<double> w2, w3;  // empty: a zero filter
+};
+
+FilterWeights weights_from_filter(const std::vector<double>& g) {
   const long L = static_cast<long>(g.size());
   std::vector<double> C(g.size(), 0.0);
   for (long l = 0; l < L; ++l) {
@@ -209,15 +219,15 @@ Cumulants cumulants_from_filter(const std::vector<double>& g, double M) {
     for (long j = 0; j + l < L; ++j) s += g[static_cast<size_t>(j)] * g[static_cast<size_t>(j + l)];
     C[static_cast<size_t>(l)] = s;
   }
-  Cumulants out;
-  if (!(C[0] > 0.0)) return out;
+  FilterWeights w;
+  if (!(C[0] > 0.0)) return w;
   const auto rho = [&](long l) {
     l = l < 0 ? -l : l;
     return l < L ? C[static_cast<size_t>(l)] / C[0] : 0.0;
   };
-  double s2 = 0.0;
-  for (long l = -(L - 1); l < L; ++l) s2 += std::max(0.0, M - static_cast<double>(l < 0 ? -l : l)) * rho(l) * rho(l);
-  double s3 = 0.0;
+  w.w2.assign(g.size(), 0.0);
+  w.w3.assign(2 * g.size(), 0.0);
+  for (long l = -(L - 1); l < L; ++l) w.w2[static_cast<size_t>(l < 0 ? -l : l)] += rho(l) * rho(l);
   for (long a = -(L - 1); a < L; ++a) {
     const double ra = rho(a);
     if (ra == 0.0) continue;
@@ -225,17 +235,25 @@ Cumulants cumulants_from_filter(const std::vector<double>& g, double M) {
       const long c = a + b;
       if (c <= -L || c >= L) continue;
       const long hi = std::max({0L, a, c}), lo = std::min({0L, a, c});
-      const double count = M - static_cast<double>(hi - lo);
-      if (count > 0.0) s3 += count * ra * rho(b) * rho(c);
+      w.w3[static_cast<size_t>(hi - lo)] += ra * rho(b) * rho(c);
     }
   }
+  return w;
+}
+
+Cumulants cumulants_from_weights(const FilterWeights& w, double M) {
+  Cumulants out;
+  if (w.w2.empty()) return out;
+  double s2 = 0.0, s3 = 0.0;
+  for (size_t d = 0; d < w.w2.size(); ++d) s2 += std::max(0.0, M - static_cast<double>(d)) * w.w2[d];
+  for (size_t d = 0; d < w.w3.size(); ++d) s3 += std::max(0.0, M - static_cast<double>(d)) * w.w3[d];
   out.k2 = 2.0 * s2 / (M * M);
   out.k3 = 8.0 * s3 / (M * M * M);
   return out;
 }
 
 // The filter on y of one term, then on the noise's generating white sequence.
-Cumulants cumulants_integer_type(AllanKind kind, int alpha, size_t m, double M) {
+std::vector<double> integer_type_filter(AllanKind kind, int alpha, size_t m) {
   std::vector<double> h;
   for (size_t i = 0; i < m; ++i) h.push_back(-1.0);
   for (size_t i = 0; i < m; ++i) h.push_back(1.0);
@@ -260,7 +278,134 @@ Cumulants cumulants_integer_type(AllanKind kind, int alpha, size_t m, double M) 
       g[j] = tail;
     }
   }
-  return cumulants_from_filter(g, M);
+  return g;
+}
+
+Cumulants cumulants_integer_type(AllanKind kind, int alpha, size_t m, double M) {
+  // One filter per (kind, type, cluster size), whatever the record length.
+  static std::mutex mutex;
+  static std::map<std::tuple<int, int, size_t>, std::shared_ptr<const FilterWeights>> memo;
+  const auto key = std::make_tuple(static_cast<int>(kind), alpha, m);
+  std::shared_ptr<const FilterWeights> w;
+  {
+    std::lock_guard<std::mutex> lock(mutex);
+    if (auto it = memo.find(key); it != memo.end()) w = it->second;
+  }
+  if (!w) {
+    w = std::make_shared<const FilterWeights>(weights_from_filter(integer_type_filter(kind, alpha, m)));
+    std::lock_guard<std::mutex> lock(mutex);
+    if (memo.size() > 1024) memo.clear();
+    memo.emplace(key, w);
+  }
+  return cumulants_from_weights(*w, M);
+}
+
+// Greenhall and Riley (2004), "Uncertainty of stability variances based on
+// finite differences" (the edf algorithm NIST SP 1065 section 5.3 refers
+// to), for the second-difference variances (d = 2): the generalised
+// autocovariance of the power-law noise x ~ f^(alpha - 2) (eq. 7-9) and the
+// basic sum (eq. 10). Used for the flicker types, whose filter is not finite;
+// tests check it against the exact computation for the integer types.
+double greenhall_sw(double t, int alpha) {
+  const double a = std::abs(t);
+  const double lg = a > 0.0 ? std::log(a) : 0.0;
+  switch (alpha) {
+    case 2:
+      return -a;
+    case 1:
+      return t * t * lg;
+    case 0:
+      return a * a * a;
+    case -1:
+      return -t * t * t * t * lg;
+    case -2:
+      return -a * a * a * a * a;
+    case -3:
+      return t * t * t * t * t * t * lg;
+    default:  // -4
+      return a * a * a * a * a * a * a;
+  }
+}
+
+// F = 0 stands for F infinite.
+double greenhall_sx(double t, double F, int alpha) {
+  if (F == 0.0) return greenhall_sw(t, alpha + 2);
+  return F * F * (2.0 * greenhall_sw(t, alpha) - greenhall_sw(t - 1.0 / F, alpha) - greenhall_sw(t + 1.0 / F, alpha));
+}
+
+double greenhall_sz(double t, double F, int alpha) {
+  return 6.0 * greenhall_sx(t, F, alpha) - 4.0 * greenhall_sx(t - 1.0, F, alpha) -
+         4.0 * greenhall_sx(t + 1.0, F, alpha) + greenhall_sx(t - 2.0, F, alpha) + greenhall_sx(t + 2.0, F, alpha);
+}
+
+double greenhall_basic_sum(double J, double M, double S, double F, int alpha) {
+  const double z0 = greenhall_sz(0.0, F, alpha), zj = greenhall_sz(J / S, F, alpha);
+  double sum = z0 * z0 + (1.0 - J / M) * zj * zj;
+  for (double j = 1.0; j < J; j += 1.0) {
+    const double z = greenhall_sz(j / S, F, alpha);
+    sum += 2.0 * (1.0 - j / M) * z * z;
+  }
+  return sum;
+}
+
+// Overlapping (adev) or modified (mdev) Allan variance over N phase points.
+double edf_greenhall(AllanKind kind, int alpha, size_t m_size, size_t N_points) {
+  constexpr double d = 2.0, J_max = 100.0;
+  const double m = static_cast<double>(m_size), N = static_cast<double>(N_points);
+  const bool modified = kind == AllanKind::mdev;
+  const double F = modified ? 1.0 : m, S = m;
+  const double L = m / F + m * d;
+  const double M = 1.0 + std::floor(S * (N - L) / m);
+  const double J = std::min(M, (d + 1.0) * S), r = M / S;
+  if (!(M >= 1.0)) return 1.0;
+  // Table 1 (modified) and Table 2 (unmodified) of the paper, d = 2: (a0, a1).
+  const auto table = [&](double* a0, double* a1) {
+    if (modified) {
+      *a0 = alpha == 1 ? 0.997 : alpha == -1 ? 1.048 : alpha == 0 ? 1.033 : alpha == -2 ? 1.302 : 7.0 / 9.0;
+      *a1 = alpha == 1 ? 0.616 : alpha == -1 ? 0.534 : alpha == 0 ? 0.607 : alpha == -2 ? 0.535 : 0.5;
+    } else {
+      *a0 = alpha == 1 ? 790.0 : alpha == -1 ? 0.852 : alpha == 0 ? 2.0 / 3.0 : alpha == -2 ? 1.079 : 35.0 / 18.0;
+      *a1 = alpha == 1 ? 410.0 : alpha == -1 ? 0.375 : alpha == 0 ? 1.0 / 3.0 : alpha == -2 ? 0.368 : 1.0;
+    }
+  };
+  double a0 = 0.0, a1 = 0.0;
+  if (modified) {  // case 1
+    const double z0 = greenhall_sz(0.0, 1.0, alpha);
+    if (J <= J_max) return z0 * z0 * M / greenhall_basic_sum(J, M, S, 1.0, alpha);
+    if (r > d + 1.0) {
+      table(&a0, &a1);
+      return r / (a0 - a1 / r);
+    }
+    return z0 * z0 * J_max / greenhall_basic_sum(J_max, J_max, J_max / r, 1.0, alpha);
+  }
+  if (alpha <= 0) {  // case 2
+    if (J <= J_max) {
+      // The paper's variant (a), F = m, models phase averaged over one
+      // sample; point samples of the phase (sampled rate data: x the sum of
+      // y) are its variant (b), F infinite, which also reproduces the exact
+      // edf of white FM at m = 1.
+      const double Fp = 0.0;
+      const double z0 = greenhall_sz(0.0, Fp, alpha);
+      return z0 * z0 * M / greenhall_basic_sum(J, M, S, Fp, alpha);
+    }
+    if (r > d + 1.0) {
+      table(&a0, &a1);
+      return r / (a0 - a1 / r);
+    }
+    const double z0 = greenhall_sz(0.0, 0.0, alpha);
+    return z0 * z0 * J_max / greenhall_basic_sum(J_max, J_max, J_max / r, 0.0, alpha);
+  }
+  // alpha = 1 (case 3; white PM, alpha = 2, never reaches here: its filter is finite)
+  const double b = 15.23 + 12.0 * std::log(m);  // Table 3, d = 2
+  if (J <= J_max) {
+    const double z0 = greenhall_sz(0.0, m, alpha);
+    return z0 * z0 * M / greenhall_basic_sum(J, M, S, m, alpha);
+  }
+  if (r > d + 1.0) {
+    table(&a0, &a1);
+    return b * b * r / (a0 - a1 / r);
+  }
+  return b * b * J_max / greenhall_basic_sum(J_max, J_max, J_max / r, J_max / r, alpha);
 }
 
 double edf_tdev(int alpha, size_t m, size_t n) {
@@ -286,30 +431,18 @@ Cumulants estimator_cumulants(AllanKind kind, int alpha, size_t m, size_t N) {
     MM = M * static_cast<double>(kExactM) / static_cast<double>(m);
   }
   alpha = std::clamp(alpha, -2, 2);
-  // The same record length and cluster size recur (channels of one log,
-  // Monte Carlo): remember the last few thousand.
-  static std::mutex mutex;
-  static std::map<std::tuple<int, int, size_t, double>, Cumulants> memo;
-  const auto key = std::make_tuple(static_cast<int>(kind), alpha, mm, MM);
-  {
-    std::lock_guard<std::mutex> lock(mutex);
-    if (auto it = memo.find(key); it != memo.end()) return it->second;
+  if (alpha == 1 || alpha == -1) {  // a chi-square of Greenhall's edf: kappa2 = 2 / edf, kappa3 = 8 / edf^2
+    const double edf = edf_greenhall(kind, alpha, m, N);
+    return {2.0 / edf, 8.0 / (edf * edf)};
   }
-  Cumulants out;
-  if (alpha == 1 || alpha == -1) {
-    const Cumulants a = cumulants_integer_type(kind, alpha + 1, mm, MM);
-    const Cumulants b = cumulants_integer_type(kind, alpha - 1, mm, MM);
-    out = {std::sqrt(a.k2 * b.k2), std::sqrt(a.k3 * b.k3)};
-  } else {
-    out = cumulants_integer_type(kind, alpha, mm, MM);
-  }
-  std::lock_guard<std::mutex> lock(mutex);
-  if (memo.size() > 4096) memo.clear();
-  memo.emplace(key, out);
-  return out;
+  return cumulants_integer_type(kind, alpha, mm, MM);
 }
 
 }  // namespace
+
+double allan_edf_greenhall(AllanKind kind, int alpha, size_t m, size_t N) {
+  return edf_greenhall(kind, std::clamp(alpha, -2, 2), m, N);
+}
 
 double allan_edf(AllanKind kind, int alpha, size_t m, size_t N) {
   if (kind == AllanKind::tdev) return edf_tdev(alpha, m, N - 1);

@@ -200,6 +200,8 @@ NoiseTerms fit_noise_terms(const AllanCurve& c) {
   if (n == 0 || c.m.size() != n || c.terms.size() != n || c.edf.size() != n) return out;
   const double tau0 = c.tau_s[0] / static_cast<double>(c.m[0]);
 
+  size_t k_flat = 0, last_flat_eligible = 0;
+  double flat_lo = kNaN, flat_hi = kNaN;
   // B from the curve's minimum, among the taus known to 8 degrees of
   // freedom or more (the last few taus scatter by tens of percent, and the
   // lowest of them would be taken for the floor).
@@ -219,7 +221,20 @@ NoiseTerms fit_noise_terms(const AllanCurve& c) {
     b.value = c.adev[k] / f;
     b.lo = c.adev_lo.size() == n ? c.adev_lo[k] / f : kNaN;
     b.hi = c.adev_hi.size() == n ? c.adev_hi[k] / f : kNaN;
-    b.resolved = k < last_eligible && std::isfinite(b.hi);
+    // A minimum is a floor when the curve is seen to rise after it: a later
+    // well-known tau whose interval lies wholly above the minimum's. (White
+    // noise alone keeps falling; the lowest of its scattered last points is
+    // not a floor.) A floor that stays flat to the end is resolved below,
+    // when the fit resolves a flicker term.
+    bool rises = false;
+    for (size_t i = k + 1; i <= last_eligible && i < n && std::isfinite(b.hi); ++i) {
+      if (c.edf[i] >= kFlatEdf && c.adev_lo.size() == n && c.adev_lo[i] / f > b.hi) rises = true;
+    }
+    k_flat = k;
+    last_flat_eligible = last_eligible;
+    flat_lo = b.lo;
+    flat_hi = b.hi;
+    b.resolved = k < last_eligible && std::isfinite(b.hi) && rises;
     if (b.resolved) {
       b.sigma = 0.5 * (b.hi - b.lo);
       b.upper_bound = kNaN;
@@ -342,9 +357,23 @@ NoiseTerms fit_noise_terms(const AllanCurve& c) {
   for (int k = 0; k < kTerms; ++k) {
     if (active[static_cast<size_t>(k)]) *terms[k] = term_of(x[k], sd(k), 1.0);
   }
-  out.N = out.N_term.value;
-  out.B = out.B_term.value;
-  out.K = out.K_term.value;
+  // A flat minimum that never turns up is still a floor when the fit finds
+  // flicker noise there.
+  if (!out.B_flat.resolved && out.B_term.resolved && std::isfinite(out.B_flat.upper_bound) && std::isfinite(flat_hi) &&
+      k_flat < last_flat_eligible) {
+    NoiseTermEstimate& b = out.B_flat;
+    b.resolved = true;
+    b.lo = flat_lo;
+    b.hi = flat_hi;
+    b.sigma = 0.5 * (b.hi - b.lo);
+    b.upper_bound = kNaN;
+  }
+  // The legacy numbers: the estimate where resolved, else its upper bound
+  // (never a value the data did not determine).
+  const auto legacy = [](const NoiseTermEstimate& e) { return e.resolved ? e.value : e.upper_bound; };
+  out.N = legacy(out.N_term);
+  out.B = legacy(out.B_term);
+  out.K = legacy(out.K_term);
   return out;
 }
 

@@ -72,9 +72,12 @@
 // Tested by Monte Carlo (tests/noise_terms_test.cc).
 // B is also read, as IEEE 952 does by hand, from the minimum of the adev
 // curve: B_flat = min adev / sqrt(2 ln 2 / pi) (0.664), with the interval of
-// the curve at that tau; where the curve still falls at its longest tau that
-// minimum is only an upper bound. Taking the lowest of many points biases it
-// down by a fraction of that tau's interval.
+// the curve at that tau. The minimum is a floor (resolved) when a later
+// well-known tau's interval lies wholly above it (the curve turns up), or,
+// flat to the end, when the fit resolves the flicker term B; otherwise (white
+// noise still falling, whose lowest scattered point is no floor) it is only
+// an upper bound. Taking the lowest of many points biases it down by a
+// fraction of that tau's interval.
 // With the channel in `unit` (rad/s, m/s^2): Q in unit*s (angle, velocity),
 // N the angle (velocity) random walk in unit*sqrt(s), B the bias instability
 // in unit, K the rate random walk in unit/sqrt(s), R the rate ramp in unit/s.
@@ -126,7 +129,8 @@ struct NoiseTermEstimate {
 };
 
 struct NoiseTerms {
-  // The fitted N, B, K as numbers (0 where the fit puts a term at or below 0).
+  // N, B, K as plain numbers: the fitted estimate where resolved, else its
+  // upper bound (the `noise` key of analyze allan's JSON).
   double N = 0.0;  // white noise of the rate: unit * sqrt(s)  (e.g. rad/s * sqrt(s) = rad/sqrt(s))
   double B = 0.0;  // bias instability: unit
   double K = 0.0;  // rate random walk: unit / sqrt(s)
@@ -154,6 +158,9 @@ NoiseTerms fit_noise_terms(const AllanCurve& curve);
 // (mdev) estimator at cluster size m over N phase points for noise type
 // alpha; exposed for tests.
 double allan_edf(AllanKind kind, int alpha, size_t m, size_t N);
+// The same by Greenhall and Riley's algorithm (the one used for the flicker
+// types, alpha = 1 and -1); exposed for tests.
+double allan_edf_greenhall(AllanKind kind, int alpha, size_t m, size_t N);
 
 // Lag-1 autocorrelation noise identification of the rate y averaged over m
 // samples: alpha in 2 .. -2, or false (fewer than 30 averages).
