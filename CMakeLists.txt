@@ -28,6 +28,7 @@ find_package(PkgConfig REQUIRED)
 find_package(Threads REQUIRED)
 pkg_check_modules(MODBUS REQUIRED IMPORTED_TARGET libmodbus)
 pkg_check_modules(SERIALPORT REQUIRED IMPORTED_TARGET libserialport)
+pkg_check_modules(LIBPQ REQUIRED IMPORTED_TARGET libpq)  # the lab store (db/src/pg_*.cc)
 
 if(RATEBENCH_BUILD_TESTS)
   enable_testing()

@@ -26,6 +26,7 @@ packages=(
   libfast-float-dev
   libboost-math-dev
   libssl-dev           # SHA-256 of procedures (libcrypto)
+  libpq-dev            # the lab store's PostgreSQL backend (libpq)
   # tests and benchmarks
   libgtest-dev
   libgmock-dev
@@ -34,6 +35,7 @@ packages=(
   libubsan1
   libtsan2             # the tsan preset
   sqlite3              # the sqlite3 shell, to read a trial store by hand
+  postgresql           # the lab-store tests start a server of their own (initdb, pg_ctl, psql, pg_isready: tests/tools/pg_server.sh)
   clang                # the libFuzzer targets (cmake --preset fuzz)
   libclang-rt-14-dev   # libFuzzer and clang's sanitizer runtimes
   clang-format         # the format_check test (clang-format-14)

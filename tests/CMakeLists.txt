@@ -7,6 +7,7 @@
 #   browser  the HTML report rendered by a real browser
 #   slow     a minute or more (`ctest -LE slow` leaves them out)
 #   tsan     also built and run under ThreadSanitizer (cmake --preset tsan)
+#   pg       against a real PostgreSQL server (the lab store; the fixture lab_pg starts it)
 # RUN_SERIAL marks tests that need the whole machine: they run alone.
 include(GoogleTest)
 
@@ -221,3 +222,26 @@ add_test(NAME cli_reference COMMAND ${CMAKE_COMMAND} -DRATEBENCH=$<TARGET_FILE:r
   -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/check_cli_reference.cmake)
 set_tests_properties(architecture_doc PROPERTIES LABELS unit)
 set_tests_properties(cli_reference PROPERTIES LABELS cli)
+
+# --- the lab store on a real PostgreSQL server ---------------------------------
+# One server for these tests (Debian's postgresql: initdb + pg_ctl on a fresh
+# directory, a free port on 127.0.0.1, as nobody when run as root), started by
+# the fixture's setup test and stopped by its cleanup test whatever the tests
+# did; a guard process stops it too if ctest itself dies. Each test makes its
+# own database; the mid-sync stop test starts a server of its own.
+set(RATEBENCH_PG_DIR ${CMAKE_CURRENT_BINARY_DIR}/lab_pg)
+add_test(NAME lab_pg_start COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/pg_server.sh start ${RATEBENCH_PG_DIR})
+add_test(NAME lab_pg_stop COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/pg_server.sh stop ${RATEBENCH_PG_DIR})
+set_tests_properties(lab_pg_start PROPERTIES FIXTURES_SETUP lab_pg LABELS "unit;pg")
+set_tests_properties(lab_pg_stop PROPERTIES FIXTURES_CLEANUP lab_pg LABELS "unit;pg")
+add_executable(lab_store_test lab_store_test.cc)
+target_link_libraries(lab_store_test PRIVATE ratebench::testutil ratebench::testsim ratebench::db ratebench::procedures
+  SQLite::SQLite3 PkgConfig::LIBPQ nlohmann_json::nlohmann_json GTest::gtest_main)
+ratebench_warnings(lab_store_test)
+target_compile_definitions(lab_store_test PRIVATE RATEBENCH_PG_DIR="${RATEBENCH_PG_DIR}"
+  RATEBENCH_PG_SCRIPT="${CMAKE_CURRENT_SOURCE_DIR}/tools/pg_server.sh" RATEBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  RATEBENCH_BIN="$<TARGET_FILE:ratebench_cli>")
+add_dependencies(lab_store_test ratebench_cli)
+gtest_discover_tests(lab_store_test DISCOVERY_TIMEOUT 120 TEST_LIST lab_store_tests
+  PROPERTIES FIXTURES_REQUIRED lab_pg ENVIRONMENT "RATEBENCH_FIXTURES=${PROJECT_SOURCE_DIR}/fixtures")
+ratebench_discovered_labels(lab_store_tests "unit;pg")

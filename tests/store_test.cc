@@ -3,6 +3,7 @@
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+
 #include <signal.h>
 #include <sqlite3.h>
 #include <sys/wait.h>
@@ -378,6 +379,56 @@ TEST(Store, AVersion4StoreIsMigratedAndTakesUnresolvedTerms) {
   term.upper_bound = 0.1;
   term.reason = "not resolved by this record";
   ASSERT_TRUE(s->add_measurement(term)) << "the migrated CHECK takes UNRESOLVED";
+  EXPECT_EQ(*s->integrity_check(), "ok");
+}
+
+TEST(Store, AVersion6StoreGivesItsRunsAndTrialsUuids) {
+  testutil::TempDir dir;
+  const std::string path = dir.file("v6.sqlite");
+  {
+    RawDb raw(path);  // the schema as version 6 left it, by its own SQL
+    for (size_t i = 0; i < 6; ++i) raw.exec(kMigrations[i]);
+    raw.exec("PRAGMA user_version=6");
+    raw.exec("INSERT INTO imus(serial) VALUES ('SN1')");
+    raw.exec("INSERT INTO runs(procedure_name, started_utc, writer_pid, writer_host) VALUES ('p', 'x', 1, 'h')");
+    raw.exec(
+        "INSERT INTO trials(run_id, imu_id, seq, power_on_utc, state) VALUES (1, 1, 1, 'a', 'complete'), "
+        "(1, 1, 2, 'b', 'complete')");
+  }
+  auto s = Store::open(path);
+  ASSERT_TRUE(s) << s.error().message;
+  EXPECT_EQ(s->schema_version(), kSchemaVersion);
+  auto t = s->trials();
+  ASSERT_TRUE(t);
+  ASSERT_EQ(t->size(), 2u);
+  // xxxxxxxx-xxxx-4xxx-[89ab]xxx-xxxxxxxxxxxx, lowercase hex (RFC 4122 version 4).
+  const auto is_v4 = [](const std::string& u) {
+    if (u.size() != 36 || u[14] != '4' || std::string("89ab").find(u[19]) == std::string::npos) return false;
+    for (size_t i = 0; i < u.size(); ++i) {
+      const bool dash = i == 8 || i == 13 || i == 18 || i == 23;
+      if (dash != (u[i] == '-')) return false;
+      if (!dash && std::string("0123456789abcdef").find(u[i]) == std::string::npos) return false;
+    }
+    return true;
+  };
+  EXPECT_TRUE(is_v4((*t)[0].uuid)) << (*t)[0].uuid;
+  EXPECT_TRUE(is_v4((*t)[1].uuid)) << (*t)[1].uuid;
+  EXPECT_NE((*t)[0].uuid, (*t)[1].uuid);
+  EXPECT_EQ((*t)[0].id, 1);  // the local ids stay, for display
+  // New rows get theirs from the program, in the same form.
+  RunInfo ri;
+  ri.procedure_name = "q";
+  auto run = s->begin_run(ri);
+  ASSERT_TRUE(run);
+  TrialInfo ti;
+  ti.run_id = *run;
+  ti.imu_id = 1;
+  ti.seq = 1;
+  auto trial = s->begin_trial(ti);
+  ASSERT_TRUE(trial);
+  t = s->trials();
+  ASSERT_EQ(t->size(), 3u);
+  EXPECT_TRUE(is_v4(t->back().uuid)) << t->back().uuid;
   EXPECT_EQ(*s->integrity_check(), "ok");
 }
 

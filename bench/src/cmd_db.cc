@@ -1,5 +1,5 @@
-// `ratebench db import|export|list`: canonical CSV logs in and out of the
-// trial store, and what it holds.
+// `ratebench db import|export|list|sync`: canonical CSV logs in and out of
+// the trial store, what it holds, and a bench's store into the lab store.
 
 #include <nlohmann/json.hpp>
 
@@ -10,6 +10,7 @@
 
 #include "commands.h"
 #include "ratebench/db/store.h"
+#include "ratebench/db/sync.h"
 #include "ratebench/db/transfer.h"
 
 namespace ratebench::cli {
@@ -39,6 +40,29 @@ int run_export(const std::string& db_path, int64_t trial, const std::string& csv
   Result<db::Store> store = db::Store::open(db_path);
   if (!store) return report(store.error());
   if (Status s = db::export_trial(*store, trial, csv); !s) return report(s.error());
+  return 0;
+}
+
+int run_sync(const std::string& from, const std::string& to, bool json) {
+  Result<db::SyncResult> r = db::sync_to_lab(from, to);
+  if (!r) return report(r.error());
+  if (json) {
+    std::cout << nlohmann::json{{"runs", r->runs},
+                                {"trials", r->trials},
+                                {"chunks_sent", r->chunks_sent},
+                                {"samples_sent", r->samples_sent},
+                                {"measurements_sent", r->measurements_sent},
+                                {"events_sent", r->events_sent}}
+                     .dump(2)
+              << "\n";
+  } else {
+    std::printf(
+        "%s: %lld run(s), %lld trial(s) in the lab store; sent %lld samples (%lld chunks), %lld "
+        "measurement(s), %lld event(s)\n",
+        from.c_str(), static_cast<long long>(r->runs), static_cast<long long>(r->trials),
+        static_cast<long long>(r->samples_sent), static_cast<long long>(r->chunks_sent),
+        static_cast<long long>(r->measurements_sent), static_cast<long long>(r->events_sent));
+  }
   return 0;
 }
 
@@ -132,7 +156,9 @@ int run_list(const std::string& db_path, const std::string& what, const std::str
                      {"state", x.state},
                      {"samples", x.samples},
                      {"duration_s", x.duration_s},
-                     {"source", x.source}});
+                     {"source", x.source},
+                     {"bench", x.bench_name},
+                     {"uuid", x.uuid}});
       } else {
         std::printf("%6lld %6lld  %-20s %-21s %-9s %10lld %10.1f  %s\n", static_cast<long long>(x.id),
                     static_cast<long long>(x.run_id), x.imu_serial.c_str(), x.power_on_utc.c_str(), x.state.c_str(),
@@ -146,8 +172,18 @@ int run_list(const std::string& db_path, const std::string& what, const std::str
 
 }  // namespace
 
+CLI::Validator store_location() {
+  return CLI::Validator(
+      [](std::string& s) -> std::string {
+        if (db::is_lab_uri(s)) return "";
+        return CLI::ExistingFile(s);
+      },
+      "FILE|URI", "store");
+}
+
 void add_db_command(CLI::App& app, Action& action) {
-  CLI::App* dbc = app.add_subcommand("db", "The trial store (SQLite): import, export and list trials");
+  CLI::App* dbc =
+      app.add_subcommand("db", "The trial store (SQLite, or the lab's PostgreSQL): import, export, list, sync");
   dbc->require_subcommand(1);
   {
     auto db = std::make_shared<std::string>();
@@ -168,7 +204,7 @@ void add_db_command(CLI::App& app, Action& action) {
     auto trial = std::make_shared<int64_t>(0);
     auto csv = std::make_shared<std::string>();
     CLI::App* c = dbc->add_subcommand("export", "Export a trial as a canonical CSV log (every sample, exactly)");
-    c->add_option("--db", *db, "Store file")->required()->check(CLI::ExistingFile);
+    c->add_option("--db", *db, kStoreHelp)->required()->check(store_location());
     c->add_option("--trial", *trial, "Trial id (see db list trials)")->required();
     c->add_option("--csv", *csv, "Output CSV file")->required();
     c->callback([&action, db, trial, csv] { action = [db, trial, csv] { return run_export(*db, *trial, *csv); }; });
@@ -182,13 +218,27 @@ void add_db_command(CLI::App& app, Action& action) {
     CLI::App* c = dbc->add_subcommand("list", "List benches, IMUs, runs, trials or a trial's measurements");
     c->add_option("what", *what, "benches, imus, runs, trials or measurements")
         ->check(CLI::IsMember({"benches", "imus", "runs", "trials", "measurements"}));
-    c->add_option("--db", *db, "Store file")->required()->check(CLI::ExistingFile);
+    c->add_option("--db", *db, kStoreHelp)->required()->check(store_location());
     c->add_option("--imu", *imu, "Only this IMU's trials");
     c->add_option("--trial", *trial, "The trial whose measurements to list (measurements)")->check(CLI::PositiveNumber);
     c->add_flag("--json", *json, "JSON on stdout");
     c->callback([&action, db, what, imu, trial, json] {
       action = [db, what, imu, trial, json] { return run_list(*db, *what, *imu, *trial, *json); };
     });
+  }
+  {
+    auto from = std::make_shared<std::string>();
+    auto to = std::make_shared<std::string>();
+    auto json = std::make_shared<bool>(false);
+    CLI::App* c = dbc->add_subcommand(
+        "sync",
+        "Push a bench's store into the lab store: every committed run, trial, sample, measurement and event.\n"
+        "Idempotent (a second sync adds nothing), resumable (an interrupted one picks up where it stopped),\n"
+        "exact (every sample bit for bit). Credentials come from libpq: PGPASSFILE, service files, PG*.");
+    c->add_option("--from", *from, "The bench's SQLite store")->required()->check(CLI::ExistingFile);
+    c->add_option("--to", *to, "The lab store: postgresql://host/db?sslmode=verify-full or service=NAME")->required();
+    c->add_flag("--json", *json, "JSON on stdout");
+    c->callback([&action, from, to, json] { action = [from, to, json] { return run_sync(*from, *to, *json); }; });
   }
 }
 

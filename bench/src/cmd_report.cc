@@ -15,7 +15,7 @@ namespace ratebench::cli {
 namespace {
 
 struct ReportArgs {
-  std::string db, imu, from, to, format = "html", out;
+  std::string db, imu, bench, from, to, format = "html", out;
   double skip_s = 0.0, window_s = 10.0;
   bool include_simulated = false;
 };
@@ -46,6 +46,7 @@ int run_report(const ReportArgs& a) {
   if (!to) return report(to.error());
   Result<db::Store> store = db::Store::open(a.db);
   if (!store) return report(store.error());
+  store->restrict_to_bench(a.bench);
   procedures::RepeatabilityOptions o;
   o.imu_serial = a.imu;
   o.from_utc = *from;
@@ -89,8 +90,9 @@ void add_report_command(CLI::App& app, Action& action) {
       "Turn-on repeatability per channel: per-trial means, turn-on std with its 95 % interval, in-run\n"
       "stability, operating/shutdown split (ANOVA F-test), trend; alignment repeatability where trials\n"
       "hold alignment results. HTML has plots (per-trial means, Allan deviation, alignment convergence).");
-  c->add_option("--db", a->db, "Store file")->required()->check(CLI::ExistingFile);
+  c->add_option("--db", a->db, kStoreHelp)->required()->check(store_location());
   c->add_option("--imu", a->imu, "IMU serial number (default: every trial)");
+  c->add_option("--bench", a->bench, "Only the trials run on this bench (default: every bench)");
   c->add_option("--from", a->from, "First power-on time (ISO 8601 UTC, e.g. 2026-12-01)");
   c->add_option("--to", a->to, "Last power-on time (ISO 8601 UTC)");
   c->add_option("--skip", a->skip_s, "Warm-up to leave out of every trial, s")->check(CLI::NonNegativeNumber);

@@ -12,6 +12,7 @@
 
 #include "commands.h"
 #include "ratebench/db/store.h"
+#include "ratebench/db/sync.h"
 #include "ratebench/drivers/bench_file.h"
 #include "ratebench/drivers/imu_frames.h"
 #include "ratebench/drivers/motion_supervisor.h"
@@ -27,7 +28,7 @@ namespace {
 using nlohmann::json;
 
 struct RunArgs {
-  std::string procedure, bench, db = "ratebench.sqlite", imu, report, operator_name;
+  std::string procedure, bench, db = "ratebench.sqlite", imu, report, operator_name, sync_to;
   std::vector<std::string> set;
   bool sim = false, yes = false, json = false;
   double speed = 200.0;
@@ -144,6 +145,16 @@ int run_run(const RunArgs& a) {
     }
   }
   RB_TRY_EXIT(store, db::Store::open(a.db));
+  if (store.is_lab_store())
+    return report(Error::bad_input("--db " + store.path() +
+                                   ": a bench records into its own SQLite store; give the lab store as --sync-to"));
+  // --sync-to: this run's trials go to the lab store in the background as
+  // they end; the run never waits for it (the summary says what is left).
+  std::unique_ptr<db::BackgroundSync> sync;
+  if (!a.sync_to.empty()) {
+    RB_TRY_EXIT(runs, store.runs());
+    sync = std::make_unique<db::BackgroundSync>(a.db, a.sync_to, runs.empty() ? 0 : runs.back().id);
+  }
   procedures::RunOptions o;
   o.imu_serial = a.imu;
   // Provenance: each instrument as it identifies itself, or as the bench file
@@ -203,10 +214,27 @@ int run_run(const RunArgs& a) {
   const procedures::RunResult r = procedures::run_procedure(proc, in, store, o);
   table.reset();  // at rest (the runner stopped it); releases the bench lock
   if (lab) lab->stop();
-  const json summary{{"run_id", r.run_id}, {"outcome", r.outcome},       {"reason", r.reason},
-                     {"trials", r.trials}, {"passed", r.passed},         {"marginal", r.marginal},
-                     {"failed", r.failed}, {"unresolved", r.unresolved}, {"reports", r.reports},
-                     {"db", a.db},         {"exit_code", r.exit_code}};
+  json summary{{"run_id", r.run_id}, {"outcome", r.outcome},       {"reason", r.reason},
+               {"trials", r.trials}, {"passed", r.passed},         {"marginal", r.marginal},
+               {"failed", r.failed}, {"unresolved", r.unresolved}, {"reports", r.reports},
+               {"db", a.db},         {"exit_code", r.exit_code}};
+  std::string sync_line;
+  if (sync) {
+    const db::BackgroundSync::Outcome so = sync->finish();
+    int64_t unsynced = 0, of = 0;
+    if (auto trials = store.trials()) {
+      for (const db::TrialRow& t : *trials) {
+        if (t.run_id != r.run_id) continue;
+        ++of;
+        if (!so.trials_synced.count(t.uuid)) ++unsynced;
+      }
+    }
+    summary["sync"] = {{"complete", so.complete}, {"unsynced_trials", unsynced}, {"error", so.last_error}};
+    sync_line = so.complete ? "sync: the run and its " + std::to_string(of) + " trial(s) are in the lab store"
+                            : "sync: " + std::to_string(unsynced) + " of " + std::to_string(of) +
+                                  " trial(s) and the run's end not yet in the lab store (" + so.last_error +
+                                  "); ratebench db sync --from " + a.db + " --to URI delivers them";
+  }
   if (a.json) {
     std::cout << summary.dump() << "\n";
   } else {
@@ -216,6 +244,7 @@ int run_run(const RunArgs& a) {
     if (!r.reason.empty()) std::cout << " (" << r.reason << ")";
     std::cout << "\n";
     for (const std::string& f : r.reports) std::cout << "report: " << f << "\n";
+    if (!sync_line.empty()) std::cout << sync_line << "\n";
   }
   return r.exit_code;
 }
@@ -250,6 +279,9 @@ void add_run_commands(CLI::App& app, Action& action) {
   run->add_flag("--sim", r->sim, "Run on the simulated lab embedded in this process");
   run->add_option("--imu", r->imu, "Serial number of the IMU under test")->required();
   run->add_option("--db", r->db, "The trial store (SQLite), created if missing");
+  run->add_option("--sync-to", r->sync_to,
+                  "Also sync the run to the lab store (postgresql://... or service=NAME) in the background, after "
+                  "every trial; a server that is down never stops or slows the run");
   run->add_flag("--yes", r->yes, "Answer confirmation prompts (unattended runs, CI); prompts needing an answer fail");
   run->add_option("--report", r->report, "Where a report step writes its HTML report");
   run->add_option("--operator", r->operator_name, "Operator name kept with the run");

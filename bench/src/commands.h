@@ -52,6 +52,12 @@ bool sim_scenario_given(const SimScenarioArgs& a);
 // Sets the scenario on `o`; an error for a value the lab cannot take.
 Status apply_sim_scenario(const SimScenarioArgs& a, sim::SimLabOptions& o);
 
+// --db of the commands that read a store: an existing SQLite file, or the
+// lab store's postgresql:// URI or libpq string (service=NAME) (cmd_db.cc).
+CLI::Validator store_location();
+inline constexpr const char* kStoreHelp =
+    "Store: a SQLite file, or the lab store (postgresql://host/db?sslmode=verify-full, service=NAME)";
+
 // Prints an error the way every command does and returns its exit code.
 int report(const Error& error);
 

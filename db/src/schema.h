@@ -6,7 +6,7 @@
 
 namespace ratebench::db {
 
-inline constexpr std::array<const char*, 6> kMigrations = {
+inline constexpr std::array<const char*, 7> kMigrations = {
     R"sql(
 CREATE TABLE benches (
   id INTEGER PRIMARY KEY,
@@ -211,6 +211,21 @@ INSERT INTO measurements_v5(id, trial_id, step_id, name, value, unit, sigma, lo,
 DROP TABLE measurements;
 ALTER TABLE measurements_v5 RENAME TO measurements;
 CREATE INDEX measurements_trial ON measurements(trial_id, name);
+)sql",
+    // 6 -> 7: runs and trials get globally unique ids (random UUIDs), so
+    // that `db sync` can merge many benches' stores into the lab store and
+    // recognise what it already holds; the integer ids stay, for display.
+    R"sql(
+ALTER TABLE runs ADD COLUMN uuid TEXT NOT NULL DEFAULT '';
+ALTER TABLE trials ADD COLUMN uuid TEXT NOT NULL DEFAULT '';
+UPDATE runs SET uuid = lower(hex(randomblob(4))) || '-' || lower(hex(randomblob(2))) || '-4' ||
+  substr(lower(hex(randomblob(2))), 2) || '-' || substr('89ab', 1 + (abs(random()) % 4), 1) ||
+  substr(lower(hex(randomblob(2))), 2) || '-' || lower(hex(randomblob(6)));
+UPDATE trials SET uuid = lower(hex(randomblob(4))) || '-' || lower(hex(randomblob(2))) || '-4' ||
+  substr(lower(hex(randomblob(2))), 2) || '-' || substr('89ab', 1 + (abs(random()) % 4), 1) ||
+  substr(lower(hex(randomblob(2))), 2) || '-' || lower(hex(randomblob(6)));
+CREATE UNIQUE INDEX runs_uuid ON runs(uuid);
+CREATE UNIQUE INDEX trials_uuid ON trials(uuid);
 )sql",
 };
 

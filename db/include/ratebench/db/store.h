@@ -25,12 +25,9 @@
 #include "ratebench/core/result.h"
 #include "ratebench/log/csv_log.h"
 
-struct sqlite3;
-struct sqlite3_stmt;
-
 namespace ratebench::db {
 
-inline constexpr int kSchemaVersion = 6;
+inline constexpr int kSchemaVersion = 7;
 inline constexpr size_t kMaxChunkRows = 8192;
 
 struct RunInfo {
@@ -85,6 +82,8 @@ struct TrialRow {
   int64_t samples = 0;
   double duration_s = 0.0;
   bool simulated = false;
+  std::string uuid;        // globally unique (schema 7); id is the store's own, for display
+  std::string bench_name;  // the bench the trial ran on ("" for an import)
 };
 
 struct RunRow {
@@ -112,7 +111,8 @@ struct ChunkSummary {
   std::vector<double> sum, sum2;  // one per stream column (pos excluded: zeros)
 };
 
-class Store;
+class Backend;
+class SqliteBackend;
 
 // Appends samples of one stream; see the durability note above.
 class StreamWriter {
@@ -129,12 +129,12 @@ class StreamWriter {
   int64_t committed_rows() const { return committed_rows_; }
 
  private:
-  friend class Store;
+  friend class SqliteBackend;
   StreamWriter() = default;
   Status write_chunk();
   Status commit();
 
-  Store* store_ = nullptr;
+  SqliteBackend* store_ = nullptr;
   int64_t stream_id_ = 0;
   std::vector<log::Column> columns_;
   log::LogData pending_;
@@ -147,17 +147,24 @@ class StreamWriter {
   std::vector<std::string> labels_written_;
 };
 
+// The store a command works on: the embedded SQLite file (a path; the
+// default, written live by the runner) or the lab's PostgreSQL store (a
+// postgresql:// URI or service=NAME; written only by `db sync`, read by every
+// command that reads). One interface, two backends (db/src/backend.h).
 class Store {
  public:
   // Opens or creates the store, migrates it to kSchemaVersion and marks the
-  // runs and trials whose writer is gone as aborted.
-  static Result<Store> open(const std::string& path);
+  // runs and trials whose writer is gone as aborted. `where` is a file path
+  // or, for the lab store, a libpq connection string (is_lab_uri).
+  static Result<Store> open(const std::string& where);
   Store(Store&&) noexcept;
   Store& operator=(Store&&) noexcept;
   ~Store();
 
   int schema_version();
-  const std::string& path() const { return path_; }
+  // The path, or the lab store's URI without its password.
+  const std::string& path() const;
+  bool is_lab_store() const;
 
   Result<int64_t> imu(const std::string& serial, const std::string& model = "");
   Result<int64_t> bench(const std::string& name, const std::string& bench_file);
@@ -201,18 +208,20 @@ class Store {
   Result<RunProvenance> run_provenance(int64_t run_id);
   Result<std::string> integrity_check();
 
- private:
-  friend class StreamWriter;
-  Store() = default;
-  Status exec(const std::string& sql);
-  Error sql_error(const std::string& what) const;
-  Status migrate();
-  Result<log::LogHeader> trial_header(int64_t trial_id, int64_t* stream, std::vector<log::Column>* cols);
-  Status mark_interrupted();
+  // From now on trials() lists only the trials run on this bench (empty:
+  // every bench), so reports over the lab store can keep to one bench.
+  void restrict_to_bench(const std::string& bench_name);
 
-  sqlite3* db_ = nullptr;
-  std::string path_;
+ private:
+  explicit Store(std::unique_ptr<Backend> b);
+  std::unique_ptr<Backend> b_;
+  std::string bench_;  // restrict_to_bench
 };
+
+// True when `where` names a PostgreSQL store (postgresql://, postgres://,
+// or a libpq keyword string such as service=NAME or host=... dbname=...)
+// rather than a SQLite file.
+bool is_lab_uri(const std::string& where);
 
 // UTC now as ISO 8601 (seconds).
 std::string utc_now();

@@ -1,0 +1,239 @@
+#include "pg_conn.h"
+
+#include <bit>
+#include <charconv>
+#include <cstring>
+
+#include "pg_schema.h"
+
+namespace ratebench::db::pg {
+
+Param p(int64_t v) { return std::to_string(v); }
+Param p(double v) {
+  char b[40];
+  auto r = std::to_chars(b, b + sizeof b, v);  // shortest round-trip form: exact
+  return std::string(b, r.ptr);
+}
+Param p(const std::string& v) { return v; }
+Param p(std::optional<int64_t> v) { return v ? p(*v) : std::nullopt; }
+Param p(std::optional<double> v) { return v ? p(*v) : std::nullopt; }
+
+namespace {
+
+// libpq's messages can quote what it could not parse ("invalid percent-
+// encoded token: "..."") and that may be a password: drop quoted text.
+std::string unquoted(std::string m) {
+  std::string out;
+  bool in = false;
+  for (char ch : m) {
+    if (ch == '"') {
+      if (!in) out += "\"...\"";
+      in = !in;
+      continue;
+    }
+    if (!in) out += ch;
+  }
+  while (!out.empty() && (out.back() == '\n' || out.back() == ' ')) out.pop_back();
+  return out;
+}
+
+// The connection string as keyword=value pairs without the password.
+std::string display_of(PQconninfoOption* opts) {
+  std::string s;
+  for (PQconninfoOption* o = opts; o && o->keyword; ++o) {
+    if (!o->val || !*o->val) continue;
+    const std::string k = o->keyword;
+    if (k == "password" || k == "sslpassword") continue;
+    if (k != "host" && k != "hostaddr" && k != "port" && k != "dbname" && k != "user" && k != "service" &&
+        k != "sslmode")
+      continue;
+    if (!s.empty()) s += ' ';
+    s += k + "=" + o->val;
+  }
+  return "postgresql store (" + s + ")";
+}
+
+}  // namespace
+
+Result<Conn> Conn::connect(const std::string& conninfo) {
+  char* err = nullptr;
+  PQconninfoOption* opts = PQconninfoParse(conninfo.c_str(), &err);
+  if (!opts) {
+    std::string m = err ? unquoted(err) : "out of memory";
+    PQfreemem(err);
+    return Error::bad_input("not a PostgreSQL connection string or URI: " + m);
+  }
+  Conn c;
+  c.display_ = display_of(opts);
+  PQconninfoFree(opts);
+  // A server that does not answer must not hang a bench: libpq's
+  // connect_timeout, unless the string gives its own.
+  const char* keys[] = {"connect_timeout", "application_name", "dbname", nullptr};
+  const char* vals[] = {"10", "ratebench", conninfo.c_str(), nullptr};
+  c.c_.reset(PQconnectdbParams(keys, vals, 1));
+  if (!c.c_) return Error::fault(c.display_ + ": out of memory");
+  if (PQstatus(c.c_.get()) != CONNECTION_OK) {
+    // libpq's connection errors name hosts, users and services, never a
+    // password (the parse errors above are the ones that quote input).
+    std::string m = PQerrorMessage(c.c_.get());
+    while (!m.empty() && (m.back() == '\n' || m.back() == ' ')) m.pop_back();
+    // What the user must fix (a login refused, a missing database or service
+    // definition, a bad option value) is bad input; a server out of reach a fault.
+    bool user_error = false;
+    for (const char* k : {"authentication", "password", "no pg_hba.conf entry", "does not exist",
+                          "definition of service", "invalid", "service file"})
+      user_error = user_error || m.find(k) != std::string::npos;
+    const std::string msg = c.display_ + ": cannot connect: " + m;
+    return user_error ? Error::bad_input(msg +
+                                         " (credentials come from PGPASSFILE, the service file or PG* "
+                                         "environment variables)")
+                      : Error::fault(msg);
+  }
+  if (Status s = c.exec("SET client_min_messages = warning; SET DateStyle = ISO"); !s) return s.error();
+  return c;
+}
+
+Error Conn::error(const std::string& what) const {
+  return Error::fault(display_ + ": " + what + ": " + unquoted(PQerrorMessage(c_.get())));
+}
+
+Status Conn::exec(const std::string& sql) {
+  Res r(PQexec(c_.get(), sql.c_str()));
+  const auto st = PQresultStatus(r.get());
+  if (st != PGRES_COMMAND_OK && st != PGRES_TUPLES_OK) return error(sql.substr(0, sql.find_first_of("\n(")));
+  return Status::success();
+}
+
+Result<Res> Conn::query(const std::string& sql, const std::vector<Param>& params, bool binary) {
+  std::vector<const char*> v;
+  v.reserve(params.size());
+  for (const auto& x : params) v.push_back(x ? x->c_str() : nullptr);
+  Res r(PQexecParams(c_.get(), sql.c_str(), static_cast<int>(v.size()), nullptr, v.data(), nullptr, nullptr,
+                     binary ? 1 : 0));
+  const auto st = PQresultStatus(r.get());
+  if (st != PGRES_COMMAND_OK && st != PGRES_TUPLES_OK) return error(sql.substr(0, sql.find_first_of("\n(")));
+  return r;
+}
+
+Status Conn::copy_begin(const std::string& sql) {
+  Res r(PQexec(c_.get(), sql.c_str()));
+  if (PQresultStatus(r.get()) != PGRES_COPY_IN) return error("COPY");
+  static const char kHeader[] = "PGCOPY\n\377\r\n\0";
+  std::string h(kHeader, 11);
+  put_i32(h, 0);  // flags
+  put_i32(h, 0);  // header extension length
+  return copy_put(h);
+}
+
+Status Conn::copy_put(const std::string& data) {
+  if (PQputCopyData(c_.get(), data.data(), static_cast<int>(data.size())) != 1) return error("COPY data");
+  return Status::success();
+}
+
+Status Conn::copy_end() {
+  std::string t;
+  put_i16(t, -1);
+  if (Status s = copy_put(t); !s) return s;
+  if (PQputCopyEnd(c_.get(), nullptr) != 1) return error("COPY end");
+  Status out = Status::success();
+  while (PGresult* r = PQgetResult(c_.get())) {
+    if (PQresultStatus(r) != PGRES_COMMAND_OK && out) out = error("COPY");
+    PQclear(r);
+  }
+  return out;
+}
+
+void put_i16(std::string& b, int16_t v) {
+  const auto u = static_cast<uint16_t>(v);
+  b += static_cast<char>(u >> 8);
+  b += static_cast<char>(u & 0xff);
+}
+void put_i32(std::string& b, int32_t v) {
+  const auto u = static_cast<uint32_t>(v);
+  for (int s = 24; s >= 0; s -= 8) b += static_cast<char>((u >> s) & 0xff);
+}
+void put_i64(std::string& b, int64_t v) {
+  const auto u = static_cast<uint64_t>(v);
+  for (int s = 56; s >= 0; s -= 8) b += static_cast<char>((u >> s) & 0xff);
+}
+void put_f64(std::string& b, double v) { put_i64(b, std::bit_cast<int64_t>(v)); }
+void put_bytes(std::string& b, const void* p, size_t n) {
+  put_i32(b, static_cast<int32_t>(n));
+  b.append(static_cast<const char*>(p), n);
+}
+int64_t get_i64(const char* p) {
+  uint64_t u = 0;
+  for (int i = 0; i < 8; ++i) u = (u << 8) | static_cast<unsigned char>(p[i]);
+  return static_cast<int64_t>(u);
+}
+double get_f64(const char* p) { return std::bit_cast<double>(get_i64(p)); }
+
+int64_t i64(PGresult* r, int row, int col) { return std::strtoll(PQgetvalue(r, row, col), nullptr, 10); }
+double f64(PGresult* r, int row, int col) { return std::strtod(PQgetvalue(r, row, col), nullptr); }
+
+std::string month_of(const std::string& utc) {
+  int y = 0, m = 0;
+  if (std::sscanf(utc.c_str(), "%4d-%2d", &y, &m) != 2 || y < 1970 || y > 9999 || m < 1 || m > 12) {
+    y = 1970;
+    m = 1;
+  }
+  char b[16];
+  std::snprintf(b, sizeof b, "%04d-%02d-01", y, m);
+  return b;
+}
+
+Status ensure_month_partition(Conn& c, const std::string& month) {
+  int y = 0, m = 0;
+  std::sscanf(month.c_str(), "%4d-%2d", &y, &m);
+  char name[32], next[16];
+  std::snprintf(name, sizeof name, "chunks_y%04dm%02d", y, m);
+  std::snprintf(next, sizeof next, "%04d-%02d-01", m == 12 ? y + 1 : y, m == 12 ? 1 : m + 1);
+  Result<Res> have = c.query("SELECT 1 FROM pg_class WHERE relname = $1", {std::string(name)});
+  if (!have) return have.error();
+  if (PQntuples(have->get()) > 0) return Status::success();
+  // Two benches creating the same month take turns (the lock ends with the transaction).
+  const std::string sql = "BEGIN; SELECT pg_advisory_xact_lock(" + std::to_string(kPgPartitionLock) +
+                          "); CREATE TABLE IF NOT EXISTS " + name + " PARTITION OF chunks FOR VALUES FROM ('" + month +
+                          "') TO ('" + next + "'); ALTER TABLE " + name +
+                          " ALTER COLUMN data SET STORAGE EXTERNAL; COMMIT;";
+  if (Status s = c.exec(sql); !s) {
+    (void)c.exec("ROLLBACK");
+    return s;
+  }
+  return Status::success();
+}
+
+Status migrate(Conn& c) {
+  const std::string lock = std::to_string(kPgMigrationLock);
+  if (Status s = c.exec("SELECT pg_advisory_lock(" + lock + ")"); !s) return s;
+  auto unlock = [&](Status s) {
+    (void)c.exec("SELECT pg_advisory_unlock(" + lock + ")");
+    return s;
+  };
+  if (Status s = c.exec("CREATE TABLE IF NOT EXISTS ratebench_schema (version INTEGER NOT NULL)"); !s) return unlock(s);
+  Result<Res> v = c.query("SELECT version FROM ratebench_schema");
+  if (!v) return unlock(v.error());
+  int version = 0;
+  if (PQntuples(v->get()) == 0) {
+    if (Status s = c.exec("INSERT INTO ratebench_schema VALUES (0)"); !s) return unlock(s);
+  } else {
+    version = static_cast<int>(i64(v->get(), 0, 0));
+  }
+  if (version > kPgSchemaVersion) {
+    return unlock(Error::bad_input(c.display() + ": lab store schema version " + std::to_string(version) +
+                                   " is newer than this ratebench (" + std::to_string(kPgSchemaVersion) +
+                                   "): upgrade ratebench"));
+  }
+  for (int i = version; i < kPgSchemaVersion; ++i) {
+    const std::string sql = std::string("BEGIN;") + kPgMigrations[static_cast<size_t>(i)] +
+                            "UPDATE ratebench_schema SET version = " + std::to_string(i + 1) + "; COMMIT;";
+    if (Status s = c.exec(sql); !s) {
+      (void)c.exec("ROLLBACK");
+      return unlock(Error::fault(c.display() + ": lab store migration to version " + std::to_string(i + 1) +
+                                 " failed: " + s.error().message));
+    }
+  }
+  return unlock(Status::success());
+}
+
+}  // namespace ratebench::db::pg

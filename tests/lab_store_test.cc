@@ -1,0 +1,568 @@
+// The lab store on a real PostgreSQL server (tests/tools/pg_server.sh, started
+// once for these tests by the ctest fixture lab_pg; one database per test).
+// Bench stores are written through the SQLite store's own API with sample
+// bit patterns drawn at random (NaNs with payloads, -0, subnormals), so
+// "exact" means every byte, not every value to a tolerance.
+
+#include <fcntl.h>
+#include <gtest/gtest.h>
+#include <libpq-fe.h>
+#include <spawn.h>
+#include <sqlite3.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <bit>
+#include <cstring>
+#include <fstream>
+#include <map>
+#include <random>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "../db/src/schema.h"  // the version-6 SQL, for a store as benches have it today
+#include "ratebench/db/store.h"
+#include "ratebench/db/sync.h"
+#include "ratebench/procedures/repeatability.h"
+#include "ratebench/testutil/sim_trials.h"
+#include "ratebench/testutil/testutil.h"
+
+extern char** environ;
+
+namespace ratebench {
+namespace {
+
+std::string read_file(const std::string& path) {
+  std::ifstream f(path);
+  std::stringstream s;
+  s << f.rdbuf();
+  std::string out = s.str();
+  while (!out.empty() && (out.back() == '\n' || out.back() == ' ')) out.pop_back();
+  return out;
+}
+
+// postgresql://postgres@127.0.0.1:PORT/postgres -> .../NAME
+std::string with_db(const std::string& uri, const std::string& name) {
+  return uri.substr(0, uri.rfind('/') + 1) + name;
+}
+
+// One statement over libpq; its single value as text ("" for none).
+std::string scalar(const std::string& uri, const std::string& sql) {
+  PGconn* c = PQconnectdb(uri.c_str());
+  EXPECT_EQ(PQstatus(c), CONNECTION_OK) << PQerrorMessage(c);
+  PGresult* r = PQexec(c, sql.c_str());
+  EXPECT_TRUE(PQresultStatus(r) == PGRES_TUPLES_OK || PQresultStatus(r) == PGRES_COMMAND_OK)
+      << sql << ": " << PQerrorMessage(c);
+  std::string out = PQresultStatus(r) == PGRES_TUPLES_OK && PQntuples(r) > 0 ? PQgetvalue(r, 0, 0) : "";
+  PQclear(r);
+  PQfinish(c);
+  return out;
+}
+int64_t count(const std::string& uri, const std::string& table) {
+  return std::stoll(scalar(uri, "SELECT count(*) FROM " + table));
+}
+
+// A fresh database of its own for each test, on the shared server.
+std::string fresh_db(const std::string& server, const std::string& name) {
+  scalar(server, "DROP DATABASE IF EXISTS " + name + " WITH (FORCE)");
+  scalar(server, "CREATE DATABASE " + name);
+  return with_db(server, name);
+}
+
+std::string shared_server() { return read_file(std::string(RATEBENCH_PG_DIR) + "/uri"); }
+
+// Runs `ratebench ARGS...` with its output in `out`; returns the pid.
+pid_t spawn_ratebench(const std::vector<std::string>& args, const std::string& out) {
+  std::vector<std::string> all = {RATEBENCH_BIN};
+  all.insert(all.end(), args.begin(), args.end());
+  std::vector<char*> argv;
+  for (auto& a : all) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_addopen(&fa, 1, out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  posix_spawn_file_actions_adddup2(&fa, 1, 2);
+  pid_t pid = 0;
+  EXPECT_EQ(posix_spawn(&pid, RATEBENCH_BIN, &fa, nullptr, argv.data(), environ), 0);
+  posix_spawn_file_actions_destroy(&fa);
+  return pid;
+}
+int wait_exit(pid_t pid) {
+  int status = 0;
+  EXPECT_EQ(waitpid(pid, &status, 0), pid);
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+int run_ratebench(const std::vector<std::string>& args, const std::string& out) {
+  return wait_exit(spawn_ratebench(args, out));
+}
+
+struct BenchStoreOptions {
+  std::string bench = "bench-A", serial = "SN1234";
+  int trials = 3;
+  double seconds = 20.0, rate_hz = 200.0;
+  uint64_t seed = 1;
+};
+
+// A bench's store as the runner leaves it: a run per store, trials (one in
+// another month, for the partitions), steps, IMU streams with record
+// labels, measurements (one undetermined: NULL value) and events.
+void make_bench_store(const std::string& path, const BenchStoreOptions& o) {
+  auto s = db::Store::open(path);
+  ASSERT_TRUE(s) << s.error().message;
+  const int64_t bench = *s->bench(o.bench, "name: " + o.bench + "\n");
+  const int64_t imu = *s->imu(o.serial, "model-X");
+  db::RunInfo ri;
+  ri.procedure_name = "turn-on";
+  ri.procedure_text = "steps: []\n";
+  ri.bench_id = bench;
+  ri.imu_id = imu;
+  const int64_t run = *s->begin_run(ri);
+  ASSERT_TRUE(s->add_instrument(bench, {"table", "T-1", "42", "1.0", "device"}, run));
+  std::mt19937_64 rng(o.seed);
+  const std::vector<log::Column> cols = {log::Column::t,  log::Column::gx,     log::Column::gy,
+                                         log::Column::gz, log::Column::ax,     log::Column::ay,
+                                         log::Column::az, log::Column::temp_c, log::Column::pos};
+  for (int k = 0; k < o.trials; ++k) {
+    db::TrialInfo ti;
+    ti.run_id = run;
+    ti.imu_id = imu;
+    ti.seq = k + 1;
+    char when[32];
+    std::snprintf(when, sizeof when, "2026-%02d-%02dT08:%02d:00Z", k == 0 ? 11 : 12, 1 + k, static_cast<int>(o.seed));
+    ti.power_on_utc = when;
+    ti.source = "live";
+    const int64_t trial = *s->begin_trial(ti);
+    const int64_t step = *s->add_step(run, trial, k + 1, "record 20 s as \"before\"", "record");
+    auto w = s->open_stream(trial, "imu", cols, o.rate_hz);
+    ASSERT_TRUE(w) << w.error().message;
+    log::LogData d;
+    const auto n = static_cast<size_t>(o.seconds * o.rate_hz);
+    for (size_t i = 0; i < n; ++i) {
+      d[log::Column::t].push_back(static_cast<double>(i) / o.rate_hz);
+      for (auto c : {log::Column::gx, log::Column::gy, log::Column::gz, log::Column::ax, log::Column::ay,
+                     log::Column::az, log::Column::temp_c}) {
+        d[c].push_back(std::bit_cast<double>(rng()));  // any bit pattern: NaN payloads, subnormals, -0
+      }
+      d.pos.push_back(d.intern_label(i < n / 2 ? "before" : "after"));
+    }
+    d[log::Column::gx][0] = -0.0;
+    ASSERT_TRUE(w->append(d));
+    ASSERT_TRUE(w->flush());
+    db::Measurement m;
+    m.trial_id = trial;
+    m.step_id = step;
+    m.name = "rotation.gyro_bias_x";
+    m.value = 0.1 * (k + 1) + 1e-17;
+    m.unit = "deg/h";
+    m.sigma = 0.01;
+    m.estimator = "rotation";
+    ASSERT_TRUE(s->add_measurement(m));
+    m.name = "allan.bias_instability_x";
+    m.value = std::nan("");
+    m.sigma.reset();
+    m.verdict = "UNRESOLVED";
+    m.upper_bound = 0.02;
+    m.reason = "below its own uncertainty";
+    ASSERT_TRUE(s->add_measurement(m));
+    ASSERT_TRUE(s->add_event(run, trial, "operator", "trial " + std::to_string(k + 1)));
+    ASSERT_TRUE(s->end_step(step, "done"));
+    ASSERT_TRUE(s->end_trial(trial, "complete"));
+  }
+  ASSERT_TRUE(s->end_run(run, "pass"));
+}
+
+// The trial's samples as bytes: every column, in chunk order, and its labels.
+std::string trial_bytes(db::Store& s, int64_t trial) {
+  std::string out;
+  Status st = s.for_each_chunk(trial, [&](const log::LogHeader&, const log::LogData& d) {
+    for (const auto& v : d.values) out.append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(double));
+    for (int32_t p : d.pos) out += d.pos_label(static_cast<size_t>(p == -1 ? 0 : p));
+    return Status::success();
+  });
+  EXPECT_TRUE(st) << st.error().message;
+  return out;
+}
+
+// Every trial of the bench store is in the lab store, by UUID, with the same
+// bytes, measurements and bench.
+void expect_in_lab(const std::string& local_path, db::Store& lab) {
+  auto local = db::Store::open(local_path);
+  ASSERT_TRUE(local);
+  auto lt = local->trials();
+  auto rt = lab.trials();
+  ASSERT_TRUE(lt && rt);
+  std::map<std::string, db::TrialRow> by_uuid;
+  for (const auto& t : *rt) by_uuid[t.uuid] = t;
+  for (const auto& t : *lt) {
+    ASSERT_TRUE(by_uuid.count(t.uuid)) << "trial " << t.uuid << " missing";
+    const db::TrialRow& r = by_uuid[t.uuid];
+    EXPECT_EQ(r.bench_name, t.bench_name);
+    EXPECT_EQ(r.samples, t.samples);
+    EXPECT_EQ(r.duration_s, t.duration_s);
+    EXPECT_EQ(r.state, t.state);
+    const std::string a = trial_bytes(*local, t.id), b = trial_bytes(lab, r.id);
+    EXPECT_EQ(a.size(), b.size());
+    EXPECT_TRUE(a == b) << "trial " << t.uuid << ": samples differ";
+    auto lm = local->measurements(t.id);
+    auto rm = lab.measurements(r.id);
+    ASSERT_TRUE(lm && rm);
+    ASSERT_EQ(lm->size(), rm->size());
+    for (size_t i = 0; i < lm->size(); ++i) {
+      EXPECT_EQ((*lm)[i].name, (*rm)[i].name);
+      EXPECT_EQ(std::isnan((*lm)[i].value), std::isnan((*rm)[i].value));
+      if (!std::isnan((*lm)[i].value)) {
+        EXPECT_EQ(std::bit_cast<uint64_t>((*lm)[i].value), std::bit_cast<uint64_t>((*rm)[i].value));
+      }
+      EXPECT_EQ((*lm)[i].sigma, (*rm)[i].sigma);
+      EXPECT_EQ((*lm)[i].upper_bound, (*rm)[i].upper_bound);
+      EXPECT_EQ((*lm)[i].verdict, (*rm)[i].verdict);
+      EXPECT_EQ((*lm)[i].step_id.has_value(), (*rm)[i].step_id.has_value());
+    }
+  }
+}
+
+std::map<std::string, int64_t> row_counts(const std::string& uri) {
+  std::map<std::string, int64_t> out;
+  for (const char* t : {"benches", "imus", "runs", "instruments", "trials", "steps", "streams", "stream_labels",
+                        "chunks", "measurements", "events"})
+    out[t] = count(uri, t);
+  return out;
+}
+
+TEST(LabStore, SyncIsExactAndASecondSyncAddsNothing) {
+  testutil::TempDir dir;
+  const std::string local = dir.file("bench.sqlite");
+  make_bench_store(local, {});
+  const std::string uri = fresh_db(shared_server(), "lab_exact");
+  auto r = db::sync_to_lab(local, uri);
+  ASSERT_TRUE(r) << r.error().message;
+  EXPECT_EQ(r->trials, 3);
+  EXPECT_EQ(r->samples_sent, 3 * 4000);
+  EXPECT_EQ(r->measurements_sent, 6);
+  EXPECT_EQ(r->trials_synced.size(), 3u);
+  auto lab = db::Store::open(uri);
+  ASSERT_TRUE(lab) << lab.error().message;
+  EXPECT_TRUE(lab->is_lab_store());
+  expect_in_lab(local, *lab);
+  // Stored as it is locally: the chunk bytes are the samples' (about 1x).
+  EXPECT_EQ(scalar(uri, "SELECT sum(length(data)) FROM chunks"), std::to_string(3 * 4000 * (8 * 8 + 4)));
+  // The chunks went to their months' partitions, and queries prune to one.
+  EXPECT_EQ(count(uri, "chunks_y2026m11"), 20);
+  EXPECT_EQ(count(uri, "chunks_y2026m12"), 40);
+  EXPECT_EQ(count(uri, "chunks_default"), 0);
+  const auto before = row_counts(uri);
+  auto again = db::sync_to_lab(local, uri);
+  ASSERT_TRUE(again) << again.error().message;
+  EXPECT_EQ(again->chunks_sent, 0);
+  EXPECT_EQ(again->measurements_sent, 0);
+  EXPECT_EQ(again->events_sent, 0);
+  EXPECT_EQ(row_counts(uri), before);
+  // The lab store takes no live recording: a bench records locally first.
+  db::RunInfo ri;
+  ri.procedure_name = "x";
+  auto run = lab->begin_run(ri);
+  ASSERT_FALSE(run);
+  EXPECT_NE(run.error().message.find("db sync"), std::string::npos);
+}
+
+TEST(LabStore, AStoreOfTheCurrentSchemaIsMigratedAndSynced) {
+  testutil::TempDir dir;
+  const std::string local = dir.file("v6.sqlite");
+  {
+    sqlite3* raw = nullptr;
+    ASSERT_EQ(sqlite3_open(local.c_str(), &raw), SQLITE_OK);
+    for (size_t i = 0; i < 6; ++i)
+      ASSERT_EQ(sqlite3_exec(raw, db::kMigrations[i], nullptr, nullptr, nullptr), SQLITE_OK);
+    ASSERT_EQ(sqlite3_exec(raw,
+                           "PRAGMA user_version=6;"
+                           "INSERT INTO benches(name, created_utc) VALUES ('old-bench', 'x');"
+                           "INSERT INTO imus(serial) VALUES ('SN9');"
+                           "INSERT INTO runs(bench_id, imu_id, procedure_name, started_utc, outcome, writer_pid, "
+                           "writer_host) VALUES (1, 1, 'p', '2025-01-01T00:00:00Z', 'pass', 1, 'h');"
+                           "INSERT INTO trials(run_id, imu_id, seq, power_on_utc, state) VALUES "
+                           "(1, 1, 1, '2025-01-01T00:00:00Z', 'complete');"
+                           "INSERT INTO measurements(trial_id, name, value, verdict, created_utc) VALUES "
+                           "(1, 'align.yaw_deg', 12.5, 'INFO', 'x');",
+                           nullptr, nullptr, nullptr),
+              SQLITE_OK);
+    sqlite3_close(raw);
+  }
+  const std::string uri = fresh_db(shared_server(), "lab_v6");
+  auto r = db::sync_to_lab(local, uri);
+  ASSERT_TRUE(r) << r.error().message;
+  EXPECT_EQ(r->trials, 1);
+  EXPECT_EQ(r->measurements_sent, 1);
+  auto lab = db::Store::open(uri);
+  ASSERT_TRUE(lab);
+  auto t = lab->trials("SN9");
+  ASSERT_TRUE(t);
+  ASSERT_EQ(t->size(), 1u);
+  EXPECT_EQ((*t)[0].bench_name, "old-bench");
+  EXPECT_EQ(lab->measurements((*t)[0].id)->at(0).value, 12.5);
+}
+
+TEST(LabStore, FourBenchesSyncAtOnceFromFourProcesses) {
+  testutil::TempDir dir;
+  const std::string uri = fresh_db(shared_server(), "lab_four");
+  std::vector<std::string> stores;
+  for (int b = 0; b < 4; ++b) {
+    stores.push_back(dir.file("bench" + std::to_string(b) + ".sqlite"));
+    BenchStoreOptions o;
+    o.bench = "bench-" + std::to_string(b);
+    o.serial = b % 2 ? "SN1" : "SN2";
+    o.trials = 2;
+    o.seconds = 10.0;
+    o.seed = static_cast<uint64_t>(10 + b);
+    make_bench_store(stores.back(), o);
+  }
+  // The four upgrade the empty lab store's schema and create its partitions at once.
+  std::vector<pid_t> pids;
+  for (int b = 0; b < 4; ++b)
+    pids.push_back(
+        spawn_ratebench({"db", "sync", "--from", stores[b], "--to", uri}, dir.file("out" + std::to_string(b))));
+  for (int b = 0; b < 4; ++b) EXPECT_EQ(wait_exit(pids[b]), 0) << read_file(dir.file("out" + std::to_string(b)));
+  auto lab = db::Store::open(uri);
+  ASSERT_TRUE(lab);
+  EXPECT_EQ(lab->benches()->size(), 4u);
+  EXPECT_EQ(lab->imus()->size(), 2u);
+  EXPECT_EQ(lab->trials()->size(), 8u);
+  EXPECT_EQ(lab->trials("SN1")->size(), 4u);
+  for (const auto& s : stores) expect_in_lab(s, *lab);
+  EXPECT_EQ(scalar(uri, "SELECT version FROM ratebench_schema"), "1");
+  EXPECT_EQ(count(uri, "ratebench_schema"), 1);
+}
+
+// A server of its own, stopped while a sync is between two chunks of a
+// stream, then restarted.
+class PrivateServer {
+ public:
+  PrivateServer() : dir_(dir_holder_.file("pg")) {
+    EXPECT_EQ(
+        std::system(
+            ("'" + std::string(RATEBENCH_PG_SCRIPT) + "' start '" + dir_ + "' " + std::to_string(getpid())).c_str()),
+        0);
+    uri_ = read_file(dir_ + "/uri");
+  }
+  ~PrivateServer() { (void)std::system(("'" + std::string(RATEBENCH_PG_SCRIPT) + "' stop '" + dir_ + "'").c_str()); }
+  int ctl(const char* what) {
+    return std::system(("'" + std::string(RATEBENCH_PG_SCRIPT) + "' " + what + " '" + dir_ + "'").c_str());
+  }
+  const std::string& uri() const { return uri_; }
+
+ private:
+  testutil::TempDir dir_holder_;
+  std::string dir_, uri_;
+};
+
+TEST(LabStore, TheServerStoppedMidSyncThenRestartedResumesWithNothingLostOrTwice) {
+  testutil::TempDir dir;
+  const std::string local = dir.file("bench.sqlite");
+  BenchStoreOptions o;
+  o.trials = 1;
+  o.seconds = 600.0;
+  o.rate_hz = 20.0;
+  make_bench_store(local, o);  // 600 chunks of 20 samples
+  PrivateServer pg;
+  const std::string uri = pg.uri();
+  ASSERT_TRUE(db::Store::open(uri));  // the schema
+  // Chunk 300 of the stream waits on a lock the test holds: the sync has
+  // committed chunks 0-255 (chunks_per_commit) and is inside the next COPY.
+  scalar(uri,
+         "CREATE FUNCTION hold() RETURNS trigger LANGUAGE plpgsql AS $$ BEGIN "
+         "IF NEW.seq = 300 THEN PERFORM pg_advisory_lock_shared(4242); END IF; RETURN NEW; END $$;"
+         "CREATE TABLE chunks_y2026m11 PARTITION OF chunks FOR VALUES FROM ('2026-11-01') TO ('2026-12-01');"
+         "CREATE TRIGGER hold BEFORE INSERT ON chunks_y2026m11 FOR EACH ROW EXECUTE FUNCTION hold()");
+  PGconn* holder = PQconnectdb(uri.c_str());
+  ASSERT_EQ(PQstatus(holder), CONNECTION_OK);
+  PQclear(PQexec(holder, "SELECT pg_advisory_lock(4242)"));
+  const pid_t sync = spawn_ratebench({"db", "sync", "--from", local, "--to", uri}, dir.file("out1"));
+  // Wait (on the server's own lock table, no timer) until the sync is blocked there.
+  for (;;) {
+    PGresult* r = PQexec(holder, "SELECT count(*) FROM pg_locks WHERE locktype = 'advisory' AND NOT granted");
+    const bool waiting = std::string(PQgetvalue(r, 0, 0)) != "0";
+    PQclear(r);
+    if (waiting) break;
+    int status = 0;
+    ASSERT_EQ(waitpid(sync, &status, WNOHANG), 0) << "the sync ended before it reached chunk 300";
+  }
+  // Still holding the lock (letting go would let the sync run on): an
+  // immediate shutdown, and the open COPY is lost.
+  ASSERT_EQ(pg.ctl("pause"), 0);
+  PQfinish(holder);
+  EXPECT_EQ(wait_exit(sync), 3) << read_file(dir.file("out1"));
+  EXPECT_NE(read_file(dir.file("out1")).find("ratebench: "), std::string::npos);
+  ASSERT_EQ(pg.ctl("resume"), 0);
+  EXPECT_EQ(count(uri, "chunks"), 256);  // what was committed survived
+  EXPECT_EQ(count(uri, "measurements"), 0);
+  scalar(uri, "DROP TRIGGER hold ON chunks_y2026m11");
+  EXPECT_EQ(run_ratebench({"db", "sync", "--from", local, "--to", uri}, dir.file("out2")), 0)
+      << read_file(dir.file("out2"));
+  EXPECT_NE(read_file(dir.file("out2")).find("sent 6880 samples (344 chunks)"), std::string::npos)
+      << read_file(dir.file("out2"));
+  EXPECT_EQ(count(uri, "chunks"), 600);
+  EXPECT_EQ(count(uri, "(SELECT DISTINCT stream_id, seq FROM chunks) c"), 600);
+  EXPECT_EQ(count(uri, "measurements"), 2);
+  auto lab = db::Store::open(uri);
+  ASSERT_TRUE(lab);
+  expect_in_lab(local, *lab);
+}
+
+TEST(LabStore, BadUrisAndRefusedLoginsExitWithAClearMessageAndNoPassword) {
+  testutil::TempDir dir;
+  const std::string server = shared_server();
+  const std::string port = server.substr(server.rfind(':') + 1, server.rfind('/') - server.rfind(':') - 1);
+  const std::string secret = "hunter2-secret";
+  struct Case {
+    std::string uri;
+    int exit;
+    std::string says;
+  };
+  const std::vector<Case> cases = {
+      {"postgresql://bench@127.0.0.1:" + port + "/postgres", 2, "no password supplied"},
+      {"postgresql://bench:wrong-" + secret + "@127.0.0.1:" + port + "/postgres", 2, "password authentication failed"},
+      {"postgresql://bench:" + secret + "%zz@127.0.0.1:" + port + "/postgres", 2, "not a PostgreSQL connection"},
+      {"postgresql://127.0.0.1:" + port + "/postgres?sslmode=bogus&password=" + secret, 2, "sslmode"},
+      {"postgresql://postgres:" + secret + "@127.0.0.1:1/postgres", 3, "cannot connect"},
+      {"service=no-such-service", 2, "no-such-service"},
+  };
+  for (size_t i = 0; i < cases.size(); ++i) {
+    const std::string out = dir.file("out" + std::to_string(i));
+    const std::string& uri = cases[i].uri;
+    const int code = run_ratebench({"db", "list", "trials", "--db", uri}, out);
+    const std::string text = read_file(out);
+    EXPECT_EQ(code, cases[i].exit) << uri << ": " << text;
+    EXPECT_NE(text.find(cases[i].says), std::string::npos) << text;
+    EXPECT_EQ(text.find(secret), std::string::npos) << "the password was printed: " << text;
+  }
+  // The right password, from PGPASSFILE, logs in: the role bench syncs
+  // into a database of its own.
+  scalar(server, "DROP DATABASE IF EXISTS lab_auth WITH (FORCE)");
+  scalar(server, "CREATE DATABASE lab_auth OWNER bench");
+  const std::string local = dir.file("bench.sqlite");
+  BenchStoreOptions small;
+  small.trials = 1;
+  small.seconds = 2.0;
+  make_bench_store(local, small);
+  const std::string pass = dir.file("pgpass");
+  {
+    std::ofstream f(pass);
+    f << "127.0.0.1:" << port << ":*:bench:" << secret << "\n";
+  }
+  ASSERT_EQ(chmod(pass.c_str(), 0600), 0);
+  setenv("PGPASSFILE", pass.c_str(), 1);
+  const int code = run_ratebench(
+      {"db", "sync", "--from", local, "--to", "postgresql://bench@127.0.0.1:" + port + "/lab_auth"}, dir.file("ok"));
+  unsetenv("PGPASSFILE");
+  EXPECT_EQ(code, 0) << read_file(dir.file("ok"));
+  EXPECT_EQ(read_file(dir.file("ok")).find(secret), std::string::npos);
+}
+
+TEST(LabStore, TheRepeatabilityReportOverTheLabStoreEqualsTheOneOverTheMergedBenchStores) {
+  testutil::TempDir dir;
+  // Two benches' trials of one IMU, and the same trials in one store.
+  const std::string a = dir.file("a.sqlite"), b = dir.file("b.sqlite"), merged = dir.file("m.sqlite");
+  auto fill = [](const std::string& path, const std::string& bench, uint64_t seed, int first_hour) {
+    auto s = db::Store::open(path);
+    ASSERT_TRUE(s);
+    testutil::SimTrialsOptions o;
+    o.serial = "SN1234";
+    o.trials = 3;
+    o.seconds = 60.0;
+    o.seed = seed;
+    ASSERT_TRUE(testutil::add_simulated_trials(*s, o));
+    const int64_t bench_id = *s->bench(bench, "");
+    sqlite3* raw = nullptr;
+    ASSERT_EQ(sqlite3_open(path.c_str(), &raw), SQLITE_OK);
+    // The runs of this call are this bench's, their turn-ons at their own hours.
+    const std::string sql =
+        "UPDATE runs SET bench_id = " + std::to_string(bench_id) +
+        " WHERE bench_id IS NULL; UPDATE trials SET power_on_utc = printf("
+        "'2026-12-01T%02d:00:00Z', " +
+        std::to_string(first_hour) +
+        " + seq) WHERE run_id IN (SELECT id FROM runs WHERE bench_id = " + std::to_string(bench_id) + ")";
+    ASSERT_EQ(sqlite3_exec(raw, sql.c_str(), nullptr, nullptr, nullptr), SQLITE_OK);
+    sqlite3_close(raw);
+  };
+  fill(a, "bench-A", 1, 0);
+  fill(b, "bench-B", 2, 10);
+  fill(merged, "bench-A", 1, 0);
+  fill(merged, "bench-B", 2, 10);
+  const std::string uri = fresh_db(shared_server(), "lab_report");
+  ASSERT_TRUE(db::sync_to_lab(a, uri));
+  ASSERT_TRUE(db::sync_to_lab(b, uri));
+  auto lab = db::Store::open(uri);
+  auto local = db::Store::open(merged);
+  ASSERT_TRUE(lab && local);
+  procedures::RepeatabilityOptions o;
+  o.imu_serial = "SN1234";
+  o.skip_s = 5.0;
+  auto rl = procedures::build_repeatability(*lab, o);
+  auto rm = procedures::build_repeatability(*local, o);
+  ASSERT_TRUE(rl) << rl.error().message;
+  ASSERT_TRUE(rm) << rm.error().message;
+  ASSERT_EQ(rl->trials.size(), 6u);
+  // Each trial names its bench.
+  EXPECT_EQ(rl->provenance.front().bench_name, "bench-A");
+  EXPECT_EQ(rl->provenance.back().bench_name, "bench-B");
+  rl->generated_utc = rm->generated_utc;
+  nlohmann::json jl = nlohmann::json::parse(procedures::render_json(*rl));
+  nlohmann::json jm = nlohmann::json::parse(procedures::render_json(*rm));
+  jl.erase("store");
+  jm.erase("store");
+  EXPECT_EQ(jl.dump(), jm.dump());
+  // --bench keeps to one bench's trials.
+  lab->restrict_to_bench("bench-B");
+  auto only_b = procedures::build_repeatability(*lab, o);
+  ASSERT_TRUE(only_b) << only_b.error().message;
+  ASSERT_EQ(only_b->trials.size(), 3u);
+  for (const auto& t : only_b->trials) EXPECT_EQ(t.bench_name, "bench-B");
+  const std::string out = dir.file("r.json");
+  EXPECT_EQ(run_ratebench({"report", "repeatability", "--db", uri, "--imu", "SN1234", "--bench", "bench-A", "--skip",
+                           "5", "--format", "json", "-o", out},
+                          dir.file("log")),
+            0)
+      << read_file(dir.file("log"));
+  EXPECT_EQ(nlohmann::json::parse(read_file(out))["trial_ids"].size(), 3u);
+}
+
+TEST(LabStore, ARunWhoseLabServerIsDownCompletesAndSaysWhatIsUnsynced) {
+  testutil::TempDir dir;
+  const std::string local = dir.file("bench.sqlite");
+  const std::string procedure = std::string(RATEBENCH_SOURCE_DIR) + "/procedures/library/rotation-bias.yaml";
+  const std::vector<std::string> run = {"run",   procedure,    "--sim",   "--imu", "SIM-S",
+                                        "--db",  local,        "--yes",   "--set", "warmup=2s",
+                                        "--set", "static=30s", "--speed", "50",    "--json"};
+  // Nothing listens on port 1: every sync attempt is refused.
+  auto down = run;
+  down.insert(down.end(), {"--sync-to", "postgresql://postgres@127.0.0.1:1/lab"});
+  ASSERT_EQ(run_ratebench(down, dir.file("out1")), 0) << read_file(dir.file("out1"));
+  const std::string text = read_file(dir.file("out1"));
+  const auto j = nlohmann::json::parse(text.substr(text.rfind("\n{") + 1));
+  EXPECT_EQ(j["outcome"], "complete");
+  EXPECT_EQ(j["sync"]["complete"], false);
+  EXPECT_EQ(j["sync"]["unsynced_trials"], j["trials"]);
+  EXPECT_GE(j["trials"].get<int>(), 1);
+  EXPECT_NE(j["sync"]["error"].get<std::string>().find("cannot connect"), std::string::npos);
+  // Later, with the server up, a sync delivers everything.
+  const std::string uri = fresh_db(shared_server(), "lab_run");
+  ASSERT_EQ(run_ratebench({"db", "sync", "--from", local, "--to", uri}, dir.file("out2")), 0)
+      << read_file(dir.file("out2"));
+  auto lab = db::Store::open(uri);
+  ASSERT_TRUE(lab);
+  expect_in_lab(local, *lab);
+  // With the server up, the run's own sync leaves nothing behind.
+  auto up = run;
+  up.insert(up.end(), {"--sync-to", uri});
+  ASSERT_EQ(run_ratebench(up, dir.file("out3")), 0) << read_file(dir.file("out3"));
+  const std::string t3 = read_file(dir.file("out3"));
+  const auto j3 = nlohmann::json::parse(t3.substr(t3.rfind("\n{") + 1));
+  EXPECT_EQ(j3["sync"]["complete"], true) << t3;
+  EXPECT_EQ(j3["sync"]["unsynced_trials"], 0);
+  expect_in_lab(local, *lab);
+  EXPECT_EQ(lab->runs()->size(), 2u);
+  EXPECT_EQ(lab->runs()->back().outcome, "complete");
+}
+
+}  // namespace
+}  // namespace ratebench
