@@ -511,6 +511,20 @@ TEST(LabStore, TheRepeatabilityReportOverTheLabStoreEqualsTheOneOverTheMergedBen
   jl.erase("store");
   jm.erase("store");
   EXPECT_EQ(jl.dump(), jm.dump());
+  // db export and analyze read the lab store as they read a bench's file.
+  for (const auto& [db, name] : {std::pair{uri, "lab"}, std::pair{merged, "local"}}) {
+    EXPECT_EQ(run_ratebench({"db", "export", "--db", db, "--trial", "4", "--csv", dir.file(std::string(name) + ".csv")},
+                            dir.file("log")),
+              0)
+        << read_file(dir.file("log"));
+    EXPECT_EQ(run_ratebench({"analyze", "allan", "--db", db, "--trial", "4", "--json"},
+                            dir.file(std::string(name) + ".json")),
+              0)
+        << read_file(dir.file(std::string(name) + ".json"));
+  }
+  EXPECT_EQ(read_file(dir.file("lab.csv")), read_file(dir.file("local.csv")));
+  EXPECT_GT(read_file(dir.file("lab.csv")).size(), 10000u);
+  EXPECT_EQ(read_file(dir.file("lab.json")), read_file(dir.file("local.json")));
   // --bench keeps to one bench's trials.
   lab->restrict_to_bench("bench-B");
   auto only_b = procedures::build_repeatability(*lab, o);
