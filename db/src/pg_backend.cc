@@ -78,7 +78,9 @@ class PgBackend final : public Backend {
     const std::string sql = "SELECT n, data FROM chunks WHERE stream_id = $1 AND month = $2 ORDER BY seq";
     const std::string id = std::to_string(stream);
     const char* v[] = {id.c_str(), month_.c_str()};
-    if (!PQsendQueryParams(c_.raw(), sql.c_str(), 2, nullptr, v, nullptr, nullptr, 1) || !PQsetSingleRowMode(c_.raw()))
+    Result<std::string> name = c_.prepared(sql, 2);
+    if (!name) return name.error();
+    if (!PQsendQueryPrepared(c_.raw(), name->c_str(), 2, v, nullptr, nullptr, 1) || !PQsetSingleRowMode(c_.raw()))
       return c_.error("reading trial " + std::to_string(trial_id));
     Status out = Status::success();
     while (PGresult* raw = PQgetResult(c_.raw())) {

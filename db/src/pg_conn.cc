@@ -104,12 +104,23 @@ Status Conn::exec(const std::string& sql) {
   return Status::success();
 }
 
+Result<std::string> Conn::prepared(const std::string& sql, int nparams) {
+  if (auto it = prepared_.find(sql); it != prepared_.end()) return it->second;
+  const std::string name = "rb" + std::to_string(prepared_.size());
+  Res r(PQprepare(c_.get(), name.c_str(), sql.c_str(), nparams, nullptr));
+  if (PQresultStatus(r.get()) != PGRES_COMMAND_OK) return error(sql.substr(0, sql.find_first_of("\n(")));
+  prepared_.emplace(sql, name);
+  return name;
+}
+
 Result<Res> Conn::query(const std::string& sql, const std::vector<Param>& params, bool binary) {
   std::vector<const char*> v;
   v.reserve(params.size());
   for (const auto& x : params) v.push_back(x ? x->c_str() : nullptr);
-  Res r(PQexecParams(c_.get(), sql.c_str(), static_cast<int>(v.size()), nullptr, v.data(), nullptr, nullptr,
-                     binary ? 1 : 0));
+  Result<std::string> name = prepared(sql, static_cast<int>(v.size()));
+  if (!name) return name.error();
+  Res r(
+      PQexecPrepared(c_.get(), name->c_str(), static_cast<int>(v.size()), v.data(), nullptr, nullptr, binary ? 1 : 0));
   const auto st = PQresultStatus(r.get());
   if (st != PGRES_COMMAND_OK && st != PGRES_TUPLES_OK) return error(sql.substr(0, sql.find_first_of("\n(")));
   return r;
@@ -177,7 +188,7 @@ std::string month_of(const std::string& utc) {
     y = 1970;
     m = 1;
   }
-  char b[16];
+  char b[48];
   std::snprintf(b, sizeof b, "%04d-%02d-01", y, m);
   return b;
 }
@@ -185,7 +196,7 @@ std::string month_of(const std::string& utc) {
 Status ensure_month_partition(Conn& c, const std::string& month) {
   int y = 0, m = 0;
   std::sscanf(month.c_str(), "%4d-%2d", &y, &m);
-  char name[32], next[16];
+  char name[48], next[48];
   std::snprintf(name, sizeof name, "chunks_y%04dm%02d", y, m);
   std::snprintf(next, sizeof next, "%04d-%02d-01", m == 12 ? y + 1 : y, m == 12 ? 1 : m + 1);
   Result<Res> have = c.query("SELECT 1 FROM pg_class WHERE relname = $1", {std::string(name)});

@@ -10,6 +10,7 @@
 #include <libpq-fe.h>
 
 #include <cstdint>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -47,8 +48,12 @@ class Conn {
   PGconn* raw() { return c_.get(); }
 
   Status exec(const std::string& sql);
-  // One statement; rows in text form (binary = false) or binary.
+  // One statement; rows in text form (binary = false) or binary. Prepared
+  // on first use and kept for the connection (a report asks the same few
+  // questions of every trial: parsed and planned once).
   Result<Res> query(const std::string& sql, const std::vector<Param>& params = {}, bool binary = false);
+  // The name of `sql` prepared on this connection (for PQsendQueryPrepared).
+  Result<std::string> prepared(const std::string& sql, int nparams);
   Error error(const std::string& what) const;
 
   // COPY ... FROM STDIN (FORMAT binary): begin, put tuples, end.
@@ -63,6 +68,7 @@ class Conn {
   Conn() = default;
   std::unique_ptr<PGconn, ConnDeleter> c_;
   std::string display_;
+  std::map<std::string, std::string> prepared_;  // sql -> statement name
 };
 
 // Binary COPY tuple encoding (network byte order).
