@@ -53,6 +53,9 @@ std::string temp_db(const char* name) {
   std::filesystem::remove(p);
   return p.string();
 }
+void remove_db(const std::string& path) {
+  for (const char* suffix : {"", "-wal", "-shm"}) std::filesystem::remove(path + suffix);
+}
 
 // One trial of `seconds` at 2 kHz, 7 columns, in a bench store.
 void record(const std::string& path, double seconds) {
@@ -97,7 +100,7 @@ void BM_LabSyncIngest(benchmark::State& state) {
     samples += r->samples_sent;
   }
   state.counters["samples/s"] = benchmark::Counter(static_cast<double>(samples), benchmark::Counter::kIsRate);
-  std::filesystem::remove(local);
+  remove_db(local);
 }
 BENCHMARK(BM_LabSyncIngest)->Unit(benchmark::kMillisecond)->Iterations(3)->UseRealTime();
 
@@ -125,7 +128,7 @@ void BM_LabReport1000Trials(benchmark::State& state) {
     auto html = procedures::render_html(*r);
     benchmark::DoNotOptimize(html.size());
   }
-  std::filesystem::remove(local);
+  remove_db(local);
 }
 BENCHMARK(BM_LabReport1000Trials)->Unit(benchmark::kMillisecond)->Iterations(3)->UseRealTime();
 
@@ -183,7 +186,7 @@ void BM_LabSyncMemory(benchmark::State& state) {
     state.counters["peak_rss_MB"] = static_cast<double>(ru.ru_maxrss) / 1024.0;
     state.counters["stored_MB"] = static_cast<double>(std::filesystem::file_size(local)) / 1e6;
   }
-  std::filesystem::remove(local);
+  remove_db(local);
 }
 BENCHMARK(BM_LabSyncMemory)->Unit(benchmark::kMillisecond)->Iterations(1)->UseRealTime();
 
