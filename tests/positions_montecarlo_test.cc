@@ -184,14 +184,11 @@ struct Stats {
   double ratio() const { return std::sqrt(ss / n) / (sigma / n); }
 };
 
+// Without the heading the fit estimates it (a multi-position gyrocompass)
+// jointly with the gyro calibration: its estimate and sigma are held too.
 struct Case {
   const char* name;
   bool heading_known, encoder;
-  // Without the heading the unknown horizontal earth rate is weighted as
-  // independent per turn, but it is common to them and cancels between turns
-  // both ways: the misalignment sigmas are conservative then (a known limit,
-  // docs/estimation.md), and only their upper bound is held.
-  bool misalignment_lower_bound = true;
 };
 
 class PositionsMonteCarlo : public ::testing::TestWithParam<Case> {};
@@ -213,6 +210,7 @@ TEST_P(PositionsMonteCarlo, EverySigmaMatchesItsError) {
   std::uniform_real_distribution<double> any_heading(0.0, 2 * kPi);
   const int runs = 100;
   Stats g_bias[3], g_mat[3][3], a_bias[3], a_mat[3][3];
+  Stats heading_stats;
   double g_chi2 = 0.0, a_chi2 = 0.0;
   Eigen::Vector3d g_extra = Eigen::Vector3d::Zero(), a_extra = Eigen::Vector3d::Zero();
   for (int run = 0; run < runs; ++run) {
@@ -230,7 +228,16 @@ TEST_P(PositionsMonteCarlo, EverySigmaMatchesItsError) {
     ASSERT_TRUE(res->gyro.fitted);
     ASSERT_TRUE(res->gyro.covariance && res->accel.covariance);
     EXPECT_EQ(res->turns_from_encoder, c.encoder ? 17u : 0u);
-    EXPECT_EQ(res->segments_with_orientation, c.heading_known ? r.segments.size() : 0u);
+    EXPECT_EQ(res->segments_with_orientation, r.segments.size());
+    ASSERT_EQ(res->headings.size(), 1u);
+    const ChainHeading& h = res->headings[0];
+    if (c.heading_known) {
+      EXPECT_EQ(h.source, ChainHeading::Source::kGiven);
+      EXPECT_TRUE(std::isnan(h.sigma_heading_rad));
+    } else {
+      ASSERT_EQ(h.source, ChainHeading::Source::kEstimated) << h.why;
+      heading_stats.add(std::remainder(h.heading_rad - heading, 2 * kPi), h.sigma_heading_rad);
+    }
     const auto check = [](const TriadCalibration& cal, const Eigen::Vector3d& bias, const Eigen::Matrix3d& M, Stats* sb,
                           Stats(*sm)[3], double& chi2) {
       const Eigen::Matrix3d K = cal.error_matrix();  // raw = (I + K) si
@@ -249,7 +256,7 @@ TEST_P(PositionsMonteCarlo, EverySigmaMatchesItsError) {
     check(res->gyro, r.gyro_bias, Mg, g_bias, g_mat, g_chi2);
     check(res->accel, r.accel_bias, Ma, a_bias, a_mat, a_chi2);
   }
-  const auto report = [&c](const char* what, Stats* sb, Stats(*sm)[3], double unit_bias, const char* ub) {
+  const auto report = [](const char* what, Stats* sb, Stats(*sm)[3], double unit_bias, const char* ub) {
     for (int i = 0; i < 3; ++i) {
       std::printf("%s bias %c: rms %.4g %s, mean sigma %.4g, ratio %.3f\n", what, "xyz"[i],
                   std::sqrt(sb[i].ss / sb[i].n) / unit_bias, ub, sb[i].sigma / sb[i].n / unit_bias, sb[i].ratio());
@@ -260,9 +267,7 @@ TEST_P(PositionsMonteCarlo, EverySigmaMatchesItsError) {
       for (int j = 0; j < 3; ++j) {
         std::printf("%s K%d%d: rms %.4g ppm, mean sigma %.4g ppm, ratio %.3f\n", what, i, j,
                     1e6 * std::sqrt(sm[i][j].ss / sm[i][j].n), 1e6 * sm[i][j].sigma / sm[i][j].n, sm[i][j].ratio());
-        if (i == j || c.misalignment_lower_bound || what[0] == 'a') {
-          EXPECT_GT(sm[i][j].ratio(), 0.8) << what << " K " << i << j;
-        }
+        EXPECT_GT(sm[i][j].ratio(), 0.8) << what << " K " << i << j;
         EXPECT_LT(sm[i][j].ratio(), 1.25) << what << " K " << i << j;
       }
     }
@@ -275,15 +280,19 @@ TEST_P(PositionsMonteCarlo, EverySigmaMatchesItsError) {
   // Mean of chi^2 with 12 degrees of freedom over the runs: 12, sd sqrt(24 / runs).
   const double sd = std::sqrt(24.0 / runs);
   std::printf("mean Mahalanobis^2: gyro %.2f, accel %.2f (12 +- %.2f)\n", g_chi2 / runs, a_chi2 / runs, sd);
-  if (c.misalignment_lower_bound) {
-    EXPECT_NEAR(g_chi2 / runs, 12.0, 4 * sd);
-  }
+  EXPECT_NEAR(g_chi2 / runs, 12.0, 4 * sd);
   EXPECT_NEAR(a_chi2 / runs, 12.0, 4 * sd);
+  if (!c.heading_known) {
+    std::printf("heading: rms %.3g deg, mean sigma %.3g deg, ratio %.3f\n", std::sqrt(heading_stats.ss / runs) / kDeg,
+                heading_stats.sigma / runs / kDeg, heading_stats.ratio());
+    EXPECT_GT(heading_stats.ratio(), 0.8);
+    EXPECT_LT(heading_stats.ratio(), 1.25);
+  }
 }
 
 INSTANTIATE_TEST_SUITE_P(Cases, PositionsMonteCarlo,
                          ::testing::Values(Case{"heading_and_encoder", true, true}, Case{"heading_labels", true, false},
-                                           Case{"labels_only", false, false, false}),
+                                           Case{"labels_only", false, false}, Case{"encoder_only", false, true}),
                          [](const auto& p) { return std::string(p.param.name); });
 
 // The encoder's angle must agree with the label (within 5 deg): a turn

@@ -70,6 +70,7 @@ std::optional<PositionSegment> parse_position_label(const std::string& label) {
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kPi = 3.14159265358979323846;
 
 // One equation of one sensor row: y = a . [K_k0 K_k1 K_k2 b_k] + noise, with
 // variance var + extra_coef * s_extra^2 (s_extra: the scatter beyond the
@@ -82,6 +83,11 @@ struct Row {
   double y = 0.0;
   double var = 0.0;
   double extra_coef = 1.0;
+  // A gyro equation of a chain whose heading is estimated: d is the
+  // derivative of a's first three columns (the earth rate in body axes, or
+  // the turn's true angle) with respect to that chain's heading.
+  int chain = -1;
+  Eigen::Vector3d d = Eigen::Vector3d::Zero();
 };
 
 struct RowFit {
@@ -125,10 +131,13 @@ RowFit solve_weighted(const std::vector<Row>& rows, double extra_var, int np) {
 // positioning errors), an extra variance common to the rows is found so
 // that chi^2 = dof (Paule-Mandel), and the covariance is that of the
 // widened weights. It never narrows them.
-RowFit fit_row(const std::vector<Row>& rows, int np) {
+// shared: this row's share of parameters common to the rows (estimated
+// headings), taken from its degrees of freedom.
+RowFit fit_row(const std::vector<Row>& rows, int np, double shared = 0.0) {
   RowFit f = solve_weighted(rows, 0.0, np);
   if (!f.ok) return f;
-  const double dof = static_cast<double>(rows.size() - static_cast<size_t>(np));
+  const double dof = static_cast<double>(rows.size() - static_cast<size_t>(np)) - shared;
+  if (!(dof > 0.0)) return f;
   if (f.chi2 <= dof) return f;
   double hi = 0.0;
   for (const Row& r : rows) hi = std::max(hi, r.var / r.extra_coef);
@@ -149,17 +158,26 @@ RowFit fit_row(const std::vector<Row>& rows, int np) {
 
 // Three row fits into the calibration: K = raw per SI (row k = fits[k].p
 // head), T = K^-1, the full covariance of [bias, T row-major] to first order
-// (dT = -T dK T) and its marginals.
-bool calibration_from_rows(const std::array<RowFit, 3>& fits, TriadCalibration& c) {
+// (dT = -T dK T) and its marginals. joint: the covariance of the three
+// rows' parameters together ([row 0 (np), row 1, row 2], from a fit with
+// shared parameters), else each row's own (independent rows).
+bool calibration_from_rows(const std::array<RowFit, 3>& fits, TriadCalibration& c,
+                           const Eigen::MatrixXd* joint = nullptr, int np = 4) {
   Eigen::Matrix3d K;
   Eigen::Matrix<double, 12, 12> Cq = Eigen::Matrix<double, 12, 12>::Zero();  // [b, K row-major]
+  const auto idx = [](int k, int i) { return i < 3 ? 3 + 3 * k + i : k; };   // [K_k0 K_k1 K_k2 b_k] -> Cq
   for (int k = 0; k < 3; ++k) {
     const RowFit& f = fits[static_cast<size_t>(k)];
     K.row(k) = f.p.head<3>().transpose();
     c.bias[k] = f.p[3];
-    const int idx[4] = {3 + 3 * k, 4 + 3 * k, 5 + 3 * k, k};
-    for (int i = 0; i < 4; ++i)
-      for (int j = 0; j < 4; ++j) Cq(idx[i], idx[j]) = f.cov(i, j);
+    for (int i = 0; i < 4; ++i) {
+      if (!joint) {
+        for (int j = 0; j < 4; ++j) Cq(idx(k, i), idx(k, j)) = f.cov(i, j);
+        continue;
+      }
+      for (int l = 0; l < 3; ++l)
+        for (int j = 0; j < 4; ++j) Cq(idx(k, i), idx(l, j)) = (*joint)(k * np + i, l * np + j);
+    }
   }
   if (!K.allFinite() || std::abs(K.determinant()) < 1e-300) return false;
   c.matrix = K.inverse();
@@ -211,9 +229,22 @@ struct SegData {
   Eigen::Vector3d theta_raw = Eigen::Vector3d::Zero();  // turn: integrated raw gyro
   double turn_rad = 0.0, sigma_turn_rad = 0.0;          // turn: angle used and its sigma
   std::vector<double> profile_rad;                      // turn: angle turned at each sample
-  std::optional<Eigen::Matrix3d> C_n_b;                 // at the start, when known
+  int chain = -1;                                       // its orientation chain (-1: none)
+  Eigen::Matrix3d C0 = Eigen::Matrix3d::Identity();     // C_n_b at the start, for its chain at heading 0
+  // Earth rate in body axes (static) or integrated over the turn = E Rz(psi)^T omega_ie_n,
+  // psi the chain's heading: E = C0^T (static), sum of R^T dt C0^T (turn).
+  Eigen::Matrix3d E = Eigen::Matrix3d::Zero();
+  Eigen::Matrix3d R_int = Eigen::Matrix3d::Zero();      // turn: sum of R^T dt (body(now) <- body(start))
   Eigen::Vector3d up_before = Eigen::Vector3d::Zero();  // turn: up axis before it (0: unknown)
 };
+
+// Rz(psi)^T omega_ie_n (NED, a heading psi about down) and its derivative.
+Eigen::Vector3d earth_at_heading(double psi, double Om, double sinL, double cosL) {
+  return {Om * cosL * std::cos(psi), -Om * cosL * std::sin(psi), -Om * sinL};
+}
+Eigen::Vector3d d_earth_at_heading(double psi, double Om, double cosL) {
+  return {-Om * cosL * std::sin(psi), -Om * cosL * std::cos(psi), 0.0};
+}
 
 }  // namespace
 
@@ -338,42 +369,66 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
     raw_per_radps = scales[scales.size() / 2];
   }
 
-  // The orientation chain.
-  if (o.heading_rad && have_lat) {
+  // The orientation chains: from a static position, through the labelled
+  // turns (their measured angles), to an unlabelled gap in which the gyro
+  // turns more than 0.5 deg or a static label that disagrees (a remount).
+  // Each chain's attitude is kept for heading 0: a heading psi turns every
+  // attitude of the chain by Rz(psi) about down.
+  struct Chain {
+    ChainHeading h;
+    bool unknown = false;  // its heading is estimated from the data
+    double psi = 0.0;
+  };
+  std::vector<Chain> chains;
+  if (have_lat) {
     std::optional<Eigen::Matrix3d> C;
-    bool started = false, lost = false;
     size_t prev_end = 0;
+    bool broke = false;
     for (SegData& d : data) {
-      if (started && C) {
+      if (C) {
         Eigen::Vector3d gap = Eigen::Vector3d::Zero();
         for (size_t k = std::max<size_t>(prev_end, 1); k < d.seg->begin; ++k)
           gap += (s[k].omega_b_radps - b_rough) * (s[k].t_s - s[k - 1].t_s);
-        if (gap.norm() / raw_per_radps > units::deg_to_rad(0.5)) C.reset();
+        if (gap.norm() / raw_per_radps > units::deg_to_rad(0.5)) C.reset(), broke = true;
       }
       if (d.seg->kind == PositionSegment::Kind::kStatic) {
-        if (!started) {
-          C = first_attitude(d.seg->up_b, *o.heading_rad);
-          started = true;
-        }
         if (C && (C->transpose() * Eigen::Vector3d(0, 0, -1)).dot(d.seg->up_b) < std::cos(units::deg_to_rad(5.0)))
-          C.reset();
-        d.C_n_b = C;
+          C.reset(), broke = true;
+        if (!C) {
+          C = first_attitude(d.seg->up_b, 0.0);
+          Chain ch;
+          ch.h.first_label = d.seg->label;
+          ch.h.t_begin_s = s[d.seg->begin].t_s;
+          if (chains.empty() && o.heading_rad) {
+            ch.psi = *o.heading_rad;
+            ch.h.heading_rad = *o.heading_rad;
+          } else {
+            ch.unknown = true;
+            ch.h.source = ChainHeading::Source::kEstimated;
+          }
+          chains.push_back(ch);
+        }
+        d.chain = static_cast<int>(chains.size()) - 1;
+        d.C0 = *C;
+        d.E = C->transpose();
       } else if (C) {
-        d.C_n_b = C;
+        d.chain = static_cast<int>(chains.size()) - 1;
+        d.C0 = *C;
         C = *C * rot(d.seg->turn_axis_b, d.turn_rad);
       }
-      lost = lost || (started && !C);
-      out.segments_with_orientation += d.C_n_b.has_value();
+      if (d.chain >= 0) ++chains.back().h.segments;
       prev_end = d.seg->end;
     }
-    if (lost) {
+    if (broke && o.heading_rad) {
       out.notes.push_back(
           "the orientation chain from the heading broke (an unlabelled motion or a label that disagrees): "
-          "later segments use the vertical earth rate only");
+          "the later chains' headings are estimated from the data");
     }
-  } else if (have_lat) {
-    out.notes.push_back(
-        "no heading: the horizontal earth rate is unknown and widens the gyro sigmas (give the heading to remove it)");
+    if (!o.heading_rad) {
+      out.notes.push_back(
+          "no heading: each orientation chain's heading is estimated with the gyro calibration (a multi-position "
+          "gyrocompass), its uncertainty carried into every gyro sigma");
+    }
   }
   {
     Eigen::Vector3d last_up = Eigen::Vector3d::Zero();
@@ -386,7 +441,6 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
       }
     }
   }
-
   // Accelerometers: y_k = K_k . (g up_b) + b_k per static mean.
   std::array<std::vector<Row>, 3> arows;
   std::map<std::string, std::vector<Eigen::Vector3d>> by_face;  // for the six-position closed form
@@ -464,49 +518,246 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
   if (n_static) N2 /= static_cast<double>(n_static);
   out.gyro_arw_radpsqrts = N2.cwiseSqrt() / raw_per_radps;
 
-  // Turn truths: the angle along the axis plus the earth rate integrated
-  // over the turn, in body axes (known orientation: exactly; else its
-  // vertical part, the rest a variance).
-  std::vector<Eigen::Vector3d> theta_true(data.size(), Eigen::Vector3d::Zero());
+  // Per turn: the integrated rotation R_int = sum of R^T dt (body(now) <-
+  // body(start), mid-sample), which maps a constant start-frame rate to the
+  // integrated body one: with the chain, E = R_int C0^T; without it the
+  // vertical part along up and the variance of the horizontal part for a
+  // heading at random, (Omega cos L)^2 / 2 (u1 u1^T + u2 u2^T), u1 and u2
+  // the integrated horizontal directions h1, h2 of the start.
+  std::vector<Eigen::Vector3d> earth_vert(data.size(), Eigen::Vector3d::Zero());
   std::vector<Eigen::Vector3d> earth_var(data.size(), Eigen::Vector3d::Zero());
   for (size_t i = 0; i < data.size(); ++i) {
-    const SegData& d = data[i];
+    SegData& d = data[i];
     if (d.seg->kind != PositionSegment::Kind::kTurn) continue;
-    const Eigen::Vector3d& axis = d.seg->turn_axis_b;
-    Eigen::Vector3d e = Eigen::Vector3d::Zero();
-    // Unknown heading: the horizontal earth rate is Omega cos L (cos psi h1
-    // + sin psi h2) in the start's body axes, h1, h2 spanning its horizontal
-    // plane; integrated, u1 and u2; psi uniform gives the covariance
-    // (Omega cos L)^2 / 2 (u1 u1^T + u2 u2^T).
-    Eigen::Vector3d h1 = Eigen::Vector3d::Zero(), h2 = Eigen::Vector3d::Zero();
-    if (d.up_before.norm() > 0.5) {
-      h1 = d.up_before.unitOrthogonal();
-      h2 = d.up_before.cross(h1);
-    }
-    Eigen::Vector3d u1 = Eigen::Vector3d::Zero(), u2 = Eigen::Vector3d::Zero();
     double prev = 0.0;
     for (size_t k = d.b0; k < d.seg->end; ++k) {
       const double phi = d.profile_rad[k - d.b0];
-      const double dt = s[k].t_s - s[k - 1].t_s;
-      const Eigen::Matrix3d R = rot(axis, 0.5 * (phi + prev));  // body(start) <- body(now), mid-sample
-      if (d.C_n_b) {
-        e += R.transpose() * (d.C_n_b->transpose() * omega_ie_n) * dt;
-      } else if (have_lat && d.up_before.norm() > 0.5) {
-        e += R.transpose() * (Om * sinL * d.up_before) * dt;
-        u1 += R.transpose() * h1 * dt;
-        u2 += R.transpose() * h2 * dt;
-      }
+      d.R_int += rot(d.seg->turn_axis_b, 0.5 * (phi + prev)).transpose() * (s[k].t_s - s[k - 1].t_s);
       prev = phi;
     }
-    theta_true[i] = d.turn_rad * axis + e;
-    if (!d.C_n_b) {
-      if (have_lat && d.up_before.norm() > 0.5) {
-        earth_var[i] = Om * Om * cosL * cosL / 2.0 * (u1.cwiseAbs2() + u2.cwiseAbs2());
-      } else {  // nothing known: a direction at random, Omega^2 T^2 / 3 per axis (a bound)
-        earth_var[i].setConstant(Om * Om * d.T_s * d.T_s / 3.0);
+    if (d.chain >= 0) d.E = d.R_int * d.C0.transpose();
+    if (have_lat && d.up_before.norm() > 0.5) {
+      const Eigen::Vector3d h1 = d.up_before.unitOrthogonal(), h2 = d.up_before.cross(h1);
+      earth_vert[i] = d.R_int * (Om * sinL * d.up_before);
+      earth_var[i] = Om * Om * cosL * cosL / 2.0 * ((d.R_int * h1).cwiseAbs2() + (d.R_int * h2).cwiseAbs2());
+    } else {  // nothing known: a direction at random, Omega^2 T^2 / 3 per axis (a bound)
+      earth_var[i].setConstant(Om * Om * d.T_s * d.T_s / 3.0);
+    }
+  }
+  // Whether segment i's orientation is used: in a chain whose heading is
+  // given or estimable.
+  const auto oriented = [&](const SegData& d) {
+    return d.chain >= 0 && chains[static_cast<size_t>(d.chain)].h.source != ChainHeading::Source::kUndetermined;
+  };
+  // A turn's true integrated angle in body axes at the chains' headings
+  // (unoriented: the vertical earth rate only).
+  const auto theta_true_at = [&](size_t i) -> Eigen::Vector3d {
+    const SegData& d = data[i];
+    const Eigen::Vector3d phi = d.turn_rad * d.seg->turn_axis_b;
+    if (!oriented(d)) return phi + earth_vert[i];
+    return phi + d.E * earth_at_heading(chains[static_cast<size_t>(d.chain)].psi, Om, sinL, cosL);
+  };
+
+  // Gyros: per row k, static means (rad/s) and turns (rad), each weighted by
+  // its own noise; K weights the turn angle's error and the misalignments'
+  // view of an unknown horizontal earth rate.
+  const auto gyro_rows = [&](int k, const Eigen::Matrix3d& K) {
+    std::vector<Row> rows;
+    for (size_t i = 0; i < data.size(); ++i) {
+      const SegData& d = data[i];
+      Row r;
+      const bool known = oriented(d);
+      const double psi = known ? chains[static_cast<size_t>(d.chain)].psi : 0.0;
+      if (known && chains[static_cast<size_t>(d.chain)].unknown) {
+        r.chain = d.chain;
+        r.d = d.E * d_earth_at_heading(psi, Om, cosL);
+      }
+      if (d.seg->kind == PositionSegment::Kind::kStatic) {
+        r.y = d.gyro.mean[k];
+        r.var = d.gyro.sigma_mean[k] * d.gyro.sigma_mean[k];
+        if (known) {
+          r.a << d.E * earth_at_heading(psi, Om, sinL, cosL), 1.0, d.t_mid_s - t_ref;
+        } else if (have_lat) {
+          if (std::abs(d.seg->up_b[k]) < 0.5) continue;  // a horizontal axis: its earth rate is unknown
+          r.a << Om * sinL * d.seg->up_b, 1.0, d.t_mid_s - t_ref;
+          // The misalignments see the unknown horizontal earth rate.
+          double off2 = 0.0;
+          for (int j = 0; j < 3; ++j) off2 += j == k ? 0.0 : K(k, j) * K(k, j);
+          r.var += off2 * Om * Om * cosL * cosL / 2.0;
+        } else {
+          r.a << 0.0, 0.0, 0.0, 1.0, d.t_mid_s - t_ref;
+          r.var += K.row(k).squaredNorm() * Om * Om / 3.0;
+        }
+        r.extra_coef = 1.0;
+      } else {
+        r.y = d.theta_raw[k];
+        r.a << theta_true_at(i), d.T_s, d.T_s * (d.t_mid_s - t_ref);
+        const double Kax = K.row(k).dot(d.seg->turn_axis_b);
+        r.var = N2[k] * d.T_s + Kax * Kax * d.sigma_turn_rad * d.sigma_turn_rad;
+        if (!known)
+          for (int j = 0; j < 3; ++j) r.var += K(k, j) * K(k, j) * earth_var[i][j];
+        r.extra_coef = d.T_s * d.T_s;
+      }
+      r.var = std::max(r.var, 1e-300);
+      rows.push_back(r);
+    }
+    return rows;
+  };
+
+  size_t turns = 0;
+  for (const SegData& d : data) turns += d.seg->kind == PositionSegment::Kind::kTurn;
+  if (turns < 3) {
+    out.notes.push_back("gyro not fitted: label turns about x, y and z (rot:AXIS:ANGLE_DEG) for the gyro matrix");
+    for (Chain& ch : chains) {
+      if (!ch.unknown) continue;
+      ch.h.source = ChainHeading::Source::kUndetermined;
+      ch.h.why = "the gyro is not fitted (no turns labelled)";
+    }
+  } else {
+    std::array<RowFit, 3> fg;
+    std::optional<Eigen::MatrixXd> joint_cov;
+    bool ok = true;
+    // Headings to estimate; one whose sigma comes out above 15 deg is beyond
+    // the linearisation: that chain falls back to the vertical earth rate
+    // (its horizontal part a variance) and the fit runs again.
+    for (size_t attempt = 0; attempt <= chains.size(); ++attempt) {
+      std::vector<size_t> est;
+      for (size_t c = 0; c < chains.size(); ++c)
+        if (chains[c].unknown && chains[c].h.source == ChainHeading::Source::kEstimated) est.push_back(c);
+      const auto nu = static_cast<Eigen::Index>(est.size());
+      const double shared = static_cast<double>(nu) / 3.0;
+      Eigen::Matrix3d K = raw_per_radps * Eigen::Matrix3d::Identity();
+      std::array<double, 3> extra{0.0, 0.0, 0.0};
+      // Each estimated heading starts at the best of a 15 deg grid (the
+      // others held), the rows fitted with the noise weights alone.
+      for (const size_t c : est) {
+        double best = std::numeric_limits<double>::infinity(), best_psi = 0.0;
+        for (int step = 0; step < 24; ++step) {
+          chains[c].psi = units::deg_to_rad(15.0 * step);
+          double chi2 = 0.0;
+          for (int k = 0; k < 3; ++k) {
+            const RowFit f = solve_weighted(gyro_rows(k, K), 0.0, np);
+            chi2 += f.ok ? f.chi2 : std::numeric_limits<double>::infinity();
+          }
+          if (chi2 < best) best = chi2, best_psi = chains[c].psi;
+        }
+        chains[c].psi = best_psi;
+      }
+      // Gauss-Newton on the three rows and the headings together, the
+      // weights fixed (K, extra): the covariance of the joint solution
+      // carries each heading's uncertainty into every gyro parameter.
+      const auto joint = [&]() -> bool {
+        const Eigen::Index n = 3 * np + nu;
+        for (int it = 0; it < 30; ++it) {
+          std::array<std::vector<Row>, 3> rows;
+          Eigen::Index m = 0;
+          for (int k = 0; k < 3; ++k) {
+            rows[static_cast<size_t>(k)] = gyro_rows(k, K);
+            m += static_cast<Eigen::Index>(rows[static_cast<size_t>(k)].size());
+          }
+          if (m <= n) return false;
+          Eigen::MatrixXd A = Eigen::MatrixXd::Zero(m, n);
+          Eigen::VectorXd r(m);
+          Eigen::Index i = 0;
+          for (int k = 0; k < 3; ++k) {
+            const Eigen::VectorXd& p = fg[static_cast<size_t>(k)].p;
+            for (const Row& row : rows[static_cast<size_t>(k)]) {
+              const double w = 1.0 / std::sqrt(row.var + row.extra_coef * extra[static_cast<size_t>(k)]);
+              A.block(i, k * np, 1, np) = w * row.a.head(np).transpose();
+              for (Eigen::Index u = 0; u < nu; ++u)
+                if (row.chain == static_cast<int>(est[static_cast<size_t>(u)]))
+                  A(i, 3 * np + u) = w * row.d.dot(p.head<3>());
+              r[i] = w * (row.y - row.a.head(np).dot(p));
+              ++i;
+            }
+          }
+          const Eigen::VectorXd cn = A.colwise().norm().transpose().cwiseMax(1e-300);
+          const Eigen::MatrixXd As = A * cn.cwiseInverse().asDiagonal();
+          Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(As);
+          qr.setThreshold(1e-10);
+          if (qr.rank() < n) return false;
+          const Eigen::VectorXd delta = qr.solve(r).cwiseQuotient(cn);
+          if (!delta.allFinite()) return false;
+          for (int k = 0; k < 3; ++k) fg[static_cast<size_t>(k)].p += delta.segment(k * np, np);
+          double step = 0.0;
+          for (Eigen::Index u = 0; u < nu; ++u) {
+            chains[est[static_cast<size_t>(u)]].psi += delta[3 * np + u];
+            step = std::max(step, std::abs(delta[3 * np + u]));
+          }
+          if (step < 1e-9 || it == 29) {
+            joint_cov =
+                cn.cwiseInverse().asDiagonal() * (As.transpose() * As).inverse() * cn.cwiseInverse().asDiagonal();
+            return joint_cov->allFinite();
+          }
+        }
+        return false;
+      };
+      ok = true;
+      joint_cov.reset();
+      for (int pass = 0; pass < 2 && ok; ++pass) {
+        for (int k = 0; k < 3 && ok; ++k) {
+          fg[static_cast<size_t>(k)] = fit_row(gyro_rows(k, K), np, shared);
+          ok = fg[static_cast<size_t>(k)].ok;
+          if (ok) extra[static_cast<size_t>(k)] = fg[static_cast<size_t>(k)].extra_var;
+        }
+        if (ok && nu > 0) ok = joint();
+        if (ok && pass == 0) {
+          for (int k = 0; k < 3; ++k) K.row(k) = fg[static_cast<size_t>(k)].p.head<3>().transpose();
+        }
+      }
+      if (nu == 0) break;
+      bool again = false;
+      for (Eigen::Index u = 0; u < nu; ++u) {
+        Chain& ch = chains[est[static_cast<size_t>(u)]];
+        const double sd = ok ? std::sqrt((*joint_cov)(3 * np + u, 3 * np + u)) : kNaN;
+        if (ok && sd < units::deg_to_rad(15.0)) {
+          ch.h.heading_rad = std::remainder(ch.psi - kPi, 2.0 * kPi) + kPi;
+          ch.h.sigma_heading_rad = sd;
+          continue;
+        }
+        ch.h.source = ChainHeading::Source::kUndetermined;
+        ch.h.why = ok ? "the data leave the heading undetermined (sigma " + std::to_string(units::rad_to_deg(sd)) +
+                            " deg): its horizontal earth rate widens the gyro sigmas instead"
+                      : "the joint fit of the heading did not converge: its horizontal earth rate widens the gyro "
+                        "sigmas instead";
+        again = true;
+      }
+      if (!again) break;
+    }
+    if (!ok || !calibration_from_rows(fg, out.gyro, joint_cov ? &*joint_cov : nullptr, np)) {
+      out.gyro = TriadCalibration{};
+      out.notes.push_back("gyro not fitted: the turns and positions do not determine it (turn about x, y and z)");
+    } else {
+      for (int k = 0; k < 3; ++k) {
+        out.gyro_extra_sigma_radps[k] = std::sqrt(fg[static_cast<size_t>(k)].extra_var) / raw_per_radps;
+        if (np == 5) out.gyro_drift_radps2[k] = fg[static_cast<size_t>(k)].p[4];
+      }
+      for (size_t i = 0; i < data.size(); ++i) {
+        if (data[i].seg->kind != PositionSegment::Kind::kTurn) continue;
+        const Eigen::Vector3d r =
+            out.gyro.matrix * (data[i].theta_raw - out.gyro.bias * data[i].T_s) - theta_true_at(i);
+        for (int k = 0; k < 3; ++k) out.gyro.residuals.push_back(r[k]);
+      }
+      set_rms(out.gyro);
+    }
+    if (!out.gyro.fitted) {
+      for (Chain& ch : chains) {
+        if (!ch.unknown || ch.h.source == ChainHeading::Source::kUndetermined) continue;
+        ch.h.source = ChainHeading::Source::kUndetermined;
+        ch.h.heading_rad = ch.h.sigma_heading_rad = kNaN;
+        ch.h.why = "the gyro is not fitted";
       }
     }
   }
+  for (const Chain& ch : chains) {
+    out.headings.push_back(ch.h);
+    if (ch.h.source == ChainHeading::Source::kUndetermined)
+      out.notes.push_back("heading of the chain from \"" + ch.h.first_label + "\": " + ch.h.why);
+  }
+  for (const SegData& d : data) out.segments_with_orientation += oriented(d);
+  std::vector<Eigen::Vector3d> theta_true(data.size(), Eigen::Vector3d::Zero());
+  for (size_t i = 0; i < data.size(); ++i)
+    if (data[i].seg->kind == PositionSegment::Kind::kTurn) theta_true[i] = theta_true_at(i);
 
   // The rate-test closed form, as a cross-check of the gyro fit.
   {
@@ -538,76 +789,6 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
       out.gyro_rate_test = rt;
     } else {
       out.notes.push_back("rate-test closed form skipped: not every axis is turned both ways");
-    }
-  }
-
-  // Gyros: per row k, static means (rad/s) and turns (rad), each weighted by
-  // its own noise. Two passes: the first weights the turn angle's error and
-  // the misalignment's view of the horizontal earth rate with K = scale I,
-  // the second with the fitted K.
-  size_t turns = 0;
-  for (const SegData& d : data) turns += d.seg->kind == PositionSegment::Kind::kTurn;
-  if (turns < 3) {
-    out.notes.push_back("gyro not fitted: label turns about x, y and z (rot:AXIS:ANGLE_DEG) for the gyro matrix");
-  } else {
-    Eigen::Matrix3d K = raw_per_radps * Eigen::Matrix3d::Identity();
-    std::array<RowFit, 3> fg;
-    bool ok = true;
-    for (int pass = 0; pass < 2 && ok; ++pass) {
-      for (int k = 0; k < 3 && ok; ++k) {
-        std::vector<Row> rows;
-        for (size_t i = 0; i < data.size(); ++i) {
-          const SegData& d = data[i];
-          Row r;
-          if (d.seg->kind == PositionSegment::Kind::kStatic) {
-            r.y = d.gyro.mean[k];
-            r.var = d.gyro.sigma_mean[k] * d.gyro.sigma_mean[k];
-            if (d.C_n_b) {
-              r.a << d.C_n_b->transpose() * omega_ie_n, 1.0, d.t_mid_s - t_ref;
-            } else if (have_lat) {
-              if (std::abs(d.seg->up_b[k]) < 0.5) continue;  // a horizontal axis: its earth rate is unknown
-              r.a << Om * sinL * d.seg->up_b, 1.0, d.t_mid_s - t_ref;
-              // The misalignments see the unknown horizontal earth rate.
-              double off2 = 0.0;
-              for (int j = 0; j < 3; ++j) off2 += j == k ? 0.0 : K(k, j) * K(k, j);
-              r.var += off2 * Om * Om * cosL * cosL / 2.0;
-            } else {
-              r.a << 0.0, 0.0, 0.0, 1.0, d.t_mid_s - t_ref;
-              r.var += K.row(k).squaredNorm() * Om * Om / 3.0;
-            }
-            r.extra_coef = 1.0;
-          } else {
-            r.y = d.theta_raw[k];
-            r.a << theta_true[i], d.T_s, d.T_s * (d.t_mid_s - t_ref);
-            const double Kax = K.row(k).dot(d.seg->turn_axis_b);
-            r.var = N2[k] * d.T_s + Kax * Kax * d.sigma_turn_rad * d.sigma_turn_rad;
-            for (int j = 0; j < 3; ++j) r.var += K(k, j) * K(k, j) * earth_var[i][j];
-            r.extra_coef = d.T_s * d.T_s;
-          }
-          r.var = std::max(r.var, 1e-300);
-          rows.push_back(r);
-        }
-        fg[static_cast<size_t>(k)] = fit_row(rows, np);
-        ok = fg[static_cast<size_t>(k)].ok;
-      }
-      if (ok) {
-        for (int k = 0; k < 3; ++k) K.row(k) = fg[static_cast<size_t>(k)].p.head<3>().transpose();
-      }
-    }
-    if (!ok || !calibration_from_rows(fg, out.gyro)) {
-      out.gyro = TriadCalibration{};
-      out.notes.push_back("gyro not fitted: the turns and positions do not determine it (turn about x, y and z)");
-    } else {
-      for (int k = 0; k < 3; ++k) {
-        out.gyro_extra_sigma_radps[k] = std::sqrt(fg[static_cast<size_t>(k)].extra_var) / raw_per_radps;
-        if (np == 5) out.gyro_drift_radps2[k] = fg[static_cast<size_t>(k)].p[4];
-      }
-      for (size_t i = 0; i < data.size(); ++i) {
-        if (data[i].seg->kind != PositionSegment::Kind::kTurn) continue;
-        const Eigen::Vector3d r = out.gyro.matrix * (data[i].theta_raw - out.gyro.bias * data[i].T_s) - theta_true[i];
-        for (int k = 0; k < 3; ++k) out.gyro.residuals.push_back(r[k]);
-      }
-      set_rms(out.gyro);
     }
   }
 

@@ -33,9 +33,15 @@
 //     the turn time; weighted by ARW over the turn time and the turn angle's
 //     uncertainty). With the heading of the first position the orientation
 //     of every segment is known and the earth rate is removed for any turn
-//     axis and from all three static axes; without it only the vertical
-//     part (Omega sin L along up) is known, and the horizontal part enters
-//     the weights. Turn angles come from the table's encoder (table_deg)
+//     axis and from all three static axes. Without it (or after a remount
+//     breaks the chain) the heading of each unbroken chain is a shared
+//     unknown of the gyro fit (a multi-position gyrocompass: the horizontal
+//     earth rate is Omega cos L (cos psi, -sin psi) in the chain's frame),
+//     estimated jointly with the three rows by Gauss-Newton, so that its
+//     uncertainty enters every gyro sigma and covariance; a chain whose
+//     heading the data leave undetermined (sigma > 15 deg) keeps only the
+//     vertical part (Omega sin L along up), the horizontal part entering the
+//     weights as a variance. Turn angles come from the table's encoder (table_deg)
 //     when given. Scatter beyond the noise (drift, positioning) is an extra
 //     variance per row, found so that chi^2 = dof (Paule-Mandel). See
 //     docs/estimation.md. The classic rate-test closed form (opposite turns
@@ -135,6 +141,21 @@ struct SegmentResidual {
   Eigen::Vector3d residual = Eigen::Vector3d::Zero();  // accel m/s^2 (static) or gyro rad (turn)
 };
 
+// The heading of one unbroken orientation chain (from its first static
+// position to a remount or an unlabelled motion): the azimuth of that
+// position's reference body axis (x, or y when x is vertical).
+struct ChainHeading {
+  std::string first_label;  // the chain's first static segment
+  double t_begin_s = 0.0;
+  size_t segments = 0;  // labelled segments in the chain
+  enum class Source { kGiven, kEstimated, kUndetermined } source = Source::kGiven;
+  // Given: the option's value, sigma NaN (not estimated). Estimated: from
+  // the gyro data, with its 1-sigma. Undetermined: both NaN, `why` says why.
+  double heading_rad = std::numeric_limits<double>::quiet_NaN();
+  double sigma_heading_rad = std::numeric_limits<double>::quiet_NaN();
+  std::string why;
+};
+
 struct PositionsResult {
   TriadCalibration accel;
   TriadCalibration gyro;
@@ -159,7 +180,8 @@ struct PositionsResult {
   Eigen::Vector3d accel_drift_mps3 = Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
   Eigen::Vector3d gyro_drift_radps2 = Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
   size_t turns_from_encoder = 0;         // turn angles taken from table_deg
-  size_t segments_with_orientation = 0;  // segments whose full orientation was known
+  size_t segments_with_orientation = 0;  // segments whose full orientation was known or estimated
+  std::vector<ChainHeading> headings;    // one per orientation chain (with a latitude)
 };
 
 // table_deg: the table's encoder angle per sample (deg; empty when the log
