@@ -325,3 +325,68 @@ TEST(PositionsEncoder, AnEncoderThatDisagreesWithTheLabelIsAnError) {
 
 }  // namespace
 }  // namespace ratebench::estimation
+
+namespace ratebench::estimation {
+namespace {
+
+// A remount (here: a turn the labels leave out) breaks the orientation
+// chain: the second chain's heading is estimated from the data, the first
+// keeps the given one, and every segment still has its orientation.
+TEST(PositionsHeading, ABrokenChainEstimatesTheNextHeading) {
+  std::mt19937_64 rng(99);
+  const Grade gr{0.15 * kDeg / 60.0, 10 * kDegPerHour, 0, 300.0, 50e-6 * 9.80665, 300 * kMicroG, 0, 300.0,
+                 0.01 * kDeg,        0.001 * kDeg};
+  const double lat = 0.8, heading = 1.1;
+  Record r = simulate(tumble_plan(50.0), gr, Eigen::Matrix3d::Zero(), Eigen::Matrix3d::Zero(), lat, heading, 50.0, rng);
+  ASSERT_EQ(r.segments[1].kind, PositionSegment::Kind::kTurn);
+  ASSERT_EQ(r.segments[1].turn_axis_b, Eigen::Vector3d::UnitX());
+  std::vector<PositionSegment> segs = r.segments;
+  segs.erase(segs.begin() + 1);  // the first turn (about x, horizontal: x keeps its heading) unlabelled
+  PositionsOptions o;
+  o.g_mps2 = local_gravity(lat);
+  o.lat_rad = lat;
+  o.heading_rad = heading;
+  const auto res = multipos_known_orientations(r.samples, segs, o, r.table_deg);
+  ASSERT_TRUE(res) << res.error().message;
+  ASSERT_TRUE(res->gyro.fitted);
+  ASSERT_EQ(res->headings.size(), 2u);
+  EXPECT_EQ(res->headings[0].source, ChainHeading::Source::kGiven);
+  EXPECT_EQ(res->headings[0].segments, 1u);
+  const ChainHeading& h = res->headings[1];
+  ASSERT_EQ(h.source, ChainHeading::Source::kEstimated) << h.why;
+  EXPECT_EQ(h.first_label, segs[1].label);
+  EXPECT_LT(std::abs(std::remainder(h.heading_rad - heading, 2 * kPi)), 4.5 * h.sigma_heading_rad)
+      << h.heading_rad << " sigma " << h.sigma_heading_rad;
+  EXPECT_EQ(res->segments_with_orientation, segs.size());
+}
+
+// A unit too noisy to gyrocompass: the heading is undetermined (NaN, with
+// the reason), never a sigma of 0, and the gyro fit falls back to the
+// vertical earth rate with finite, positive sigmas.
+TEST(PositionsHeading, AHeadingTheNoiseHidesIsUndetermined) {
+  std::mt19937_64 rng(5);
+  const Grade gr{3.0 * kDeg / 60.0, 30 * kDegPerHour, 0, 300.0, 150e-6 * 9.80665, 2000 * kMicroG, 0, 300.0,
+                 0.01 * kDeg,       0.001 * kDeg};
+  const double lat = 0.8;
+  const Record r =
+      simulate(tumble_plan(50.0), gr, Eigen::Matrix3d::Zero(), Eigen::Matrix3d::Zero(), lat, 2.0, 50.0, rng);
+  PositionsOptions o;
+  o.g_mps2 = local_gravity(lat);
+  o.lat_rad = lat;
+  const auto res = multipos_known_orientations(r.samples, r.segments, o, r.table_deg);
+  ASSERT_TRUE(res) << res.error().message;
+  ASSERT_TRUE(res->gyro.fitted);
+  ASSERT_EQ(res->headings.size(), 1u);
+  const ChainHeading& h = res->headings[0];
+  EXPECT_EQ(h.source, ChainHeading::Source::kUndetermined);
+  EXPECT_TRUE(std::isnan(h.heading_rad) && std::isnan(h.sigma_heading_rad));
+  EXPECT_NE(h.why.find("undetermined"), std::string::npos) << h.why;
+  EXPECT_EQ(res->segments_with_orientation, 0u);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_GT(res->gyro.sigma_bias[i], 0.0);
+    EXPECT_NEAR(res->gyro.bias[i], r.gyro_bias[i], 5 * res->gyro.sigma_bias[i]) << i;
+  }
+}
+
+}  // namespace
+}  // namespace ratebench::estimation

@@ -447,7 +447,7 @@ def gyrocompass(c):
         c.bound("trial %d: sigma yaw" % n, sg, 2.0 * whole / W, "deg", DEG)
 
 
-def multiposition(c, proc, tag, static, positions, args, model_matrix, matrix_known=None):
+def multiposition(c, proc, tag, static, positions, args, model_matrix, matrix_known=None, gyro_one_mounting=None):
     """Accelerometer calibration of a multi-position procedure against the error model.
 
     The calibration file says corrected = matrix (raw - bias). At each labelled position
@@ -522,27 +522,7 @@ def multiposition(c, proc, tag, static, positions, args, model_matrix, matrix_kn
                 n_sig = abs(v - mt) / math.hypot(sg, drift_rel)
                 c.known(what + " model", n_sig < K, "est %+.1f ppm, error model %+.1f ppm: %.1f sigma; %s" %
                         ((v - one) * 1e6, (mt - one) * 1e6, n_sig, matrix_known))
-    # The file carries the full covariance of [bias, matrix row-major] (docs/procedures.md): its
-    # diagonal is the sigmas' square, it is symmetric, and it is a covariance (Cholesky succeeds).
-    cov = cal["accel"].get("covariance", [])
-    c.check("accel covariance is 12 x 12", len(cov) * 100 + (len(cov[0]) if cov else 0), 1212, 0.5, "", 1.0)
-    if len(cov) == 12:
-        sig = cal["accel"]["bias_sigma"] + [x for row in cal["accel"]["matrix_sigma"] for x in row]
-        worst = max(abs(cov[i][i] - sig[i]**2) / sig[i]**2 for i in range(12))
-        c.check("accel covariance diagonal = sigma^2", worst, 0.0, 1e-9, "", 1.0)
-        asym = max(abs(cov[i][j] - cov[j][i]) / math.sqrt(cov[i][i] * cov[j][j]) for i in range(12) for j in range(12))
-        c.check("accel covariance symmetric", asym, 0.0, 1e-9, "", 1.0)
-        L = [[0.0] * 12 for _ in range(12)]
-        pd = True
-        for i in range(12):
-            for j in range(i + 1):
-                v = cov[i][j] - sum(L[i][m] * L[j][m] for m in range(j))
-                if i == j:
-                    pd = pd and v > 0
-                    L[i][i] = math.sqrt(max(v, 1e-300))
-                else:
-                    L[i][j] = v / L[j][j]
-        c.check("accel covariance positive definite", 0.0 if pd else 1.0, 0.0, 0.5, "", 1.0)
+    covariance_checks(c, cal, "accel")
     for k, ax in enumerate("xyz"):
         v, sg = est["accel_scale_" + ax]
         sig = math.hypot(sg, drift_sd[k] / t.g)
@@ -558,6 +538,80 @@ def multiposition(c, proc, tag, static, positions, args, model_matrix, matrix_kn
     print("  noise-free misfit of the fit per axis: %s ug" % ", ".join("%.1f" % (x / ug) for x in s_geo))
     print("  bias: fit truth - model b + b_on + m: %s ug" % ", ".join("%+.1f" % ((bfit[k] - model_b[k]) / ug)
                                                                         for k in range(3)))
+    if gyro_one_mounting is not None:
+        gyro_calibration(c, t, cal, est, static, gyro_one_mounting)
+    if "heading" in est:
+        # The heading the gyros found: the azimuth of body x at the first position (table zero).
+        v, sg = est["heading"]
+        c.check("heading (estimated by the gyros)", v, euler(t.C_n_b(0, 0, positions[0][3]))[2], sg, "deg", DEG,
+                circle=True)
+
+
+def covariance_checks(c, cal, triad):
+    """The file carries the full covariance of [bias, matrix row-major] (docs/procedures.md): its
+    diagonal is the sigmas' square, it is symmetric, and it is a covariance (Cholesky succeeds)."""
+    cov = cal[triad].get("covariance", [])
+    c.check("%s covariance is 12 x 12" % triad, len(cov) * 100 + (len(cov[0]) if cov else 0), 1212, 0.5, "", 1.0)
+    if len(cov) != 12:
+        return
+    sig = cal[triad]["bias_sigma"] + [x for row in cal[triad]["matrix_sigma"] for x in row]
+    worst = max(abs(cov[i][i] - sig[i]**2) / sig[i]**2 for i in range(12))
+    c.check("%s covariance diagonal = sigma^2" % triad, worst, 0.0, 1e-9, "", 1.0)
+    asym = max(abs(cov[i][j] - cov[j][i]) / math.sqrt(cov[i][i] * cov[j][j]) for i in range(12) for j in range(12))
+    c.check("%s covariance symmetric" % triad, asym, 0.0, 1e-9, "", 1.0)
+    L = [[0.0] * 12 for _ in range(12)]
+    pd = True
+    for i in range(12):
+        for j in range(i + 1):
+            v = cov[i][j] - sum(L[i][m] * L[j][m] for m in range(j))
+            if i == j:
+                pd = pd and v > 0
+                L[i][i] = math.sqrt(max(v, 1e-300))
+            else:
+                L[i][j] = v / L[j][j]
+    c.check("%s covariance positive definite" % triad, 0.0 if pd else 1.0, 0.0, 0.5, "", 1.0)
+
+
+def gyro_calibration(c, t, cal, est, static, one_mounting):
+    """The gyro calibration of a multi-position procedure with recorded turns, against the truth.
+
+    The gyros read raw = (I + M) w_b + b + b_on + m (w_b the body rate: the table's turns and the
+    earth's rate), and the fit takes the labelled (plate, or fixture) axes for the body axes, so
+    with one mounting C_plate_b for every position it must find raw = K w_plate + bias with
+    K = (I + M) C_plate_b^T (the mounting goes into the misalignments, at second order into the
+    scale factors) and bias = b + b_on + m (m the drift's expected mean). Every estimate is held
+    within K sigmas of its stored sigma, the drift's residual added (scale factors and
+    misalignments: the residual over the 360 deg of a turn is negligible). On the fixture each
+    face turns the mounting: only the biases and scale factors have one truth then. Sigma bound
+    for a bias: at most twice the white-noise floor of a single static record, N / sqrt(T)."""
+    drift, drift_sd = t.drift("gyro", 1, WARMUP, t.trial_span(1))
+    M = t.gyro["scale_misalignment"]
+    N = t.gyro["white_radpsqrts"]
+    K_true = mm(eye_plus(M), tr(t.C_plate_b()))
+    T_true = inv3(K_true)
+    b_true = add(t.power_ups[0]["gyro_bias_radps"], drift)
+    g = cal.get("gyro")
+    c.check("gyro calibration in the file", 0.0 if g else 1.0, 0.0, 0.5, "", 1.0)
+    if not g:
+        return
+    for k, ax in enumerate("xyz"):
+        v, sg = g["bias"][k], g["bias_sigma"][k]
+        c.check("gyro bias %s" % ax, v, b_true[k], math.hypot(sg, drift_sd[k]), "deg/h", DEGPH)
+        c.bound("gyro bias %s" % ax, sg, 2.0 * N[k] / math.sqrt(static), "deg/h", DEGPH)
+        c.check("stored gyro_bias_%s = file" % ax, est["gyro_bias_" + ax][0], v, 1e-6 * DEGPH, "deg/h", DEGPH)
+        v, sg = est["gyro_scale_" + ax]
+        c.check("stored gyro_scale_%s" % ax, v, K_true[k][k] - 1.0, sg, "ppm", 1e-6)
+    for i in range(3):
+        for j in range(3):
+            if not one_mounting:
+                continue
+            one = 1.0 if i == j else 0.0
+            what = "gyro matrix[%d][%d] (%s)" % (i, j, "scale" if i == j else "misalignment")
+            c.check(what, g["matrix"][i][j] - one, T_true[i][j] - one, g["matrix_sigma"][i][j], "ppm", 1e-6)
+            if i != j:
+                v, sg = est["gyro_misalignment_" + "xyz"[i] + "xyz"[j]]
+                c.check("stored gyro_misalignment_%s%s" % ("xyz"[i], "xyz"[j]), v, K_true[i][j], sg, "ppm", 1e-6)
+    covariance_checks(c, cal, "gyro")
 
 
 def read_calibration(path):
@@ -585,9 +639,10 @@ def read_calibration(path):
 
 def six_position(c):
     static = 20.0
-    # (label, inner deg, outer deg, fixture face): the procedure's sequence of positions.
-    positions = [("-z", 0, 0, "-z"), ("+z", 0, 180, "-z"), ("-y", 0, 90, "-z"), ("-x", 90, 90, "-z"),
-                 ("+y", 180, 90, "-z"), ("+x", 270, 90, "-z")]
+    # (label, inner deg, outer deg, fixture face): the procedure's sequence of positions (-z
+    # again after the full turns about z and x, +x again after those about y).
+    positions = [("-z", 0, 0, "-z"), ("-z", 0, 0, "-z"), ("+z", 0, 180, "-z"), ("-y", 0, 90, "-z"),
+                 ("-x", 90, 90, "-z"), ("+y", 180, 90, "-z"), ("+x", 270, 90, "-z"), ("+x", 270, 90, "-z")]
     # One mounting for every position: the matrix carries it, C_plate_b (I + M)^-1.
     multiposition(c, "six-position", "six-position", static, positions,
                   ["--set", "warmup=%gs" % WARMUP, "--set", "static=%gs" % static, "--set",
@@ -595,20 +650,21 @@ def six_position(c):
                   lambda t: mm(t.C_plate_b(), inv3(eye_plus(t.accel["scale_misalignment"]))),
                   "the six positions take gravity along the labelled axis, but the base is tilted: its tilt goes "
                   "into the misalignments (and g tilt into the biases) and the fit cannot see it (procedures/library/"
-                  "six-position.yaml with the positions estimate, estimation/src/multiposition.cc)")
+                  "six-position.yaml with the positions estimate, estimation/src/multiposition.cc)",
+                  gyro_one_mounting=True)
 
 
 def position_24(c):
     static = 10.0
     positions = []
     for face in ("-z", "+z", "-x", "+x", "-y", "+y"):
-        for h in (0, 90, 180, 270):
+        for h in (0, -90, -180, -270):
             positions.append((face, h, 0, face))
     # The fixture turns the mounting with each face: no one matrix of the error model holds for
     # every position, so the misalignments are held to the fit's truth only.
     multiposition(c, "24-position", "24-position", static, positions,
                   ["--set", "warmup=%gs" % WARMUP, "--set", "static=%gs" % static, "--set",
-                   "calibration=24-position-cal.yaml"], None)
+                   "calibration=24-position-cal.yaml"], None, gyro_one_mounting=False)
 
 
 def rate_test(c):

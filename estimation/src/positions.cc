@@ -716,6 +716,7 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
           continue;
         }
         ch.h.source = ChainHeading::Source::kUndetermined;
+        ch.h.heading_rad = ch.h.sigma_heading_rad = kNaN;
         ch.h.why = ok ? "the data leave the heading undetermined (sigma " + std::to_string(units::rad_to_deg(sd)) +
                             " deg): its horizontal earth rate widens the gyro sigmas instead"
                       : "the joint fit of the heading did not converge: its horizontal earth rate widens the gyro "

@@ -72,6 +72,16 @@ constexpr MethodOutput kOutputs[] = {
     ratio("positions", "gyro_scale_x"),
     ratio("positions", "gyro_scale_y"),
     ratio("positions", "gyro_scale_z"),
+    // Row i, column j of the gyro error matrix: gyro i's reading per unit rate about axis j.
+    ratio("positions", "gyro_misalignment_xy"),
+    ratio("positions", "gyro_misalignment_xz"),
+    ratio("positions", "gyro_misalignment_yx"),
+    ratio("positions", "gyro_misalignment_yz"),
+    ratio("positions", "gyro_misalignment_zx"),
+    ratio("positions", "gyro_misalignment_zy"),
+    // The first orientation chain's heading (given, or estimated from the gyros).
+    angle("positions", "heading", true),
+    angle("positions", "sigma_heading"),
     ratio("rate", "scale_factor_z"),
     ratio("rate", "linearity_z"),
     gyro("rate", "bias_z"),

@@ -45,13 +45,16 @@ class Parser {
         out += s[i++];
         continue;
       }
-      size_t j = i + 1;
+      // $name, or ${name} where letters follow ("rot:z:${sign}90").
+      const bool braced = i + 1 < s.size() && s[i + 1] == '{';
+      size_t j = i + (braced ? 2 : 1);
       while (j < s.size() && (std::isalnum(static_cast<unsigned char>(s[j])) || s[j] == '_')) ++j;
-      const std::string name = s.substr(i + 1, j - i - 1);
+      const std::string name = s.substr(i + (braced ? 2 : 1), j - i - (braced ? 2 : 1));
+      if (braced && (j >= s.size() || s[j] != '}')) return error(n, "\"${" + name + "\" is not closed by }");
       const auto v = vars_.find(name);
       if (name.empty() || v == vars_.end()) return error(n, "unknown parameter \"$" + name + "\"");
       out += v->second;
-      i = j;
+      i = braced ? j + 1 : j;
     }
     return out;
   }
@@ -232,8 +235,13 @@ Result<Step> Parser::step(const YAML::Node& item) {
     s.text = "home axis " + std::to_string(h.axis + 1);
     s.body = h;
   } else if (kind == "move") {
-    RB_CHECK(keys(b, {"axis", "to", "by", "rate", "accel", "timeout"}));
+    RB_CHECK(keys(b, {"axis", "to", "by", "rate", "accel", "timeout", "label"}));
     MoveStep m;
+    if (b["label"].IsDefined()) {  // the motion is recorded as a segment (a turn of the positions method)
+      RB_TRY(l, scalar(b["label"]));
+      if (l.empty()) return error(b["label"], "a move's label must not be empty");
+      m.label = l;
+    }
     RB_TRY(a, axis());
     m.axis = a;
     if (b["to"].IsDefined() == b["by"].IsDefined()) return error(at, "a move needs one of \"to\" or \"by\"");
@@ -253,7 +261,7 @@ Result<Step> Parser::step(const YAML::Node& item) {
     m.timeout_s = t;
     s.text = "move axis " + std::to_string(m.axis + 1) +
              (m.to_deg ? " to " + format_g(*m.to_deg) : " by " + format_g(*m.by_deg)) + " deg at " + format_g(rate) +
-             " deg/s";
+             " deg/s" + (m.label.empty() ? "" : ", recorded as " + m.label);
     s.body = m;
   } else if (kind == "rate") {
     RB_CHECK(keys(b, {"axis", "rate", "accel"}));
@@ -379,7 +387,8 @@ Result<Step> Parser::step(const YAML::Node& item) {
       e.calibration_file = c;
     }
     if (b["heading"].IsDefined()) {
-      if (m != "rate") return error(b["heading"], "heading is an input of the rate method only");
+      if (m != "rate" && m != "positions")
+        return error(b["heading"], "heading is an input of the rate and positions methods only");
       RB_TRY(h, scalar(b["heading"]));
       if (h != "unknown") {
         RB_TRY(deg, qty(b["heading"], Dimension::kAngle));
@@ -582,6 +591,7 @@ struct Walker {
   }
   Status check(const Step& s, const MoveStep& m) {
     RB_CHECK(table_axis(s, m.axis));
+    if (!m.label.empty()) RB_CHECK(recorded(s, 0.0));  // a recorded move is a record too
     RB_CHECK(within_limits(s, m.axis, m.rate_degps, m.accel_degps2));
     const drivers::AxisLimits& l = b.limits[static_cast<size_t>(m.axis)];
     double& pos = pos_deg[static_cast<size_t>(m.axis)];
@@ -616,13 +626,14 @@ struct Walker {
     plan.duration_s += st.time_s + (st.until == SettleStep::Until::kLevelStable ? 3.0 : 0.0);
     return Status::success();
   }
-  Status check(const Step& s, const RecordStep& r) {
+  Status check(const Step& s, const RecordStep& r) { return recorded(s, r.duration_s); }
+  Status recorded(const Step& s, double duration_s) {
     RB_CHECK(need(s, "imu"));
     if (b.has_power && uses("power") && !powered) {
       return Error::bad_input(s.where + ": a record with the IMU's power off (power it on first)");
     }
     if (records_since_estimate++ == 0) window_start_s = plan.duration_s;
-    plan.duration_s += r.duration_s;
+    plan.duration_s += duration_s;
     // The estimate's window (every sample from its first record on) is
     // held in memory: bounded, so a long campaign cannot exhaust it.
     if (b.imu_rate_hz > 0 && (plan.duration_s - window_start_s) * b.imu_rate_hz > kMaxWindowSamples) {

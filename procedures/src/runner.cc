@@ -61,6 +61,11 @@ class Runner {
   Status perform(const Step& s, const GroupStep& g);
   Status perform(const Step& s, const EstimateStep& est);
   Status perform(const Step& s, const ReportStep& r);
+  // Records (a record step, or a move with a label): open the window and
+  // label what follows; close it, checking that samples came.
+  Status begin_record(const std::string& label);
+  Status end_record(const Step& s, Status st, double duration_s);
+  Status recorded_move(const Step& s, const MoveStep& m);
   // Waits on the bench clock until `done` (or t_end), keeping everything alive.
   Status wait(double t_end_s, const std::function<bool()>& done = {}, const char* what = nullptr);
   Status pump();
@@ -118,6 +123,12 @@ class Runner {
     std::vector<double> rate_degps, position_deg;  // per axis
   };
   std::vector<TableReading> table_readings_;
+  // The recorded moves of the window: their samples [begin, end) and the axis that moved.
+  struct RecordedMove {
+    size_t begin = 0, end = 0;
+    int axis = 0;
+  };
+  std::vector<RecordedMove> record_axes_;
   double table_deg_ = 0.0;
   bool powered_ = false;
   double power_off_at_s_ = -1.0;
@@ -281,6 +292,7 @@ Status Runner::perform(const Step&, const HomeStep& h) {
 }
 
 Status Runner::perform(const Step& s, const MoveStep& m) {
+  if (!m.label.empty()) return recorded_move(s, m);
   drivers::MotionSupervisor* t = in_.table;
   RB_TRY(start, t->state(m.axis));
   const double target = m.to_deg ? *m.to_deg : start.position_deg + *m.by_deg;
@@ -390,6 +402,7 @@ Status Runner::begin_trial(std::optional<double> off_before_s) {
   window_.clear();
   window_label_.clear();
   table_readings_.clear();
+  record_axes_.clear();
   window_open_ = false;
   // Behind a power relay the IMU was restarted before its power came on
   // (perform(PowerStep)), so its first bytes, the identification, are kept.
@@ -416,6 +429,7 @@ Status Runner::end_trial(const std::string& state) {
   window_.clear();
   window_label_.clear();
   table_readings_.clear();
+  record_axes_.clear();
   malloc_trim(0);
   return Status::success();
 }
@@ -472,33 +486,57 @@ Status Runner::perform(const Step& s, const SettleStep& st) {
   return Status::success();
 }
 
-Status Runner::perform(const Step& s, const RecordStep& r) {
+// A labelled move is recorded from rest to rest: a fresh reading of the
+// table before it starts and after it has stopped (the turn's angle is the
+// moving axis's encoder change), the IMU's samples of the move labelled.
+Status Runner::recorded_move(const Step& s, const MoveStep& m) {
+  RB_CHECK(begin_record(m.label));
+  RB_CHECK(watch_table());
+  MoveStep plain = m;
+  plain.label.clear();
+  Status st = perform(s, plain);
+  if (st) st = wait(in_.clock->now_s() + 0.5);  // at rest: the last samples and the encoder after the stop
+  if (st) st = watch_table();
+  if (st) st = pump();
+  record_axes_.push_back({record_begin_, window_.size(), m.axis});
+  return end_record(s, st, 0.0);
+}
+
+Status Runner::begin_record(const std::string& label) {
   RB_CHECK(pump());  // what came before belongs to the gap before the record
   if (!window_open_) {
     window_.clear();
     window_label_.clear();
     table_readings_.clear();
+    record_axes_.clear();
     window_table_deg_.clear();
     window_open_ = true;
     const drivers::ImuHealth h = in_.imu->health();
     window_lost_frames_ = h.counter_gaps;
   }
-  label_ = r.label;
+  label_ = label;
   recording_ = true;
   record_begin_ = window_.size();
   level_x_.clear();
   level_y_.clear();
-  const uint64_t frames_before = in_.imu->health().frames;
-  Status st = wait(in_.clock->now_s() + r.duration_s);
+  return Status::success();
+}
+
+Status Runner::end_record(const Step& s, Status st, double duration_s) {
   recording_ = false;
   label_.clear();
   record_end_ = window_.size();
   RB_CHECK(st);
   if (record_end_ == record_begin_) {
-    return Error::fault(s.where + ": no IMU samples in " + fmt(r.duration_s) + " s (frames before " +
-                        std::to_string(frames_before) + ")");
+    return Error::fault(s.where + ": no IMU samples in " +
+                        (duration_s > 0 ? fmt(duration_s) + " s" : std::string("the recorded move")));
   }
   return Status::success();
+}
+
+Status Runner::perform(const Step& s, const RecordStep& r) {
+  RB_CHECK(begin_record(r.label));
+  return end_record(s, wait(in_.clock->now_s() + r.duration_s), r.duration_s);
 }
 
 Status Runner::perform(const Step& s, const PromptStep& pr) {
@@ -836,12 +874,57 @@ Status Runner::perform(const Step& s, const EstimateStep& est) {
     estimation::PositionsOptions po;
     po.g_mps2 = g_mps2_;
     po.lat_rad = lat_rad_;
-    RB_TRY(a, estimation::multipos_known_orientations(all, segs.segments, po));
+    if (est.heading_deg) po.heading_rad = units::deg_to_rad(*est.heading_deg);
+    // Each recorded move's own axis's encoder, read at rest before and
+    // after it and every quarter second between (linear between readings),
+    // NaN elsewhere: the turns' angles independent of the gyros.
+    std::vector<double> table(record_end_, std::numeric_limits<double>::quiet_NaN());
+    for (const RecordedMove& mv : record_axes_) {
+      if (mv.end > record_end_ || mv.end <= mv.begin) continue;
+      std::vector<std::pair<double, double>> at_deg;  // (window index, angle)
+      for (const TableReading& tr : table_readings_) {
+        if (tr.at < mv.begin || tr.at > mv.end || tr.position_deg.size() <= static_cast<size_t>(mv.axis)) continue;
+        const double deg = tr.position_deg[static_cast<size_t>(mv.axis)];
+        if (!at_deg.empty() && at_deg.back().first == static_cast<double>(tr.at))
+          at_deg.back().second = deg;  // no sample between: the later reading
+        else
+          at_deg.emplace_back(static_cast<double>(tr.at), deg);
+      }
+      if (at_deg.empty()) continue;
+      size_t j = 0;
+      for (size_t k = mv.begin > 0 ? mv.begin - 1 : 0; k < mv.end; ++k) {
+        const double x = static_cast<double>(k);
+        while (j + 1 < at_deg.size() && at_deg[j + 1].first <= x) ++j;
+        if (x <= at_deg.front().first) {
+          table[k] = at_deg.front().second;
+        } else if (j + 1 >= at_deg.size()) {
+          table[k] = at_deg.back().second;
+        } else {
+          const auto& [x0, y0] = at_deg[j];
+          const auto& [x1, y1] = at_deg[j + 1];
+          table[k] = y0 + (y1 - y0) * (x - x0) / (x1 - x0);
+        }
+      }
+    }
+    RB_TRY(a, estimation::multipos_known_orientations(all, segs.segments, po, table));
     triad("accel_bias_", a.accel.bias, a.accel.sigma_bias);
     triad("accel_scale_", a.accel.error_matrix().diagonal(), a.accel.sigma_matrix.diagonal());
     if (a.gyro.fitted) {
       triad("gyro_bias_", a.gyro.bias, a.gyro.sigma_bias);
-      triad("gyro_scale_", a.gyro.error_matrix().diagonal(), a.gyro.sigma_matrix.diagonal());
+      const Eigen::Matrix3d K = a.gyro.error_matrix();
+      triad("gyro_scale_", K.diagonal(), a.gyro.sigma_matrix.diagonal());
+      for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j)
+          if (i != j) r[std::string("gyro_misalignment_") + "xyz"[i] + "xyz"[j]] = {K(i, j), a.gyro.sigma_matrix(i, j)};
+    }
+    for (const estimation::ChainHeading& h : a.headings) {
+      if (h.source == estimation::ChainHeading::Source::kUndetermined)
+        event("estimate", s.where + ": positions: heading of the chain from " + h.first_label + ": " + h.why);
+    }
+    if (!a.headings.empty() && a.headings[0].source != estimation::ChainHeading::Source::kUndetermined) {
+      const estimation::ChainHeading& h = a.headings[0];
+      r["heading"] = {h.heading_rad, h.sigma_heading_rad};
+      if (std::isfinite(h.sigma_heading_rad)) r["sigma_heading"] = {h.sigma_heading_rad, {}};
     }
     if (!est.calibration_file.empty()) RB_CHECK(write_calibration(s, est, a));
   } else if (est.method == "rate") {
@@ -956,6 +1039,7 @@ Status Runner::perform(const Step& s, const EstimateStep& est) {
   window_.clear();
   window_label_.clear();
   table_readings_.clear();
+  record_axes_.clear();
   record_begin_ = record_end_ = 0;
   return Status::success();
 }

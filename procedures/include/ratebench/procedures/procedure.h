@@ -49,6 +49,10 @@ struct MoveStep {
   std::optional<double> to_deg, by_deg;  // exactly one
   double rate_degps = 0.0, accel_degps2 = 0.0;
   double timeout_s = kStepTimeout_s;
+  // Not empty: the motion, from rest to rest, is recorded with this CSV pos
+  // label (a turn "rot:AXIS:DEG" of the positions method), the moving axis's
+  // encoder angle with it.
+  std::string label;
 };
 struct RateStep {  // constant rate until the next motion or stop
   int axis = 0;
