@@ -401,6 +401,7 @@ int run_positions(const AnalysisArgs& args, std::optional<double> heading_deg) {
     j["weights"] = {{"gyro_arw_radpsqrts", vec(r->gyro_arw_radpsqrts)},
                     {"accel_extra_sigma_mps2", vec(r->accel_extra_sigma_mps2)},
                     {"gyro_extra_sigma_radps", vec(r->gyro_extra_sigma_radps)},
+                    {"gyro_turn_extra_sigma_rad", vec(r->gyro_turn_extra_sigma_rad)},
                     {"turns_from_encoder", r->turns_from_encoder},
                     {"segments_with_orientation", r->segments_with_orientation},
                     {"drift_fitted", r->drift_fitted}};
@@ -419,6 +420,22 @@ int run_positions(const AnalysisArgs& args, std::optional<double> heading_deg) {
       const auto& g = *r->gyro_rate_test;
       j["gyro_rate_test"] = {{"bias", vec(g.bias)}, {"scale", vec(g.matrix.diagonal())}};
     }
+    // One per orientation chain: the heading given, estimated by the gyros
+    // (with its sigma) or undetermined (null, with the reason).
+    json headings = json::array();
+    for (const estimation::ChainHeading& h : r->headings) {
+      const auto deg_or_null = [](double v) { return std::isfinite(v) ? json(rad_to_deg(v)) : json(nullptr); };
+      headings.push_back({{"first_label", h.first_label},
+                          {"t_begin_s", h.t_begin_s},
+                          {"segments", h.segments},
+                          {"source", h.source == estimation::ChainHeading::Source::kGiven       ? "given"
+                                     : h.source == estimation::ChainHeading::Source::kEstimated ? "estimated"
+                                                                                                : "undetermined"},
+                          {"heading_deg", deg_or_null(h.heading_rad)},
+                          {"sigma_heading_deg", deg_or_null(h.sigma_heading_rad)},
+                          {"why", h.why}});
+    }
+    j["headings"] = headings;
     json res = json::array();
     for (const auto& sr : r->segments) {
       res.push_back(

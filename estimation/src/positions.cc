@@ -73,8 +73,11 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kPi = 3.14159265358979323846;
 
 // One equation of one sensor row: y = a . [K_k0 K_k1 K_k2 b_k] + noise, with
-// variance var + extra_coef * s_extra^2 (s_extra: the scatter beyond the
-// noise, per row; 1 for a static mean in rate units, T^2 for a turn).
+// variance var + extra_coef * s_g^2, s_g the scatter beyond the noise of the
+// row's equations of group g: 0, the static means (rate units: drift), 1,
+// the turns (angle units: positioning errors, a mounting that differs
+// between the fixture's faces). Kept apart, the turns' misfit cannot
+// de-weight the static means that set the bias.
 // a = [x0 x1 x2, bias factor, drift factor]; the drift column (the bias's
 // linear change over the record, about its middle) is used when the record
 // has enough positions to spare it.
@@ -83,6 +86,7 @@ struct Row {
   double y = 0.0;
   double var = 0.0;
   double extra_coef = 1.0;
+  int group = 0;
   // A gyro equation of a chain whose heading is estimated: d is the
   // derivative of a's first three columns (the earth rate in body axes, or
   // the turn's true angle) with respect to that chain's heading.
@@ -90,22 +94,30 @@ struct Row {
   Eigen::Vector3d d = Eigen::Vector3d::Zero();
 };
 
+using Extra = std::array<double, 2>;  // the extra variance of each group
+
 struct RowFit {
   Eigen::VectorXd p;
   Eigen::MatrixXd cov;
-  double extra_var = 0.0;
+  Extra extra{0.0, 0.0};
   double chi2 = 0.0;
+  Extra chi2_group{0.0, 0.0};    // chi^2 of each group's equations
+  Extra expect_group{0.0, 0.0};  // what the noise makes it on average: the sum of (1 - leverage)
   bool ok = false;
 };
 
-RowFit solve_weighted(const std::vector<Row>& rows, double extra_var, int np) {
+double row_weight(const Row& r, const Extra& extra) {
+  return 1.0 / std::sqrt(r.var + r.extra_coef * extra[static_cast<size_t>(r.group)]);
+}
+
+RowFit solve_weighted(const std::vector<Row>& rows, const Extra& extra, int np, bool leverage = false) {
   RowFit f;
   const auto m = static_cast<Eigen::Index>(rows.size());
   Eigen::MatrixXd A(m, np);
   Eigen::VectorXd y(m);
   for (Eigen::Index i = 0; i < m; ++i) {
     const Row& r = rows[static_cast<size_t>(i)];
-    const double w = 1.0 / std::sqrt(r.var + r.extra_coef * extra_var);
+    const double w = row_weight(r, extra);
     A.row(i) = w * r.a.head(np).transpose();
     y[i] = w * r.y;
   }
@@ -120,40 +132,82 @@ RowFit solve_weighted(const std::vector<Row>& rows, double extra_var, int np) {
   f.p = ps.cwiseQuotient(cn);
   const Eigen::MatrixXd Ninv = (As.transpose() * As).inverse();
   f.cov = cn.cwiseInverse().asDiagonal() * Ninv * cn.cwiseInverse().asDiagonal();
-  f.chi2 = (As * ps - y).squaredNorm();
-  f.extra_var = extra_var;
+  const Eigen::VectorXd e = As * ps - y;
+  f.chi2 = e.squaredNorm();
+  for (Eigen::Index i = 0; i < m; ++i)
+    f.chi2_group[static_cast<size_t>(rows[static_cast<size_t>(i)].group)] += e[i] * e[i];
+  if (leverage) {
+    const Eigen::MatrixXd Q = qr.householderQ() * Eigen::MatrixXd::Identity(m, np);
+    for (Eigen::Index i = 0; i < m; ++i)
+      f.expect_group[static_cast<size_t>(rows[static_cast<size_t>(i)].group)] += 1.0 - Q.row(i).squaredNorm();
+  }
+  f.extra = extra;
   f.ok = std::isfinite(f.chi2) && f.cov.allFinite();
   return f;
 }
 
 // Weighted least squares with the weights the noise gives; when the
 // residuals scatter more than the noise explains (chi^2 > dof: drift,
-// positioning errors), an extra variance common to the rows is found so
-// that chi^2 = dof (Paule-Mandel), and the covariance is that of the
+// positioning errors), an extra variance per group of equations is found
+// so that each group's chi^2 is what the noise alone would give it (its
+// share of the degrees of freedom, the sum of 1 - leverage over its
+// equations; Paule-Mandel per group), and the covariance is that of the
 // widened weights. It never narrows them.
 // shared: this row's share of parameters common to the rows (estimated
 // headings), taken from its degrees of freedom.
 RowFit fit_row(const std::vector<Row>& rows, int np, double shared = 0.0) {
-  RowFit f = solve_weighted(rows, 0.0, np);
+  RowFit f = solve_weighted(rows, Extra{0.0, 0.0}, np);
   if (!f.ok) return f;
-  const double dof = static_cast<double>(rows.size() - static_cast<size_t>(np)) - shared;
-  if (!(dof > 0.0)) return f;
-  if (f.chi2 <= dof) return f;
-  double hi = 0.0;
-  for (const Row& r : rows) hi = std::max(hi, r.var / r.extra_coef);
-  hi = std::max(hi, 1e-300);
-  for (int i = 0; i < 200 && solve_weighted(rows, hi, np).chi2 > dof; ++i) hi *= 4.0;
-  double lo = 0.0;
-  for (int i = 0; i < 80; ++i) {
-    const double mid = lo > 0.0 ? std::sqrt(lo * hi) : hi / 1024.0;
-    if (solve_weighted(rows, mid, np).chi2 > dof)
-      lo = mid;
-    else
-      hi = mid;
-    if (hi - lo < 1e-9 * hi) break;
+  const double free = static_cast<double>(rows.size() - static_cast<size_t>(np));
+  const double dof = free - shared;
+  if (!(dof > 0.0) || f.chi2 <= dof) return f;
+  Extra ex{0.0, 0.0};
+  for (int round = 0; round < 3; ++round) {
+    for (size_t g = 0; g < 2; ++g) {
+      double hi = 0.0;
+      for (const Row& r : rows)
+        if (static_cast<size_t>(r.group) == g) hi = std::max(hi, r.var / r.extra_coef);
+      if (!(hi > 0.0)) continue;  // no equations in this group
+      const RowFit at = solve_weighted(rows, ex, np, true);
+      if (!at.ok) return f;
+      const double target = at.expect_group[g] * dof / free;
+      const auto chi2_at = [&](double v) {
+        Extra e = ex;
+        e[g] = v;
+        return solve_weighted(rows, e, np).chi2_group[g];
+      };
+      if (at.chi2_group[g] <= target && ex[g] == 0.0) continue;
+      // The turns' noise model is complete (ARW, the angle's sigma) unless a
+      // misfit is there (a face's mounting on the fixture), and then it is
+      // large: their extra variance starts only when their chi^2 is
+      // significant at 5 %, so that chance scatter does not widen every
+      // matrix sigma (Paule-Mandel's truncation at 0 biases it upwards).
+      if (g == 1 && ex[g] == 0.0 && chi_square_survival(at.chi2_group[g], at.expect_group[g]) > 0.05) continue;
+      double lo = 0.0;
+      if (at.chi2_group[g] > target) {
+        lo = ex[g];
+        hi = std::max(hi, 4.0 * ex[g]);
+        for (int i = 0; i < 200 && chi2_at(hi) > target; ++i) hi *= 4.0;
+      } else {
+        hi = ex[g];
+        if (chi2_at(0.0) <= target) {
+          ex[g] = 0.0;
+          continue;
+        }
+      }
+      for (int i = 0; i < 60; ++i) {
+        const double mid = lo > 0.0 ? std::sqrt(lo * hi) : hi / 1024.0;
+        if (chi2_at(mid) > target)
+          lo = mid;
+        else
+          hi = mid;
+        if (hi - lo < 1e-6 * hi) break;
+      }
+      ex[g] = hi;
+    }
   }
-  RowFit g = solve_weighted(rows, hi, np);
-  return g.ok ? g : f;
+  RowFit out = solve_weighted(rows, ex, np);
+  return out.ok ? out : f;
 }
 
 // Three row fits into the calibration: K = raw per SI (row k = fits[k].p
@@ -467,7 +521,7 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
     for (size_t k = 0; k < 3; ++k) {
       fa[k] = fit_row(arows[k], np);
       ok = ok && fa[k].ok;
-      out.accel_extra_sigma_mps2[static_cast<Eigen::Index>(k)] = std::sqrt(fa[k].extra_var);
+      out.accel_extra_sigma_mps2[static_cast<Eigen::Index>(k)] = std::sqrt(fa[k].extra[0]);
       if (np == 5 && fa[k].ok) out.accel_drift_mps3[static_cast<Eigen::Index>(k)] = fa[k].p[4];
     }
     if (!ok || !calibration_from_rows(fa, out.accel)) {
@@ -596,7 +650,8 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
         r.var = N2[k] * d.T_s + Kax * Kax * d.sigma_turn_rad * d.sigma_turn_rad;
         if (!known)
           for (int j = 0; j < 3; ++j) r.var += K(k, j) * K(k, j) * earth_var[i][j];
-        r.extra_coef = d.T_s * d.T_s;
+        r.extra_coef = 1.0;
+        r.group = 1;
       }
       r.var = std::max(r.var, 1e-300);
       rows.push_back(r);
@@ -627,7 +682,7 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
       const auto nu = static_cast<Eigen::Index>(est.size());
       const double shared = static_cast<double>(nu) / 3.0;
       Eigen::Matrix3d K = raw_per_radps * Eigen::Matrix3d::Identity();
-      std::array<double, 3> extra{0.0, 0.0, 0.0};
+      std::array<Extra, 3> extra{};
       // Each estimated heading starts at the best of a 15 deg grid (the
       // others held), the rows fitted with the noise weights alone.
       for (const size_t c : est) {
@@ -636,7 +691,7 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
           chains[c].psi = units::deg_to_rad(15.0 * step);
           double chi2 = 0.0;
           for (int k = 0; k < 3; ++k) {
-            const RowFit f = solve_weighted(gyro_rows(k, K), 0.0, np);
+            const RowFit f = solve_weighted(gyro_rows(k, K), Extra{0.0, 0.0}, np);
             chi2 += f.ok ? f.chi2 : std::numeric_limits<double>::infinity();
           }
           if (chi2 < best) best = chi2, best_psi = chains[c].psi;
@@ -662,7 +717,7 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
           for (int k = 0; k < 3; ++k) {
             const Eigen::VectorXd& p = fg[static_cast<size_t>(k)].p;
             for (const Row& row : rows[static_cast<size_t>(k)]) {
-              const double w = 1.0 / std::sqrt(row.var + row.extra_coef * extra[static_cast<size_t>(k)]);
+              const double w = row_weight(row, extra[static_cast<size_t>(k)]);
               A.block(i, k * np, 1, np) = w * row.a.head(np).transpose();
               for (Eigen::Index u = 0; u < nu; ++u)
                 if (row.chain == static_cast<int>(est[static_cast<size_t>(u)]))
@@ -698,7 +753,7 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
         for (int k = 0; k < 3 && ok; ++k) {
           fg[static_cast<size_t>(k)] = fit_row(gyro_rows(k, K), np, shared);
           ok = fg[static_cast<size_t>(k)].ok;
-          if (ok) extra[static_cast<size_t>(k)] = fg[static_cast<size_t>(k)].extra_var;
+          if (ok) extra[static_cast<size_t>(k)] = fg[static_cast<size_t>(k)].extra;
         }
         if (ok && nu > 0) ok = joint();
         if (ok && pass == 0) {
@@ -730,7 +785,8 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
       out.notes.push_back("gyro not fitted: the turns and positions do not determine it (turn about x, y and z)");
     } else {
       for (int k = 0; k < 3; ++k) {
-        out.gyro_extra_sigma_radps[k] = std::sqrt(fg[static_cast<size_t>(k)].extra_var) / raw_per_radps;
+        out.gyro_extra_sigma_radps[k] = std::sqrt(fg[static_cast<size_t>(k)].extra[0]) / raw_per_radps;
+        out.gyro_turn_extra_sigma_rad[k] = std::sqrt(fg[static_cast<size_t>(k)].extra[1]) / raw_per_radps;
         if (np == 5) out.gyro_drift_radps2[k] = fg[static_cast<size_t>(k)].p[4];
       }
       for (size_t i = 0; i < data.size(); ++i) {

@@ -42,8 +42,10 @@
 //     heading the data leave undetermined (sigma > 15 deg) keeps only the
 //     vertical part (Omega sin L along up), the horizontal part entering the
 //     weights as a variance. Turn angles come from the table's encoder (table_deg)
-//     when given. Scatter beyond the noise (drift, positioning) is an extra
-//     variance per row, found so that chi^2 = dof (Paule-Mandel). See
+//     when given. Scatter beyond the noise is an extra variance per row and
+//     group (static means: drift, rate units; turns: positioning, a fixture
+//     face's mounting, angle units), found so that each group's chi^2 is its
+//     share of the degrees of freedom (Paule-Mandel). See
 //     docs/estimation.md. The classic rate-test closed form (opposite turns
 //     about each axis: difference -> scale, sum -> bias) runs beside it as a
 //     cross-check.
@@ -173,7 +175,8 @@ struct PositionsResult {
   // per row (accel m/s^2, gyro rad/s; 0 when the noise explains the data).
   Eigen::Vector3d gyro_arw_radpsqrts = Eigen::Vector3d::Zero();
   Eigen::Vector3d accel_extra_sigma_mps2 = Eigen::Vector3d::Zero();
-  Eigen::Vector3d gyro_extra_sigma_radps = Eigen::Vector3d::Zero();
+  Eigen::Vector3d gyro_extra_sigma_radps = Eigen::Vector3d::Zero();     // the static means'
+  Eigen::Vector3d gyro_turn_extra_sigma_rad = Eigen::Vector3d::Zero();  // the turns' (angle units)
   // The biases' linear drift over the record (raw units per second; NaN
   // when not fitted); the biases above are at the record's middle.
   bool drift_fitted = false;
