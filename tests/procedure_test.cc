@@ -153,6 +153,44 @@ TEST(Procedure, ThePlanFollowsTravelAndEstimatesTheDuration) {
   EXPECT_GE(plan->lines.size(), 10u);
 }
 
+// A move with a label is a record of the motion (a turn of the positions
+// method): it opens an estimate's window like a record; ${name} substitutes
+// where letters or digits follow.
+TEST(Procedure, AMoveWithALabelIsARecordedTurn) {
+  const std::string text = R"(procedure: turns
+roles: [table, imu, power]
+parameters:
+  axis: {type: text, default: x}
+steps:
+  - home: {axis: 1}
+  - power: {action: on}
+  - for-each:
+      as: sign
+      values: ["-", "+"]
+      steps:
+        - move: {axis: 1, by: 90 deg, rate: 20 deg/s, accel: 20 deg/s^2, label: "rot:${axis}:${sign}90"}
+  - estimate:
+      method: positions
+      heading: 30 deg
+      outputs:
+        - {key: gyro_misalignment_xy}
+        - {key: heading}
+)";
+  auto p = parse_procedure(text, "p.yaml", {{"axis", "z"}});
+  ASSERT_TRUE(p) << p.error().message;
+  const auto& g = std::get<GroupStep>(p->steps[2].body);
+  ASSERT_EQ(g.bodies.size(), 2u);
+  EXPECT_EQ(std::get<MoveStep>(g.bodies[0][0].body).label, "rot:z:-90");
+  EXPECT_EQ(std::get<MoveStep>(g.bodies[1][0].body).label, "rot:z:+90");
+  EXPECT_DOUBLE_EQ(*std::get<EstimateStep>(p->steps[3].body).heading_deg, 30.0);
+  EXPECT_TRUE(validate(*p, two_axis())) << "a recorded move is a record before the estimate";
+  std::string open = text;
+  open.replace(open.find("${sign}90"), 9, "${sign90");
+  auto q = parse_procedure(open, "p.yaml", {{"axis", "z"}});
+  ASSERT_FALSE(q);
+  EXPECT_THAT(q.error().message, HasSubstr("is not closed by }"));
+}
+
 struct Bad {
   const char* name;
   std::string text;
