@@ -229,17 +229,15 @@ TEST(FineAlignment, MonteCarloDefaultPathTactical) {
   const McResult r = monte_carlo(c, 100, 11);
   std::printf("fine alignment MC, tactical, default path, 150 s at 47.92 deg (floors: tilt %.6f deg, yaw %.3f deg):\n",
               rad_to_deg(r.floor_tilt), rad_to_deg(r.floor_yaw));
-  // Known limit: measured 1.25 and 1.24 here (100 runs: +-7 % on the ratio);
-  // the band is widened by those two standard errors, and docs/estimation.md
-  // says so.
-  expect_calibrated("roll vs the gravity direction (data-limited)", r.roll_data, 1.4);
-  expect_calibrated("pitch vs the gravity direction (data-limited)", r.pitch_data, 1.4);
+  expect_calibrated("roll vs the gravity direction (data-limited)", r.roll_data);
+  expect_calibrated("pitch vs the gravity direction (data-limited)", r.pitch_data);
   expect_calibrated("roll of the body (bias-limited)", r.roll_body);
   expect_calibrated("pitch of the body (bias-limited)", r.pitch_body);
   expect_calibrated("yaw (gyro-bias-limited)", r.yaw);
   EXPECT_EQ(r.limited_by, "gyro_bias_prior");
-  // Data-limited tilt near its floor VRW / (g sqrt(T)) (the same known 25 % excess).
-  EXPECT_LT(r.roll_data.rms(), 1.4 * r.floor_tilt);
+  // Data-limited tilt at its floor VRW / (g sqrt(T)).
+  EXPECT_LT(r.roll_data.rms(), 1.25 * r.floor_tilt);
+  EXPECT_LT(r.pitch_data.rms(), 1.25 * r.floor_tilt);
 }
 
 TEST(FineAlignment, MonteCarloWithAccelDriftBodyTiltStillCalibrated) {

@@ -67,8 +67,23 @@ Eigen::Matrix3d euler_covariance(const Eigen::Matrix3d& C, const Eigen::Matrix3d
 
 Eigen::Vector3d sqrt_diag(const Eigen::Matrix3d& P) { return P.diagonal().cwiseMax(0.0).cwiseSqrt(); }
 
+// The nominal corrected by an attitude error eps (true = (I + [eps x]) C):
+// the tilt first, then the azimuth about the NED vertical. While
+// gyrocompassing the azimuth correction of a step is large (1e-3 to 1e-2 rad)
+// and the tilt correction (the step's gyro noise, 1e-5 rad) comes from the
+// same rate innovation; composed as one rotation vector the azimuth turns the
+// tilt correction by half of itself, and the product of the two, both
+// proportional to the innovation, does not average out: the tilt drifted off
+// the gravity direction by about K_psi N^2 / 2 a step (tactical, 150 s:
+// 6 urad, 1.25 data-limited sigmas). A rotation about the vertical leaves the
+// gravity direction as the tilt correction set it.
+Eigen::Matrix3d apply_correction(const Eigen::Matrix3d& C, const Eigen::Vector3d& eps) {
+  const Eigen::Vector3d tilt(eps.x(), eps.y(), 0.0);
+  return rot_z(eps.z()) * orthonormalize((Eigen::Matrix3d::Identity() + skew(tilt)) * C);
+}
+
 EulerZyx corrected(const Eigen::Matrix3d& C, const Eigen::Vector3d& eps) {
-  return euler_from_dcm(orthonormalize((Eigen::Matrix3d::Identity() + skew(eps)) * C));
+  return euler_from_dcm(apply_correction(C, eps));
 }
 
 // White noise density from n-th differences: for white noise var(diff_n) =
@@ -372,7 +387,7 @@ Result<FineAlignmentResult> fine_align(std::span<const ImuSample> s, const FineA
     }
 
     // Reset: attitude and velocity errors go into the nominal solution.
-    C = orthonormalize((Eigen::Matrix3d::Identity() + skew(x_post.segment<3>(E))) * C);
+    C = apply_correction(C, x_post.segment<3>(E));
     v -= x_post.segment<2>(V);
     x = x_post;
     x.segment<2>(V).setZero();
