@@ -175,6 +175,25 @@ TEST(Procedure, AnAlignStepChainsTheRotationBiases) {
   EXPECT_EQ(est.base, "static");
 }
 
+TEST(Procedure, ARotationStepTakesTheGyroNoiseFiguresInTechnicianUnits) {
+  std::string text = kGood;
+  const std::string from =
+      "method: static\n            outputs:\n              - {key: gyro_z, pass: [-100 deg/h, 100 deg/h]}";
+  ASSERT_NE(text.find(from), std::string::npos);
+  text.replace(text.find(from), from.size(),
+               "method: rotation\n            gyro_noise: {arw: 0.3 deg/sqrt(h), rrw: 2 deg/h/sqrt(h), "
+               "gm_sigma: 3 deg/h, gm_tau: 5 min}\n            outputs:\n              - {key: azimuth}");
+  auto p = parse_procedure(text, "p.yaml");
+  ASSERT_TRUE(p) << p.error().message;
+  const auto& g = std::get<GroupStep>(p->steps[2].body);
+  const auto& est = std::get<EstimateStep>(g.bodies[0][4].body);
+  EXPECT_DOUBLE_EQ(est.gyro_noise.arw_degpsqrth, 0.3);
+  EXPECT_DOUBLE_EQ(est.gyro_noise.rrw_degphpsqrth, 2.0);
+  EXPECT_NEAR(est.gyro_noise.gm_sigma_degph, 3.0, 1e-12);
+  EXPECT_DOUBLE_EQ(est.gyro_noise.gm_tau_s, 300.0);
+  EXPECT_TRUE(std::isnan(est.gyro_noise.bias_instability_degph));  // not given
+}
+
 class BadProcedures : public ::testing::TestWithParam<Bad> {};
 
 std::string with(const std::string& from, const std::string& to) {
@@ -216,6 +235,19 @@ INSTANTIATE_TEST_SUITE_P(
             with("method: static\n            outputs:\n              - {key: gyro_z, pass: [-100 deg/h, 100 deg/h]}",
                  "method: align\n            gyro_bias: multipos\n            outputs:\n              - {key: yaw}"),
             "gyro_bias must be rotation"},
+        Bad{"gyro_noise_not_rotation",
+            with("method: static", "method: static\n            gyro_noise: {arw: 0.3 deg/sqrt(h)}"),
+            "gyro_noise is an input of the rotation method only"},
+        Bad{"gyro_noise_gm_alone",
+            with("method: static\n            outputs:\n              - {key: gyro_z, pass: [-100 deg/h, 100 deg/h]}",
+                 "method: rotation\n            gyro_noise: {gm_sigma: 3 deg/h}\n            outputs:\n"
+                 "              - {key: azimuth}"),
+            "gm_sigma and gm_tau go together"},
+        Bad{"gyro_noise_unit",
+            with("method: static\n            outputs:\n              - {key: gyro_z, pass: [-100 deg/h, 100 deg/h]}",
+                 "method: rotation\n            gyro_noise: {rrw: 2 deg/h}\n            outputs:\n"
+                 "              - {key: azimuth}"),
+            "is not a unit of a rate random walk"},
         Bad{"align_base",
             with("method: static\n            outputs:\n              - {key: gyro_z, pass: [-100 deg/h, 100 deg/h]}",
                  "method: align\n            base: wobbly\n            outputs:\n              - {key: yaw}"),

@@ -46,6 +46,9 @@ assert p["software_version"] and any(i["model"].startswith("RB-SIM") for i in p[
 assert all(r["trial_simulated"]), r["trial_simulated"]
 PY
 run rotation-bias 0 --yes --set warmup=5s --set static=360s  # the same checks: 5 sigma
+# A MEMS unit: its gyro noise figures in the step put the drift between the
+# periods into the sigmas and the chi-square test (passes at 1 %).
+run rotation-bias-mems 0 --yes --set warmup=5s --grade mems
 run gyrocompass 0 --yes --set trials=2 --set warmup=5s --set align=120s --set off_time=2s
 run leveling 0 --yes --set trials=1 --set warmup=5s --set static=10s
 run six-position 0 --yes --set warmup=5s --set static=20s --set calibration="$WORK/cal.yaml"

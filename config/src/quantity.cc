@@ -32,6 +32,7 @@ const std::vector<UnitFactor>& units_of(Dimension d) {
   static const std::vector<UnitFactor> ratio{{"ppm", 1e-6}, {"%", 1e-2}, {"", 1.0}};
   static const std::vector<UnitFactor> temperature{{"degC", 1.0}, {"C", 1.0}};
   static const std::vector<UnitFactor> random_walk{{"deg/sqrt(h)", 1.0}};
+  static const std::vector<UnitFactor> rate_random_walk{{"deg/h/sqrt(h)", 1.0}};
   static const std::vector<UnitFactor> count{{"", 1.0}};
   switch (d) {
     case Dimension::kAngle:
@@ -52,6 +53,8 @@ const std::vector<UnitFactor>& units_of(Dimension d) {
       return temperature;
     case Dimension::kRandomWalk:
       return random_walk;
+    case Dimension::kRateRandomWalk:
+      return rate_random_walk;
     case Dimension::kCount:
       return count;
   }
@@ -86,6 +89,8 @@ const char* dimension_name(Dimension d) {
       return "a temperature";
     case Dimension::kRandomWalk:
       return "an angle random walk";
+    case Dimension::kRateRandomWalk:
+      return "a rate random walk";
     case Dimension::kCount:
       return "a number";
   }

@@ -21,6 +21,11 @@ steps:
   - record: {duration: $static, label: after}
   - estimate:
       method: rotation
+      # A unit whose drift over the periods is above its white noise (MEMS)
+      # needs its gyro noise figures here (a long static record's `analyze
+      # allan` or `gm`, or the data sheet), or its sigmas and the test leave
+      # the drift out: see rotation-bias-mems.yaml.
+      # gyro_noise: {arw: 0.3 deg/sqrt(h), gm_sigma: 3 deg/h, gm_tau: 300 s}
       outputs:
         - {key: gyro_bias_x, pass: [-5 deg/h, 5 deg/h]}
         - {key: gyro_bias_y, pass: [-5 deg/h, 5 deg/h]}

@@ -807,6 +807,14 @@ Status Runner::perform(const Step& s, const EstimateStep& est) {
   } else if (est.method == "rotation") {
     estimation::RotationOptions ro;
     ro.lat_rad = lat_rad_;
+    // The procedure's gyro noise figures (NaN: not given) put the drift
+    // between the periods into the sigmas and the test.
+    const EstimateStep::GyroNoise& gn = est.gyro_noise;
+    ro.noise.white_radpsqrts.setConstant(units::deg_to_rad(gn.arw_degpsqrth) / 60.0);
+    ro.noise.rate_random_walk_radpsps.setConstant(units::degph_to_radps(gn.rrw_degphpsqrth) / 60.0);
+    ro.noise.bias_instability_radps.setConstant(units::degph_to_radps(gn.bias_instability_degph));
+    ro.noise.gm_sigma_radps.setConstant(units::degph_to_radps(gn.gm_sigma_degph));
+    ro.noise.gm_tau_s.setConstant(gn.gm_tau_s);
     // The table's encoder gives each turn independently of the gyros.
     const std::span<const double> table =
         in_.table ? std::span<const double>(window_table_deg_.data(), record_end_) : std::span<const double>();

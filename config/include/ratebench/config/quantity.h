@@ -13,16 +13,17 @@
 namespace ratebench::config {
 
 enum class Dimension {
-  kAngle,        // deg; also rad, arcsec, arcmin, mrad, urad
-  kRate,         // deg/s; also deg/h, rad/s, rpm
-  kAccel,        // deg/s^2
-  kTime,         // s; also ms, min, h
-  kGyroBias,     // rad/s; written deg/h, deg/s, rad/s
-  kAccelBias,    // m/s^2; written ug, mg, g, m/s^2
-  kRatio,        // 1; written ppm, %, or bare
-  kTemperature,  // degC
-  kRandomWalk,   // deg/sqrt(h): an angle random walk
-  kCount,        // a bare number
+  kAngle,           // deg; also rad, arcsec, arcmin, mrad, urad
+  kRate,            // deg/s; also deg/h, rad/s, rpm
+  kAccel,           // deg/s^2
+  kTime,            // s; also ms, min, h
+  kGyroBias,        // rad/s; written deg/h, deg/s, rad/s
+  kAccelBias,       // m/s^2; written ug, mg, g, m/s^2
+  kRatio,           // 1; written ppm, %, or bare
+  kTemperature,     // degC
+  kRandomWalk,      // deg/sqrt(h): an angle random walk
+  kCount,           // a bare number
+  kRateRandomWalk,  // deg/h/sqrt(h): a rate random walk (a gyro bias's drift)
 };
 
 const char* dimension_name(Dimension d);

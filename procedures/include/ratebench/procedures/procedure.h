@@ -6,6 +6,7 @@
 // for-each variable), substituted on load. Every error reads
 // file:line:column: message.
 
+#include <limits>
 #include <map>
 #include <optional>
 #include <string>
@@ -95,6 +96,19 @@ struct EstimateStep {
   // rotation estimate made earlier in the same trial (the paper's chain).
   std::string gyro_bias;
   std::string base = "auto";  // align: static, disturbed or auto
+  // rotation: the gyro's noise figures (a long static record's Allan or
+  // Gauss-Markov fit, or the data sheet), so that the drift between the
+  // static periods is in the sigmas and the chi-square test; NaN: not given
+  // (the estimator then resolves what the periods can). Technician units:
+  // deg/sqrt(h), deg/h/sqrt(h), deg/h, s.
+  struct GyroNoise {
+    double arw_degpsqrth = std::numeric_limits<double>::quiet_NaN();           // N
+    double rrw_degphpsqrth = std::numeric_limits<double>::quiet_NaN();         // K
+    double bias_instability_degph = std::numeric_limits<double>::quiet_NaN();  // B
+    double gm_sigma_degph = std::numeric_limits<double>::quiet_NaN();          // with gm_tau_s
+    double gm_tau_s = std::numeric_limits<double>::quiet_NaN();
+  };
+  GyroNoise gyro_noise;
 };
 struct ReportStep {
   std::string kind;  // repeatability
