@@ -178,6 +178,10 @@ add_test(NAME kalibr_export COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/kalibr_e
   $<TARGET_FILE:ratebench_cli> ${PROJECT_SOURCE_DIR}/fixtures/logs/static-long-tactical.csv
   ${CMAKE_CURRENT_BINARY_DIR}/kalibr_export)
 set_tests_properties(kalibr_export PROPERTIES LABELS cli)
+# analyze gm per channel: drift on one axis, white noise alone on the others.
+add_test(NAME gauss_markov_cli COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/gauss_markov_cli_test.py
+  $<TARGET_FILE:ratebench_cli> ${CMAKE_CURRENT_BINARY_DIR}/gauss_markov_cli)
+set_tests_properties(gauss_markov_cli PROPERTIES LABELS cli)
 # `ratebench sim` and the inspection commands against it, in two processes.
 add_test(NAME sim_cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sim_cli_test.sh $<TARGET_FILE:ratebench_cli>
   ${CMAKE_CURRENT_BINARY_DIR}/sim_cli_test ${PROJECT_SOURCE_DIR})

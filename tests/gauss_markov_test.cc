@@ -10,6 +10,7 @@
 #include <random>
 
 #include "ratebench/estimation/gauss_markov.h"
+#include "ratebench/estimation/statistics.h"
 
 namespace ratebench::estimation {
 namespace {
@@ -82,6 +83,134 @@ TEST(GaussMarkov, AChannelWithoutDriftIsNotIdentifiedAndSaysWhy) {
   ASSERT_TRUE(ok) << ok.error().message;
   EXPECT_TRUE(ok->identified) << ok->reason;
   EXPECT_GT(ok->tau_s, 0.0);
+}
+
+// White noise alone must not be taken for drift. Before the significance
+// test a white channel was "identified" whenever its autocorrelation at one
+// stopband period came out positive (about half the time), with a tau under
+// that period fitted to a noise bump. The white noise here is drawn by the
+// test itself (no ratebench code), 5e-5 per sample at 20 Hz, at 40k and
+// 400k samples; the rule's false alarm is 1 %.
+// P(X <= k) for X ~ Binomial(n, p).
+double binomial_cdf(int k, int n, double p) {
+  double cdf = 0.0;
+  for (int i = 0; i <= k; ++i) {
+    cdf += std::exp(std::lgamma(n + 1.0) - std::lgamma(i + 1.0) - std::lgamma(n - i + 1.0) + i * std::log(p) +
+                    (n - i) * std::log1p(-p));
+  }
+  return cdf;
+}
+// Smallest k with P(X > k) <= tail.
+int binomial_upper(int n, double p, double tail) {
+  int k = 0;
+  while (k < n && 1.0 - binomial_cdf(k, n, p) > tail) ++k;
+  return k;
+}
+// Largest k with P(X < k) <= tail.
+int binomial_lower(int n, double p, double tail) {
+  int k = 0;
+  while (k < n && binomial_cdf(k, n, p) <= tail) ++k;
+  return k;
+}
+
+// White noise alone at one record length.
+void white_noise_false_alarms(size_t samples, int records, uint64_t seed0) {
+  const GaussMarkovOptions o;
+  int identified = 0, above_10 = 0;
+  double sz = 0.0, szz = 0.0;
+  for (int r = 0; r < records; ++r) {
+    std::mt19937_64 rng(seed0 + static_cast<uint64_t>(r));
+    std::normal_distribution<double> g(0.0, 5e-5);
+    std::vector<double> y(samples);
+    for (auto& v : y) v = g(rng);
+    const auto fit = fit_gauss_markov(y, 20.0, o);
+    EXPECT_TRUE(fit) << fit.error().message;
+    if (!fit) continue;
+    EXPECT_TRUE(std::isfinite(fit->correlation_z));
+    sz += fit->correlation_z;
+    szz += fit->correlation_z * fit->correlation_z;
+    above_10 += fit->correlation_z > normal_quantile(0.9);
+    if (fit->identified) {
+      ++identified;
+    } else {
+      EXPECT_FALSE(fit->reason.empty());
+      EXPECT_TRUE(std::isnan(fit->tau_s) && std::isnan(fit->sigma));
+    }
+  }
+  const double mean = sz / records, sd = std::sqrt(szz / records - mean * mean);
+  std::printf(
+      "white noise, %zu samples at 20 Hz, %d records (seeds %llu..): identified %d (false alarm %.0f %%), z mean %.3f "
+      "sd %.3f, z above the 10 %% quantile %d\n",
+      samples, records, static_cast<unsigned long long>(seed0), identified, 100 * o.false_alarm, mean, sd, above_10);
+  // The rate: at most the binomial count that a 1 % false alarm exceeds with probability 0.1 %.
+  EXPECT_LE(identified, binomial_upper(records, o.false_alarm, 1e-3));
+  // The statistic's white-noise scatter is the stated one (what sets the rate): sd 1 within 3 sd of a
+  // sample sd, mean 0 within 3 sd, the 10 % tail within its binomial band.
+  EXPECT_NEAR(sd, 1.0, 3.0 / std::sqrt(2.0 * records));
+  EXPECT_NEAR(mean, 0.0, 3.0 / std::sqrt(records));
+  EXPECT_LE(above_10, binomial_upper(records, 0.1, 1e-3));
+  EXPECT_GE(above_10, binomial_lower(records, 0.1, 1e-3));
+}
+
+TEST(GaussMarkovFalseAlarm, WhiteNoiseOf40kSamplesIsIdentifiedAtMostAtTheFalseAlarmRate) {
+  white_noise_false_alarms(40000, 100, 31000);
+}
+
+TEST(GaussMarkovFalseAlarm, WhiteNoiseOf400kSamplesIsIdentifiedAtMostAtTheFalseAlarmRate) {
+  white_noise_false_alarms(400000, 100, 32000);
+}
+
+// Drift the method is meant for is still found: an AR(1) Gauss-Markov
+// process (gm_plus_white above: x_{k+1} = exp(-dt/tau) x_k + sigma
+// sqrt(1 - exp(-2 dt/tau)) w_k) plus white noise, at 50 tau.
+TEST(GaussMarkovFalseAlarm, RealDriftIsStillIdentifiedAtFiftyTau) {
+  struct Case {
+    double fs, white_over_sigma;
+  };
+  const double tau = 100.0, sigma = 1e-6;
+  for (const Case c : {Case{2.0, 5.0}, Case{20.0, 20.0}}) {
+    const int records = 100;
+    int identified = 0;
+    std::vector<double> tau_ratio, sigma_ratio;
+    for (int r = 0; r < records; ++r) {
+      const auto y = gm_plus_white(tau, sigma, c.white_over_sigma * sigma, c.fs, 50 * tau, 41000 + r);
+      const auto fit = fit_gauss_markov(y, c.fs, {});
+      ASSERT_TRUE(fit) << fit.error().message;
+      if (!fit->identified) continue;
+      ++identified;
+      tau_ratio.push_back(fit->tau_s / tau);
+      sigma_ratio.push_back(fit->sigma / sigma);
+    }
+    std::sort(tau_ratio.begin(), tau_ratio.end());
+    std::sort(sigma_ratio.begin(), sigma_ratio.end());
+    std::printf(
+        "drift tau %g s, white %g x sigma at %g Hz, T = 50 tau: identified %d of %d, median tau %.3f, sigma "
+        "%.3f of the truth\n",
+        tau, c.white_over_sigma, c.fs, identified, records, tau_ratio[tau_ratio.size() / 2],
+        sigma_ratio[sigma_ratio.size() / 2]);
+    EXPECT_GE(identified, 95) << c.fs;
+    // 0.89 at 50 tau (the known shortening); the median of 100 fits scatters by about 0.045 (sd of log tau
+    // about 0.35 per fit): 3 sd.
+    EXPECT_NEAR(tau_ratio[tau_ratio.size() / 2], 0.89, 0.13) << c.fs;
+    EXPECT_NEAR(sigma_ratio[sigma_ratio.size() / 2], 1.0, 0.1) << c.fs;
+  }
+}
+
+// A drift faster than one stopband period is refused with a reason that says
+// how to resolve it; with the stopband raised it is identified.
+TEST(GaussMarkovFalseAlarm, ATauBelowTheStopbandPeriodIsRefusedUntilTheStopbandIsRaised) {
+  const double tau = 8.0, sigma = 1e-6, fs = 20.0;
+  const auto y = gm_plus_white(tau, sigma, 2 * sigma, fs, 100 * tau, 51);
+  const auto slow = fit_gauss_markov(y, fs, {});  // 0.05 Hz: a 20 s period
+  ASSERT_TRUE(slow) << slow.error().message;
+  EXPECT_FALSE(slow->identified);
+  EXPECT_NE(slow->reason.find("stopband"), std::string::npos) << slow->reason;
+  GaussMarkovOptions o;
+  o.lowpass_stopband_hz = 0.5;  // a 2 s period
+  const auto fast = fit_gauss_markov(y, fs, o);
+  ASSERT_TRUE(fast) << fast.error().message;
+  ASSERT_TRUE(fast->identified) << fast->reason;
+  EXPECT_NEAR(fast->tau_s / tau, 1.0, 3 * fast->tau_sigma_s / tau + 0.1);
 }
 
 // The stated 1-sigma of tau and of sigma (the fit's sandwich covariance)

@@ -847,9 +847,12 @@ int run_gm(const AnalysisArgs& args, double stopband_hz, const std::vector<std::
                  {"tau_sigma_limit_s", f->tau_sigma_limit_s},
                  {"tau_sigma_s", f->tau_sigma_s},
                  {"sigma_sigma", f->sigma_sigma},
-                 {"tau_short_record", f->tau_short_record}};
+                 {"tau_short_record", f->tau_short_record},
+                 {"correlation_z", f->correlation_z}};
     } else {
       j[name] = {{"identified", false}, {"reason", f->reason}, {"tau_s", nullptr}, {"sigma", nullptr}};
+      // The significance test's statistic, where it was reached (null where the fit stopped before it).
+      j[name]["correlation_z"] = std::isfinite(f->correlation_z) ? json(f->correlation_z) : json(nullptr);
     }
     fits.emplace_back(ch, *f);
   }

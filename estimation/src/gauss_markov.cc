@@ -5,6 +5,7 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 
 #include "ratebench/estimation/chebyshev.h"
@@ -13,8 +14,9 @@
 namespace ratebench::estimation {
 
 bool GaussMarkovOptions::IsValid(std::string* why) const {
-  if (!(lowpass_stopband_hz > 0.0 && max_lag_fraction > 0.0 && max_lag_fraction <= 0.5)) {
-    if (why) *why = "Gauss-Markov options: stopband > 0 Hz, max lag fraction in (0, 0.5]";
+  if (!(lowpass_stopband_hz > 0.0 && max_lag_fraction > 0.0 && max_lag_fraction <= 0.5 && false_alarm > 0.0 &&
+        false_alarm < 0.5)) {
+    if (why) *why = "Gauss-Markov options: stopband > 0 Hz, max lag fraction in (0, 0.5], false alarm in (0, 0.5)";
     return false;
   }
   return true;
@@ -46,6 +48,35 @@ struct ExpResidual {
     return true;
   }
 };
+
+// Bartlett's covariance of the biased autocovariance estimates at lags
+// lo .. hi - 1 of n samples of a Gaussian process whose autocovariance is r
+// (r[k] for k >= 0, zero past its end):
+//   cov(r^(a), r^(b)) = 1/n sum_k [r(k) r(k + b - a) + r(k + b) r(k - a)].
+Eigen::MatrixXd bartlett_covariance(const std::vector<double>& r, size_t lo, size_t hi, size_t n) {
+  const long K = static_cast<long>(r.size()) - 1;
+  const auto at = [&](long k) {
+    k = k < 0 ? -k : k;
+    return k <= K ? r[static_cast<size_t>(k)] : 0.0;
+  };
+  // sum_k r(k) r(k + d) for d = 0 .. 2 hi: the first sum at d = b - a, the second at d = a + b.
+  std::vector<double> A(2 * hi, 0.0);
+  for (size_t d = 0; d < A.size(); ++d) {
+    double sum = 0.0;
+    for (long k = -K; k <= K; ++k) sum += at(k) * at(k + static_cast<long>(d));
+    A[d] = sum;
+  }
+  const size_t m = hi - lo;
+  Eigen::MatrixXd C(static_cast<Eigen::Index>(m), static_cast<Eigen::Index>(m));
+  for (size_t i = 0; i < m; ++i) {
+    for (size_t j = i; j < m; ++j) {
+      const double cv = (A[j - i] + A[2 * lo + i + j]) / static_cast<double>(n);
+      C(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j)) = cv;
+      C(static_cast<Eigen::Index>(j), static_cast<Eigen::Index>(i)) = cv;
+    }
+  }
+  return C;
+}
 
 GaussMarkovFit not_identified(GaussMarkovFit f, std::string reason) {
   f.identified = false;
@@ -107,15 +138,51 @@ Result<GaussMarkovFit> fit_gauss_markov(std::span<const double> x, double fs, co
     rh.push_back(s);
     if (L < out.lag_s.size()) out.autocorrelation[L] -= var_white * s;
   }
+  // Is there correlated noise at all? Under white noise alone the estimates
+  // at lags of one stopband period and beyond have mean 0 (its known part is
+  // taken off above) and Bartlett's covariance under r = sigma_w^2 rh. The
+  // statistic is the mean estimate over the lags from one to two stopband
+  // periods, fixed before looking at the data (so there is no choice of lags
+  // or of tau to inflate the false alarm), in sd of that white-noise-only
+  // scatter (the error of sigma_w^2 included: var = 3 sigma_w^4 / N for
+  // first differences of white noise). A drift with tau >= one period puts
+  // at least exp(-2) of its variance there. A channel is identified only
+  // where z exceeds the one-sided normal quantile of the false-alarm rate.
+  const size_t first = std::min(out.lag_s.size() - 1, static_cast<size_t>(std::ceil(period / dt)));
+  {
+    const size_t hi = std::min(out.lag_s.size(), 2 * first + 1);
+    std::vector<double> white(rh.size());
+    for (size_t L = 0; L < rh.size(); ++L) white[L] = var_white * rh[L];
+    const Eigen::MatrixXd C0 = bartlett_covariance(white, first, hi, n);
+    const double m = static_cast<double>(hi - first);
+    double mean_r = 0.0, mean_rh = 0.0;
+    for (size_t L = first; L < hi; ++L) {
+      mean_r += out.autocorrelation[L] / m;
+      mean_rh += (L < rh.size() ? rh[L] : 0.0) / m;
+    }
+    const double var_mean_r =
+        C0.sum() / (m * m) + 3.0 * var_white * var_white / static_cast<double>(c.size()) * mean_rh * mean_rh;
+    out.correlation_z = mean_r / std::sqrt(var_mean_r);
+    const double z_crit = normal_quantile(1.0 - o.false_alarm);
+    if (!(out.correlation_z > z_crit)) {
+      char buf[400];
+      std::snprintf(buf, sizeof buf,
+                    "no correlated noise stands above the white noise: the autocorrelation at lags of %.3g-%.3g s is "
+                    "%.2f sd of its white-noise-only scatter, under the %.2f of a %.3g %% false alarm (the drift is "
+                    "too weak for this record: record longer, or lower the stopband)",
+                    out.lag_s[first], out.lag_s[hi - 1], out.correlation_z, z_crit, 100.0 * o.false_alarm);
+      return not_identified(std::move(out), buf);
+    }
+  }
   // Fit over lags from one stopband period to about 2.5 time constants, the
   // first guess of tau being where R first falls to 1/e of its start. Past
   // that the estimate is mostly noise, and a wandering tail would drag the fit.
-  const size_t first = std::min(out.lag_s.size() - 1, static_cast<size_t>(std::ceil(period / dt)));
   const double r0 = out.autocorrelation[first];
   if (!(r0 > 0.0)) {
     return not_identified(std::move(out),
-                          "no correlated noise stands above the white noise left in the low-pass band: the drift is "
-                          "too weak to identify from this record (record longer, or lower the stopband)");
+                          "no correlated noise stands above the white noise left in the low-pass band at one stopband "
+                          "period: the drift is too weak to identify from this record (record longer, or lower the "
+                          "stopband)");
   }
   size_t e_fold = first + 1;
   while (e_fold < out.lag_s.size() && out.autocorrelation[e_fold] > r0 / std::exp(1.0)) ++e_fold;
@@ -127,7 +194,7 @@ Result<GaussMarkovFit> fit_gauss_markov(std::span<const double> x, double fs, co
       std::min(out.lag_s.size(), first + static_cast<size_t>(2.5 * static_cast<double>(e_fold - first)) + 1);
   if (last - first < 3) {
     return not_identified(std::move(out),
-                          "the correlation dies out within one low-pass period: lower the stopband (--stopband)");
+                          "the correlation dies out within one low-pass period: raise the stopband (--stopband)");
   }
   // Start from the e-folding lag.
   const double beta0 = 1.0 / std::max(dt, out.lag_s[e_fold] - out.lag_s[first]);
@@ -150,18 +217,16 @@ Result<GaussMarkovFit> fit_gauss_markov(std::span<const double> x, double fs, co
   // The fit's covariance. The autocorrelation estimates at neighbouring lags
   // are strongly correlated, so the least-squares covariance of the fit
   // (independent residuals) would be far too small: the sandwich
-  // (J'J)^-1 J' C J (J'J)^-1 with C Bartlett's covariance of the estimates,
-  //   cov(r^(a), r^(b)) = 1/n sum_k [r(k) r(k + b - a) + r(k + b) r(k - a)],
-  // r the fitted model (the drift, and the white noise through the filter).
+  // (J'J)^-1 J' C J (J'J)^-1 with C Bartlett's covariance of the estimates
+  // under the fitted model (the drift, and the white noise through the filter).
   {
     const double s2 = std::exp(p[0]), beta = std::exp(p[1]);
-    const long reach = static_cast<long>(
+    const size_t reach = static_cast<size_t>(
         std::min<double>(static_cast<double>(n), 10.0 / (beta * dt) + static_cast<double>(rh.size() + last)));
-    std::vector<double> table(static_cast<size_t>(2 * reach + 2 * static_cast<long>(last) + 2), 0.0);
-    for (size_t a = 0; a < table.size(); ++a) {
-      table[a] = s2 * std::exp(-beta * static_cast<double>(a) * dt) + (a < rh.size() ? var_white * rh[a] : 0.0);
+    std::vector<double> model(reach + 1);
+    for (size_t a = 0; a < model.size(); ++a) {
+      model[a] = s2 * std::exp(-beta * static_cast<double>(a) * dt) + (a < rh.size() ? var_white * rh[a] : 0.0);
     }
-    const auto model_r = [&](long k) { return table[static_cast<size_t>(k < 0 ? -k : k)]; };
     const size_t nf = last - first;
     Eigen::MatrixXd J(static_cast<Eigen::Index>(nf), 2);
     for (size_t i = first; i < last; ++i) {
@@ -175,21 +240,7 @@ Result<GaussMarkovFit> fit_gauss_markov(std::span<const double> x, double fs, co
         J(static_cast<Eigen::Index>(i - first), k) = (rp - rm) / (2.0 * step);
       }
     }
-    // sum_k r(k) r(k + d) for d = 0 .. 2 last: the first sum at d = b - a, the second at d = a + b.
-    std::vector<double> A(2 * last + 1, 0.0);
-    for (size_t lag = 0; lag < A.size(); ++lag) {
-      double sum = 0.0;
-      for (long k = -reach; k <= reach; ++k) sum += model_r(k) * model_r(k + static_cast<long>(lag));
-      A[lag] = sum;
-    }
-    Eigen::MatrixXd C(static_cast<Eigen::Index>(nf), static_cast<Eigen::Index>(nf));
-    for (size_t i = 0; i < nf; ++i) {
-      for (size_t j = i; j < nf; ++j) {
-        const double cv = (A[j - i] + A[2 * first + i + j]) / static_cast<double>(n);
-        C(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j)) = cv;
-        C(static_cast<Eigen::Index>(j), static_cast<Eigen::Index>(i)) = cv;
-      }
-    }
+    const Eigen::MatrixXd C = bartlett_covariance(model, first, last, n);
     const Eigen::Matrix2d JtJ_inv = (J.transpose() * J).inverse();
     const Eigen::Matrix2d cov = JtJ_inv * J.transpose() * C * J * JtJ_inv;
     // tau = 1/beta, sigma = sqrt(s2): relative sigmas sd(log beta) and sd(log s2) / 2.
@@ -204,6 +255,19 @@ Result<GaussMarkovFit> fit_gauss_markov(std::span<const double> x, double fs, co
     return not_identified(std::move(out), "the record of " + std::to_string(T) +
                                               " s is shorter than 5 time constants (the fit suggests tau ~ " +
                                               std::to_string(tau) + " s): record longer to identify it");
+  }
+  // The fit sees lags from one stopband period on, and its model leaves the
+  // filter out, which holds only for a drift slower than the passband: a tau
+  // shorter than one period is read off the tail of a decay the low-pass
+  // shaped (on white noise alone such fits come out at a few seconds with
+  // sigmas of hundreds of percent), not resolved.
+  if (out.tau_s < period) {
+    char buf[300];
+    std::snprintf(buf, sizeof buf,
+                  "the fitted tau of %.3g s is shorter than one low-pass stopband period (%.3g s), which this fit "
+                  "cannot resolve: raise the stopband (--stopband) above 1 / tau to identify a faster drift",
+                  out.tau_s, period);
+    return not_identified(std::move(out), buf);
   }
   return out;
 }

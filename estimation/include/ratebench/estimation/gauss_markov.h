@@ -27,15 +27,25 @@
 // stated sigma still covers 61-80 % of the time there. tau_short_record
 // flags T < 60 fitted tau (set from the shortened tau, so a fit shortened
 // below T / 60 escapes it). Not corrected.
+// Identified only where the data show drift (docs/estimation.md): the mean
+// autocorrelation over lags of one to two stopband periods, the white
+// noise's known share taken off, must stand above its white-noise-only
+// scatter (Bartlett) at the false-alarm rate (1 %: one-sided normal
+// quantile 2.33; correlation_z is that statistic), and the fitted tau must
+// be at least one stopband period (shorter is not resolved: the fit starts
+// at that lag, and its model leaves the filter out). Without these a white
+// channel was identified about half the time, with a tau under the period.
 // Errors and "not identified" are different things. Bad options, or a record
 // too short for the low-pass itself (20 stopband periods), are errors: the
 // input is unusable. A channel whose drift cannot be identified from a usable
-// record (no correlated noise above the white noise in the band, no decay
+// record (no correlated noise above the white noise in the band, a tau under
+// one stopband period, no decay
 // within the record, a record shorter than 5 tau, a fit that does not
 // converge) is a result with identified = false, the reason, and tau and
 // sigma NaN (undetermined, never 0): drift shows on some axes and not on
 // others, and one axis must not fail the rest.
 
+#include <limits>
 #include <span>
 #include <string>
 #include <vector>
@@ -49,6 +59,7 @@ struct GaussMarkovOptions {
   int lowpass_order = 6;
   double lowpass_stopband_db = 40.0;
   double max_lag_fraction = 0.2;  // fit lags up to this part of the record
+  double false_alarm = 0.01;      // white noise alone is identified at most this often (see above)
   bool IsValid(std::string* why) const;
 };
 
@@ -56,13 +67,14 @@ struct GaussMarkovFit {
   bool identified = true;
   std::string reason;  // why not, when identified is false
   double tau_s = 0.0;
-  double sigma = 0.0;                   // in the channel's unit
-  double tau_sigma_limit_s = 0.0;       // the record-length limit on tau's 1-sigma
-  double tau_sigma_s = 0.0;             // 1-sigma of tau_s from the fit's covariance (see above)
-  double sigma_sigma = 0.0;             // 1-sigma of sigma
-  bool tau_short_record = false;        // T < 60 fitted tau: the fitted tau is likely short (see above)
-  std::vector<double> lag_s;            // autocorrelation used (for plots)
-  std::vector<double> autocorrelation;  // unit^2
+  double sigma = 0.0;              // in the channel's unit
+  double tau_sigma_limit_s = 0.0;  // the record-length limit on tau's 1-sigma
+  double tau_sigma_s = 0.0;        // 1-sigma of tau_s from the fit's covariance (see above)
+  double sigma_sigma = 0.0;        // 1-sigma of sigma
+  bool tau_short_record = false;   // T < 60 fitted tau: the fitted tau is likely short (see above)
+  double correlation_z = std::numeric_limits<double>::quiet_NaN();  // correlated noise in sd of white noise's scatter
+  std::vector<double> lag_s;                                        // autocorrelation used (for plots)
+  std::vector<double> autocorrelation;                              // unit^2
 };
 
 Result<GaussMarkovFit> fit_gauss_markov(std::span<const double> x, double sample_hz, const GaussMarkovOptions& options);
