@@ -5,8 +5,9 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
+#include <iomanip>
 #include <limits>
+#include <sstream>
 
 #include "ratebench/estimation/chebyshev.h"
 #include "ratebench/estimation/statistics.h"
@@ -165,13 +166,14 @@ Result<GaussMarkovFit> fit_gauss_markov(std::span<const double> x, double fs, co
     out.correlation_z = mean_r / std::sqrt(var_mean_r);
     const double z_crit = normal_quantile(1.0 - o.false_alarm);
     if (!(out.correlation_z > z_crit)) {
-      char buf[400];
-      std::snprintf(buf, sizeof buf,
-                    "no correlated noise stands above the white noise: the autocorrelation at lags of %.3g-%.3g s is "
-                    "%.2f sd of its white-noise-only scatter, under the %.2f of a %.3g %% false alarm (the drift is "
-                    "too weak for this record: record longer, or lower the stopband)",
-                    out.lag_s[first], out.lag_s[hi - 1], out.correlation_z, z_crit, 100.0 * o.false_alarm);
-      return not_identified(std::move(out), buf);
+      std::ostringstream text;
+      text << std::setprecision(3)
+           << "no correlated noise stands above the white noise: the autocorrelation at lags of " << out.lag_s[first]
+           << "-" << out.lag_s[hi - 1] << " s is " << std::fixed << std::setprecision(2) << out.correlation_z
+           << " sd of its white-noise-only scatter, under the " << z_crit << " of a " << std::defaultfloat
+           << std::setprecision(3) << 100.0 * o.false_alarm
+           << " % false alarm (the drift is too weak for this record: record longer, or lower the stopband)";
+      return not_identified(std::move(out), text.str());
     }
   }
   // Fit over lags from one stopband period to about 2.5 time constants, the
@@ -262,12 +264,12 @@ Result<GaussMarkovFit> fit_gauss_markov(std::span<const double> x, double fs, co
   // shaped (on white noise alone such fits come out at a few seconds with
   // sigmas of hundreds of percent), not resolved.
   if (out.tau_s < period) {
-    char buf[300];
-    std::snprintf(buf, sizeof buf,
-                  "the fitted tau of %.3g s is shorter than one low-pass stopband period (%.3g s), which this fit "
-                  "cannot resolve: raise the stopband (--stopband) above 1 / tau to identify a faster drift",
-                  out.tau_s, period);
-    return not_identified(std::move(out), buf);
+    std::ostringstream text;
+    text << std::setprecision(3) << "the fitted tau of " << out.tau_s
+         << " s is shorter than one low-pass stopband period (" << period
+         << " s), which this fit cannot resolve: raise the stopband (--stopband) above 1 / tau to identify a faster "
+            "drift";
+    return not_identified(std::move(out), text.str());
   }
   return out;
 }
