@@ -185,6 +185,45 @@ TEST(Allan, LogSpacedLadderOnALongerRecordMatchesTheReference) {
   }
 }
 
+// Past one block of start points (16384), past the longest cluster sizes'
+// early end of the block loop, past the modified sum's refresh (65536), on
+// two threads: every default cluster size up to N/3 against a long-double
+// scalar reference (averages from running sums, no blocks, no vectors).
+TEST(Allan, EveryClusterSizeOfALongRecordOnTwoThreadsMatchesAScalarReference) {
+  const size_t n = 70000;
+  const auto y = flicker_like(n, 8);
+  std::vector<long double> S(n + 1, 0.0L);
+  for (size_t i = 0; i < n; ++i) S[i + 1] = S[i] + static_cast<long double>(y[i]) + 0.3L;  // an offset too
+  const auto avar_ref = [&](size_t m) {
+    long double sum = 0.0L;
+    size_t count = 0;
+    for (size_t k = 0; k + 2 * m <= n; ++k, ++count) {
+      const long double d = ((S[k + 2 * m] - S[k + m]) - (S[k + m] - S[k])) / static_cast<long double>(m);
+      sum += d * d;
+    }
+    return static_cast<double>(sum / (2.0L * static_cast<long double>(count)));
+  };
+  std::vector<double> shifted(y);
+  for (double& v : shifted) v += 0.3;
+  for (int threads : {1, 2}) {
+    AllanOptions o;
+    o.threads = threads;
+    const auto c = allan_deviation(shifted, 1.0, o);
+    ASSERT_TRUE(c);
+    EXPECT_GE(c->m.back(), n / 3 - n / 12);
+    for (size_t i = 0; i < c->m.size(); ++i) {
+      EXPECT_NEAR(c->adev[i] * c->adev[i] / avar_ref(c->m[i]), 1.0, 1e-9) << "threads " << threads << " m " << c->m[i];
+    }
+    o.kind = AllanKind::mdev;
+    const auto md = allan_deviation(shifted, 1.0, o);
+    ASSERT_TRUE(md);
+    for (size_t i = 0; i < md->m.size() && md->m[i] <= 48; ++i) {
+      EXPECT_NEAR(md->adev[i] * md->adev[i] / reference_mvar(shifted, md->m[i]), 1.0, 1e-9)
+          << "mdev threads " << threads << " m " << md->m[i];
+    }
+  }
+}
+
 TEST(Allan, TwoThreadsGiveTheSameCurve) {
   const auto y = flicker_like(600000, 6);
   AllanOptions one, two;
