@@ -253,26 +253,6 @@ Status LogReader::parse_row(std::string_view line, LogData& out) {
       return error_at(field + 1, "too many fields: the header names " + std::to_string(nfields) + " columns");
     }
     const int col = field_column_[field];
-    if (col >= 0 && col != static_cast<int>(Column::pos)) {
-      // The usual field, a finite number with optional blanks, in one pass;
-      // anything else takes the careful path below (and its message).
-      const char* b = p;
-      while (b < end && (*b == ' ' || *b == '\t')) ++b;
-      double v = 0.0;
-      const auto res = fast_float::from_chars(b, end, v);
-      const char* q = res.ptr;
-      if (res.ec == std::errc() && q > b && std::isfinite(v)) {
-        while (q < end && (*q == ' ' || *q == '\t')) ++q;
-        if (q == end || *q == ',') {
-          out.values[static_cast<size_t>(col)].push_back(v);
-          if (col == static_cast<int>(Column::t)) t_s = v;
-          ++field;
-          if (q == end) break;
-          p = q + 1;
-          continue;
-        }
-      }
-    }
     const char* comma = static_cast<const char*>(std::memchr(p, ',', static_cast<size_t>(end - p)));
     const char* fend = comma ? comma : end;
     if (col == static_cast<int>(Column::pos)) {
