@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <random>
 #include <thread>
 
@@ -31,6 +32,58 @@ TEST(Clock, ScaledClockSleepReachesItsTargetInSimulatedTime) {
   const int64_t t0 = c.now_ns();
   c.sleep_for_s(2.0);  // 0.2 ms of wall time
   EXPECT_GE(c.now_ns() - t0, 2'000'000'000);
+}
+
+// A thread that is past its own schedule by more than the lag limit slows a
+// paced clock; time never goes back across a change; the floor holds; and
+// the clock speeds up again to its maximum once sleepers wake on time.
+TEST(Clock, APacedClockSlowsWhenAThreadFallsBehindAndRecovers) {
+  ScaledClock c(10000.0, ScaledClock::Pacing{2500.0, 100.0});
+  EXPECT_TRUE(c.paced());
+  c.sleep_for_s(1.0);  // this thread's first wake
+  // Fall behind: a target 1 s ahead, then work (spin) until 300 s past it.
+  const int64_t target = c.now_ns() + 1'000'000'000;
+  while (c.now_ns() < target + 300'000'000'000) {
+  }
+  const int64_t before = c.now_ns();
+  c.sleep_until_ns(target);
+  EXPECT_EQ(c.slowdowns(), 1);
+  EXPECT_DOUBLE_EQ(c.speed(), 7000.0);
+  EXPECT_GE(c.now_ns(), before);
+  // An old deadline (before the last wake) is not lag.
+  c.sleep_until_ns(target);
+  EXPECT_EQ(c.slowdowns(), 1);
+  // Repeated lag stops at the floor (one change per 20 ms of wall time).
+  for (int i = 0; i < 400 && c.speed() > 2500.0; ++i) {
+    const int64_t t = c.now_ns() + 1'000'000;
+    const auto wall_end = std::chrono::steady_clock::now() + std::chrono::milliseconds(21);
+    while (std::chrono::steady_clock::now() < wall_end || c.now_ns() < t + 200'000'000'000) {
+    }
+    c.sleep_until_ns(t);
+  }
+  EXPECT_DOUBLE_EQ(c.speed(), 2500.0);
+  EXPECT_DOUBLE_EQ(c.lowest_speed(), 2500.0);
+  // On time again: back to the maximum (sleeps of 1 s are 0.1-0.4 ms of wall).
+  int64_t prev = c.now_ns();
+  for (int i = 0; i < 2'000'000 && c.speed() < 10000.0; ++i) {
+    c.sleep_for_s(1.0);
+    const int64_t now = c.now_ns();
+    ASSERT_GE(now, prev);
+    prev = now;
+  }
+  EXPECT_DOUBLE_EQ(c.speed(), 10000.0);
+}
+
+TEST(Clock, AnUnpacedClockKeepsItsSpeed) {
+  ScaledClock c(10000.0);
+  EXPECT_FALSE(c.paced());
+  c.sleep_for_s(1.0);
+  const int64_t target = c.now_ns() + 1'000'000'000;
+  while (c.now_ns() < target + 300'000'000'000) {
+  }
+  c.sleep_until_ns(target);
+  EXPECT_DOUBLE_EQ(c.speed(), 10000.0);
+  EXPECT_EQ(c.slowdowns(), 0);
 }
 
 TEST(Clock, MonotonicClockNeverGoesBack) {

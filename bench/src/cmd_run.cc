@@ -98,6 +98,7 @@ int run_run(const RunArgs& a) {
   if (a.sim) {
     sim::SimLabOptions o;
     o.speed = a.speed;
+    o.paced = true;
     o.seed = a.seed;
     o.imu_rate_hz = a.imu_rate_hz;
     if (a.imu.size() > drivers::kIdentitySerialBytes) {
@@ -116,7 +117,10 @@ int run_run(const RunArgs& a) {
   }
   // Validation first: nothing moves when it fails.
   RB_TRY_EXIT(plan, procedures::validate(proc, capabilities(bench)));
-  std::unique_ptr<Clock> clock = drivers::make_clock(bench);
+  // The embedded lab's own clock: paced, it slows down when this machine
+  // cannot keep up, and every driver must see the same time.
+  std::unique_ptr<Clock> own_clock;
+  Clock* clock = lab ? &lab->clock() : (own_clock = drivers::make_clock(bench)).get();
   std::unique_ptr<drivers::MotionSupervisor> table;
   std::unique_ptr<drivers::Level> level;
   std::unique_ptr<drivers::Imu> imu;
@@ -210,7 +214,7 @@ int run_run(const RunArgs& a) {
   std::cerr << proc.name << ": " << plan.lines.size() << " steps, about " << hms(plan.duration_s) << " of bench time";
   if (a.sim) std::cerr << " (" << hms(plan.duration_s / a.speed) << " at " << a.speed << "x)";
   std::cerr << "\n";
-  procedures::Instruments in{clock.get(), table.get(), level.get(), imu.get(), power.get()};
+  procedures::Instruments in{clock, table.get(), level.get(), imu.get(), power.get()};
   const procedures::RunResult r = procedures::run_procedure(proc, in, store, o);
   table.reset();  // at rest (the runner stopped it); releases the bench lock
   if (lab) lab->stop();
@@ -218,6 +222,15 @@ int run_run(const RunArgs& a) {
                {"trials", r.trials}, {"passed", r.passed},         {"marginal", r.marginal},
                {"failed", r.failed}, {"unresolved", r.unresolved}, {"reports", r.reports},
                {"db", a.db},         {"exit_code", r.exit_code}};
+  if (lab && lab->clock().slowdowns() > 0) {
+    const ScaledClock& c = lab->clock();
+    summary["sim_clock"] = {
+        {"max_speed", c.max_speed()}, {"lowest_speed", c.lowest_speed()}, {"slowdowns", c.slowdowns()}};
+    std::fprintf(
+        stderr,
+        "simulated lab: this machine could not keep up with %gx; the lab slowed %d time(s), to %.3gx at the lowest\n",
+        c.max_speed(), c.slowdowns(), c.lowest_speed());
+  }
   std::string sync_line;
   if (sync) {
     const db::BackgroundSync::Outcome so = sync->finish();

@@ -466,12 +466,15 @@ Status Runner::perform(const Step& s, const SettleStep& st) {
     // Stable: three readings a second apart within the tolerance.
     std::vector<LevelSample> last;
     const double until = in_.clock->now_s() + st.timeout_s;
+    double spread = NAN;
+    int readings = 0;
     for (;;) {
       RB_TRY(r, in_.level->read());
+      ++readings;
       last.push_back(r);
       if (last.size() > 3) last.erase(last.begin());
       if (last.size() == 3) {
-        double spread = 0.0;
+        spread = 0.0;
         for (const LevelSample& a : last) {
           spread = std::max(
               {spread, std::abs(a.tilt_x_deg - last[0].tilt_x_deg), std::abs(a.tilt_y_deg - last[0].tilt_y_deg)});
@@ -479,7 +482,9 @@ Status Runner::perform(const Step& s, const SettleStep& st) {
         if (spread <= st.level_tolerance_deg) break;
       }
       if (in_.clock->now_s() > until)
-        return Error::fault(s.where + ": the level did not settle within " + fmt(st.timeout_s) + " s");
+        return Error::fault(s.where + ": the level did not settle within " + fmt(st.timeout_s) + " s (" +
+                            std::to_string(readings) + " readings; the last three " + fmt(spread) +
+                            " deg apart, tolerance " + fmt(st.level_tolerance_deg) + " deg)");
       RB_CHECK(wait(in_.clock->now_s() + 1.0));
     }
   }

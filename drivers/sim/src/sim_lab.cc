@@ -30,7 +30,8 @@ std::string utc_now() { return iso8601_utc(std::chrono::system_clock::now(), tru
 
 SimLab::SimLab(const SimLabOptions& o)
     : o_(o),
-      clock_(o.speed),
+      clock_(o.paced ? ScaledClock(o.speed, ScaledClock::Pacing{std::min(o.speed, std::max(1.0, o.speed / 50.0))})
+                     : ScaledClock(o.speed)),
       table_(clock_, o.axes),
       modbus_tcp_(table_, SimTableOptions{}),
       modbus_rtu_(table_,

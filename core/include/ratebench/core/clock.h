@@ -7,6 +7,7 @@
 #include <atomic>
 #include <chrono>
 #include <cstdint>
+#include <mutex>
 #include <string>
 
 namespace ratebench {
@@ -40,18 +41,57 @@ class MonotonicClock final : public Clock {
 // takes 1/speed wall seconds. Another process on the same machine builds the
 // same clock from its speed and origin (CLOCK_MONOTONIC is system-wide):
 // that is how drivers in `ratebench run` share the simulated lab's time.
+//
+// Paced (one process's simulated lab and the controller driving it): `speed`
+// is the most, and the clock slows down when the machine cannot keep up,
+// so that load changes how long a run takes and never what it measures. At
+// 100x a millisecond of scheduling delay is 0.1 s of bench time, enough to
+// starve a level's settle check or a table's host watchdog. Every sleeper
+// is a witness: a thread that wakes, or asks to sleep until, more than
+// `lag_limit_s` of bench time after its target is behind; the clock then
+// drops its speed by a factor (never below `min_speed`) and creeps back up
+// while every thread is on time. Only a process-local clock can do this:
+// a paced clock's origin means nothing to another process.
 class ScaledClock final : public Clock {
  public:
+  struct Pacing {
+    double min_speed = 1.0;
+    double lag_limit_s = 0.05;
+  };
   explicit ScaledClock(double speed);
   ScaledClock(double speed, int64_t origin_monotonic_ns);
+  ScaledClock(double speed, Pacing pacing);
   int64_t now_ns() const override;
   void sleep_until_ns(int64_t t_ns) override;
-  double speed() const { return speed_; }
+  // The speed now (a paced clock's changes; otherwise the constructor's).
+  double speed() const;
+  double max_speed() const { return max_speed_; }
+  bool paced() const { return paced_; }
+  // Times a paced clock slowed down, and its lowest speed so far.
+  int slowdowns() const;
+  double lowest_speed() const;
   int64_t origin_monotonic_ns() const;
 
  private:
-  std::chrono::steady_clock::time_point wall_start_;
-  double speed_;
+  struct Segment {  // bench time = sim0 + (wall - wall0) * speed
+    int64_t wall0_ns = 0;
+    int64_t sim0_ns = 0;
+    double speed = 1.0;
+  };
+  Segment segment() const;
+  int64_t sim_at(const Segment& g, int64_t wall_ns) const;
+  void witness(int64_t late_ns);
+
+  double max_speed_;
+  bool paced_ = false;
+  Pacing pacing_;
+  Segment fixed_;          // the unpaced clock's one segment (immutable)
+  mutable std::mutex mu_;  // a paced clock's segment and counters
+  Segment seg_;
+  int64_t last_change_wall_ns_ = 0;
+  int64_t last_late_wall_ns_ = 0;
+  int slowdowns_ = 0;
+  double lowest_speed_ = 0.0;
 };
 
 // Unit tests: time moves only when someone sleeps or calls advance(), so a

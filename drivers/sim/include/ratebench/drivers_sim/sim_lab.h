@@ -46,6 +46,11 @@ namespace ratebench::sim {
 struct SimLabOptions {
   uint64_t seed = 1;
   double speed = 50.0;
+  // Paced (core/clock.h): `speed` is the most, and the lab slows its clock
+  // when the machine cannot keep up. Only for a lab whose clients share its
+  // clock() in-process (`ratebench run --sim`): a paced clock's origin in
+  // the bench file means nothing to another process.
+  bool paced = false;
   int axes = 2;                           // 1: azimuth only; 2: azimuth on a tilt (outer) axis
   LinkKind serial_link = LinkKind::kTcp;  // where the IMU, the level and the ASCII table serve
   drivers::ImuFormat imu_format = drivers::ImuFormat::kKvh;
