@@ -30,7 +30,10 @@ run() {  # run NAME EXPECTED_RC ARGS...
 # sigma inside the 20 deg marginal band. 360 s records make it 5 sigma (both).
 run turn-on-repeatability 0 --yes --set trials=2 --set warmup=5s --set static=360s --set off_time=2s \
   --report tor.html
-grep -q '"trials":2' turn-on-repeatability.json || fail "turn-on-repeatability trials"
+# Two turn-ons, and one more for each trial the runner retried (a frame lost
+# inside an estimate's window is retried, never estimated over).
+retries=$(grep -c '^retry: ' turn-on-repeatability.log)
+grep -q "\"trials\":$((2 + retries))" turn-on-repeatability.json || fail "turn-on-repeatability trials ($retries retried)"
 [ -s tor.html ] || fail "no repeatability report"
 "$RB" report repeatability --db turn-on-repeatability.sqlite --imu SIM-turn-on-repeatability --include-simulated --format json -o tor.json
 grep -q '"channels"' tor.json || fail "report from the run's store"

@@ -222,6 +222,11 @@ int run_run(const RunArgs& a) {
                {"trials", r.trials}, {"passed", r.passed},         {"marginal", r.marginal},
                {"failed", r.failed}, {"unresolved", r.unresolved}, {"reports", r.reports},
                {"db", a.db},         {"exit_code", r.exit_code}};
+  if (lab && lab->stats().imu_bytes_unsent > 0) {
+    std::fprintf(stderr, "simulated lab: %llu bytes of IMU output were never read (the run fell behind by %d s)\n",
+                 static_cast<unsigned long long>(lab->stats().imu_bytes_unsent),
+                 sim::SimEndpoint::kSlowClientWait_ms / 1000);
+  }
   if (lab && lab->clock().slowdowns() > 0) {
     const ScaledClock& c = lab->clock();
     summary["sim_clock"] = {

@@ -99,6 +99,10 @@ void ScaledClock::witness(int64_t late_ns) {
   lowest_speed_ = std::min(lowest_speed_, next);
 }
 
+void ScaledClock::report_lag() {
+  if (paced_) witness(static_cast<int64_t>(pacing_.lag_limit_s * 1e9) + 1);
+}
+
 void ScaledClock::sleep_until_ns(int64_t t_ns) {
   // This thread's last wake on a paced clock: a target after it is the
   // thread's own schedule, so being past it is lag (an old deadline is not).

@@ -143,6 +143,7 @@ bool SimEndpoint::write(const uint8_t* p, size_t n, std::mutex* gate_mu, const s
       if (kind_ == LinkKind::kTcp) drop_client();
       break;
     }
+    if (on_backpressure_) on_backpressure_();
     const int64_t left_ms = (give_up_ns - wall.now_ns()) / 1'000'000;
     if (left_ms <= 0) break;  // the client does not keep up: drop the rest
     pollfd q{fd, POLLOUT, 0};

@@ -48,6 +48,9 @@ SimLab::SimLab(const SimLabOptions& o)
       level_link_(o.serial_link),
       imu_errors_(o.imu_model, 1.0 / o.imu_rate_hz, o.seed) {
   table_.set_watchdog_speed(o.speed);
+  if (o.paced) {
+    for (SimEndpoint* e : {&imu_link_, &level_link_}) e->set_on_backpressure([this] { clock_.report_lag(); });
+  }
   lat_rad_ = deg_to_rad(o.latitude_deg);
   g_mps2_ = earth::normal_gravity_mps2(lat_rad_, o.height_m);
   C_n_base_ =

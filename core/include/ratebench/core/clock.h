@@ -67,6 +67,8 @@ class ScaledClock final : public Clock {
   double speed() const;
   double max_speed() const { return max_speed_; }
   bool paced() const { return paced_; }
+  // A producer whose consumer is behind (a full link): lag, as a late sleeper.
+  void report_lag();
   // Times a paced clock slowed down, and its lowest speed so far.
   int slowdowns() const;
   double lowest_speed() const;

@@ -13,6 +13,7 @@
 #include <functional>
 #include <mutex>
 #include <string>
+#include <utility>
 
 #include "ratebench/core/clock.h"
 #include "ratebench/core/result.h"
@@ -53,10 +54,15 @@ class SimEndpoint {
   // and writes (the drop happens at its next read, write or has_client).
   void set_disconnected(bool refuse);
   uint64_t bytes_dropped() const { return dropped_; }
+  // Called from the writing thread whenever the client's buffer is full:
+  // a paced lab (core/clock.h) slows down for a reader that falls behind.
+  // Set before the instrument thread starts.
+  void set_on_backpressure(std::function<void()> f) { on_backpressure_ = std::move(f); }
 
  private:
   bool accept_client(int timeout_ms);
   void drop_client();
+  std::function<void()> on_backpressure_;
 
   LinkKind kind_;
   int listen_fd_ = -1, client_fd_ = -1;
