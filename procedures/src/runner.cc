@@ -69,6 +69,9 @@ class Runner {
   // Waits on the bench clock until `done` (or t_end), keeping everything alive.
   Status wait(double t_end_s, const std::function<bool()>& done = {}, const char* what = nullptr);
   Status pump();
+  bool imu_live() const;  // powered and in a trial: samples are coming
+  // How long a record's end waits for its last samples (bench time).
+  static constexpr double kSampleDelivery_s = 10.0;
   Status watch_table();
   // Whether axis k's state (or every axis's) satisfies `ok`; false when the
   // state cannot be read (the wait then times out or watch_table reports).
@@ -115,11 +118,22 @@ class Runner {
   bool recording_ = false;
   size_t record_begin_ = 0;  // window index where the last record began
   size_t record_end_ = 0;
+  // A record holds the samples stamped in [record_t0_, record_t1_], the
+  // bench times it began and ended, whenever they arrive: on a loaded
+  // machine or a buffered serial adapter the last of a move's samples come
+  // after the move has stopped.
+  double record_t0_ = 0.0, record_t1_ = 0.0;
+  bool record_has_samples_ = false;
+  double last_sample_t_ = -1e300;          // the latest sample's stamp
+  size_t next_reading_ = 0;                // the first table reading without its `at`
   std::vector<double> level_x_, level_y_;  // during the last record
   // The table's readings during records (the rate method's measured rate),
   // `at` the window index when read.
+  // A table reading belongs to the samples of its bench time: `at` is the
+  // first window sample stamped at or after `t_s` (set when it arrives).
   struct TableReading {
-    size_t at = 0;
+    double t_s = 0.0;
+    size_t at = SIZE_MAX;
     std::vector<double> rate_degps, position_deg;  // per axis
   };
   std::vector<TableReading> table_readings_;
@@ -402,8 +416,10 @@ Status Runner::begin_trial(std::optional<double> off_before_s) {
   window_.clear();
   window_label_.clear();
   table_readings_.clear();
+  next_reading_ = 0;
   record_axes_.clear();
   window_open_ = false;
+  last_sample_t_ = -1e300;  // a new turn-on's stamps start afresh
   // Behind a power relay the IMU was restarted before its power came on
   // (perform(PowerStep)), so its first bytes, the identification, are kept.
   if (in_.imu && !has_power_role_) in_.imu->restart();
@@ -429,6 +445,7 @@ Status Runner::end_trial(const std::string& state) {
   window_.clear();
   window_label_.clear();
   table_readings_.clear();
+  next_reading_ = 0;
   record_axes_.clear();
   malloc_trim(0);
   return Status::success();
@@ -502,9 +519,9 @@ Status Runner::recorded_move(const Step& s, const MoveStep& m) {
   Status st = perform(s, plain);
   if (st) st = wait(in_.clock->now_s() + 0.5);  // at rest: the last samples and the encoder after the stop
   if (st) st = watch_table();
-  if (st) st = pump();
-  record_axes_.push_back({record_begin_, window_.size(), m.axis});
-  return end_record(s, st, 0.0);
+  st = end_record(s, st, 0.0);
+  if (st) record_axes_.push_back({record_begin_, record_end_, m.axis});
+  return st;
 }
 
 Status Runner::begin_record(const std::string& label) {
@@ -513,6 +530,7 @@ Status Runner::begin_record(const std::string& label) {
     window_.clear();
     window_label_.clear();
     table_readings_.clear();
+    next_reading_ = 0;
     record_axes_.clear();
     window_table_deg_.clear();
     window_open_ = true;
@@ -521,18 +539,30 @@ Status Runner::begin_record(const std::string& label) {
   }
   label_ = label;
   recording_ = true;
-  record_begin_ = window_.size();
+  record_t0_ = in_.clock->now_s();
+  record_t1_ = std::numeric_limits<double>::infinity();
+  record_has_samples_ = false;
+  record_begin_ = record_end_ = window_.size();
   level_x_.clear();
   level_y_.clear();
   return Status::success();
 }
 
 Status Runner::end_record(const Step& s, Status st, double duration_s) {
+  if (st) {
+    // The record ends now; its last samples may still be on their way.
+    record_t1_ = in_.clock->now_s();
+    if (imu_live()) {
+      st = wait(
+          record_t1_ + kSampleDelivery_s, [&] { return last_sample_t_ >= record_t1_; },
+          "the IMU's samples up to the record's end");
+    }
+  }
   recording_ = false;
   label_.clear();
-  record_end_ = window_.size();
+  if (!record_has_samples_) record_begin_ = record_end_ = window_.size();
   RB_CHECK(st);
-  if (record_end_ == record_begin_) {
+  if (!record_has_samples_) {
     return Error::fault(s.where + ": no IMU samples in " +
                         (duration_s > 0 ? fmt(duration_s) + " s" : std::string("the recorded move")));
   }
@@ -563,8 +593,10 @@ Status Runner::perform(const Step& s, const PromptStep& pr) {
                       (pr.needs_answer ? " (--yes cannot answer it)" : " (or --yes)"));
 }
 
+bool Runner::imu_live() const { return in_.imu && trial_id_ && !(has_power_role_ && !powered_); }
+
 Status Runner::pump() {
-  if (!in_.imu || !trial_id_ || (has_power_role_ && !powered_)) return Status::success();
+  if (!imu_live()) return Status::success();
   batch_.clear();
   RB_TRY(n, in_.imu->poll(batch_, 1 << 16));
   (void)n;
@@ -578,14 +610,23 @@ Status Runner::pump() {
   }
   const int32_t pos = recording_ && !label_.empty() ? pending_.intern_label(label_) : -1;
   for (const ImuSample& s : batch_) {
+    // In the record by its own stamp, not by when it arrived.
+    const bool in_record = recording_ && s.t_s >= record_t0_ && s.t_s <= record_t1_;
     log::append_imu_sample(pending_, s);
     pending_[Column::table_deg].push_back(table_deg_);
-    pending_.pos.push_back(pos);
+    pending_.pos.push_back(in_record ? pos : -1);
     if (window_open_) {
+      for (; next_reading_ < table_readings_.size() && table_readings_[next_reading_].t_s <= s.t_s; ++next_reading_)
+        table_readings_[next_reading_].at = window_.size();
+      if (in_record) {
+        if (!record_has_samples_) record_begin_ = window_.size(), record_has_samples_ = true;
+        record_end_ = window_.size() + 1;
+      }
       window_.push_back(s);
-      window_label_.push_back(recording_ ? label_index : -1);
+      window_label_.push_back(in_record ? label_index : -1);
       window_table_deg_.push_back(table_deg_);
     }
+    last_sample_t_ = s.t_s;
   }
   if (pending_.rows() >= 2048) {
     RB_CHECK(stream_->append(pending_));
@@ -638,7 +679,7 @@ bool Runner::all_axes(const std::function<bool(const TableAxisState&)>& ok) {
 
 Status Runner::watch_table() {
   if (!in_.table) return Status::success();
-  TableReading reading{window_.size(), {}, {}};
+  TableReading reading{in_.clock->now_s(), SIZE_MAX, {}, {}};
   for (int k = 0; k < in_.table->axes(); ++k) {
     RB_TRY(st, in_.table->state(k));
     if (k == 0) table_deg_ = st.position_deg;
@@ -1052,6 +1093,7 @@ Status Runner::perform(const Step& s, const EstimateStep& est) {
   window_.clear();
   window_label_.clear();
   table_readings_.clear();
+  next_reading_ = 0;
   record_axes_.clear();
   record_begin_ = record_end_ = 0;
   return Status::success();
