@@ -769,6 +769,80 @@ TEST(Runner, AFrameLostInsideAnEstimateWindowIsAFaultThatARetryRecordsAgain) {
   EXPECT_THAT(res.reason, HasSubstr("lost"));
 }
 
+// A serial adapter that hands over the IMU's samples `delay_s` of bench time
+// after the instant they describe (USB latency timers, a loaded host).
+class LateImu final : public drivers::Imu {
+ public:
+  LateImu(std::unique_ptr<drivers::Imu> inner, Clock& clock, double delay_s)
+      : inner_(std::move(inner)), clock_(clock), delay_s_(delay_s) {}
+  Result<drivers::Identity> identify() override { return inner_->identify(); }
+  std::optional<drivers::Identity> identified_since_restart() const override {
+    return inner_->identified_since_restart();
+  }
+  Result<size_t> poll(std::vector<ImuSample>& out, size_t max) override {
+    RB_TRY(n, inner_->poll(held_, 1 << 16));
+    (void)n;
+    const double now = clock_.now_s();
+    size_t k = 0;
+    while (k < held_.size() && k < max && held_[k].t_s + delay_s_ <= now) out.push_back(held_[k++]);
+    held_.erase(held_.begin(), held_.begin() + static_cast<std::ptrdiff_t>(k));
+    return k;
+  }
+  drivers::ImuHealth health() const override { return inner_->health(); }
+  void restart() override {
+    held_.clear();
+    inner_->restart();
+  }
+
+ private:
+  std::unique_ptr<drivers::Imu> inner_;
+  Clock& clock_;
+  double delay_s_;
+  std::vector<ImuSample> held_;
+};
+
+TEST(Runner, ARecordedMoveHoldsTheSamplesStampedInsideItThoughTheyArriveLate) {
+  // Samples 1.5 s late: by arrival, the move's last 1.5 s (a fifth of its
+  // 90 deg, the deceleration included) would fall outside its record.
+  Rig r;
+  r.imu = std::make_unique<LateImu>(std::move(r.imu), *r.clock, 1.5);
+  auto p = parse_procedure(R"(procedure: late
+roles: [table, imu, power]
+steps:
+  - home: {axis: 1}
+  - power: {action: on}
+  - settle: {time: 3 s}
+  - move: {axis: 1, by: 90 deg, rate: 20 deg/s, accel: 20 deg/s^2, label: "rot:z:+90"}
+  - record: {duration: 5 s, label: after}
+  - power: {action: off}
+)",
+                           "p.yaml");
+  ASSERT_TRUE(p) << p.error().message;
+  RunResult res = r.run(*p);
+  ASSERT_EQ(res.exit_code, 0) << res.reason;
+  auto trials = r.store->trials("SN-T");
+  ASSERT_TRUE(trials && trials->size() == 1u);
+  auto log = r.store->read_trial((*trials)[0].id);
+  ASSERT_TRUE(log);
+  const log::LogData& d = log->data;
+  double turn_rad = 0.0, after_sum_radps = 0.0;
+  size_t turn_rows = 0, after_rows = 0;
+  for (size_t i = 1; i < d.rows(); ++i) {
+    const double dt = d[log::Column::t][i] - d[log::Column::t][i - 1];
+    if (d.pos_label(i) == "rot:z:+90") turn_rad += d[log::Column::gz][i] * dt, ++turn_rows;
+    if (d.pos_label(i) == "after") after_sum_radps += d[log::Column::gz][i], ++after_rows;
+  }
+  ASSERT_GT(turn_rows, 0u);
+  // Whole: the simulated unit's scale and misalignment (a few hundred ppm of
+  // 90 deg) and the earth's turn over 6 s are below 0.05 deg.
+  EXPECT_NEAR(turn_rad * 180.0 / M_PI, 90.0, 0.1);
+  // And nothing of the move in the static record after it: its mean is the
+  // earth's vertical rate (0.003 deg/s), the bias (a few deg/h) and noise
+  // (0.0004 deg/s); a tenth of a second of the move would add 0.2 deg/s.
+  ASSERT_GT(after_rows, 0u);
+  EXPECT_LT(std::abs(after_sum_radps / static_cast<double>(after_rows)) * 180.0 / M_PI, 0.01);
+}
+
 TEST(Runner, TrialTimesAreTheBenchsTime) {
   // 20 min of bench time between two turn-ons passes in 6 s of wall time;
   // each record lasts 0.3 s of wall time, far from a stall of the lab's loop.
