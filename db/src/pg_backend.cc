@@ -2,8 +2,14 @@
 // that reads a store. It is written only by `ratebench db sync` (sync.cc): a
 // bench always records into its own SQLite file first, so a lost network
 // never loses a sample.
+#include <nlohmann/json.hpp>
+
 #include <cstring>
+#include <future>
 #include <limits>
+#include <map>
+#include <set>
+#include <type_traits>
 
 #include "backend.h"
 #include "pg_conn.h"
@@ -14,7 +20,7 @@ namespace {
 
 class PgBackend final : public Backend {
  public:
-  explicit PgBackend(pg::Conn c) : c_(std::move(c)) {}
+  PgBackend(pg::Conn c, std::string conninfo) : c_(std::move(c)), conninfo_(std::move(conninfo)) {}
   const std::string& path() const override { return c_.display(); }
   bool is_lab_store() const override { return true; }
   int schema_version() override {
@@ -55,29 +61,35 @@ class PgBackend final : public Backend {
   }
 
   Result<log::LogHeader> trial_header(int64_t trial_id) override {
-    int64_t stream = 0;
-    std::vector<log::Column> cols;
-    return header(trial_id, &stream, &cols);
+    Result<const TrialMeta*> m = meta(trial_id);
+    if (!m) return m.error();
+    return (*m)->header;
   }
 
   Status for_each_chunk(int64_t trial_id,
                         const std::function<Status(const log::LogHeader&, const log::LogData&)>& fn) override {
-    int64_t stream = 0;
-    std::vector<log::Column> cols;
-    Result<log::LogHeader> h = header(trial_id, &stream, &cols);
-    if (!h) return h.error();
+    Result<const TrialMeta*> mr = meta(trial_id);
+    if (!mr) return mr.error();
+    const TrialMeta m = **mr;  // a copy: reading ahead may refill the cache
     log::LogData block;
-    {
-      Result<pg::Res> l =
-          c_.query("SELECT label FROM stream_labels WHERE stream_id = $1 ORDER BY idx", {pg::p(stream)});
-      if (!l) return l.error();
-      for (int i = 0; i < PQntuples(l->get()); ++i) block.pos_labels.push_back(pg::text(l->get(), i, 0));
+    block.pos_labels = m.labels;
+    const std::string id = std::to_string(m.stream);
+    if (Status s = read_ahead(trial_id); !s) return s;
+    if (auto it = chunks_ahead_.find(m.stream); it != chunks_ahead_.end()) {
+      // Read with its neighbours in one query (read_ahead); used once.
+      const std::vector<ChunkBytes> chunks = std::move(it->second);
+      chunks_ahead_.erase(it);
+      for (const ChunkBytes& c : chunks) {
+        if (!decode_chunk(m.cols, c.n, reinterpret_cast<const unsigned char*>(c.data.data()), c.data.size(), &block))
+          return Error::fault(c_.display() + ": chunk of stream " + id + " is corrupt");
+        if (Status s = fn(m.header, block); !s) return s;
+      }
+      return Status::success();
     }
     // One row at a time (single-row mode): a trial of any size in constant memory.
     // The month names the one partition to read.
     const std::string sql = "SELECT n, data FROM chunks WHERE stream_id = $1 AND month = $2 ORDER BY seq";
-    const std::string id = std::to_string(stream);
-    const char* v[] = {id.c_str(), month_.c_str()};
+    const char* v[] = {id.c_str(), m.month.c_str()};
     Result<std::string> name = c_.prepared(sql, 2);
     if (!name) return name.error();
     if (!PQsendQueryPrepared(c_.raw(), name->c_str(), 2, v, nullptr, nullptr, 1) || !PQsetSingleRowMode(c_.raw()))
@@ -93,23 +105,23 @@ class PgBackend final : public Backend {
       }
       if (!out) continue;  // drain the rest after an error
       const auto n = static_cast<size_t>(pg::get_i64(PQgetvalue(raw, 0, 0)));
-      if (!decode_chunk(cols, n, reinterpret_cast<const unsigned char*>(PQgetvalue(raw, 0, 1)),
+      if (!decode_chunk(m.cols, n, reinterpret_cast<const unsigned char*>(PQgetvalue(raw, 0, 1)),
                         static_cast<size_t>(PQgetlength(raw, 0, 1)), &block)) {
         out = Error::fault(c_.display() + ": chunk of stream " + id + " is corrupt");
         continue;
       }
-      out = fn(*h, block);
+      out = fn(m.header, block);
     }
     return out;
   }
 
   Result<std::vector<ChunkSummary>> chunk_summaries(int64_t trial_id, std::vector<log::Column>* columns) override {
-    int64_t stream = 0;
-    Result<log::LogHeader> h = header(trial_id, &stream, columns);
-    if (!h) return h.error();
+    Result<const TrialMeta*> m = meta(trial_id);
+    if (!m) return m.error();
+    *columns = (*m)->cols;
     Result<pg::Res> r =
         c_.query("SELECT t0_s, t1_s, n, sums FROM chunks WHERE stream_id = $1 AND month = $2 ORDER BY seq",
-                 {pg::p(stream), month_}, true);
+                 {pg::p((*m)->stream), (*m)->month}, true);
     if (!r) return r.error();
     const size_t k = columns->size();
     std::vector<ChunkSummary> out;
@@ -147,6 +159,12 @@ class PgBackend final : public Backend {
     if (!r) return r.error();
     std::vector<TrialRow> out;
     PGresult* x = r->get();
+    // A new listing: what was fetched for the last one is let go.
+    listed_ = {};
+    meta_.clear();
+    measurements_.clear();
+    provenance_.clear();
+    drop_read_ahead();
     for (int i = 0; i < PQntuples(x); ++i) {
       TrialRow t;
       t.id = pg::i64(x, i, 0);
@@ -163,6 +181,9 @@ class PgBackend final : public Backend {
       t.simulated = pg::i64(x, i, 11) != 0;
       t.uuid = pg::text(x, i, 12);
       t.bench_name = pg::text(x, i, 13);
+      listed_.at[t.id] = listed_.trials.size();
+      listed_.runs_at.try_emplace(t.run_id, listed_.trials.size());
+      listed_.trials.push_back({t.id, t.run_id, t.samples});
       out.push_back(std::move(t));
     }
     return out;
@@ -200,12 +221,245 @@ class PgBackend final : public Backend {
   }
 
   Result<std::vector<Measurement>> measurements(int64_t trial_id) override {
+    if (Status s = fetch_listed(trial_id, &Listing::measurements_window, &PgBackend::fetch_measurements); !s)
+      return s.error();
+    if (auto it = measurements_.find(trial_id); it != measurements_.end()) {
+      std::vector<Measurement> out = std::move(it->second);
+      measurements_.erase(it);  // used once: a later call reads the store again
+      return out;
+    }
+    std::map<int64_t, std::vector<Measurement>> one;
+    if (Status s = fetch_measurements({trial_id}, &one); !s) return s.error();
+    return std::move(one[trial_id]);
+  }
+
+  Result<RunProvenance> run_provenance(int64_t run_id) override {
+    // The listed trials' runs, fetched together when one of them is asked for.
+    if (auto it = listed_.runs_at.find(run_id); it != listed_.runs_at.end()) {
+      const size_t w = it->second / kWindow;
+      if (listed_.provenance_window.insert(w).second) {
+        std::vector<int64_t> ids;
+        for (const auto& [run, at] : listed_.runs_at)
+          if (at / kWindow == w) ids.push_back(run);
+        if (Status s = fetch_provenance(ids, &provenance_); !s) return s.error();
+      }
+    }
+    if (auto it = provenance_.find(run_id); it != provenance_.end()) {
+      RunProvenance out = std::move(it->second);
+      provenance_.erase(it);
+      return out;
+    }
+    std::map<int64_t, RunProvenance> one;
+    if (Status s = fetch_provenance({run_id}, &one); !s) return s.error();
+    if (!one.count(run_id)) return Error::bad_input(c_.display() + ": no run " + std::to_string(run_id));
+    return std::move(one[run_id]);
+  }
+
+  Result<std::string> integrity_check() override {
+    // Every chunk's data holds n rows of its stream's columns (the encoding's own check).
+    Result<pg::Res> r = c_.query("SELECT count(*) FROM chunks WHERE n <= 0 OR length(sums) % 16 <> 0");
+    if (!r) return r.error();
+    return pg::i64(r->get(), 0, 0) == 0 ? std::string("ok") : std::string("malformed chunks");
+  }
+
+ private:
+  // A report asks of every trial it lists the same questions (its header,
+  // samples, measurements, run). Asked one trial at a time, each is a round
+  // trip to the server, and the round trips, not the data, set the time
+  // (1,000 trials: 5,000 of them). So the trials the last trials() listed
+  // are fetched together, kWindow trials a query, when one of them is first
+  // asked for; samples by read_ahead, a few MB at a time. What is fetched is
+  // used once: asked again, a trial is read from the store again.
+  static constexpr size_t kWindow = 1024;                      // trials a query
+  static constexpr size_t kReadAheadBytes = size_t{16} << 20;  // samples held ahead, at most
+
+  struct TrialMeta {
+    log::LogHeader header;
+    int64_t stream = 0;
+    std::vector<log::Column> cols;
+    std::string month;  // the stream's chunks' partition
+    std::vector<std::string> labels;
+  };
+  struct ChunkBytes {
+    size_t n = 0;
+    std::string data;
+  };
+  struct Listed {
+    int64_t id = 0, run_id = 0, samples = 0;
+  };
+  struct Listing {
+    std::vector<Listed> trials;                                            // in the order trials() gave them
+    std::map<int64_t, size_t> at;                                          // trial id -> its place
+    std::map<int64_t, size_t> runs_at;                                     // run id -> its first trial's place
+    std::set<size_t> meta_window, measurements_window, provenance_window;  // fetched already
+  };
+
+  // Fetches, once per listing, the window of listed trials around trial_id.
+  template <class Cache>
+  Status fetch_listed(int64_t trial_id, std::set<size_t> Listing::*done,
+                      Status (PgBackend::*fetch)(const std::vector<int64_t>&, Cache*)) {
+    auto it = listed_.at.find(trial_id);
+    if (it == listed_.at.end()) return Status::success();
+    const size_t w = it->second / kWindow;
+    if (!(listed_.*done).insert(w).second) return Status::success();
+    std::vector<int64_t> ids;
+    for (size_t k = w * kWindow; k < std::min(listed_.trials.size(), (w + 1) * kWindow); ++k)
+      ids.push_back(listed_.trials[k].id);
+    Cache* cache = nullptr;
+    if constexpr (std::is_same_v<Cache, decltype(meta_)>) cache = &meta_;
+    if constexpr (std::is_same_v<Cache, decltype(measurements_)>) cache = &measurements_;
+    return (this->*fetch)(ids, cache);
+  }
+
+  static std::string array_of(const std::vector<int64_t>& ids) {
+    std::string a = "{";
+    for (int64_t id : ids) a += (a.size() > 1 ? "," : "") + std::to_string(id);
+    return a + "}";
+  }
+
+  Result<const TrialMeta*> meta(int64_t trial_id) {
+    if (Status s = fetch_listed(trial_id, &Listing::meta_window, &PgBackend::fetch_meta); !s) return s.error();
+    auto it = meta_.find(trial_id);
+    if (it == meta_.end() || !listed_.at.count(trial_id)) {  // a trial not listed: read afresh
+      meta_.erase(trial_id);
+      if (Status s = fetch_meta({trial_id}, &meta_); !s) return s.error();
+      it = meta_.find(trial_id);
+    }
+    if (it == meta_.end()) return Error::bad_input(c_.display() + ": no trial " + std::to_string(trial_id));
+    if (it->second.stream == 0)
+      return Error::bad_input(c_.display() + ": trial " + std::to_string(trial_id) + " has no IMU samples");
+    return &it->second;
+  }
+
+  // Each trial's header and its first IMU stream (columns, month, labels).
+  Status fetch_meta(const std::vector<int64_t>& ids, std::map<int64_t, TrialMeta>* out) {
+    Result<pg::Res> r = c_.query(
+        "SELECT t.id, t.header_json, COALESCE(s.id, 0), COALESCE(s.columns, ''), COALESCE(s.month::text, ''), "
+        "COALESCE((SELECT json_agg(l.label ORDER BY l.idx) FROM stream_labels l WHERE l.stream_id = s.id)::text, "
+        "'[]') FROM trials t LEFT JOIN LATERAL (SELECT id, columns, month FROM streams WHERE trial_id = t.id AND "
+        "kind IN ('log', 'imu') ORDER BY local_id LIMIT 1) s ON true WHERE t.id = ANY($1::bigint[])",
+        {array_of(ids)});
+    if (!r) return r.error();
+    PGresult* x = r->get();
+    for (int i = 0; i < PQntuples(x); ++i) {
+      TrialMeta m;
+      const int64_t id = pg::i64(x, i, 0);
+      parse_header_json(pg::text(x, i, 1), &m.header);
+      m.header.source = c_.display() + " trial " + std::to_string(id);
+      m.stream = pg::i64(x, i, 2);
+      m.cols = parse_columns(pg::text(x, i, 3));
+      m.month = pg::text(x, i, 4);
+      const auto labels = nlohmann::json::parse(pg::text(x, i, 5), nullptr, false);
+      if (labels.is_array())
+        for (const auto& l : labels)
+          if (l.is_string()) m.labels.push_back(l.get<std::string>());
+      for (auto c : m.cols) m.header.present |= log::bit(c);
+      (*out)[id] = std::move(m);
+    }
+    return Status::success();
+  }
+
+  // The samples of the listed trials, kReadAheadBytes a query: the batch
+  // that holds trial_id, and the next one fetched meanwhile on a second
+  // connection, so that the server reads while the report computes. A trial
+  // larger than a batch is streamed on its own.
+  struct Batch {
+    size_t from = 0, to = 0;  // places in the listing
+    std::vector<int64_t> streams;
+    std::string months;  // a date[] literal: the partitions to read
+    std::map<int64_t, std::vector<ChunkBytes>> chunks;
+  };
+
+  Batch plan(size_t from) {
+    Batch b;
+    b.from = from;
+    std::set<std::string> months;
+    size_t bytes = 0, k = from;
+    for (; k < listed_.trials.size(); ++k) {
+      Result<const TrialMeta*> m = meta(listed_.trials[k].id);
+      if (!m) break;  // read on its own (and its error said) when asked for
+      const size_t t = static_cast<size_t>(std::max<int64_t>(0, listed_.trials[k].samples)) *
+                       std::max<size_t>(1, (*m)->cols.size()) * sizeof(double);
+      if (t > kReadAheadBytes) {  // too large: streamed, alone
+        if (b.streams.empty()) ++k;
+        break;
+      }
+      if (bytes + t > kReadAheadBytes) break;
+      bytes += t;
+      b.streams.push_back((*m)->stream);
+      months.insert((*m)->month);
+    }
+    b.to = std::max(k, from + 1);
+    b.months = "{";
+    for (const std::string& m : months) b.months += (b.months.size() > 1 ? "," : "") + m;
+    b.months += "}";
+    return b;
+  }
+
+  static Result<Batch> fetch_batch(pg::Conn& c, Batch b) {
+    if (b.streams.empty()) return b;
+    Result<pg::Res> r = c.query(
+        "SELECT stream_id, n, data FROM chunks WHERE stream_id = ANY($1::bigint[]) AND month = ANY($2::date[]) "
+        "ORDER BY stream_id, seq",
+        {array_of(b.streams), b.months}, true);
+    if (!r) return r.error();
+    for (int64_t s : b.streams) b.chunks[s];  // a stream without chunks is read as empty, not again
+    PGresult* x = r->get();
+    for (int i = 0; i < PQntuples(x); ++i) {
+      b.chunks[pg::get_i64(PQgetvalue(x, i, 0))].push_back(
+          {static_cast<size_t>(pg::get_i64(PQgetvalue(x, i, 1))),
+           std::string(PQgetvalue(x, i, 2), static_cast<size_t>(PQgetlength(x, i, 2)))});
+    }
+    return b;
+  }
+
+  Status read_ahead(int64_t trial_id) {
+    auto it = listed_.at.find(trial_id);
+    if (it == listed_.at.end()) return Status::success();
+    const size_t p = it->second;
+    if (ahead_from_ <= p && p < ahead_to_) return Status::success();  // in the batch at hand
+    if (pending_.valid()) {
+      Result<Batch> b = pending_.get();
+      if (b && b->from <= p && p < b->to) take(std::move(*b));  // else read again below (and any error said)
+    }
+    if (!(ahead_from_ <= p && p < ahead_to_)) {
+      Result<Batch> b = fetch_batch(c_, plan(p));
+      if (!b) return b.error();
+      take(std::move(*b));
+    }
+    if (ahead_to_ >= listed_.trials.size()) return Status::success();
+    Batch next = plan(ahead_to_);
+    if (next.streams.empty()) return Status::success();
+    if (!ahead_conn_) {
+      Result<pg::Conn> c = pg::Conn::connect(conninfo_);
+      if (!c) return Status::success();  // no second connection: each batch when asked for
+      ahead_conn_ = std::make_unique<pg::Conn>(std::move(*c));
+    }
+    pending_ = std::async(std::launch::async, [c = ahead_conn_.get(), b = std::move(next)]() mutable {
+      return fetch_batch(*c, std::move(b));
+    });
+    return Status::success();
+  }
+
+  void take(Batch b) {
+    chunks_ahead_ = std::move(b.chunks);
+    ahead_from_ = b.from;
+    ahead_to_ = b.to;
+  }
+
+  void drop_read_ahead() {
+    if (pending_.valid()) (void)pending_.get();
+    chunks_ahead_.clear();
+    ahead_from_ = ahead_to_ = 0;
+  }
+
+  Status fetch_measurements(const std::vector<int64_t>& ids, std::map<int64_t, std::vector<Measurement>>* out) {
     Result<pg::Res> r = c_.query(
         "SELECT trial_id, step_id, name, value, unit, sigma, lo, hi, verdict, estimator, estimator_version, reason, "
-        "upper_bound FROM measurements WHERE trial_id = $1 ORDER BY local_id",
-        {pg::p(trial_id)});
+        "upper_bound FROM measurements WHERE trial_id = ANY($1::bigint[]) ORDER BY trial_id, local_id",
+        {array_of(ids)});
     if (!r) return r.error();
-    std::vector<Measurement> out;
+    for (int64_t id : ids) (*out)[id];  // a trial without measurements has none, not unknown
     PGresult* x = r->get();
     auto opt = [&](int i, int c) { return pg::null(x, i, c) ? std::nullopt : std::optional<double>(pg::f64(x, i, c)); };
     for (int i = 0; i < PQntuples(x); ++i) {
@@ -223,64 +477,49 @@ class PgBackend final : public Backend {
       m.estimator_version = pg::text(x, i, 10);
       m.reason = pg::text(x, i, 11);
       m.upper_bound = opt(i, 12);
-      out.push_back(std::move(m));
+      (*out)[m.trial_id].push_back(std::move(m));
     }
-    return out;
+    return Status::success();
   }
 
-  Result<RunProvenance> run_provenance(int64_t run_id) override {
+  Status fetch_provenance(const std::vector<int64_t>& ids, std::map<int64_t, RunProvenance>* out) {
     Result<pg::Res> r = c_.query(
-        "SELECT r.software_version, COALESCE(b.name, ''), COALESCE(i.model, '') FROM runs r "
-        "LEFT JOIN benches b ON r.bench_id = b.id LEFT JOIN imus i ON r.imu_id = i.id WHERE r.id = $1",
-        {pg::p(run_id)});
+        "SELECT r.id, r.software_version, COALESCE(b.name, ''), COALESCE(i.model, '') FROM runs r "
+        "LEFT JOIN benches b ON r.bench_id = b.id LEFT JOIN imus i ON r.imu_id = i.id WHERE r.id = ANY($1::bigint[])",
+        {array_of(ids)});
     if (!r) return r.error();
-    if (PQntuples(r->get()) != 1) return Error::bad_input(c_.display() + ": no run " + std::to_string(run_id));
-    RunProvenance p;
-    p.software_version = pg::text(r->get(), 0, 0);
-    p.bench_name = pg::text(r->get(), 0, 1);
-    p.imu_model = pg::text(r->get(), 0, 2);
-    Result<pg::Res> in =
-        c_.query("SELECT role, model, serial, firmware, source FROM instruments WHERE run_id = $1 ORDER BY local_id",
-                 {pg::p(run_id)});
+    for (int i = 0; i < PQntuples(r->get()); ++i) {
+      RunProvenance& p = (*out)[pg::i64(r->get(), i, 0)];
+      p.software_version = pg::text(r->get(), i, 1);
+      p.bench_name = pg::text(r->get(), i, 2);
+      p.imu_model = pg::text(r->get(), i, 3);
+    }
+    Result<pg::Res> in = c_.query(
+        "SELECT run_id, role, model, serial, firmware, source FROM instruments WHERE run_id = ANY($1::bigint[]) "
+        "ORDER BY run_id, local_id",
+        {array_of(ids)});
     if (!in) return in.error();
     PGresult* x = in->get();
-    for (int i = 0; i < PQntuples(x); ++i)
-      p.instruments.push_back(
-          {pg::text(x, i, 0), pg::text(x, i, 1), pg::text(x, i, 2), pg::text(x, i, 3), pg::text(x, i, 4)});
-    return p;
-  }
-
-  Result<std::string> integrity_check() override {
-    // Every chunk's data holds n rows of its stream's columns (the encoding's own check).
-    Result<pg::Res> r = c_.query("SELECT count(*) FROM chunks WHERE n <= 0 OR length(sums) % 16 <> 0");
-    if (!r) return r.error();
-    return pg::i64(r->get(), 0, 0) == 0 ? std::string("ok") : std::string("malformed chunks");
-  }
-
- private:
-  Result<log::LogHeader> header(int64_t trial_id, int64_t* stream, std::vector<log::Column>* cols) {
-    Result<pg::Res> t = c_.query("SELECT header_json FROM trials WHERE id = $1", {pg::p(trial_id)});
-    if (!t) return t.error();
-    if (PQntuples(t->get()) != 1) return Error::bad_input(c_.display() + ": no trial " + std::to_string(trial_id));
-    log::LogHeader h;
-    parse_header_json(pg::text(t->get(), 0, 0), &h);
-    h.source = c_.display() + " trial " + std::to_string(trial_id);
-    Result<pg::Res> s = c_.query(
-        "SELECT id, columns, month FROM streams WHERE trial_id = $1 AND kind IN ('log', 'imu') ORDER BY local_id "
-        "LIMIT 1",
-        {pg::p(trial_id)});
-    if (!s) return s.error();
-    if (PQntuples(s->get()) != 1)
-      return Error::bad_input(c_.display() + ": trial " + std::to_string(trial_id) + " has no IMU samples");
-    *stream = pg::i64(s->get(), 0, 0);
-    *cols = parse_columns(pg::text(s->get(), 0, 1));
-    month_ = pg::text(s->get(), 0, 2);
-    for (auto c : *cols) h.present |= log::bit(c);
-    return h;
+    for (int i = 0; i < PQntuples(x); ++i) {
+      auto it = out->find(pg::i64(x, i, 0));
+      if (it == out->end()) continue;
+      it->second.instruments.push_back(
+          {pg::text(x, i, 1), pg::text(x, i, 2), pg::text(x, i, 3), pg::text(x, i, 4), pg::text(x, i, 5)});
+    }
+    return Status::success();
   }
 
   pg::Conn c_;
-  std::string month_;  // of the stream header() found: its chunks' partition
+  Listing listed_;
+  std::map<int64_t, TrialMeta> meta_;
+  std::map<int64_t, std::vector<Measurement>> measurements_;
+  std::map<int64_t, RunProvenance> provenance_;
+  // The batch at hand: stream id -> its chunks, of the places [ahead_from_, ahead_to_).
+  std::map<int64_t, std::vector<ChunkBytes>> chunks_ahead_;
+  size_t ahead_from_ = 0, ahead_to_ = 0;
+  std::string conninfo_;
+  std::unique_ptr<pg::Conn> ahead_conn_;  // the next batch's, while pending_ runs
+  std::future<Result<Batch>> pending_;    // declared last: ends before the connection
 };
 
 }  // namespace
@@ -289,7 +528,7 @@ Result<std::unique_ptr<Backend>> open_postgres(const std::string& conninfo) {
   Result<pg::Conn> c = pg::Conn::connect(conninfo);
   if (!c) return c.error();
   if (Status s = pg::migrate(*c); !s) return s.error();
-  return std::unique_ptr<Backend>(std::make_unique<PgBackend>(std::move(*c)));
+  return std::unique_ptr<Backend>(std::make_unique<PgBackend>(std::move(*c), conninfo));
 }
 
 }  // namespace ratebench::db
