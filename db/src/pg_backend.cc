@@ -1,4 +1,4 @@
-// The PostgreSQL backend: the lab store (pg_schema.h), read by every command
+// The PostgreSQL backend: the lab store (schema.h, rendered for PostgreSQL), read by every command
 // that reads a store. It is written only by `ratebench db sync` (sync.cc): a
 // bench always records into its own SQLite file first, so a lost network
 // never loses a sample.

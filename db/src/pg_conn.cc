@@ -1,10 +1,17 @@
 #include "pg_conn.h"
 
+#include <poll.h>
+
+#include <algorithm>
 #include <bit>
 #include <charconv>
+#include <chrono>
+#include <cstdlib>
 #include <cstring>
+#include <utility>
 
-#include "pg_schema.h"
+#include "ratebench/db/sync.h"
+#include "schema.h"
 
 namespace ratebench::db::pg {
 
@@ -55,7 +62,32 @@ std::string display_of(PQconninfoOption* opts) {
 
 }  // namespace
 
-Result<Conn> Conn::connect(const std::string& conninfo) {
+Conn::Conn(Conn&& o) noexcept
+    : c_(std::move(o.c_)),
+      display_(std::move(o.display_)),
+      prepared_(std::move(o.prepared_)),
+      abort_(std::exchange(o.abort_, nullptr)) {}
+
+Conn& Conn::operator=(Conn&& o) noexcept {
+  if (this != &o) {
+    release();
+    c_ = std::move(o.c_);
+    display_ = std::move(o.display_);
+    prepared_ = std::move(o.prepared_);
+    abort_ = std::exchange(o.abort_, nullptr);
+  }
+  return *this;
+}
+
+Conn::~Conn() { release(); }
+
+void Conn::release() {
+  if (abort_ && c_) abort_->detach(PQsocket(c_.get()));
+  abort_ = nullptr;
+  c_.reset();
+}
+
+Result<Conn> Conn::connect(const std::string& conninfo, SyncAbort* abort) {
   char* err = nullptr;
   PQconninfoOption* opts = PQconninfoParse(conninfo.c_str(), &err);
   if (!opts) {
@@ -65,12 +97,33 @@ Result<Conn> Conn::connect(const std::string& conninfo) {
   }
   Conn c;
   c.display_ = display_of(opts);
-  PQconninfoFree(opts);
   // A server that does not answer must not hang a bench: libpq's
   // connect_timeout, unless the string gives its own.
+  int timeout_s = 10;  // as libpq: 0 waits for ever (abort still stops it), at least 2
+  for (PQconninfoOption* o = opts; o && o->keyword; ++o)
+    if (std::string(o->keyword) == "connect_timeout" && o->val && *o->val) timeout_s = std::atoi(o->val);
+  timeout_s = timeout_s <= 0 ? 365 * 86400 : std::max(2, timeout_s);
+  PQconninfoFree(opts);
   const char* keys[] = {"connect_timeout", "application_name", "dbname", nullptr};
   const char* vals[] = {"10", "ratebench", conninfo.c_str(), nullptr};
-  c.c_.reset(PQconnectdbParams(keys, vals, 1));
+  const auto stopped = [&c] { return Error::fault(c.display_ + ": cannot connect: the sync was stopped"); };
+  if (!abort) {
+    c.c_.reset(PQconnectdbParams(keys, vals, 1));
+  } else {
+    // Step by step, looking at `abort` every 50 ms (the libpq loop of PQconnectPoll).
+    if (abort->aborted()) return stopped();
+    c.c_.reset(PQconnectStartParams(keys, vals, 1));
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(timeout_s);
+    PostgresPollingStatusType st = PGRES_POLLING_WRITING;
+    while (c.c_ && PQstatus(c.c_.get()) != CONNECTION_BAD && st != PGRES_POLLING_OK && st != PGRES_POLLING_FAILED) {
+      pollfd p{PQsocket(c.c_.get()), static_cast<short>(st == PGRES_POLLING_READING ? POLLIN : POLLOUT), 0};
+      const int ready = ::poll(&p, 1, 50);
+      if (abort->aborted()) return stopped();
+      if (ready == 0 && std::chrono::steady_clock::now() > deadline)
+        return Error::fault(c.display_ + ": cannot connect: timeout expired");
+      if (ready != 0) st = PQconnectPoll(c.c_.get());
+    }
+  }
   if (!c.c_) return Error::fault(c.display_ + ": out of memory");
   if (PQstatus(c.c_.get()) != CONNECTION_OK) {
     // libpq's connection errors name hosts, users and services, never a
@@ -88,6 +141,10 @@ Result<Conn> Conn::connect(const std::string& conninfo) {
                                          " (credentials come from PGPASSFILE, the service file or PG* "
                                          "environment variables)")
                       : Error::fault(msg);
+  }
+  if (abort) {
+    abort->attach(PQsocket(c.c_.get()));
+    c.abort_ = abort;
   }
   if (Status s = c.exec("SET client_min_messages = warning; SET DateStyle = ISO"); !s) return s.error();
   return c;
@@ -194,19 +251,13 @@ std::string month_of(const std::string& utc) {
 }
 
 Status ensure_month_partition(Conn& c, const std::string& month) {
-  int y = 0, m = 0;
-  std::sscanf(month.c_str(), "%4d-%2d", &y, &m);
-  char name[48], next[48];
-  std::snprintf(name, sizeof name, "chunks_y%04dm%02d", y, m);
-  std::snprintf(next, sizeof next, "%04d-%02d-01", m == 12 ? y + 1 : y, m == 12 ? 1 : m + 1);
-  Result<Res> have = c.query("SELECT 1 FROM pg_class WHERE relname = $1", {std::string(name)});
+  const std::string name = month_partition_name(month);
+  Result<Res> have = c.query("SELECT 1 FROM pg_class WHERE relname = $1", {name});
   if (!have) return have.error();
   if (PQntuples(have->get()) > 0) return Status::success();
   // Two benches creating the same month take turns (the lock ends with the transaction).
-  const std::string sql = "BEGIN; SELECT pg_advisory_xact_lock(" + std::to_string(kPgPartitionLock) +
-                          "); CREATE TABLE IF NOT EXISTS " + name + " PARTITION OF chunks FOR VALUES FROM ('" + month +
-                          "') TO ('" + next + "'); ALTER TABLE " + name +
-                          " ALTER COLUMN data SET STORAGE EXTERNAL; COMMIT;";
+  const std::string sql = "BEGIN; SELECT pg_advisory_xact_lock(" + std::to_string(kPgPartitionLock) + "); " +
+                          month_partition_sql(month) + " COMMIT;";
   if (Status s = c.exec(sql); !s) {
     (void)c.exec("ROLLBACK");
     return s;
@@ -236,8 +287,11 @@ Status migrate(Conn& c) {
                                    "): upgrade ratebench"));
   }
   for (int i = version; i < kPgSchemaVersion; ++i) {
-    const std::string sql = std::string("BEGIN;") + kPgMigrations[static_cast<size_t>(i)] +
-                            "UPDATE ratebench_schema SET version = " + std::to_string(i + 1) + "; COMMIT;";
+    // Version 1 is the schema at kBaseVersion; each later one a shared step.
+    const std::string step =
+        i == 0 ? render_schema(Dialect::postgres) : render_step(kSteps[static_cast<size_t>(i - 1)], Dialect::postgres);
+    const std::string sql =
+        std::string("BEGIN;") + step + "UPDATE ratebench_schema SET version = " + std::to_string(i + 1) + "; COMMIT;";
     if (Status s = c.exec(sql); !s) {
       (void)c.exec("ROLLBACK");
       return unlock(Error::fault(c.display() + ": lab store migration to version " + std::to_string(i + 1) +

@@ -18,6 +18,10 @@
 
 #include "ratebench/core/result.h"
 
+namespace ratebench::db {
+class SyncAbort;
+}
+
 namespace ratebench::db::pg {
 
 struct ResultDeleter {
@@ -39,9 +43,13 @@ class Conn {
   // the environment; never from ratebench's files). A malformed string is
   // bad input (exit 2), a refused login too; an unreachable server is a
   // fault (exit 3). No message carries the password.
-  static Result<Conn> connect(const std::string& conninfo);
-  Conn(Conn&&) noexcept = default;
-  Conn& operator=(Conn&&) noexcept = default;
+  // With `abort`, the connection is made step by step (libpq's
+  // PQconnectPoll) so that abort() stops it at once, and its socket is
+  // shut down by abort() while it is open.
+  static Result<Conn> connect(const std::string& conninfo, SyncAbort* abort = nullptr);
+  Conn(Conn&& o) noexcept;
+  Conn& operator=(Conn&& o) noexcept;
+  ~Conn();
 
   // The connection string with any password left out, for messages.
   const std::string& display() const { return display_; }
@@ -69,6 +77,8 @@ class Conn {
   std::unique_ptr<PGconn, ConnDeleter> c_;
   std::string display_;
   std::map<std::string, std::string> prepared_;  // sql -> statement name
+  SyncAbort* abort_ = nullptr;                   // holds our socket while we are open
+  void release();
 };
 
 // Binary COPY tuple encoding (network byte order).

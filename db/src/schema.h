@@ -1,12 +1,102 @@
 #pragma once
-// Forward migrations: kMigrations[i] takes user_version i to i + 1. Never
-// edit a released step; add a new one. docs/schema.md mirrors the result.
+// The store's schema, written once for both dialects (docs/schema.md):
+//
+// - tables(): every table and index of the current schema, as a list of
+//   columns in dialect-free terms (Type, and the SQL both dialects share:
+//   NOT NULL, DEFAULT, CHECK, REFERENCES). render_schema() writes it out as
+//   SQLite or as PostgreSQL; schema.cc's dialect functions hold every
+//   difference between the two, and nothing else does.
+// - kSqliteSteps: how a bench's SQLite store came to version kBaseVersion,
+//   one released step per user_version. Files in the field sit at every
+//   one of them, so they are history: never edit a step. A test checks that
+//   they lead exactly to render_schema(sqlite).
+// - kSteps: every step after kBaseVersion, written once in shared SQL with
+//   dialect tokens ({id}, {ref}, {int64}, {real}, {blob}, {uuid}) that
+//   render_step() fills in, and run by both stores: a bench's SQLite store
+//   at user_version kBaseVersion + i, the lab store at its version 1 + i.
+// The lab store (PostgreSQL) started at kBaseVersion: its version 1 is
+// render_schema(postgres), created in one step under an advisory lock.
 
 #include <array>
+#include <string>
+#include <vector>
+
+#include "ratebench/db/store.h"
 
 namespace ratebench::db {
 
-inline constexpr std::array<const char*, 7> kMigrations = {
+enum class Dialect { sqlite, postgres };
+
+// Column types in dialect-free terms; type_sql() names them per dialect.
+enum class Type {
+  id,     // the row's own id (primary key)
+  ref,    // another row's id
+  int32,  // a small integer (a sequence number, a flag)
+  int64,  // an integer that may pass 2^31 (a process id, a sample count)
+  real,   // an 8-byte IEEE double
+  text,
+  blob,  // bytes: a chunk's column-major doubles
+  uuid,  // a globally unique id (runs, trials), lowercase text on SQLite
+};
+
+struct ColumnDef {
+  const char* name;
+  Type type;
+  const char* constraints = "";  // shared SQL: NOT NULL, DEFAULT, CHECK, REFERENCES
+  bool incompressible = false;   // doubles: kept out of line uncompressed where the dialect can
+};
+
+// How the lab store, which merges many benches' stores, keys a table's rows
+// besides its own id: by uuid (a column of Type::uuid), or by the parent
+// row and the row's id in the bench's store (local_id; the parent is
+// NOT NULL on the lab store), or by the natural key alone.
+struct TableDef {
+  const char* name;
+  std::vector<ColumnDef> columns;
+  const char* merge_parent = nullptr;  // the column naming the parent row: (parent, local_id) is unique
+  bool local_id = false;               // the lab store keeps the bench's id (for display and merging)
+  const char* natural_key = nullptr;   // unique columns besides the id ("stream_id, seq")
+  const char* primary_key = nullptr;   // a table without an id: its key ("stream_id, idx")
+  // streams: the month of the trial's power-on (the partition of its chunks);
+  // chunks: partitioned by it, on a dialect that partitions.
+  enum class Month { none, column, partitioned } month = Month::none;
+};
+
+struct IndexDef {
+  const char* name;
+  const char* table;
+  const char* columns;
+  bool unique = false;
+};
+
+inline constexpr int kBaseVersion = 7;  // where kSqliteSteps end and the lab store begins
+
+const std::vector<TableDef>& tables();
+const std::vector<IndexDef>& indexes();
+
+// A type's name in a dialect (an id with its primary key, a uuid with NOT NULL).
+std::string type_sql(Type t, Dialect d);
+// Every CREATE of tables() and indexes(), in dependency order.
+std::string render_schema(Dialect d);
+// A shared step's SQL with its dialect tokens filled in.
+std::string render_step(const std::string& sql, Dialect d);
+// PostgreSQL: the partition of chunks for a month ("2026-12-01"): its name and DDL.
+std::string month_partition_name(const std::string& month);
+std::string month_partition_sql(const std::string& month);
+
+// pg_advisory_lock keys: migrations, and creating a month's chunk partition.
+inline constexpr long long kPgMigrationLock = 0x7261746562656e31LL;  // "ratebenc" "1"
+inline constexpr long long kPgPartitionLock = 0x7261746562656e32LL;
+
+// The steps after kBaseVersion, shared by both dialects (none yet: the
+// next schema change goes here, not into kSqliteSteps).
+inline constexpr std::array<const char*, 0> kSteps = {};
+static_assert(kSchemaVersion == kBaseVersion + static_cast<int>(kSteps.size()), "one step per schema version");
+// The lab store's version: 1 is kBaseVersion.
+inline constexpr int kPgSchemaVersion = 1 + static_cast<int>(kSteps.size());
+
+// Released SQLite steps: kSqliteSteps[i] takes user_version i to i + 1.
+inline constexpr std::array<const char*, kBaseVersion> kSqliteSteps = {
     R"sql(
 CREATE TABLE benches (
   id INTEGER PRIMARY KEY,

@@ -123,14 +123,17 @@ int SqliteBackend::schema_version() {
 
 Status SqliteBackend::migrate() {
   const int v = schema_version();
-  static_assert(static_cast<int>(kMigrations.size()) == kSchemaVersion, "one migration per schema version");
   if (v > kSchemaVersion) {
     return Error::bad_input(path_ + ": schema version " + std::to_string(v) + " is newer than this ratebench (" +
                             std::to_string(kSchemaVersion) + "): upgrade ratebench");
   }
   for (int i = v; i < kSchemaVersion; ++i) {
-    const std::string sql = std::string("BEGIN IMMEDIATE;") + kMigrations[static_cast<size_t>(i)] +
-                            "PRAGMA user_version=" + std::to_string(i + 1) + "; COMMIT;";
+    // The released SQLite steps to kBaseVersion, then the shared ones.
+    const std::string step = i < kBaseVersion
+                                 ? std::string(kSqliteSteps[static_cast<size_t>(i)])
+                                 : render_step(kSteps[static_cast<size_t>(i - kBaseVersion)], Dialect::sqlite);
+    const std::string sql =
+        std::string("BEGIN IMMEDIATE;") + step + "PRAGMA user_version=" + std::to_string(i + 1) + "; COMMIT;";
     if (Status st = exec(sql); !st) {
       (void)exec("ROLLBACK");
       return Error::fault(path_ + ": migration to version " + std::to_string(i + 1) + " failed: " + st.error().message);

@@ -1,6 +1,8 @@
 // db sync: the local SQLite store into the lab store (sync.h).
 #include "ratebench/db/sync.h"
 
+#include <sys/socket.h>
+
 #include <map>
 
 #include "backend.h"
@@ -353,7 +355,7 @@ Result<SyncResult> sync_to_lab(const std::string& local_path, const std::string&
   }
   std::unique_ptr<sqlite3, int (*)(sqlite3*)> local(raw, sqlite3_close);
   sqlite3_busy_timeout(raw, 5000);
-  Result<pg::Conn> c = pg::Conn::connect(lab);
+  Result<pg::Conn> c = pg::Conn::connect(lab, o.abort);
   if (!c) return c.error();
   if (Status s = pg::migrate(*c); !s) return s.error();
   std::vector<int64_t> runs;
@@ -380,6 +382,25 @@ BackgroundSync::~BackgroundSync() {
   if (thread_.joinable()) (void)finish();
 }
 
+void SyncAbort::abort() {
+  std::lock_guard<std::mutex> lock(m_);
+  aborted_ = true;
+  for (int fd : fds_) ::shutdown(fd, SHUT_RDWR);  // the libpq call waiting on it fails at once
+}
+bool SyncAbort::aborted() const {
+  std::lock_guard<std::mutex> lock(m_);
+  return aborted_;
+}
+void SyncAbort::attach(int fd) {
+  std::lock_guard<std::mutex> lock(m_);
+  fds_.insert(fd);
+  if (aborted_) ::shutdown(fd, SHUT_RDWR);
+}
+void SyncAbort::detach(int fd) {
+  std::lock_guard<std::mutex> lock(m_);
+  fds_.erase(fd);
+}
+
 void BackgroundSync::loop() {
   auto pause = period_;
   for (;;) {
@@ -391,6 +412,7 @@ void BackgroundSync::loop() {
     }
     SyncOptions o;
     o.after_run_id = after_;
+    o.abort = &abort_;
     Result<SyncResult> r = sync_to_lab(local_, lab_, o);
     {
       std::lock_guard<std::mutex> lock(m_);
@@ -405,7 +427,12 @@ void BackgroundSync::loop() {
         pause = std::min(pause * 2, std::chrono::milliseconds(60000));  // a down server: try less often
       }
     }
-    if (last) return;
+    if (last) {
+      std::lock_guard<std::mutex> lock(m_);
+      finished_ = true;
+      done_.notify_all();
+      return;
+    }
   }
 }
 
@@ -415,8 +442,20 @@ BackgroundSync::Outcome BackgroundSync::finish() {
     stop_ = true;
   }
   cv_.notify_all();
+  bool answered = true;
+  {
+    std::unique_lock<std::mutex> lock(m_);
+    answered = done_.wait_for(lock, kFinishGrace, [this] { return finished_; });
+  }
+  // The run does not wait on the network: what has not arrived is left for db sync.
+  if (!answered) abort_.abort();
   if (thread_.joinable()) thread_.join();
   std::lock_guard<std::mutex> lock(m_);
+  if (!answered) {
+    out_.complete = false;
+    out_.last_error = "the lab store did not answer within " + std::to_string(kFinishGrace.count() / 1000) +
+                      " s of the run's end; ratebench db sync sends the rest (" + out_.last_error + ")";
+  }
   return out_;
 }
 

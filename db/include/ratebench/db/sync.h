@@ -27,9 +27,27 @@
 
 namespace ratebench::db {
 
+// Lets another thread stop a sync that waits on the network: from abort()
+// on, connecting fails at once and the sync's open connections are shut
+// down (whatever libpq call waits on them returns an error).
+class SyncAbort {
+ public:
+  void abort();
+  bool aborted() const;
+  // A connection's socket, while it is open.
+  void attach(int fd);
+  void detach(int fd);
+
+ private:
+  mutable std::mutex m_;
+  bool aborted_ = false;
+  std::set<int> fds_;
+};
+
 struct SyncOptions {
   int64_t after_run_id = 0;     // only the runs after this one (run --sync-to: this process's)
   int chunks_per_commit = 256;  // about 4 min of a 2 kHz stream per transaction
+  SyncAbort* abort = nullptr;   // stops the sync from another thread
 };
 
 struct SyncResult {
@@ -60,7 +78,10 @@ class BackgroundSync {
     std::set<std::string> trials_synced;  // UUIDs
     std::string last_error;               // of the last failed pass, if any
   };
-  // One last pass (waits for it, up to libpq's connect timeout), then stops the thread.
+  // After the run: one last pass, waited for at most kFinishGrace; a lab
+  // store that has not answered by then (down, hung, out of reach) is left
+  // (the pass is stopped; the next db sync sends what is missing).
+  static constexpr std::chrono::milliseconds kFinishGrace{2000};
   Outcome finish();
 
  private:
@@ -71,7 +92,9 @@ class BackgroundSync {
   std::chrono::milliseconds period_;
   std::mutex m_;
   std::condition_variable cv_;
-  bool stop_ = false;
+  bool stop_ = false, finished_ = false;
+  std::condition_variable done_;
+  SyncAbort abort_;
   Outcome out_;
   std::thread thread_;
 };

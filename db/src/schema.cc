@@ -1,0 +1,284 @@
+// The schema, once (schema.h), and the two dialects it is written in. Every
+// difference between SQLite and PostgreSQL is in this file's dialect
+// functions (type_sql, render_table, the partitions), so that a change to
+// the schema is made once and holds for both.
+#include "schema.h"
+
+#include <cstdio>
+
+namespace ratebench::db {
+
+const std::vector<TableDef>& tables() {
+  using T = Type;
+  using M = TableDef::Month;
+  // Column order is the SQLite store's (columns a step added come last).
+  static const std::vector<TableDef> t = {
+      {"benches",
+       {{"id", T::id},
+        {"name", T::text, "NOT NULL UNIQUE"},
+        {"bench_file", T::text, "NOT NULL DEFAULT ''"},
+        {"created_utc", T::text, "NOT NULL"}}},
+      {"imus", {{"id", T::id}, {"serial", T::text, "NOT NULL UNIQUE"}, {"model", T::text, "NOT NULL DEFAULT ''"}}},
+      {"runs",
+       {{"id", T::id},
+        {"bench_id", T::ref, "REFERENCES benches(id)"},
+        {"imu_id", T::ref, "REFERENCES imus(id)"},
+        {"procedure_name", T::text, "NOT NULL"},
+        {"procedure_text", T::text, "NOT NULL DEFAULT ''"},
+        {"procedure_sha256", T::text, "NOT NULL DEFAULT ''"},
+        {"bench_file", T::text, "NOT NULL DEFAULT ''"},
+        {"software_version", T::text, "NOT NULL DEFAULT ''"},
+        {"operator", T::text, "NOT NULL DEFAULT ''"},
+        {"started_utc", T::text, "NOT NULL"},
+        {"ended_utc", T::text},
+        {"outcome", T::text,
+         "NOT NULL DEFAULT 'running' CHECK (outcome IN ('running', 'pass', 'fail', 'aborted', 'error', 'complete'))"},
+        {"abort_reason", T::text, "NOT NULL DEFAULT ''"},
+        {"writer_pid", T::int64, "NOT NULL"},
+        {"writer_host", T::text, "NOT NULL"},
+        {"uuid", T::uuid}},
+       nullptr,
+       true},
+      {"instruments",
+       {{"id", T::id},
+        {"bench_id", T::ref, "NOT NULL REFERENCES benches(id)"},
+        {"role", T::text, "NOT NULL"},
+        {"model", T::text, "NOT NULL DEFAULT ''"},
+        {"serial", T::text, "NOT NULL DEFAULT ''"},
+        {"firmware", T::text, "NOT NULL DEFAULT ''"},
+        {"run_id", T::ref, "REFERENCES runs(id)"},
+        {"source", T::text, "NOT NULL DEFAULT 'device' CHECK (source IN ('device', 'bench file'))"}},
+       "run_id",
+       true},
+      {"trials",
+       {{"id", T::id},
+        {"run_id", T::ref, "NOT NULL REFERENCES runs(id)"},
+        {"imu_id", T::ref, "NOT NULL REFERENCES imus(id)"},
+        {"seq", T::int32, "NOT NULL"},
+        {"power_on_utc", T::text, "NOT NULL"},
+        {"off_before_s", T::real},
+        {"warmup_s", T::real},
+        {"temp_c", T::real},
+        {"state", T::text, "NOT NULL DEFAULT 'recording' CHECK (state IN ('recording', 'complete', 'aborted'))"},
+        {"source", T::text, "NOT NULL DEFAULT ''"},
+        {"header_json", T::text, "NOT NULL DEFAULT '{}'"},
+        {"simulated", T::int32, "NOT NULL DEFAULT 0"},
+        {"uuid", T::uuid}},
+       "run_id",
+       true},
+      {"steps",
+       {{"id", T::id},
+        {"run_id", T::ref, "NOT NULL REFERENCES runs(id)"},
+        {"trial_id", T::ref, "REFERENCES trials(id)"},
+        {"seq", T::int32, "NOT NULL"},
+        {"name", T::text, "NOT NULL"},
+        {"kind", T::text, "NOT NULL"},
+        {"started_utc", T::text, "NOT NULL"},
+        {"ended_utc", T::text},
+        {"outcome", T::text, "NOT NULL DEFAULT 'running'"},
+        {"detail_json", T::text, "NOT NULL DEFAULT ''"}},
+       "run_id",
+       true},
+      {"streams",
+       {{"id", T::id},
+        {"trial_id", T::ref, "NOT NULL REFERENCES trials(id)"},
+        {"kind", T::text, "NOT NULL CHECK (kind IN ('imu', 'level', 'table', 'log'))"},
+        {"columns", T::text, "NOT NULL"},
+        {"rate_hz", T::real, "NOT NULL"}},
+       "trial_id",
+       true,
+       nullptr,
+       nullptr,
+       M::column},
+      {"stream_labels",
+       {{"stream_id", T::ref, "NOT NULL REFERENCES streams(id)"},
+        {"idx", T::int32, "NOT NULL"},
+        {"label", T::text, "NOT NULL"}},
+       nullptr,
+       false,
+       nullptr,
+       "stream_id, idx"},
+      {"chunks",
+       {{"id", T::id},
+        {"stream_id", T::ref, "NOT NULL REFERENCES streams(id)"},
+        {"seq", T::int64, "NOT NULL"},
+        {"t0_s", T::real, "NOT NULL"},
+        {"t1_s", T::real, "NOT NULL"},
+        {"n", T::int64, "NOT NULL"},
+        {"data", T::blob, "NOT NULL", true},
+        {"sums", T::blob, "NOT NULL"}},
+       nullptr,
+       false,
+       "stream_id, seq",
+       nullptr,
+       M::partitioned},
+      {"measurements",
+       {{"id", T::id},
+        {"trial_id", T::ref, "NOT NULL REFERENCES trials(id)"},
+        {"step_id", T::ref, "REFERENCES steps(id)"},
+        {"name", T::text, "NOT NULL"},
+        {"value", T::real, "CHECK (value IS NOT NULL OR verdict = 'FAIL' OR upper_bound IS NOT NULL)"},
+        {"unit", T::text, "NOT NULL DEFAULT ''"},
+        {"sigma", T::real},
+        {"lo", T::real},
+        {"hi", T::real},
+        {"verdict", T::text,
+         "NOT NULL DEFAULT 'INFO' CHECK (verdict IN ('PASS', 'MARGINAL', 'FAIL', 'INFO', 'UNRESOLVED'))"},
+        {"estimator", T::text, "NOT NULL DEFAULT ''"},
+        {"estimator_version", T::text, "NOT NULL DEFAULT ''"},
+        {"created_utc", T::text, "NOT NULL"},
+        {"reason", T::text, "NOT NULL DEFAULT ''"},
+        {"upper_bound", T::real}},
+       "trial_id",
+       true},
+      {"events",
+       {{"id", T::id},
+        {"run_id", T::ref, "REFERENCES runs(id)"},
+        {"trial_id", T::ref, "REFERENCES trials(id)"},
+        {"t_utc", T::text, "NOT NULL"},
+        {"kind", T::text, "NOT NULL"},
+        {"message", T::text, "NOT NULL"}},
+       "run_id",
+       true},
+  };
+  return t;
+}
+
+const std::vector<IndexDef>& indexes() {
+  static const std::vector<IndexDef> i = {
+      {"trials_imu", "trials", "imu_id, power_on_utc"},
+      {"measurements_trial", "measurements", "trial_id, name"},
+      {"runs_uuid", "runs", "uuid", true},
+      {"trials_uuid", "trials", "uuid", true},
+  };
+  return i;
+}
+
+// ---- The dialects: every difference between them is below. ----
+
+std::string type_sql(Type t, Dialect d) {
+  const bool pg = d == Dialect::postgres;
+  switch (t) {
+    case Type::id:
+      return pg ? "BIGINT GENERATED BY DEFAULT AS IDENTITY PRIMARY KEY" : "INTEGER PRIMARY KEY";
+    case Type::ref:
+    case Type::int64:
+      return pg ? "BIGINT" : "INTEGER";  // SQLite's INTEGER is 8 bytes
+    case Type::int32:
+      return "INTEGER";
+    case Type::real:
+      return pg ? "DOUBLE PRECISION" : "REAL";  // SQLite's REAL is 8 bytes
+    case Type::text:
+      return "TEXT";
+    case Type::blob:
+      return pg ? "BYTEA" : "BLOB";
+    case Type::uuid:
+      // SQLite's came in a step that gave the existing rows theirs (ALTER
+      // TABLE ADD COLUMN needs a default); PostgreSQL's is native.
+      return pg ? "UUID NOT NULL" : "TEXT NOT NULL DEFAULT ''";
+  }
+  return "";
+}
+
+namespace {
+
+std::string column_sql(const ColumnDef& c, const TableDef& t, Dialect d) {
+  std::string s = std::string(c.name) + " " + type_sql(c.type, d);
+  std::string k = c.constraints;
+  // The lab store keys the row by its parent: the parent must be there.
+  if (d == Dialect::postgres && t.merge_parent && std::string(c.name) == t.merge_parent &&
+      k.find("NOT NULL") == std::string::npos)
+    k = "NOT NULL " + k;
+  if (!k.empty()) s += " " + k;
+  return s;
+}
+
+std::string render_table(const TableDef& t, Dialect d) {
+  const bool pg = d == Dialect::postgres;
+  // On PostgreSQL a partitioned table's key must hold the partition key: the
+  // natural key and the month are its primary key, with no id of its own.
+  const bool partitioned = pg && t.month == TableDef::Month::partitioned;
+  std::vector<std::string> parts;
+  for (const ColumnDef& c : t.columns) {
+    if (partitioned && c.type == Type::id) continue;
+    parts.push_back(column_sql(c, t, d));
+    if (pg && c.type == Type::id && t.local_id) parts.push_back("local_id BIGINT NOT NULL");  // the bench's id
+  }
+  if (pg && t.month != TableDef::Month::none) parts.push_back("month DATE NOT NULL");  // of the trial's power-on
+  if (t.primary_key) parts.push_back(std::string("PRIMARY KEY (") + t.primary_key + ")");
+  if (t.natural_key)
+    parts.push_back(partitioned ? std::string("PRIMARY KEY (") + t.natural_key + ", month)"
+                                : std::string("UNIQUE (") + t.natural_key + ")");
+  if (pg && t.merge_parent) parts.push_back(std::string("UNIQUE (") + t.merge_parent + ", local_id)");
+  std::string s = std::string("CREATE TABLE ") + t.name + " (\n";
+  for (size_t i = 0; i < parts.size(); ++i) s += "  " + parts[i] + (i + 1 < parts.size() ? ",\n" : "\n");
+  s += ")";
+  if (partitioned) s += " PARTITION BY RANGE (month)";
+  s += ";\n";
+  if (pg) {
+    // Doubles do not compress: stored out of line as they are.
+    for (const ColumnDef& c : t.columns)
+      if (c.incompressible)
+        s += std::string("ALTER TABLE ") + t.name + " ALTER COLUMN " + c.name + " SET STORAGE EXTERNAL;\n";
+  }
+  // Rows of a month with no partition yet (db sync creates one per month).
+  if (partitioned) s += std::string("CREATE TABLE ") + t.name + "_default PARTITION OF " + t.name + " DEFAULT;\n";
+  return s;
+}
+
+}  // namespace
+
+std::string render_schema(Dialect d) {
+  std::string s;
+  for (const TableDef& t : tables()) s += render_table(t, d);
+  for (const IndexDef& i : indexes())
+    s += std::string("CREATE ") + (i.unique ? "UNIQUE " : "") + "INDEX " + i.name + " ON " + i.table + "(" + i.columns +
+         ");\n";
+  return s;
+}
+
+std::string render_step(const std::string& sql, Dialect d) {
+  static const std::pair<const char*, Type> kTokens[] = {
+      {"{id}", Type::id},     {"{ref}", Type::ref},   {"{int32}", Type::int32}, {"{int64}", Type::int64},
+      {"{real}", Type::real}, {"{text}", Type::text}, {"{blob}", Type::blob},   {"{uuid}", Type::uuid},
+  };
+  std::string out;
+  for (size_t i = 0; i < sql.size();) {
+    bool replaced = false;
+    for (const auto& [token, type] : kTokens) {
+      if (sql.compare(i, std::char_traits<char>::length(token), token) == 0) {
+        out += type_sql(type, d);
+        i += std::char_traits<char>::length(token);
+        replaced = true;
+        break;
+      }
+    }
+    if (!replaced) out += sql[i++];
+  }
+  return out;
+}
+
+std::string month_partition_name(const std::string& month) {
+  int y = 0, m = 0;
+  std::sscanf(month.c_str(), "%4d-%2d", &y, &m);
+  char name[48];
+  std::snprintf(name, sizeof name, "chunks_y%04dm%02d", y, m);
+  return name;
+}
+
+std::string month_partition_sql(const std::string& month) {
+  int y = 0, m = 0;
+  std::sscanf(month.c_str(), "%4d-%2d", &y, &m);
+  char next[48];
+  std::snprintf(next, sizeof next, "%04d-%02d-01", m == 12 ? y + 1 : y, m == 12 ? 1 : m + 1);
+  const std::string name = month_partition_name(month);
+  std::string s = "CREATE TABLE IF NOT EXISTS " + name + " PARTITION OF chunks FOR VALUES FROM ('" + month +
+                  "') TO ('" + next + "');";
+  for (const TableDef& t : tables())
+    if (t.month == TableDef::Month::partitioned)
+      for (const ColumnDef& c : t.columns)
+        if (c.incompressible) s += " ALTER TABLE " + name + " ALTER COLUMN " + c.name + " SET STORAGE EXTERNAL;";
+  return s;
+}
+
+}  // namespace ratebench::db
