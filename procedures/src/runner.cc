@@ -553,9 +553,19 @@ Status Runner::end_record(const Step& s, Status st, double duration_s) {
     // The record ends now; its last samples may still be on their way.
     record_t1_ = in_.clock->now_s();
     if (imu_live()) {
-      st = wait(
-          record_t1_ + kSampleDelivery_s, [&] { return last_sample_t_ >= record_t1_; },
-          "the IMU's samples up to the record's end");
+      // 10 s of bench time and 5 s of wall time: a fast simulated clock
+      // runs through bench seconds while a slow build delivers.
+      const auto wall0 = std::chrono::steady_clock::now();
+      bool arrived = false;
+      st = wait(record_t1_ + 3600.0, [&] {
+        arrived = last_sample_t_ >= record_t1_;
+        return arrived || (in_.clock->now_s() > record_t1_ + kSampleDelivery_s &&
+                           std::chrono::steady_clock::now() - wall0 > std::chrono::seconds(5));
+      });
+      if (st && !arrived) {
+        st = Error::fault(s.where + ": the IMU's samples up to the record's end did not arrive within " +
+                          fmt(kSampleDelivery_s) + " s");
+      }
     }
   }
   recording_ = false;
