@@ -1,6 +1,7 @@
 #include "ratebench/estimation/multiposition.h"
 
 #include <ceres/ceres.h>
+#include <ceres/rotation.h>
 
 #include <Eigen/Dense>
 #include <array>
@@ -43,24 +44,76 @@ struct NormResidual {
   }
 };
 
+// The attitude of static interval i (navigation NED -> body), a nuisance
+// parameter of the gyro fit: d (3, in the local basis e1, e2, up0 of body
+// axes) rotates the starting attitude, so a body vector v0 of the start is
+// Exp(basis d) v0 now. Component 2 (about up) is the heading; it is held at 0
+// without a latitude (nothing then fixes it).
+struct StaticAttitude {
+  Eigen::Matrix3d basis;        // columns e1, e2, up0 (body axes)
+  Eigen::Vector3d up0, omega0;  // start: body up, body earth rate (rad/s)
+  template <typename T>
+  Eigen::Matrix<T, 3, 1> rotate(const T* d, const Eigen::Vector3d& v) const {
+    T aa[3], p[3] = {T(v[0]), T(v[1]), T(v[2])}, out[3];
+    for (int i = 0; i < 3; ++i) aa[i] = T(basis(i, 0)) * d[0] + T(basis(i, 1)) * d[1] + T(basis(i, 2)) * d[2];
+    ceres::AngleAxisRotatePoint(aa, p, out);
+    return Eigen::Matrix<T, 3, 1>(out[0], out[1], out[2]);
+  }
+};
+
+// The accelerometers' calibrated gravity direction of a static interval
+// against its attitude's up (2 independent components; the third is second
+// order), weighted by the direction noise of the mean.
+struct UpResidual {
+  const StaticAttitude* att;
+  Eigen::Vector3d up_measured;
+  double weight;
+  template <typename T>
+  bool operator()(const T* const d, T* r) const {
+    const Eigen::Matrix<T, 3, 1> u = att->rotate(d, att->up0);
+    for (int i = 0; i < 3; ++i) r[i] = T(weight) * (u[i] - T(up_measured[i]));
+    return true;
+  }
+};
+
+// At rest the corrected gyro reads the earth rate in body axes:
+// C_n^b omega_ie^n = Omega cos L north_b + Omega sin L up_b (3 components,
+// weighted by the noise of the interval's mean). The heading is the
+// attitude's, so the whole vector is compared, not only |omega| and its
+// vertical part (which would weigh the vertical error twice).
+struct EarthRateResidual {
+  const StaticAttitude* att;
+  Eigen::Vector3d w;  // raw gyro mean
+  double weight;
+  template <typename T>
+  bool operator()(const T* const Tg, const T* const bg, const T* const d, T* r) const {
+    const Eigen::Map<const Eigen::Matrix<T, 3, 3, Eigen::RowMajor>> M(Tg);
+    const Eigen::Map<const Eigen::Matrix<T, 3, 1>> b(bg);
+    const Eigen::Matrix<T, 3, 1> c = M * (w.cast<T>() - b);
+    const Eigen::Matrix<T, 3, 1> e = att->rotate(d, att->omega0);
+    for (int i = 0; i < 3; ++i) r[i] = T(weight) * (c[i] - e[i]);
+    return true;
+  }
+};
+
 // The corrected gyro, integrated over a motion, carries the start's gravity
 // direction onto the end's. The gyros sense the rotation in inertial space,
 // while gravity is fixed to the earth, which turns by omega_ie T during the
-// motion: up at the end, in the start's body axes, is Rot(omega_ie^b0 T) up_start
-// (first order: + T omega_ie^b0 x up_start; Omega T is 1e-3 rad for 15 s).
-// omega_ie^b0 is the corrected gyro of the static interval before the motion
-// (what the gyros read at rest is the earth's rate; with_earth only when the
-// latitude makes the bias separable from it).
+// motion: up at the end, in the start's body axes, is Rot(omega_ie^b0 T)
+// up_start, exactly (Omega T reaches 2e-3 rad for slow moves: the first-order
+// form leaves (Omega T)^2 / 2, above a navigation gyro's noise over 20 s).
+// omega_ie^b0 is the start attitude's earth rate (the model's, not the noisy
+// reading: the reading's noise is the earth-rate residual's).
 struct MotionResidual {
   std::vector<Eigen::Vector3d> w;  // raw gyro
   std::vector<double> dt;
-  Eigen::Vector3d up_start, up_end;
+  const StaticAttitude* start;
+  const StaticAttitude* end;
   double weight;
-  Eigen::Vector3d static_raw = Eigen::Vector3d::Zero();  // raw gyro mean of the interval before
   double T_motion_s = 0.0;
   bool with_earth = false;
   template <typename T>
-  bool operator()(const T* const Tg, const T* const bg, T* r) const {
+  bool operator()(const T* const Tg, const T* const bg, const T* const d0, const T* const d1, T* r) const {
     const Eigen::Map<const Eigen::Matrix<T, 3, 3, Eigen::RowMajor>> M(Tg);
     const Eigen::Map<const Eigen::Matrix<T, 3, 1>> b(bg);
     Eigen::Quaternion<T> q(T(1), T(0), T(0), T(0));  // body(start) <- body(now)
@@ -72,28 +125,16 @@ struct MotionResidual {
       q = q * Eigen::Quaternion<T>(c, s * half.x(), s * half.y(), s * half.z());
     }
     q.normalize();
-    // Directions fixed in NED: up_end = R^T Rot_earth up_start, R = rotation(start <- end).
-    Eigen::Matrix<T, 3, 1> up0 = up_start.cast<T>();
+    Eigen::Matrix<T, 3, 1> up0 = start->rotate(d0, start->up0);
     if (with_earth) {
-      const Eigen::Matrix<T, 3, 1> w_ie = M * (static_raw.cast<T>() - b);
-      up0 += T(T_motion_s) * w_ie.cross(up0);
+      const Eigen::Matrix<T, 3, 1> turn = T(T_motion_s) * start->rotate(d0, start->omega0);
+      T out[3];
+      ceres::AngleAxisRotatePoint(turn.data(), up0.data(), out);
+      up0 = Eigen::Matrix<T, 3, 1>(out[0], out[1], out[2]);
     }
     const Eigen::Matrix<T, 3, 1> pred = q.conjugate() * up0;
-    for (int i = 0; i < 3; ++i) r[i] = T(weight) * (pred[i] - T(up_end[i]));
-    return true;
-  }
-};
-
-struct EarthRateResidual {
-  Eigen::Vector3d w, up;
-  double omega, up_rate, weight;  // |omega_ie| and its component along up
-  template <typename T>
-  bool operator()(const T* const Tg, const T* const bg, T* r) const {
-    const Eigen::Map<const Eigen::Matrix<T, 3, 3, Eigen::RowMajor>> M(Tg);
-    const Eigen::Map<const Eigen::Matrix<T, 3, 1>> b(bg);
-    const Eigen::Matrix<T, 3, 1> c = M * (w.cast<T>() - b);
-    r[0] = T(weight) * (c.norm() - T(omega));
-    r[1] = T(weight) * (c.dot(up.cast<T>()) - T(up_rate));
+    const Eigen::Matrix<T, 3, 1> up1 = end->rotate(d1, end->up0);
+    for (int i = 0; i < 3; ++i) r[i] = T(weight) * (pred[i] - up1[i]);
     return true;
   }
 };
@@ -144,9 +185,10 @@ Result<MultiposResult> multipos_orientation_free(std::span<const ImuSample> s, c
                             "of 12+ different orientations, with a rest of 10 s at the start");
   }
   std::vector<Eigen::Vector3d> ya, yg;
-  std::vector<TriadMean> gm;
+  std::vector<TriadMean> gm, am;
   for (const Interval& iv : *statics) {
-    ya.push_back(triad_mean(s.subspan(iv.begin, iv.size()), false).mean);
+    am.push_back(triad_mean(s.subspan(iv.begin, iv.size()), false));
+    ya.push_back(am.back().mean);
     gm.push_back(triad_mean(s.subspan(iv.begin, iv.size()), true));
     yg.push_back(gm.back().mean);
   }
@@ -187,6 +229,7 @@ Result<MultiposResult> multipos_orientation_free(std::span<const ImuSample> s, c
           "singular): record more varied orientations, each axis up and down");
     }
     const double s2 = residual_variance(A.residuals, 9);  // NaN: sigmas undetermined, said below
+    out.accel_dof = static_cast<int>(n) - 9;
     if (!std::isfinite(s2)) out.notes.push_back("accelerometer sigmas undetermined: no degree of freedom is left");
     double cb[9], ct[36];
     cov.GetCovarianceBlock(b, b, cb);
@@ -199,43 +242,90 @@ Result<MultiposResult> multipos_orientation_free(std::span<const ImuSample> s, c
   finish_rms(A);
 
   if (!o.fit_gyro) return out;
-  // Gyros: gravity directions carried across the motions.
-  std::vector<Eigen::Vector3d> up;
-  for (const auto& y : ya) up.push_back(A.apply(y).normalized());
+  // Gyros: gravity directions carried across the motions, the earth rate at
+  // rest, and the attitude of every static interval as a nuisance parameter
+  // (its up tied to the accelerometers' direction, its heading to the earth
+  // rate): the likelihood of the gyro data and the accelerometers'
+  // directions given the accelerometer calibration. The weights are the
+  // noise's own, from the statics:
+  //   gyro white noise N (rad/sqrt(s), nominal unit): the mean per-axis
+  //     sample std times sqrt(dt); a static mean's sigma N / sqrt(count dt);
+  //     a motion's N sqrt(T) (without latitude + Omega T, the unmodelled turn);
+  //   accelerometer noise sigma_f (m/s^2, corrected): the mean per-axis std
+  //     times the matrix's mean diagonal; a direction's sigma_f / (g sqrt(count)).
   const double dt_mean = (s.back().t_s - s.front().t_s) / static_cast<double>(s.size() - 1);
   const double k_nominal = 1.0 / o.detection.gyro_raw_per_radps;
-  double N = 0.0;  // white noise of the gyro, rad/sqrt(s) (nominal unit), from the statics
-  for (const auto& m : gm) N += k_nominal * m.std.mean() * std::sqrt(dt_mean);
-  N /= static_cast<double>(gm.size());
+  double N = 0.0, sigma_f = 0.0;
+  for (size_t i = 0; i < n; ++i) {
+    N += k_nominal * gm[i].std.mean() * std::sqrt(dt_mean);
+    sigma_f += am[i].std.mean() * A.matrix.diagonal().mean();
+  }
+  // Floored so that noise-free (simulated) data keep finite, consistent weights.
+  N = std::max(1e-9, N / static_cast<double>(n));
+  sigma_f = std::max(1e-9, sigma_f / static_cast<double>(n));
+  out.gyro_noise_radpsqrts = N;
+  out.accel_noise_mps2 = sigma_f;
   // Start from the nominal unit (raw logs in deg/s or counts would otherwise
   // start tens of times off, and turn angles wrap).
   double Tg[9] = {k_nominal, 0, 0, 0, k_nominal, 0, 0, 0, k_nominal};
   Eigen::Vector3d bg0 = Eigen::Vector3d::Zero();
   for (const auto& y : yg) bg0 += y;
   bg0 /= static_cast<double>(yg.size());
+  const double Omega = earth::kRate_radps;
+  const double sinL = o.lat_rad ? std::sin(*o.lat_rad) : 0.0, cosL = o.lat_rad ? std::cos(*o.lat_rad) : 0.0;
+  std::vector<Eigen::Vector3d> up;
+  for (const auto& y : ya) up.push_back(A.apply(y).normalized());
+  if (o.lat_rad) {
+    // The bias from the vertical components alone (u_i . (k y_i - b') =
+    // Omega sin L, linear), so that a bias far above the earth rate (MEMS)
+    // leaves the headings' start right.
+    Eigen::MatrixXd H(static_cast<Eigen::Index>(n), 3);
+    Eigen::VectorXd z(static_cast<Eigen::Index>(n));
+    for (size_t i = 0; i < n; ++i) {
+      H.row(static_cast<Eigen::Index>(i)) = up[i].transpose();
+      z[static_cast<Eigen::Index>(i)] = up[i].dot(k_nominal * yg[i]) - Omega * sinL;
+    }
+    bg0 = H.colPivHouseholderQr().solve(z) / k_nominal;
+  }
   double bg[3] = {bg0.x(), bg0.y(), bg0.z()};
+  std::vector<StaticAttitude> att(n);
+  std::vector<std::array<double, 3>> d(n, {0.0, 0.0, 0.0});
+  for (size_t i = 0; i < n; ++i) {
+    StaticAttitude& a = att[i];
+    a.up0 = up[i];
+    // North from the horizontal part of the reading (with a latitude), else any horizontal axis.
+    Eigen::Vector3d h = k_nominal * (yg[i] - bg0);
+    h -= h.dot(up[i]) * up[i];
+    if (!o.lat_rad || h.norm() < 1e-3 * Omega) {
+      Eigen::Index ax = 0;
+      up[i].cwiseAbs().minCoeff(&ax);
+      h = Eigen::Vector3d::Unit(ax).cross(up[i]);
+    }
+    const Eigen::Vector3d e1 = h.normalized();
+    a.basis.col(0) = e1;
+    a.basis.col(1) = up[i].cross(e1);
+    a.basis.col(2) = up[i];
+    a.omega0 = Omega * (cosL * e1 + sinL * up[i]);
+  }
   ceres::Problem pg;
   std::vector<const MotionResidual*> motions;  // owned by pg
   for (size_t i = 0; i + 1 < n; ++i) {
     const size_t b0 = (*statics)[i].end, e0 = (*statics)[i + 1].begin;
     if (e0 <= b0) continue;
-    auto* r = new MotionResidual{{}, {}, up[i], up[i + 1], 1.0};
+    auto* r = new MotionResidual{{}, {}, &att[i], &att[i + 1], 1.0};
+    double T_motion = 0.0;
     for (size_t k = b0; k < e0; ++k) {
       r->w.push_back(s[k].omega_b_radps);
       r->dt.push_back(s[k].t_s - s[k - 1].t_s);
+      T_motion += r->dt.back();
     }
-    const double T_motion = s[e0 - 1].t_s - s[b0 - 1].t_s;
-    r->static_raw = yg[i];
     r->T_motion_s = T_motion;
     r->with_earth = o.lat_rad.has_value();
-    // Error budget of one motion: the gyro noise integrated over it; with the
-    // earth's turn modelled, the noise of the static reading it is taken from
-    // (N / sqrt(T_static) over T); without (no latitude), the turn itself.
-    const double T_static = (*statics)[i].duration_s();
-    r->weight = 1.0 / std::max(1e-7, r->with_earth ? std::hypot(N * std::sqrt(T_motion),
-                                                                N * T_motion / std::sqrt(std::max(T_static, 1e-3)))
-                                                   : N * std::sqrt(T_motion) + earth::kRate_radps * T_motion);
-    pg.AddResidualBlock(new ceres::AutoDiffCostFunction<MotionResidual, 3, 9, 3>(r), nullptr, Tg, bg);
+    // Error budget of one motion: the gyro noise integrated over it; without
+    // a latitude the earth's turn too, which is then not modelled.
+    r->weight = 1.0 / (r->with_earth ? N * std::sqrt(T_motion) : N * std::sqrt(T_motion) + Omega * T_motion);
+    pg.AddResidualBlock(new ceres::AutoDiffCostFunction<MotionResidual, 3, 9, 3, 3, 3>(r), nullptr, Tg, bg, d[i].data(),
+                        d[i + 1].data());
     motions.push_back(r);
     ++out.motions_used;
   }
@@ -243,31 +333,47 @@ Result<MultiposResult> multipos_orientation_free(std::span<const ImuSample> s, c
     out.notes.push_back("gyro not fitted: fewer than 3 motions between static intervals");
     return out;
   }
-  if (o.lat_rad) {
-    for (size_t i = 0; i < n; ++i) {
-      const double w = 1.0 / std::max(1e-12, N / std::sqrt((*statics)[i].duration_s()));
-      pg.AddResidualBlock(new ceres::AutoDiffCostFunction<EarthRateResidual, 2, 9, 3>(new EarthRateResidual{
-                              yg[i], up[i], earth::kRate_radps, earth::kRate_radps * std::sin(*o.lat_rad), w}),
-                          nullptr, Tg, bg);
+  for (size_t i = 0; i < n; ++i) {
+    const double count = static_cast<double>((*statics)[i].size());
+    if (!pg.HasParameterBlock(d[i].data())) pg.AddParameterBlock(d[i].data(), 3);
+    pg.AddResidualBlock(new ceres::AutoDiffCostFunction<UpResidual, 3, 3>(
+                            new UpResidual{&att[i], up[i], o.g_mps2 * std::sqrt(count) / sigma_f}),
+                        nullptr, d[i].data());
+    if (o.lat_rad) {
+      pg.AddResidualBlock(new ceres::AutoDiffCostFunction<EarthRateResidual, 3, 9, 3, 3>(
+                              new EarthRateResidual{&att[i], yg[i], std::sqrt(count * dt_mean) / N}),
+                          nullptr, Tg, bg, d[i].data());
+    } else {
+      pg.SetManifold(d[i].data(), new ceres::SubsetManifold(3, {2}));  // no heading without the earth rate
     }
-  } else {
+  }
+  if (!o.lat_rad) {
     pg.SetParameterBlockConstant(bg);
     out.notes.push_back(
         "gyro bias is the mean of the static intervals, its sigma undetermined (no latitude given: "
         "the earth rate, up to " +
-        std::to_string(units::radps_to_degph(earth::kRate_radps)) + " deg/h, is not separated)");
+        std::to_string(units::radps_to_degph(Omega)) + " deg/h, is not separated)");
   }
   ceres::Solve(so, &pg, &sum);
   if (!sum.IsSolutionUsable()) return Error::bad_input("gyro fit failed: " + sum.message);
   TriadCalibration& G = out.gyro;
   G.bias = Eigen::Vector3d(bg[0], bg[1], bg[2]);
   G.matrix = Eigen::Map<Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(Tg);
+  // Degrees of freedom: a motion's residual and an up residual compare two
+  // unit vectors (2 independent components of 3), an earth-rate residual has
+  // 3; the parameters are 12 (9 with the bias fixed) and 3 per static
+  // attitude (2 without a latitude): 2 motions + 2 n - 12 (2 motions - 9).
+  const double dof = 2.0 * static_cast<double>(motions.size()) + (o.lat_rad ? 2.0 * static_cast<double>(n) : 0.0) -
+                     (o.lat_rad ? 12.0 : 9.0);
+  out.gyro_dof = static_cast<int>(dof);
   {
     ceres::Problem::EvaluateOptions eo;
     double cost = 0.0;
     std::vector<double> res;
     pg.Evaluate(eo, &cost, &res, nullptr, nullptr);
-    G.residuals = res;
+    double ss = 0.0;
+    for (double v : res) ss += v * v;
+    out.gyro_chi2 = ss;
     ceres::Covariance::Options co;
     ceres::Covariance cov(co);
     std::vector<std::pair<const double*, const double*>> blocks = {{Tg, Tg}, {bg, bg}};
@@ -277,13 +383,6 @@ Result<MultiposResult> multipos_orientation_free(std::span<const ImuSample> s, c
     G.sigma_matrix.setConstant(std::numeric_limits<double>::quiet_NaN());
     if (cov.Compute(blocks, &pg)) {
       // The weights are the noise's own: the scatter only ever widens them.
-      // Degrees of freedom: a motion's residual compares two unit vectors,
-      // so of its three components two are independent; a static interval's
-      // earth-rate residual has two; 12 parameters (9 with the bias fixed).
-      const double dof = 2.0 * static_cast<double>(motions.size()) + (o.lat_rad ? 2.0 * static_cast<double>(n) : 0.0) -
-                         (o.lat_rad ? 12.0 : 9.0);
-      double ss = 0.0;
-      for (double v : res) ss += v * v;
       const double rv = dof > 0.0 ? ss / dof : std::numeric_limits<double>::quiet_NaN();
       const double s2 = std::isfinite(rv) ? std::max(1.0, rv) : 1.0;
       double cT[81], cb[9];
@@ -300,9 +399,11 @@ Result<MultiposResult> multipos_orientation_free(std::span<const ImuSample> s, c
   }
   // Residuals in physical units (rad), not weighted.
   G.residuals.clear();
-  for (const MotionResidual* m : motions) {
+  for (size_t j = 0; j < motions.size(); ++j) {
+    const MotionResidual* m = motions[j];
+    const size_t i = static_cast<size_t>(m->start - att.data());
     double r[3];
-    (*m)(Tg, bg, r);
+    (*m)(Tg, bg, d[i].data(), d[i + 1].data(), r);
     for (double v : r) G.residuals.push_back(v / m->weight);
   }
   G.fitted = true;

@@ -15,11 +15,20 @@
 //     recommended). A sigma the data cannot determine is NaN (null in JSON),
 //     never 0, with a note saying why. It starts from a
 //     sphere fit, so raw units and offset biases need no initial guess.
-//     Gyros: the corrected gyro integrated over each motion must carry the
-//     calibrated gravity direction of one static interval onto that of the
-//     next (full 3x3 matrix, 9 parameters); the bias comes from the static
-//     intervals, where the corrected gyro must read the earth rate: its norm
-//     Omega and its component Omega sin L along "up" (with the latitude).
+//     Gyros (full 3x3 matrix and bias, 12 parameters, in the accelerometers'
+//     frame): one weighted least squares, the likelihood of the gyro data
+//     given the accelerometer calibration, with the attitude of every static
+//     interval a nuisance parameter (3 each). Its up must match the
+//     accelerometers' calibrated direction (sigma: the accelerometer noise
+//     of the mean over g); at rest the corrected gyro must read the earth
+//     rate C_n^b omega_ie^n, all three components (sigma N / sqrt(T_static));
+//     the corrected gyro integrated over each motion must carry the start's
+//     up, turned by the earth's rotation during the motion (exactly,
+//     Rot(omega_ie^b T)), onto the end's (sigma N sqrt(T_motion)). Degrees
+//     of freedom 2 motions + 2 intervals - 12. Without a latitude the earth
+//     rate is unknown: the bias is the statics' mean (sigma undetermined,
+//     NaN), the attitudes have no heading, the earth's turn is an error
+//     budget of the motions (Omega T), 2 motions - 9 degrees of freedom.
 // (b) Known orientations (IEEE 1293 multi-position and rate tests). Each
 //     labelled static segment names the body axis pointing up (it reads +g);
 //     the accelerometer model is linear, a weighted least squares per row
@@ -102,6 +111,15 @@ struct MultiposResult {
   std::vector<Interval> statics;
   size_t motions_used = 0;
   std::vector<std::string> notes;  // what limits the fit, in words
+  // Degrees of freedom left for the residual variance (accelerometers:
+  // intervals - 9; gyros: 2 motions + 2 intervals - 12, or 2 motions - 9
+  // without a latitude), the gyro fit's weighted sum of squares (chi^2 at the
+  // noise below) and the noise the weights were taken from.
+  int accel_dof = 0;
+  int gyro_dof = 0;
+  double gyro_chi2 = std::numeric_limits<double>::quiet_NaN();
+  double gyro_noise_radpsqrts = std::numeric_limits<double>::quiet_NaN();  // white noise N
+  double accel_noise_mps2 = std::numeric_limits<double>::quiet_NaN();      // per-sample std, corrected
 };
 
 Result<MultiposResult> multipos_orientation_free(std::span<const ImuSample> samples, const MultiposOptions& options);
