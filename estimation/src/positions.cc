@@ -92,6 +92,21 @@ struct Row {
   // the turn's true angle) with respect to that chain's heading.
   int chain = -1;
   Eigen::Vector3d d = Eigen::Vector3d::Zero();
+  // The mounting (orientation chain) the equation was recorded in, and its
+  // sensitivity to that mounting's misfit eps (a small rotation of the body
+  // against the labels, rad): the equation moves by j . eps.
+  int mount = -1;
+  Eigen::Vector3d j = Eigen::Vector3d::Zero();
+  double offset = 0.0;  // its sensitivity to the mounting's common offset (an accelerometer's static mean: 1)
+};
+
+// What the mountings add: the misfit eps ~ N(0, tau2 I) (rad^2) and an
+// offset common to a mounting's static positions ~ N(0, rho2) (the drift's
+// share that the positions of one mounting, recorded minutes apart, have in
+// common; raw units squared).
+struct Mounting {
+  double tau2 = 0.0, rho2 = 0.0;
+  bool any() const { return tau2 > 0.0 || rho2 > 0.0; }
 };
 
 using Extra = std::array<double, 2>;  // the extra variance of each group
@@ -101,26 +116,65 @@ struct RowFit {
   Eigen::MatrixXd cov;
   Extra extra{0.0, 0.0};
   double chi2 = 0.0;
+  double reml = 0.0;             // restricted log-likelihood, -(log|V| + log|A' V^-1 A| + chi2) / 2
   Extra chi2_group{0.0, 0.0};    // chi^2 of each group's equations
   Extra expect_group{0.0, 0.0};  // what the noise makes it on average: the sum of (1 - leverage)
   bool ok = false;
 };
 
-double row_weight(const Row& r, const Extra& extra) {
-  return 1.0 / std::sqrt(r.var + r.extra_coef * extra[static_cast<size_t>(r.group)]);
+// The equations' covariance: each its own noise and its group's extra
+// variance, and, within one mounting, the mounting's misfit eps ~ N(0,
+// tau2 I) that moves every equation of it by j . eps, so that the equations
+// of one mounting and one group share tau2 j j^T. Whitens M (a row per
+// equation) in place by the Cholesky factor of each such block; returns
+// log|V|.
+double whiten(const std::vector<Row>& rows, const Extra& extra, const Mounting& mt, Eigen::MatrixXd& M) {
+  double logdet = 0.0;
+  std::map<std::pair<int, int>, std::vector<Eigen::Index>> blocks;
+  const auto var_of = [&extra](const Row& r) { return r.var + r.extra_coef * extra[static_cast<size_t>(r.group)]; };
+  for (size_t i = 0; i < rows.size(); ++i) {
+    const Row& r = rows[i];
+    if (r.mount >= 0 && ((mt.tau2 > 0.0 && r.j.squaredNorm() > 0.0) || (mt.rho2 > 0.0 && r.offset != 0.0))) {
+      blocks[{r.mount, r.group}].push_back(static_cast<Eigen::Index>(i));
+      continue;
+    }
+    M.row(static_cast<Eigen::Index>(i)) /= std::sqrt(var_of(r));
+    logdet += std::log(var_of(r));
+  }
+  for (const auto& [key, idx] : blocks) {
+    const auto n = static_cast<Eigen::Index>(idx.size());
+    Eigen::MatrixXd J(n, 3), B(n, M.cols());
+    Eigen::VectorXd z(n);
+    for (Eigen::Index a = 0; a < n; ++a) {
+      const Row& r = rows[static_cast<size_t>(idx[static_cast<size_t>(a)])];
+      J.row(a) = r.j.transpose();
+      z[a] = r.offset;
+      B.row(a) = M.row(idx[static_cast<size_t>(a)]);
+    }
+    Eigen::MatrixXd V = mt.tau2 * J * J.transpose() + mt.rho2 * z * z.transpose();
+    for (Eigen::Index a = 0; a < n; ++a) V(a, a) += var_of(rows[static_cast<size_t>(idx[static_cast<size_t>(a)])]);
+    const Eigen::LLT<Eigen::MatrixXd> llt(V);  // positive definite: every var is positive
+    B = llt.matrixL().solve(B);
+    for (Eigen::Index a = 0; a < n; ++a) {
+      M.row(idx[static_cast<size_t>(a)]) = B.row(a);
+      logdet += 2.0 * std::log(llt.matrixL()(a, a));
+    }
+  }
+  return logdet;
 }
 
-RowFit solve_weighted(const std::vector<Row>& rows, const Extra& extra, int np, bool leverage = false) {
+RowFit solve_weighted(const std::vector<Row>& rows, const Extra& extra, int np, bool leverage = false,
+                      const Mounting& mt = {}) {
   RowFit f;
   const auto m = static_cast<Eigen::Index>(rows.size());
-  Eigen::MatrixXd A(m, np);
-  Eigen::VectorXd y(m);
+  Eigen::MatrixXd M(m, np + 1);
   for (Eigen::Index i = 0; i < m; ++i) {
     const Row& r = rows[static_cast<size_t>(i)];
-    const double w = row_weight(r, extra);
-    A.row(i) = w * r.a.head(np).transpose();
-    y[i] = w * r.y;
+    M.row(i) << r.a.head(np).transpose(), r.y;
   }
+  const double logdet = whiten(rows, extra, mt, M);
+  const Eigen::MatrixXd A = M.leftCols(np);
+  const Eigen::VectorXd y = M.col(np);
   // Columns differ by orders of magnitude (rates of 1e-5 rad/s beside 1):
   // scale them before the rank test.
   const Eigen::VectorXd cn = A.colwise().norm().transpose().cwiseMax(1e-300);
@@ -134,6 +188,10 @@ RowFit solve_weighted(const std::vector<Row>& rows, const Extra& extra, int np, 
   f.cov = cn.cwiseInverse().asDiagonal() * Ninv * cn.cwiseInverse().asDiagonal();
   const Eigen::VectorXd e = As * ps - y;
   f.chi2 = e.squaredNorm();
+  double logdet_normal = 0.0;  // log|A' V^-1 A| = log|As' As| + 2 sum log cn
+  for (Eigen::Index i = 0; i < np; ++i)
+    logdet_normal += 2.0 * (std::log(std::abs(qr.matrixR()(i, i))) + std::log(cn[i]));
+  f.reml = -0.5 * (logdet + logdet_normal + f.chi2);
   for (Eigen::Index i = 0; i < m; ++i)
     f.chi2_group[static_cast<size_t>(rows[static_cast<size_t>(i)].group)] += e[i] * e[i];
   if (leverage) {
@@ -155,8 +213,9 @@ RowFit solve_weighted(const std::vector<Row>& rows, const Extra& extra, int np, 
 // widened weights. It never narrows them.
 // shared: this row's share of parameters common to the rows (estimated
 // headings), taken from its degrees of freedom.
-RowFit fit_row(const std::vector<Row>& rows, int np, double shared = 0.0) {
-  RowFit f = solve_weighted(rows, Extra{0.0, 0.0}, np);
+// mt: what the mountings add, held.
+RowFit fit_row(const std::vector<Row>& rows, int np, double shared = 0.0, const Mounting& mt = {}) {
+  RowFit f = solve_weighted(rows, Extra{0.0, 0.0}, np, false, mt);
   if (!f.ok) return f;
   const double free = static_cast<double>(rows.size() - static_cast<size_t>(np));
   const double dof = free - shared;
@@ -168,13 +227,13 @@ RowFit fit_row(const std::vector<Row>& rows, int np, double shared = 0.0) {
       for (const Row& r : rows)
         if (static_cast<size_t>(r.group) == g) hi = std::max(hi, r.var / r.extra_coef);
       if (!(hi > 0.0)) continue;  // no equations in this group
-      const RowFit at = solve_weighted(rows, ex, np, true);
+      const RowFit at = solve_weighted(rows, ex, np, true, mt);
       if (!at.ok) return f;
       const double target = at.expect_group[g] * dof / free;
       const auto chi2_at = [&](double v) {
         Extra e = ex;
         e[g] = v;
-        return solve_weighted(rows, e, np).chi2_group[g];
+        return solve_weighted(rows, e, np, false, mt).chi2_group[g];
       };
       if (at.chi2_group[g] <= target && ex[g] == 0.0) continue;
       // The turns' noise model is complete (ARW, the angle's sigma) unless a
@@ -206,7 +265,7 @@ RowFit fit_row(const std::vector<Row>& rows, int np, double shared = 0.0) {
       ex[g] = hi;
     }
   }
-  RowFit out = solve_weighted(rows, ex, np);
+  RowFit out = solve_weighted(rows, ex, np, false, mt);
   return out.ok ? out : f;
 }
 
@@ -508,6 +567,10 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
       r.a << g * d.seg->up_b, 1.0, d.t_mid_s - t_ref;
       r.y = d.accel.mean[k];
       r.var = std::max(1e-300, d.accel.sigma_mean[k] * d.accel.sigma_mean[k]);
+      // A misfit eps of the mounting tilts up to up + up x eps: row k moves by g (e_k x up) . eps.
+      r.mount = d.chain;
+      r.j = g * Eigen::Vector3d::Unit(k).cross(d.seg->up_b);
+      r.offset = 1.0;
       arows[static_cast<size_t>(k)].push_back(r);
     }
   }
@@ -515,11 +578,113 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
     return Error::bad_input("too few labelled static positions: found " + std::to_string(n_acc) +
                             ", need at least 6 (each axis up and down: +x -x +y -y +z -z)");
   }
+  // What the mountings add (two or more of them: a fixture's faces). Each
+  // face is a little off its label (the misfit eps), which the
+  // accelerometers see at g eps, far above their noise, and the positions of
+  // one face, recorded minutes apart, share most of the drift (an offset).
+  // Their variances tau2 (per axis, isotropic) and rho2, with each row's own
+  // extra variance s_k, maximise the three rows' restricted likelihood
+  // (REML, by Fisher scoring): it tells the scatter shared within a mounting
+  // from that of each position. The gyros' turns see the same eps (each
+  // turn's axis tilted by it) and take this tau2.
+  Mounting mount;
+  Extra accel_extra[3] = {{0.0, 0.0}, {0.0, 0.0}, {0.0, 0.0}};
+  bool accel_reml = false;
+  if (chains.size() >= 2) {
+    // theta = [s_0, s_1, s_2, tau2, rho2]; V_k = D_k + s_k I + tau2 J_k J_k' + rho2 Z_k Z_k'.
+    struct RowMats {
+      Eigen::MatrixXd X, JJ, ZZ;
+      Eigen::VectorXd y, d;
+    };
+    std::array<RowMats, 3> rm;
+    double var_mean = 0.0;
+    for (size_t k = 0; k < 3; ++k) {
+      const std::vector<Row>& rows = arows[k];
+      const auto m = static_cast<Eigen::Index>(rows.size());
+      RowMats& q = rm[k];
+      q.X.resize(m, np);
+      q.y.resize(m);
+      q.d.resize(m);
+      Eigen::MatrixXd J(m, 3), Z = Eigen::MatrixXd::Zero(m, static_cast<Eigen::Index>(chains.size()));
+      for (Eigen::Index i = 0; i < m; ++i) {
+        const Row& r = rows[static_cast<size_t>(i)];
+        q.X.row(i) = r.a.head(np).transpose();
+        q.y[i] = r.y;
+        q.d[i] = r.var;
+        J.row(i) = r.j.transpose();
+        if (r.mount >= 0) Z(i, r.mount) = r.offset;
+        var_mean += r.var / static_cast<double>(3 * m);
+      }
+      q.JJ = J * J.transpose();
+      q.ZZ = Z * Z.transpose();
+    }
+    Eigen::Matrix<double, 5, 1> th;
+    th << var_mean, var_mean, var_mean, std::pow(units::deg_to_rad(1.0 / 60.0), 2), var_mean;
+    bool converged = false;
+    for (int it = 0; it < 100 && !converged; ++it) {
+      Eigen::Matrix<double, 5, 1> score = Eigen::Matrix<double, 5, 1>::Zero();
+      Eigen::Matrix<double, 5, 5> F = Eigen::Matrix<double, 5, 5>::Zero();
+      for (size_t k = 0; k < 3; ++k) {
+        const RowMats& q = rm[k];
+        const auto m = q.X.rows();
+        Eigen::MatrixXd V = th[3] * q.JJ + th[4] * q.ZZ;
+        V.diagonal() += q.d + Eigen::VectorXd::Constant(m, th[static_cast<Eigen::Index>(k)]);
+        const Eigen::LDLT<Eigen::MatrixXd> ldlt(V);
+        const Eigen::MatrixXd Vi = ldlt.solve(Eigen::MatrixXd::Identity(m, m));
+        const Eigen::MatrixXd ViX = Vi * q.X;
+        const Eigen::MatrixXd P = Vi - ViX * (q.X.transpose() * ViX).ldlt().solve(ViX.transpose());
+        const Eigen::VectorXd Py = P * q.y;
+        const Eigen::MatrixXd* G[3] = {nullptr, &q.JJ, &q.ZZ};  // d V / d theta: I, JJ', ZZ'
+        const Eigen::Index c[3] = {static_cast<Eigen::Index>(k), 3, 4};
+        Eigen::MatrixXd PG[3];
+        for (int a = 0; a < 3; ++a) {
+          PG[a] = G[a] ? Eigen::MatrixXd(P * *G[a]) : P;
+          const double quad = G[a] ? Py.dot(*G[a] * Py) : Py.squaredNorm();
+          score[c[a]] += 0.5 * (quad - PG[a].trace());
+        }
+        for (int a = 0; a < 3; ++a)
+          for (int b = 0; b < 3; ++b) F(c[a], c[b]) += 0.5 * (PG[a].cwiseProduct(PG[b].transpose())).sum();
+      }
+      // Variances held at 0 with a score pointing below it stay there.
+      Eigen::Matrix<double, 5, 1> step = Eigen::Matrix<double, 5, 1>::Zero();
+      std::array<bool, 5> free{};
+      for (int a = 0; a < 5; ++a) free[static_cast<size_t>(a)] = th[a] > 0.0 || score[a] > 0.0;
+      std::vector<int> idx;
+      for (int a = 0; a < 5; ++a)
+        if (free[static_cast<size_t>(a)]) idx.push_back(a);
+      if (idx.empty()) break;
+      Eigen::MatrixXd Fs(idx.size(), idx.size());
+      Eigen::VectorXd ss(idx.size());
+      for (size_t a = 0; a < idx.size(); ++a) {
+        ss[static_cast<Eigen::Index>(a)] = score[idx[a]];
+        for (size_t b = 0; b < idx.size(); ++b)
+          Fs(static_cast<Eigen::Index>(a), static_cast<Eigen::Index>(b)) = F(idx[a], idx[b]);
+      }
+      const Eigen::VectorXd ds = Fs.ldlt().solve(ss);
+      if (!ds.allFinite()) break;
+      for (size_t a = 0; a < idx.size(); ++a) step[idx[a]] = ds[static_cast<Eigen::Index>(a)];
+      converged = true;
+      for (int a = 0; a < 5; ++a) {
+        const double next = std::max(0.0, th[a] + step[a]);
+        if (std::abs(next - th[a]) > 1e-6 * std::max(th[a], 1e-30) && std::abs(next - th[a]) > 1e-12 * var_mean)
+          converged = false;
+        th[a] = next;
+      }
+    }
+    if (th.allFinite()) {
+      accel_reml = true;
+      mount.tau2 = th[3];
+      mount.rho2 = th[4];
+      for (size_t k = 0; k < 3; ++k) accel_extra[k][0] = th[static_cast<Eigen::Index>(k)];
+    }
+  }
+  out.mounting_misfit_sigma_rad = std::sqrt(mount.tau2);
+  const Mounting misfit_only{mount.tau2, 0.0};  // what the gyros take
   {
     std::array<RowFit, 3> fa;
     bool ok = true;
     for (size_t k = 0; k < 3; ++k) {
-      fa[k] = fit_row(arows[k], np);
+      fa[k] = accel_reml ? solve_weighted(arows[k], accel_extra[k], np, false, mount) : fit_row(arows[k], np);
       ok = ok && fa[k].ok;
       out.accel_extra_sigma_mps2[static_cast<Eigen::Index>(k)] = std::sqrt(fa[k].extra[0]);
       if (np == 5 && fa[k].ok) out.accel_drift_mps3[static_cast<Eigen::Index>(k)] = fa[k].p[4];
@@ -652,6 +817,11 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
           for (int j = 0; j < 3; ++j) r.var += K(k, j) * K(k, j) * earth_var[i][j];
         r.extra_coef = 1.0;
         r.group = 1;
+        // The mounting's misfit eps tilts the turn axis to axis + axis x eps:
+        // row k moves by turn K_k . (axis x eps) = turn (K_k' x axis) . eps.
+        // (A static mean moves by K_k . (omega_b x eps): Omega eps, far below its noise.)
+        r.mount = d.chain;
+        r.j = d.turn_rad * Eigen::Vector3d(K.row(k).transpose()).cross(d.seg->turn_axis_b);
       }
       r.var = std::max(r.var, 1e-300);
       rows.push_back(r);
@@ -691,7 +861,7 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
           chains[c].psi = units::deg_to_rad(15.0 * step);
           double chi2 = 0.0;
           for (int k = 0; k < 3; ++k) {
-            const RowFit f = solve_weighted(gyro_rows(k, K), Extra{0.0, 0.0}, np);
+            const RowFit f = solve_weighted(gyro_rows(k, K), Extra{0.0, 0.0}, np, false, misfit_only);
             chi2 += f.ok ? f.chi2 : std::numeric_limits<double>::infinity();
           }
           if (chi2 < best) best = chi2, best_psi = chains[c].psi;
@@ -716,15 +886,23 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
           Eigen::Index i = 0;
           for (int k = 0; k < 3; ++k) {
             const Eigen::VectorXd& p = fg[static_cast<size_t>(k)].p;
-            for (const Row& row : rows[static_cast<size_t>(k)]) {
-              const double w = row_weight(row, extra[static_cast<size_t>(k)]);
-              A.block(i, k * np, 1, np) = w * row.a.head(np).transpose();
+            const std::vector<Row>& rk = rows[static_cast<size_t>(k)];
+            // [this row's parameters, the headings, the residual], whitened together.
+            Eigen::MatrixXd M = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(rk.size()), np + nu + 1);
+            for (size_t q = 0; q < rk.size(); ++q) {
+              const Row& row = rk[q];
+              const auto iq = static_cast<Eigen::Index>(q);
+              M.block(iq, 0, 1, np) = row.a.head(np).transpose();
               for (Eigen::Index u = 0; u < nu; ++u)
-                if (row.chain == static_cast<int>(est[static_cast<size_t>(u)]))
-                  A(i, 3 * np + u) = w * row.d.dot(p.head<3>());
-              r[i] = w * (row.y - row.a.head(np).dot(p));
-              ++i;
+                if (row.chain == static_cast<int>(est[static_cast<size_t>(u)])) M(iq, np + u) = row.d.dot(p.head<3>());
+              M(iq, np + nu) = row.y - row.a.head(np).dot(p);
             }
+            whiten(rk, extra[static_cast<size_t>(k)], misfit_only, M);
+            const auto mk = static_cast<Eigen::Index>(rk.size());
+            A.block(i, k * np, mk, np) = M.leftCols(np);
+            A.block(i, 3 * np, mk, nu) = M.middleCols(np, nu);
+            r.segment(i, mk) = M.col(np + nu);
+            i += mk;
           }
           const Eigen::VectorXd cn = A.colwise().norm().transpose().cwiseMax(1e-300);
           const Eigen::MatrixXd As = A * cn.cwiseInverse().asDiagonal();
@@ -751,7 +929,7 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
       joint_cov.reset();
       for (int pass = 0; pass < 2 && ok; ++pass) {
         for (int k = 0; k < 3 && ok; ++k) {
-          fg[static_cast<size_t>(k)] = fit_row(gyro_rows(k, K), np, shared);
+          fg[static_cast<size_t>(k)] = fit_row(gyro_rows(k, K), np, shared, misfit_only);
           ok = fg[static_cast<size_t>(k)].ok;
           if (ok) extra[static_cast<size_t>(k)] = fg[static_cast<size_t>(k)].extra;
         }
