@@ -697,7 +697,7 @@ steps:
     auto ms = r.store->measurements(trials->back().id);
     EXPECT_TRUE(ms);
     for (const db::Measurement& m : *ms)
-      if (m.name == "gyro_bias_x" && m.sigma) return *m.sigma;
+      if (m.name.ends_with("gyro_bias_x") && m.sigma) return *m.sigma;  // "rotation.gyro_bias_x"
     ADD_FAILURE() << "no gyro_bias_x with a sigma";
     return std::numeric_limits<double>::quiet_NaN();
   };

@@ -97,7 +97,7 @@ struct Row {
   // against the labels, rad): the equation moves by j . eps.
   int mount = -1;
   Eigen::Vector3d j = Eigen::Vector3d::Zero();
-  double offset = 0.0;  // its sensitivity to the mounting's common offset (an accelerometer's static mean: 1)
+  double offset = 0.0;  // its sensitivity to an offset common to the mounting (none modelled yet: 0)
 };
 
 // What the mountings add: the misfit eps ~ N(0, tau2 I) (rad^2) and an
@@ -570,7 +570,6 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
       // A misfit eps of the mounting tilts up to up + up x eps: row k moves by g (e_k x up) . eps.
       r.mount = d.chain;
       r.j = g * Eigen::Vector3d::Unit(k).cross(d.seg->up_b);
-      r.offset = 1.0;
       arows[static_cast<size_t>(k)].push_back(r);
     }
   }
@@ -578,104 +577,49 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
     return Error::bad_input("too few labelled static positions: found " + std::to_string(n_acc) +
                             ", need at least 6 (each axis up and down: +x -x +y -y +z -z)");
   }
-  // What the mountings add (two or more of them: a fixture's faces). Each
-  // face is a little off its label (the misfit eps), which the
-  // accelerometers see at g eps, far above their noise, and the positions of
-  // one face, recorded minutes apart, share most of the drift (an offset).
-  // Their variances tau2 (per axis, isotropic) and rho2, with each row's own
-  // extra variance s_k, maximise the three rows' restricted likelihood
-  // (REML, by Fisher scoring): it tells the scatter shared within a mounting
-  // from that of each position. The gyros' turns see the same eps (each
-  // turn's axis tilted by it) and take this tau2.
+  // The mountings' misfit (two or more of them: a fixture's faces, each a
+  // little off its label): the accelerometers see it at g eps, far above
+  // their noise. Its variance tau2 (per axis, isotropic) maximises the
+  // three rows' restricted likelihood (REML; each row's own extra variance
+  // found for it by Paule-Mandel at each tau2), which tells the scatter
+  // shared within a mounting from the scatter of each position. The gyros'
+  // turns see the same eps (a turn axis tilted by it) and take this tau2.
   Mounting mount;
-  Extra accel_extra[3] = {{0.0, 0.0}, {0.0, 0.0}, {0.0, 0.0}};
-  bool accel_reml = false;
   if (chains.size() >= 2) {
-    // theta = [s_0, s_1, s_2, tau2, rho2]; V_k = D_k + s_k I + tau2 J_k J_k' + rho2 Z_k Z_k'.
-    struct RowMats {
-      Eigen::MatrixXd X, JJ, ZZ;
-      Eigen::VectorXd y, d;
-    };
-    std::array<RowMats, 3> rm;
-    double var_mean = 0.0;
-    for (size_t k = 0; k < 3; ++k) {
-      const std::vector<Row>& rows = arows[k];
-      const auto m = static_cast<Eigen::Index>(rows.size());
-      RowMats& q = rm[k];
-      q.X.resize(m, np);
-      q.y.resize(m);
-      q.d.resize(m);
-      Eigen::MatrixXd J(m, 3), Z = Eigen::MatrixXd::Zero(m, static_cast<Eigen::Index>(chains.size()));
-      for (Eigen::Index i = 0; i < m; ++i) {
-        const Row& r = rows[static_cast<size_t>(i)];
-        q.X.row(i) = r.a.head(np).transpose();
-        q.y[i] = r.y;
-        q.d[i] = r.var;
-        J.row(i) = r.j.transpose();
-        if (r.mount >= 0) Z(i, r.mount) = r.offset;
-        var_mean += r.var / static_cast<double>(3 * m);
-      }
-      q.JJ = J * J.transpose();
-      q.ZZ = Z * Z.transpose();
-    }
-    Eigen::Matrix<double, 5, 1> th;
-    th << var_mean, var_mean, var_mean, std::pow(units::deg_to_rad(1.0 / 60.0), 2), var_mean;
-    bool converged = false;
-    for (int it = 0; it < 100 && !converged; ++it) {
-      Eigen::Matrix<double, 5, 1> score = Eigen::Matrix<double, 5, 1>::Zero();
-      Eigen::Matrix<double, 5, 5> F = Eigen::Matrix<double, 5, 5>::Zero();
+    const auto reml_at = [&](double t2) {
+      double l = 0.0;
       for (size_t k = 0; k < 3; ++k) {
-        const RowMats& q = rm[k];
-        const auto m = q.X.rows();
-        Eigen::MatrixXd V = th[3] * q.JJ + th[4] * q.ZZ;
-        V.diagonal() += q.d + Eigen::VectorXd::Constant(m, th[static_cast<Eigen::Index>(k)]);
-        const Eigen::LDLT<Eigen::MatrixXd> ldlt(V);
-        const Eigen::MatrixXd Vi = ldlt.solve(Eigen::MatrixXd::Identity(m, m));
-        const Eigen::MatrixXd ViX = Vi * q.X;
-        const Eigen::MatrixXd P = Vi - ViX * (q.X.transpose() * ViX).ldlt().solve(ViX.transpose());
-        const Eigen::VectorXd Py = P * q.y;
-        const Eigen::MatrixXd* G[3] = {nullptr, &q.JJ, &q.ZZ};  // d V / d theta: I, JJ', ZZ'
-        const Eigen::Index c[3] = {static_cast<Eigen::Index>(k), 3, 4};
-        Eigen::MatrixXd PG[3];
-        for (int a = 0; a < 3; ++a) {
-          PG[a] = G[a] ? Eigen::MatrixXd(P * *G[a]) : P;
-          const double quad = G[a] ? Py.dot(*G[a] * Py) : Py.squaredNorm();
-          score[c[a]] += 0.5 * (quad - PG[a].trace());
-        }
-        for (int a = 0; a < 3; ++a)
-          for (int b = 0; b < 3; ++b) F(c[a], c[b]) += 0.5 * (PG[a].cwiseProduct(PG[b].transpose())).sum();
+        const RowFit f = fit_row(arows[k], np, 0.0, Mounting{t2, 0.0});
+        if (!f.ok) return -std::numeric_limits<double>::infinity();
+        l += f.reml;
       }
-      // Variances held at 0 with a score pointing below it stay there.
-      Eigen::Matrix<double, 5, 1> step = Eigen::Matrix<double, 5, 1>::Zero();
-      std::array<bool, 5> free{};
-      for (int a = 0; a < 5; ++a) free[static_cast<size_t>(a)] = th[a] > 0.0 || score[a] > 0.0;
-      std::vector<int> idx;
-      for (int a = 0; a < 5; ++a)
-        if (free[static_cast<size_t>(a)]) idx.push_back(a);
-      if (idx.empty()) break;
-      Eigen::MatrixXd Fs(idx.size(), idx.size());
-      Eigen::VectorXd ss(idx.size());
-      for (size_t a = 0; a < idx.size(); ++a) {
-        ss[static_cast<Eigen::Index>(a)] = score[idx[a]];
-        for (size_t b = 0; b < idx.size(); ++b)
-          Fs(static_cast<Eigen::Index>(a), static_cast<Eigen::Index>(b)) = F(idx[a], idx[b]);
-      }
-      const Eigen::VectorXd ds = Fs.ldlt().solve(ss);
-      if (!ds.allFinite()) break;
-      for (size_t a = 0; a < idx.size(); ++a) step[idx[a]] = ds[static_cast<Eigen::Index>(a)];
-      converged = true;
-      for (int a = 0; a < 5; ++a) {
-        const double next = std::max(0.0, th[a] + step[a]);
-        if (std::abs(next - th[a]) > 1e-6 * std::max(th[a], 1e-30) && std::abs(next - th[a]) > 1e-12 * var_mean)
-          converged = false;
-        th[a] = next;
-      }
+      return l;
+    };
+    // A log grid of sigma from 0.01 arcsec to 3 deg (a factor 3.5 a step),
+    // then golden section about its best.
+    const double lo = std::log(units::deg_to_rad(0.01 / 3600.0)), hi = std::log(units::deg_to_rad(3.0));
+    const int n = 11;
+    const auto at_log = [&](double x) { return reml_at(std::exp(2.0 * x)); };
+    double best = reml_at(0.0), best_log = -std::numeric_limits<double>::infinity();
+    for (int i = 0; i <= n; ++i) {
+      const double x = lo + (hi - lo) * i / n, l = at_log(x);
+      if (l > best) best = l, best_log = x;
     }
-    if (th.allFinite()) {
-      accel_reml = true;
-      mount.tau2 = th[3];
-      mount.rho2 = th[4];
-      for (size_t k = 0; k < 3; ++k) accel_extra[k][0] = th[static_cast<Eigen::Index>(k)];
+    if (std::isfinite(best_log)) {
+      const double gr = 0.5 * (std::sqrt(5.0) - 1.0);
+      double a = best_log - (hi - lo) / n, b = best_log + (hi - lo) / n;
+      double x1 = b - gr * (b - a), x2 = a + gr * (b - a), l1 = at_log(x1), l2 = at_log(x2);
+      for (int i = 0; i < 14; ++i) {
+        if (l1 > l2) {
+          b = x2, x2 = x1, l2 = l1;
+          x1 = b - gr * (b - a), l1 = at_log(x1);
+        } else {
+          a = x1, x1 = x2, l1 = l2;
+          x2 = a + gr * (b - a), l2 = at_log(x2);
+        }
+      }
+      const double x = l1 > l2 ? x1 : x2;
+      mount.tau2 = std::exp(2.0 * (std::max(l1, l2) >= best ? x : best_log));
     }
   }
   out.mounting_misfit_sigma_rad = std::sqrt(mount.tau2);
@@ -684,7 +628,7 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
     std::array<RowFit, 3> fa;
     bool ok = true;
     for (size_t k = 0; k < 3; ++k) {
-      fa[k] = accel_reml ? solve_weighted(arows[k], accel_extra[k], np, false, mount) : fit_row(arows[k], np);
+      fa[k] = fit_row(arows[k], np, 0.0, mount);
       ok = ok && fa[k].ok;
       out.accel_extra_sigma_mps2[static_cast<Eigen::Index>(k)] = std::sqrt(fa[k].extra[0]);
       if (np == 5 && fa[k].ok) out.accel_drift_mps3[static_cast<Eigen::Index>(k)] = fa[k].p[4];
