@@ -257,7 +257,9 @@ struct TriadStats {
     }
     const double sd = std::sqrt(24.0 / runs);
     std::printf("%s mean Mahalanobis^2: %.2f (12 +- %.2f)\n", what, chi2 / runs, sd);
-    if (!only_misalignments) EXPECT_NEAR(chi2 / runs, 12.0, 4 * sd) << what;
+    if (!only_misalignments) {
+      EXPECT_NEAR(chi2 / runs, 12.0, 4 * sd) << what;
+    }
   }
 };
 
