@@ -9,7 +9,6 @@
 #include <sstream>
 
 #include "ratebench/config/yaml_fields.h"
-#include "ratebench/core/units.h"
 
 namespace ratebench::drivers {
 
@@ -197,51 +196,8 @@ Result<LevelSpec> parse_level(const Fields& f) {
   return l;
 }
 
-// A noise figure: positive and finite once converted, so that a figure
-// typed in the wrong unit is caught here rather than in a sigma.
-Status noise_figure(const Fields& f, const char* key, Dimension d, double to_stored, double max_stored,
-                    const char* max_text, double* out) {
-  if (!f.has(key)) return Status::success();
-  RB_TRY(v, f.quantity(key, d));
-  const double stored = v * to_stored;
-  if (!(stored > 0.0)) return f.error(f.node()[key], std::string(key) + " must be positive");
-  if (!(stored <= max_stored)) return f.error(f.node()[key], std::string(key) + " must be at most " + max_text);
-  *out = stored;
-  return Status::success();
-}
-
-// gyro_noise: {arw, rrw, bias_instability, gm_sigma, gm_tau}, the fields and
-// units of a rotation step's gyro_noise (docs/procedures.md).
-Result<GyroNoise> parse_gyro_noise(const Fields& f) {
-  RB_CHECK(f.expect_map({"arw", "rrw", "bias_instability", "gm_sigma", "gm_tau"}));
-  GyroNoise g;
-  const double per_degph = 1.0 / units::degph_to_radps(1.0);  // kGyroBias is rad/s inside
-  RB_CHECK(noise_figure(f, "arw", Dimension::kRandomWalk, 1.0, 100.0, "100 deg/sqrt(h)", &g.arw_degpsqrth));
-  RB_CHECK(noise_figure(f, "rrw", Dimension::kRateRandomWalk, 1.0, 1e4, "10000 deg/h/sqrt(h)", &g.rrw_degphpsqrth));
-  RB_CHECK(noise_figure(f, "bias_instability", Dimension::kGyroBias, per_degph, 1e4, "10000 deg/h",
-                        &g.bias_instability_degph));
-  RB_CHECK(noise_figure(f, "gm_sigma", Dimension::kGyroBias, per_degph, 1e4, "10000 deg/h", &g.gm_sigma_degph));
-  RB_CHECK(noise_figure(f, "gm_tau", Dimension::kTime, 1.0, 1e7, "10^7 s", &g.gm_tau_s));
-  if (std::isnan(g.gm_sigma_degph) != std::isnan(g.gm_tau_s))
-    return f.error("gyro_noise: gm_sigma and gm_tau go together (a Gauss-Markov drift needs both)");
-  if (!g.given()) return f.error("gyro_noise: give at least one figure (arw, rrw, bias_instability, gm_sigma)");
-  return g;
-}
-
-// accel_noise: {gm_sigma, gm_tau}: the accelerometers' drift.
-Result<AccelNoise> parse_accel_noise(const Fields& f) {
-  RB_CHECK(f.expect_map({"gm_sigma", "gm_tau"}));
-  AccelNoise a;
-  const double per_ug = 1.0 / units::ug_to_mps2(1.0);  // kAccelBias is m/s^2 inside
-  RB_CHECK(noise_figure(f, "gm_sigma", Dimension::kAccelBias, per_ug, 1e5, "100000 ug", &a.gm_sigma_ug));
-  RB_CHECK(noise_figure(f, "gm_tau", Dimension::kTime, 1.0, 1e7, "10^7 s", &a.gm_tau_s));
-  if (std::isnan(a.gm_sigma_ug) || std::isnan(a.gm_tau_s))
-    return f.error("accel_noise: give gm_sigma and gm_tau (the accelerometers' Gauss-Markov drift)");
-  return a;
-}
-
 Result<ImuSpec> parse_imu(const Fields& f) {
-  RB_CHECK(f.expect_map({"format", "link", "rate_hz", "stale", "model", "serial", "gyro_noise", "accel_noise"}));
+  RB_CHECK(f.expect_map({"format", "link", "rate_hz", "stale", "model", "serial"}));
   ImuSpec s;
   RB_TRY(format, f.text("format"));
   if (format != "kvh" && format != "stim") return f.error(f.node()["format"], "format must be kvh or stim");
@@ -256,16 +212,6 @@ Result<ImuSpec> parse_imu(const Fields& f) {
   s.config.stale_s = stale;
   RB_TRY(id, parse_identity(f, format == "kvh" ? "KVH 1750-style" : "STIM300-style"));
   s.config.identity = id;
-  if (f.has("gyro_noise")) {
-    RB_TRY(g, parse_gyro_noise(f.child("gyro_noise")));
-    s.gyro_noise = g;
-    s.noise_where = f.where(f.node()["gyro_noise"]);
-  }
-  if (f.has("accel_noise")) {
-    RB_TRY(a, parse_accel_noise(f.child("accel_noise")));
-    s.accel_noise = a;
-    if (s.noise_where.empty()) s.noise_where = f.where(f.node()["accel_noise"]);
-  }
   return s;
 }
 
