@@ -795,5 +795,48 @@ TEST(LabStore, AHungLabServerIsLeftAtTheRunsEndNotWaitedFor) {
   close(listener);
 }
 
+// A lab store that has not answered since the run began (its connection
+// attempt is older than the grace) is not waited for at the run's end.
+TEST(LabStore, ALabServerSilentSinceTheRunBeganIsNotWaitedForAtItsEnd) {
+  testutil::TempDir dir;
+  const std::string local = dir.file("bench.sqlite");
+  make_bench_store(local, {});
+  const int listener = socket(AF_INET, SOCK_STREAM, 0);
+  ASSERT_GE(listener, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  ASSERT_EQ(bind(listener, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
+  ASSERT_EQ(listen(listener, 16), 0);
+  socklen_t len = sizeof a;
+  ASSERT_EQ(getsockname(listener, reinterpret_cast<sockaddr*>(&a), &len), 0);
+  const std::string uri = "postgresql://postgres@127.0.0.1:" + std::to_string(ntohs(a.sin_port)) + "/lab";
+  // A grace of 0: the attempt the sync began with is past it at once.
+  db::BackgroundSync sync(local, uri, 0, std::chrono::milliseconds(1), std::chrono::milliseconds(0));
+  const auto out = sync.finish();
+  EXPECT_FALSE(out.complete);
+  EXPECT_TRUE(out.trials_synced.empty());
+  EXPECT_NE(out.last_error.find("did not answer during the run"), std::string::npos) << out.last_error;
+  close(listener);
+}
+
+// The run's sync keeps one connection from the run's start: with a server
+// up, the run's end finds it connected and the last pass delivers everything.
+TEST(LabStore, TheRunsSyncConnectsAtItsStartAndDeliversAtItsEnd) {
+  testutil::TempDir dir;
+  const std::string local = dir.file("bench.sqlite");
+  make_bench_store(local, {});
+  const std::string uri = fresh_db(shared_server(), "lab_bg");
+  // A grace no loaded machine runs out of: the pass is what is checked.
+  db::BackgroundSync sync(local, uri, 0, std::chrono::milliseconds(1), std::chrono::seconds(60));
+  const auto out = sync.finish();
+  EXPECT_TRUE(out.complete) << out.last_error;
+  EXPECT_TRUE(out.last_error.empty()) << out.last_error;
+  auto lab = db::Store::open(uri);
+  ASSERT_TRUE(lab);
+  expect_in_lab(local, *lab);
+  EXPECT_FALSE(out.trials_synced.empty());
+}
+
 }  // namespace
 }  // namespace ratebench

@@ -341,10 +341,14 @@ class Syncer {
 
 }  // namespace
 
-Result<SyncResult> sync_to_lab(const std::string& local_path, const std::string& lab, const SyncOptions& o) {
+namespace {
+
+using LocalDb = std::unique_ptr<sqlite3, int (*)(sqlite3*)>;
+
+// The bench's store, migrated (UUIDs: schema 7) and opened read-only.
+Result<LocalDb> open_local(const std::string& local_path) {
   if (is_lab_uri(local_path)) return Error::bad_input("--from takes a bench's SQLite store, not " + local_path);
   {
-    // Migrates an older local store (UUIDs: schema 7) before it is read.
     Result<Store> s = Store::open(local_path);
     if (!s) return s.error();
   }
@@ -353,18 +357,19 @@ Result<SyncResult> sync_to_lab(const std::string& local_path, const std::string&
     sqlite3_close(raw);
     return Error::bad_input(local_path + ": cannot open");
   }
-  std::unique_ptr<sqlite3, int (*)(sqlite3*)> local(raw, sqlite3_close);
   sqlite3_busy_timeout(raw, 5000);
-  Result<pg::Conn> c = pg::Conn::connect(lab, o.abort);
-  if (!c) return c.error();
-  if (Status s = pg::migrate(*c); !s) return s.error();
+  return LocalDb(raw, sqlite3_close);
+}
+
+// One pass over a connection the lab store's schema is current on.
+Result<SyncResult> sync_over(sqlite3* local, pg::Conn& c, const std::string& local_path, const SyncOptions& o) {
   std::vector<int64_t> runs;
   {
-    Stmt r(raw, "SELECT id FROM runs WHERE id > ?1 ORDER BY id");
+    Stmt r(local, "SELECT id FROM runs WHERE id > ?1 ORDER BY id");
     r.bind(1, o.after_run_id);
     while (r.step() == SQLITE_ROW) runs.push_back(r.i64(0));
   }
-  Syncer syncer(raw, *c, local_path, o);
+  Syncer syncer(local, c, local_path, o);
   SyncResult out;
   for (int64_t run : runs) {
     if (Status s = syncer.run(run, &out); !s) return s.error();
@@ -372,9 +377,25 @@ Result<SyncResult> sync_to_lab(const std::string& local_path, const std::string&
   return out;
 }
 
+}  // namespace
+
+Result<SyncResult> sync_to_lab(const std::string& local_path, const std::string& lab, const SyncOptions& o) {
+  Result<LocalDb> local = open_local(local_path);
+  if (!local) return local.error();
+  Result<pg::Conn> c = pg::Conn::connect(lab, o.abort);
+  if (!c) return c.error();
+  if (Status s = pg::migrate(*c); !s) return s.error();
+  return sync_over(local->get(), *c, local_path, o);
+}
+
 BackgroundSync::BackgroundSync(std::string local_path, std::string lab, int64_t after_run_id,
-                               std::chrono::milliseconds period)
-    : local_(std::move(local_path)), lab_(std::move(lab)), after_(after_run_id), period_(period) {
+                               std::chrono::milliseconds period, std::chrono::milliseconds finish_grace)
+    : local_(std::move(local_path)),
+      lab_(std::move(lab)),
+      after_(after_run_id),
+      period_(period),
+      grace_(finish_grace),
+      connecting_since_(std::chrono::steady_clock::now()) {
   thread_ = std::thread([this] { loop(); });
 }
 
@@ -401,20 +422,48 @@ void SyncAbort::detach(int fd) {
   fds_.erase(fd);
 }
 
+// One connection for the whole run, opened when the run starts: a lab
+// store that answers is connected long before the run ends, and one that
+// has not answered by then is not waited for.
 void BackgroundSync::loop() {
+  std::optional<pg::Conn> conn;
   auto pause = period_;
+  bool last = false;
   for (;;) {
-    bool last = false;
-    {
-      std::unique_lock<std::mutex> lock(m_);
-      cv_.wait_for(lock, pause, [this] { return stop_; });
-      last = stop_;
+    if (!conn) {
+      {
+        std::lock_guard<std::mutex> lock(m_);
+        if (stop_ && failures_ > 0) break;  // a lab store that failed this run is not tried again at its end
+        connecting_since_ = std::chrono::steady_clock::now();
+        state_ = State::connecting;
+      }
+      Result<pg::Conn> c = pg::Conn::connect(lab_, &abort_);
+      if (c) {
+        std::lock_guard<std::mutex> lock(m_);
+        state_ = State::connected;  // it answers: the run's end gives its last pass the grace
+        done_.notify_all();
+      }
+      Status migrated = c ? pg::migrate(*c) : Status(c.error());
+      std::lock_guard<std::mutex> lock(m_);
+      if (migrated) {
+        conn.emplace(std::move(*c));
+      } else {
+        out_.last_error = migrated.error().message;
+        ++failures_;
+        state_ = State::idle;
+        done_.notify_all();
+      }
     }
-    SyncOptions o;
-    o.after_run_id = after_;
-    o.abort = &abort_;
-    Result<SyncResult> r = sync_to_lab(local_, lab_, o);
-    {
+    if (conn) {
+      {
+        std::lock_guard<std::mutex> lock(m_);
+        last = stop_;
+      }
+      Result<LocalDb> local = open_local(local_);
+      SyncOptions o;
+      o.after_run_id = after_;
+      o.abort = &abort_;
+      Result<SyncResult> r = local ? sync_over(local->get(), *conn, local_, o) : Result<SyncResult>(local.error());
       std::lock_guard<std::mutex> lock(m_);
       if (r) {
         out_.trials_synced.insert(r->trials_synced.begin(), r->trials_synced.end());
@@ -424,37 +473,57 @@ void BackgroundSync::loop() {
       } else {
         out_.last_error = r.error().message;
         out_.complete = false;
-        pause = std::min(pause * 2, std::chrono::milliseconds(60000));  // a down server: try less often
+        ++failures_;
+        if (PQstatus(conn->raw()) != CONNECTION_OK) {  // the server went: connect again after the pause
+          conn.reset();
+          state_ = State::idle;
+          done_.notify_all();
+        }
       }
+      if (last) break;
     }
-    if (last) {
-      std::lock_guard<std::mutex> lock(m_);
-      finished_ = true;
-      done_.notify_all();
-      return;
-    }
+    std::unique_lock<std::mutex> lock(m_);
+    if (state_ != State::connected || !out_.last_error.empty())
+      pause = std::min(pause * 2, std::chrono::milliseconds(10000));  // a down server: try less often
+    cv_.wait_for(lock, pause, [this] { return stop_; });
   }
+  std::lock_guard<std::mutex> lock(m_);
+  finished_ = true;
+  done_.notify_all();
 }
 
 BackgroundSync::Outcome BackgroundSync::finish() {
-  {
-    std::lock_guard<std::mutex> lock(m_);
-    stop_ = true;
-  }
+  std::unique_lock<std::mutex> lock(m_);
+  stop_ = true;
   cv_.notify_all();
-  bool answered = true;
-  {
-    std::unique_lock<std::mutex> lock(m_);
-    answered = done_.wait_for(lock, kFinishGrace, [this] { return finished_; });
+  // Connecting for the first time: the attempt gets the grace from its
+  // start (after a failure, none). Connected: the last pass gets the grace.
+  // Waiting to try again after a failure: the loop ends without trying.
+  const auto ended = [this] { return finished_; };
+  if (state_ == State::connecting) {
+    const auto deadline = failures_ == 0 ? connecting_since_ + grace_ : std::chrono::steady_clock::now();
+    done_.wait_until(lock, deadline, [this] { return finished_ || state_ != State::connecting; });
   }
+  bool answered = finished_;
+  if (!finished_ && state_ == State::connected) answered = done_.wait_for(lock, grace_, ended);
+  if (!finished_ && state_ == State::idle) {
+    done_.wait(lock, ended);
+    answered = true;
+  }
+  const bool connected = state_ == State::connected;
+  lock.unlock();
   // The run does not wait on the network: what has not arrived is left for db sync.
   if (!answered) abort_.abort();
   if (thread_.joinable()) thread_.join();
-  std::lock_guard<std::mutex> lock(m_);
+  lock.lock();
   if (!answered) {
     out_.complete = false;
-    out_.last_error = "the lab store did not answer within " + std::to_string(kFinishGrace.count() / 1000) +
-                      " s of the run's end; ratebench db sync sends the rest (" + out_.last_error + ")";
+    out_.last_error = std::string(connected ? "the lab store did not finish within " + std::to_string(grace_.count()) +
+                                                  " ms of the run's end"
+                                            : "the lab store did not answer during the run") +
+                      "; ratebench db sync sends the rest (" + out_.last_error + ")";
+  } else if (!out_.complete && out_.last_error.empty()) {
+    out_.last_error = "the lab store was not reached during the run";
   }
   return out_;
 }

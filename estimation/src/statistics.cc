@@ -18,7 +18,9 @@ namespace ratebench::estimation {
 
 namespace {
 
-// Sokal's windowed integrated autocorrelation time, rho from an FFT of the
+// Sokal's windowed integrated autocorrelation time. The window usually
+// closes within a few lags (5 tau_int), so the first lags are summed directly
+// (O(n) each); a longer correlation takes every lag from one FFT of the
 // zero-padded, mean-removed series (O(n log n)).
 double tau_int(const std::vector<double>& x) {
   const size_t n = x.size();
@@ -28,11 +30,19 @@ double tau_int(const std::vector<double>& x) {
   mean /= static_cast<double>(n);
   std::vector<double> c(n);
   for (size_t i = 0; i < n; ++i) c[i] = x[i] - mean;
-  const std::vector<double> acf = lagged_product_sums(c, n / 2);
-  if (!(acf[0] > 0.0)) return 1.0;
+  const auto lag_sum = [&c, n](size_t l) {
+    double s = 0.0;
+    for (size_t i = 0; i + l < n; ++i) s += c[i] * c[i + l];
+    return s;
+  };
+  constexpr size_t kDirectLags = 32;
+  const double acf0 = lag_sum(0);
+  if (!(acf0 > 0.0)) return 1.0;
+  std::vector<double> acf;
   double t = 1.0;
   for (size_t l = 1; l < n / 2; ++l) {
-    t += 2.0 * acf[l] / acf[0];
+    if (l == kDirectLags) acf = lagged_product_sums(c, n / 2);
+    t += 2.0 * (l < kDirectLags ? lag_sum(l) : acf[l]) / acf0;
     if (static_cast<double>(l) >= 5.0 * t) break;
   }
   return std::max(1.0, t);
@@ -48,7 +58,9 @@ std::vector<double> lagged_product_sums(std::span<const double> x, size_t max_la
   while (nfft < 2 * n) nfft <<= 1;  // no wrap-around: the padding is at least n
   std::vector<double> buf(nfft, 0.0);
   std::copy(x.begin(), x.end(), buf.begin());
-  Eigen::FFT<double> fft;  // inv() divides by nfft: the sums themselves
+  // inv() divides by nfft: the sums themselves. One per thread: it keeps
+  // its twiddle factors per length between calls.
+  thread_local Eigen::FFT<double> fft;
   std::vector<std::complex<double>> spec;
   fft.fwd(spec, buf);
   for (auto& c : spec) c = std::complex<double>(std::norm(c), 0.0);

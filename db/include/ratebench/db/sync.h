@@ -67,8 +67,10 @@ Result<SyncResult> sync_to_lab(const std::string& local_path, const std::string&
 // still unsynced, for the run's summary.
 class BackgroundSync {
  public:
+  static constexpr std::chrono::milliseconds kFinishGrace{2000};  // see finish()
   BackgroundSync(std::string local_path, std::string lab, int64_t after_run_id,
-                 std::chrono::milliseconds period = std::chrono::milliseconds(2000));
+                 std::chrono::milliseconds period = std::chrono::milliseconds(2000),
+                 std::chrono::milliseconds finish_grace = kFinishGrace);
   ~BackgroundSync();
   BackgroundSync(const BackgroundSync&) = delete;
   BackgroundSync& operator=(const BackgroundSync&) = delete;
@@ -78,10 +80,12 @@ class BackgroundSync {
     std::set<std::string> trials_synced;  // UUIDs
     std::string last_error;               // of the last failed pass, if any
   };
-  // After the run: one last pass, waited for at most kFinishGrace; a lab
-  // store that has not answered by then (down, hung, out of reach) is left
-  // (the pass is stopped; the next db sync sends what is missing).
-  static constexpr std::chrono::milliseconds kFinishGrace{2000};
+  // After the run: one last pass over the connection the run opened when it
+  // started, waited for at most kFinishGrace. A lab store that has not
+  // answered (down, hung, out of reach) is not waited for: a first
+  // connection attempt gets kFinishGrace from its start (the run's start),
+  // and after a failure the run's end tries no more. The pass is stopped; the
+  // next db sync sends what is missing.
   Outcome finish();
 
  private:
@@ -89,9 +93,13 @@ class BackgroundSync {
 
   std::string local_, lab_;
   int64_t after_;
-  std::chrono::milliseconds period_;
+  std::chrono::milliseconds period_, grace_;
   std::mutex m_;
   std::condition_variable cv_;
+  enum class State { connecting, connected, idle };  // idle: not connected, waiting to try again
+  State state_ = State::connecting;
+  std::chrono::steady_clock::time_point connecting_since_;
+  int failures_ = 0;  // connections and passes that failed
   bool stop_ = false, finished_ = false;
   std::condition_variable done_;
   SyncAbort abort_;

@@ -6,12 +6,11 @@
 // sigma_mean = std(batch means) / sqrt(B). The batches are sized from the
 // data's own correlation: the integrated autocorrelation time tau_int =
 // 1 + 2 sum_l rho(l) (samples; Sokal's window, the smallest W >= 5 tau_int(W),
-// rho by FFT), batch length 10 tau_int (rounded up), so that batch means are
-// close to independent (for a Gauss-Markov process the batch-means variance
-// is then low by about 5 %). For white noise this is std / sqrt(n); for
-// correlated noise it does not pretend the samples are independent. A record
-// shorter than 100 tau_int (fewer than 10 batches) leaves the sigma poorly
-// determined: it is still given (from 2 batches at least), and flagged.
+// rho summed directly over the first lags, by FFT beyond), batch length 10 tau_int (rounded up), so that batch means
+// are close to independent (for a Gauss-Markov process the batch-means variance is then low by about 5 %). For white
+// noise this is std / sqrt(n); for correlated noise it does not pretend the samples are independent. A record shorter
+// than 100 tau_int (fewer than 10 batches) leaves the sigma poorly determined: it is still given (from 2 batches at
+// least), and flagged.
 //
 // Quantiles and tail probabilities are Boost.Math's (exact to double
 // precision), not approximations.
