@@ -838,5 +838,94 @@ TEST(LabStore, TheRunsSyncConnectsAtItsStartAndDeliversAtItsEnd) {
   EXPECT_FALSE(out.trials_synced.empty());
 }
 
+// The SQL block of docs/schema.md's "Roles", as statements: those before
+// its "-- after the first sync" line, and those after.
+std::pair<std::vector<std::string>, std::vector<std::string>> documented_roles() {
+  std::ifstream f(std::string(RATEBENCH_SOURCE_DIR) + "/docs/schema.md");
+  std::string line;
+  bool in_roles = false, in_sql = false, after = false;
+  std::pair<std::vector<std::string>, std::vector<std::string>> out;
+  while (std::getline(f, line)) {
+    if (line.rfind("### ", 0) == 0) in_roles = line == "### Roles";
+    if (!in_roles) continue;
+    if (line.rfind("```", 0) == 0) {
+      if (in_sql) break;
+      in_sql = line == "```sql";
+      continue;
+    }
+    if (!in_sql) continue;
+    if (line.rfind("-- after the first sync", 0) == 0) after = true;
+    const std::string sql = line.substr(0, line.find("--"));
+    if (sql.find_first_not_of(' ') == std::string::npos) continue;
+    (after ? out.second : out.first).push_back(sql);
+  }
+  return out;
+}
+
+// The roles docs/schema.md gives a lab, applied as written: the owner
+// creates the schema, a bench role that may only add syncs trials of
+// months the store has no partition for yet, and a reader role lists and
+// reports but cannot write.
+TEST(LabStore, TheDocumentedRolesLetABenchOpenNewMonthsAndAReaderReport) {
+  const auto [before, after] = documented_roles();
+  ASSERT_GE(before.size(), 2u);
+  ASSERT_GE(after.size(), 10u);
+  const std::string server = shared_server();
+  scalar(server, "DROP DATABASE IF EXISTS ratebench WITH (FORCE)");
+  for (const char* r : {"engineer", "bench_07", "ratebench_reader", "ratebench_bench", "ratebench_owner"})
+    scalar(server, std::string("DROP ROLE IF EXISTS ") + r);
+  for (const std::string& sql : before) scalar(server, sql);
+  const std::string base = server.substr(0, server.find("://") + 3);
+  const std::string host = server.substr(server.find('@') + 1, server.rfind('/') - server.find('@') - 1);
+  const auto as = [&](const std::string& role) { return base + role + "@" + host + "/ratebench"; };
+  testutil::TempDir dir;
+  // The owner's first command creates the schema (no partition of a month yet).
+  ASSERT_EQ(run_ratebench({"db", "list", "trials", "--db", as("ratebench_owner")}, dir.file("o")), 0)
+      << read_file(dir.file("o"));
+  for (const std::string& sql : after) scalar(with_db(server, "ratebench"), sql);
+  const std::string local = dir.file("bench.sqlite");
+  make_bench_store(local, {});  // trials in 2026-11 and 2026-12
+  {
+    auto s = db::Store::open(local);
+    ASSERT_TRUE(s);
+    testutil::SimTrialsOptions o;  // static trials of another IMU, for the report
+    o.serial = "SN-STATIC";
+    o.trials = 3;
+    o.seconds = 60.0;
+    ASSERT_TRUE(testutil::add_simulated_trials(*s, o));
+  }
+  ASSERT_EQ(run_ratebench({"db", "sync", "--from", local, "--to", as("bench_07")}, dir.file("b")), 0)
+      << read_file(dir.file("b"));
+  ASSERT_EQ(run_ratebench({"db", "sync", "--from", local, "--to", as("bench_07")}, dir.file("b2")), 0)
+      << read_file(dir.file("b2"));
+  {
+    auto lab = db::Store::open(as("ratebench_owner"));
+    ASSERT_TRUE(lab) << lab.error().message;
+    expect_in_lab(local, *lab);
+  }
+  EXPECT_EQ(scalar(with_db(server, "ratebench"),
+                   "SELECT count(*) FROM pg_inherits i JOIN pg_class c ON c.oid = i.inhrelid WHERE c.relkind = 'r' AND "
+                   "c.relname LIKE 'chunks_y%'"),
+            scalar(with_db(server, "ratebench"), "SELECT count(DISTINCT month) FROM streams"));
+  // The reader lists and reports; it cannot sync, and the bench cannot delete.
+  ASSERT_EQ(run_ratebench({"db", "list", "trials", "--db", as("engineer"), "--json"}, dir.file("r")), 0)
+      << read_file(dir.file("r"));
+  EXPECT_NE(read_file(dir.file("r")).find("SN1234"), std::string::npos);
+  ASSERT_EQ(run_ratebench({"report", "repeatability", "--db", as("engineer"), "--imu", "SN-STATIC",
+                           "--include-simulated", "--skip", "5", "-o", dir.file("report.html")},
+                          dir.file("r2")),
+            0)
+      << read_file(dir.file("r2"));
+  const int reader_sync = run_ratebench({"db", "sync", "--from", local, "--to", as("engineer")}, dir.file("r3"));
+  EXPECT_NE(reader_sync, 0);
+  EXPECT_NE(read_file(dir.file("r3")).find("permission denied"), std::string::npos) << read_file(dir.file("r3"));
+  PGconn* c = PQconnectdb(as("bench_07").c_str());
+  PGresult* del = PQexec(c, "DELETE FROM measurements");
+  EXPECT_EQ(PQresultStatus(del), PGRES_FATAL_ERROR);
+  PQclear(del);
+  PQfinish(c);
+  scalar(server, "DROP DATABASE IF EXISTS ratebench WITH (FORCE)");
+}
+
 }  // namespace
 }  // namespace ratebench

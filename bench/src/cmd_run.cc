@@ -156,6 +156,7 @@ int run_run(const RunArgs& a) {
   // they end; the run never waits for it (the summary says what is left).
   std::unique_ptr<db::BackgroundSync> sync;
   if (!a.sync_to.empty()) {
+    if (Status s = db::check_lab_location(a.sync_to); !s) return report(s.error());
     RB_TRY_EXIT(runs, store.runs());
     sync = std::make_unique<db::BackgroundSync>(a.db, a.sync_to, runs.empty() ? 0 : runs.back().id);
   }

@@ -87,13 +87,25 @@ void Conn::release() {
   c_.reset();
 }
 
-Result<Conn> Conn::connect(const std::string& conninfo, SyncAbort* abort) {
+Status check_location(const std::string& conninfo) {
   char* err = nullptr;
   PQconninfoOption* opts = PQconninfoParse(conninfo.c_str(), &err);
   if (!opts) {
     std::string m = err ? unquoted(err) : "out of memory";
     PQfreemem(err);
     return Error::bad_input("not a PostgreSQL connection string or URI: " + m);
+  }
+  PQconninfoFree(opts);
+  return Status::success();
+}
+
+Result<Conn> Conn::connect(const std::string& conninfo, SyncAbort* abort) {
+  if (Status s = check_location(conninfo); !s) return s.error();
+  char* err = nullptr;
+  PQconninfoOption* opts = PQconninfoParse(conninfo.c_str(), &err);
+  if (!opts) {
+    PQfreemem(err);
+    return Error::bad_input("not a PostgreSQL connection string or URI");
   }
   Conn c;
   c.display_ = display_of(opts);
@@ -251,25 +263,51 @@ std::string month_of(const std::string& utc) {
 }
 
 Status ensure_month_partition(Conn& c, const std::string& month) {
-  const std::string name = month_partition_name(month);
-  Result<Res> have = c.query("SELECT 1 FROM pg_class WHERE relname = $1", {name});
+  Result<Res> have = c.query("SELECT 1 FROM pg_class WHERE relname = $1", {month_partition_name(month)});
   if (!have) return have.error();
   if (PQntuples(have->get()) > 0) return Status::success();
-  // Two benches creating the same month take turns (the lock ends with the transaction).
-  const std::string sql = "BEGIN; SELECT pg_advisory_xact_lock(" + std::to_string(kPgPartitionLock) + "); " +
-                          month_partition_sql(month) + " COMMIT;";
-  if (Status s = c.exec(sql); !s) {
-    (void)c.exec("ROLLBACK");
-    return s;
-  }
+  Result<Res> made = c.query("SELECT " + std::string(kPgMonthPartitionFunction) + "($1::date)", {month});
+  if (!made) return made.error();
   return Status::success();
 }
 
+namespace {
+
+// Whether the store is at this ratebench's version with its machinery in
+// place: then opening it changes nothing, and a role that may only read
+// (or only add) opens it as well as the owner.
+Result<bool> current(Conn& c) {
+  Result<Res> has = c.query("SELECT to_regclass('ratebench_schema') IS NOT NULL, to_regprocedure('" +
+                            std::string(kPgMonthPartitionFunction) + "(date)') IS NOT NULL");
+  if (!has) return has.error();
+  if (std::string(PQgetvalue(has->get(), 0, 0)) != "t") return false;
+  Result<Res> v = c.query("SELECT version FROM ratebench_schema");
+  if (!v) return v.error();
+  if (PQntuples(v->get()) == 0) return false;
+  const int version = static_cast<int>(i64(v->get(), 0, 0));
+  if (version > kPgSchemaVersion) {
+    return Error::bad_input(c.display() + ": lab store schema version " + std::to_string(version) +
+                            " is newer than this ratebench (" + std::to_string(kPgSchemaVersion) +
+                            "): upgrade ratebench");
+  }
+  return version == kPgSchemaVersion && std::string(PQgetvalue(has->get(), 0, 1)) == "t";
+}
+
+}  // namespace
+
 Status migrate(Conn& c) {
+  Result<bool> up_to_date = current(c);
+  if (!up_to_date) return up_to_date.error();
+  if (*up_to_date) return Status::success();
   const std::string lock = std::to_string(kPgMigrationLock);
   if (Status s = c.exec("SELECT pg_advisory_lock(" + lock + ")"); !s) return s;
   auto unlock = [&](Status s) {
     (void)c.exec("SELECT pg_advisory_unlock(" + lock + ")");
+    if (!s && s.error().message.find("permission denied") != std::string::npos) {
+      return Status(Error::bad_input(s.error().message + " (the lab store's schema is created and migrated by its "
+                                                         "owner: run ratebench db sync once as the owner; "
+                                                         "docs/schema.md, Roles)"));
+    }
     return s;
   };
   if (Status s = c.exec("CREATE TABLE IF NOT EXISTS ratebench_schema (version INTEGER NOT NULL)"); !s) return unlock(s);
@@ -298,6 +336,7 @@ Status migrate(Conn& c) {
                                  " failed: " + s.error().message));
     }
   }
+  if (Status s = c.exec(month_partition_function_sql()); !s) return unlock(s);
   return unlock(Status::success());
 }
 

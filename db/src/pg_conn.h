@@ -100,6 +100,8 @@ double f64(PGresult* r, int row, int col);
 
 // Creates the month partition of chunks for a month ("2026-12-01") if it is missing.
 Status ensure_month_partition(Conn& c, const std::string& month);
+// Whether libpq can parse a connection string or URI (its error never quotes it).
+Status check_location(const std::string& conninfo);
 // "2026-12-17T08:00:00Z" -> "2026-12-01" (a malformed time -> the epoch month).
 std::string month_of(const std::string& utc);
 

@@ -266,19 +266,35 @@ std::string month_partition_name(const std::string& month) {
   return name;
 }
 
-std::string month_partition_sql(const std::string& month) {
-  int y = 0, m = 0;
-  std::sscanf(month.c_str(), "%4d-%2d", &y, &m);
-  char next[48];
-  std::snprintf(next, sizeof next, "%04d-%02d-01", m == 12 ? y + 1 : y, m == 12 ? 1 : m + 1);
-  const std::string name = month_partition_name(month);
-  std::string s = "CREATE TABLE IF NOT EXISTS " + name + " PARTITION OF chunks FOR VALUES FROM ('" + month +
-                  "') TO ('" + next + "');";
+std::string month_partition_function_sql() {
+  // A bench role may not create a partition of a table it does not own; the
+  // function runs as its owner (the store's owner, who migrates), so a bench
+  // needs only EXECUTE on it. Two benches creating a month take turns.
+  std::string storage;
   for (const TableDef& t : tables())
     if (t.month == TableDef::Month::partitioned)
       for (const ColumnDef& c : t.columns)
-        if (c.incompressible) s += " ALTER TABLE " + name + " ALTER COLUMN " + c.name + " SET STORAGE EXTERNAL;";
-  return s;
+        if (c.incompressible)
+          storage += "    EXECUTE format('ALTER TABLE %I ALTER COLUMN " + std::string(c.name) +
+                     " SET STORAGE EXTERNAL', part);\n";
+  return "CREATE OR REPLACE FUNCTION " + std::string(kPgMonthPartitionFunction) +
+         "(first_day date) RETURNS void LANGUAGE plpgsql SECURITY DEFINER SET search_path FROM CURRENT AS $f$\n"
+         "DECLARE part text := 'chunks_y' || to_char(first_day, 'YYYY') || 'm' || to_char(first_day, 'MM');\n"
+         "BEGIN\n"
+         "  IF first_day IS NULL OR first_day <> date_trunc('month', first_day)::date THEN\n"
+         "    RAISE EXCEPTION 'not the first day of a month: %', first_day;\n"
+         "  END IF;\n"
+         "  PERFORM pg_advisory_xact_lock(" +
+         std::to_string(kPgPartitionLock) +
+         ");\n"
+         "  IF to_regclass(part) IS NULL THEN\n"
+         "    EXECUTE format('CREATE TABLE %I PARTITION OF chunks FOR VALUES FROM (%L) TO (%L)', part, first_day, "
+         "(first_day + interval '1 month')::date);\n" +
+         storage +
+         "  END IF;\n"
+         "END $f$;\n"
+         "REVOKE ALL ON FUNCTION " +
+         kPgMonthPartitionFunction + "(date) FROM PUBLIC;\n";
 }
 
 }  // namespace ratebench::db

@@ -80,9 +80,14 @@ std::string type_sql(Type t, Dialect d);
 std::string render_schema(Dialect d);
 // A shared step's SQL with its dialect tokens filled in.
 std::string render_step(const std::string& sql, Dialect d);
-// PostgreSQL: the partition of chunks for a month ("2026-12-01"): its name and DDL.
+// PostgreSQL: the partition of chunks for a month ("2026-12-01"): its name,
+// and the function that creates it (SECURITY DEFINER: a bench role that
+// may only add rows still opens a new month). The function is the lab
+// store's machinery, like the partitions it makes, not a versioned step:
+// migrate() creates it where it is missing.
+inline constexpr const char* kPgMonthPartitionFunction = "ratebench_month_partition";
 std::string month_partition_name(const std::string& month);
-std::string month_partition_sql(const std::string& month);
+std::string month_partition_function_sql();
 
 // pg_advisory_lock keys: migrations, and creating a month's chunk partition.
 inline constexpr long long kPgMigrationLock = 0x7261746562656e31LL;  // "ratebenc" "1"

@@ -6,6 +6,7 @@
 #include <openssl/rand.h>
 
 #include <cassert>
+#include <cctype>
 #include <cstring>
 #include <nlohmann/json.hpp>
 
@@ -115,12 +116,17 @@ bool decode_chunk(const std::vector<log::Column>& cols, size_t n, const unsigned
 }
 
 bool is_lab_uri(const std::string& where) {
-  if (where.rfind("postgresql://", 0) == 0 || where.rfind("postgres://", 0) == 0) return true;
-  // A libpq keyword/value string: "service=lab", "host=h dbname=d".
-  for (const char* k : {"service=", "host=", "hostaddr=", "dbname="}) {
-    if (where.rfind(k, 0) == 0) return true;
-  }
-  return false;
+  // A URI (libpq takes the scheme in any case), or what starts as one: a
+  // malformed one still goes to libpq, whose error never quotes a password.
+  std::string lower;
+  for (char c : where.substr(0, 11)) lower += static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  if (lower.rfind("postgres", 0) == 0 && where.find(':') != std::string::npos) return true;
+  // A libpq keyword/value string: "service=lab", "host=h dbname=d", "user=u password=p ...".
+  size_t k = where.find_first_not_of(' ');
+  if (k == std::string::npos) return false;
+  const size_t key_end = where.find_first_not_of("abcdefghijklmnopqrstuvwxyz_", k);
+  return key_end != std::string::npos && key_end > k && where.find_first_not_of(' ', key_end) != std::string::npos &&
+         where[where.find_first_not_of(' ', key_end)] == '=';
 }
 
 // ------------------------------------------------------------------ Store

@@ -116,9 +116,15 @@ class Syncer {
     }
     // Measurements and events last: a trial's results arrive with (after) its samples.
     if (Status s = results(local_run, trials, steps, out); !s) return s;
-    std::map<int64_t, bool> seen;
+    // A trial arrives as recording and takes its state (complete, aborted)
+    // only now, with all its samples and results: a sync cut short never
+    // leaves a complete trial with samples missing.
     for (const auto& [local, state] : trial_state) {
-      if (state != "recording") out->trials_synced.push_back(trial_uuid[local]);
+      if (state == "recording") continue;
+      Result<pg::Res> set =
+          lab_.query("UPDATE trials SET state = $1 WHERE id = $2 AND state <> $1", {state, p(trials.at(local))});
+      if (!set) return set.error();
+      out->trials_synced.push_back(trial_uuid[local]);
     }
     out->trials += static_cast<int64_t>(trials.size());
     ++out->runs;
@@ -182,9 +188,9 @@ class Syncer {
         Result<int64_t> id = one_id(
             "INSERT INTO trials(uuid, local_id, run_id, imu_id, seq, power_on_utc, off_before_s, warmup_s, temp_c, "
             "state, source, header_json, simulated) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13) "
-            "ON CONFLICT (uuid) DO UPDATE SET state = EXCLUDED.state RETURNING id",
+            "ON CONFLICT (uuid) DO UPDATE SET state = trials.state RETURNING id",
             {t.text(1), p(t.i64(0)), p(run_), p(*imu_lab), p(t.i64(4)), t.text(5), p(opt_f64(t, 6)), p(opt_f64(t, 7)),
-             p(opt_f64(t, 8)), t.text(9), t.text(10), t.text(11), p(t.i64(12))});
+             p(opt_f64(t, 8)), std::string("recording"), t.text(10), t.text(11), p(t.i64(12))});
         if (!id) return id.error();
         (*trials)[t.i64(0)] = *id;
         (*trial_state)[t.i64(0)] = t.text(9);
@@ -386,6 +392,13 @@ Result<SyncResult> sync_to_lab(const std::string& local_path, const std::string&
   if (!c) return c.error();
   if (Status s = pg::migrate(*c); !s) return s.error();
   return sync_over(local->get(), *c, local_path, o);
+}
+
+Status check_lab_location(const std::string& lab) {
+  if (!is_lab_uri(lab))
+    return Error::bad_input(
+        "--sync-to takes the lab store: a postgresql:// URI or a libpq string such as service=NAME");
+  return pg::check_location(lab);
 }
 
 BackgroundSync::BackgroundSync(std::string local_path, std::string lab, int64_t after_run_id,

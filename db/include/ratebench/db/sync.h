@@ -60,6 +60,10 @@ struct SyncResult {
 // postgresql:// URI or a libpq keyword string such as service=NAME).
 Result<SyncResult> sync_to_lab(const std::string& local_path, const std::string& lab, const SyncOptions& options = {});
 
+// Whether `lab` names a lab store libpq can parse (run --sync-to checks it
+// before the run starts; the message never quotes it).
+Status check_lab_location(const std::string& lab);
+
 // `run --sync-to`: syncs the run's trials in a thread of its own, after each
 // trial ends (the thread looks every period) and once more at the end. The
 // recording never waits on it: a server that is down or unreachable only
