@@ -7,6 +7,8 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cmath>
+
 #include "ratebench/drivers/bench_file.h"
 
 namespace ratebench::drivers {
@@ -101,8 +103,74 @@ INSTANTIATE_TEST_SUITE_P(
         Bad{"stale_hours", replaced("rate_hz: 2000", "rate_hz: 2000, stale: 2 h"), "stale must be above 0"},
         Bad{"watchdog_too_long", replaced("watchdog: 1.5 s", "watchdog: 2 min"), "watchdog must be 0.1 to 60 s"},
         Bad{"unguarded_with_watchdog", replaced("watchdog: 1.5 s", "watchdog: 1.5 s\n  allow_unguarded_motion: true"),
-            "allow_unguarded_motion is for a table without a host-loss stop"}),
+            "allow_unguarded_motion is for a table without a host-loss stop"},
+        // The IMU's noise figures: each named by file, line, column and field.
+        Bad{"noise_unknown_field", replaced("baud: 921600}", "baud: 921600}, gyro_noise: {vrw: 1 deg/sqrt(h)}"),
+            "lab.yaml:15:112: unknown key \"vrw\""},
+        Bad{"noise_wrong_unit", replaced("baud: 921600}", "baud: 921600}, gyro_noise: {rrw: 2 deg/h}"),
+            "lab.yaml:15:117: unit \"deg/h\" is not a unit of a rate random walk"},
+        Bad{"noise_arw_in_rate_units", replaced("baud: 921600}", "baud: 921600}, gyro_noise: {arw: 0.05 deg/h}"),
+            "is not a unit of an angle random walk"},
+        Bad{"noise_negative", replaced("baud: 921600}", "baud: 921600}, gyro_noise: {arw: -0.05 deg/sqrt(h)}"),
+            "lab.yaml:15:117: arw must be positive"},
+        Bad{"noise_absurd", replaced("baud: 921600}", "baud: 921600}, gyro_noise: {gm_sigma: 1 rad/s, gm_tau: 300 s}"),
+            "gm_sigma must be at most 10000 deg/h"},
+        Bad{"noise_gm_alone", replaced("baud: 921600}", "baud: 921600}, gyro_noise: {gm_sigma: 3 deg/h}"),
+            "lab.yaml:15:111: gyro_noise: gm_sigma and gm_tau go together"},
+        Bad{"noise_empty", replaced("baud: 921600}", "baud: 921600}, gyro_noise: {}"),
+            "gyro_noise: give at least one figure"},
+        Bad{"noise_not_a_map", replaced("baud: 921600}", "baud: 921600}, gyro_noise: 0.05 deg/sqrt(h)"),
+            "lab.yaml:15:"},
+        Bad{"accel_noise_no_tau", replaced("baud: 921600}", "baud: 921600}, accel_noise: {gm_sigma: 20 ug}"),
+            "accel_noise: give gm_sigma and gm_tau"},
+        Bad{"accel_noise_unit",
+            replaced("baud: 921600}", "baud: 921600}, accel_noise: {gm_sigma: 20 deg/h, gm_tau: 1 s}"),
+            "is not a unit of an accelerometer bias"},
+        Bad{"noise_nan", replaced("baud: 921600}", "baud: 921600}, gyro_noise: {arw: nan deg/sqrt(h)}"),
+            "lab.yaml:15:117: \"nan deg/sqrt(h)\" is not an angle random walk (write a number and one of: "
+            "deg/sqrt(h)) (in \"arw\")"},
+        Bad{"noise_infinite", replaced("baud: 921600}", "baud: 921600}, gyro_noise: {bias_instability: inf deg/h}"),
+            "is not a gyro bias"},
+        Bad{"noise_zero_tau", replaced("baud: 921600}", "baud: 921600}, accel_noise: {gm_sigma: 20 ug, gm_tau: 0 s}"),
+            "gm_tau must be positive"},
+        Bad{"noise_tau_absurd",
+            replaced("baud: 921600}", "baud: 921600}, gyro_noise: {gm_sigma: 0.05 deg/h, gm_tau: 10000 h}"),
+            "gm_tau must be at most 10^7 s"},
+        Bad{"accel_noise_vrw", replaced("baud: 921600}", "baud: 921600}, accel_noise: {vrw: 0.03 deg/sqrt(h)}"),
+            "lab.yaml:15:118: accel_noise: vrw is not a figure here (fine alignment measures the accelerometers' "
+            "white noise from its record)"}),
     [](const ::testing::TestParamInfo<Bad>& i) { return std::string(i.param.name); });
+
+// The IMU's noise figures in the units a technician reads off an Allan
+// plot or a data sheet, kept in those units (the runner converts).
+TEST(BenchFile, TheImusNoiseFiguresAreReadInTechnicianUnits) {
+  auto b = parse_bench(replaced("baud: 921600}}", R"(baud: 921600},
+      gyro_noise: {arw: 0.05 deg/sqrt(h), rrw: 0.02 deg/h/sqrt(h), bias_instability: 0.03 deg/h,
+                   gm_sigma: 0.05 deg/h, gm_tau: 12.5 min},
+      accel_noise: {gm_sigma: 0.02 mg, gm_tau: 300 s}})"),
+                       "lab.yaml");
+  ASSERT_TRUE(b) << b.error().message;
+  const ImuSpec& imu = *b->imu;
+  EXPECT_NEAR(imu.gyro_noise.arw_degpsqrth, 0.05, 1e-15);
+  EXPECT_NEAR(imu.gyro_noise.rrw_degphpsqrth, 0.02, 1e-15);
+  EXPECT_NEAR(imu.gyro_noise.bias_instability_degph, 0.03, 1e-12);
+  EXPECT_NEAR(imu.gyro_noise.gm_sigma_degph, 0.05, 1e-12);
+  EXPECT_DOUBLE_EQ(imu.gyro_noise.gm_tau_s, 750.0);
+  EXPECT_NEAR(imu.accel_noise.gm_sigma_ug, 20.0, 1e-9);
+  EXPECT_DOUBLE_EQ(imu.accel_noise.gm_tau_s, 300.0);
+  EXPECT_EQ(imu.noise_where, "lab.yaml:16:19");  // where the run's record says they came from
+  // Without the blocks nothing is given (the estimators resolve what the data can).
+  auto plain = parse_bench(kGood, "lab.yaml");
+  ASSERT_TRUE(plain) << plain.error().message;
+  EXPECT_FALSE(plain->imu->gyro_noise.given());
+  EXPECT_FALSE(plain->imu->accel_noise.given());
+  EXPECT_TRUE(plain->imu->noise_where.empty());
+  // One figure alone is enough (the white noise, say).
+  auto arw = parse_bench(replaced("baud: 921600}", "baud: 921600}, gyro_noise: {arw: 0.3 deg/sqrt(h)}"), "lab.yaml");
+  ASSERT_TRUE(arw) << arw.error().message;
+  EXPECT_TRUE(arw->imu->gyro_noise.given());
+  EXPECT_TRUE(std::isnan(arw->imu->gyro_noise.gm_sigma_degph));
+}
 
 TEST(BenchFile, ATableWithoutAHostLossStopSaysSoExplicitly) {
   auto b = parse_bench(replaced("watchdog: 1.5 s", "watchdog: none\n  allow_unguarded_motion: true"), "lab.yaml");

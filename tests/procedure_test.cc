@@ -11,8 +11,10 @@
 
 #include <atomic>
 #include <cmath>
+#include <cstdio>
 #include <ctime>
 #include <filesystem>
+#include <limits>
 #include <set>
 #include <thread>
 #include <variant>
@@ -286,6 +288,17 @@ INSTANTIATE_TEST_SUITE_P(
                  "method: rotation\n            gyro_noise: {rrw: 2 deg/h}\n            outputs:\n"
                  "              - {key: azimuth}"),
             "is not a unit of a rate random walk"},
+        // The bench file's reader: the same bounds and the same "at least one".
+        Bad{"gyro_noise_absurd",
+            with("method: static\n            outputs:\n              - {key: gyro_z, pass: [-100 deg/h, 100 deg/h]}",
+                 "method: rotation\n            gyro_noise: {gm_sigma: 1 rad/s, gm_tau: 300 s}\n            outputs:\n"
+                 "              - {key: azimuth}"),
+            "gm_sigma must be at most 10000 deg/h"},
+        Bad{"gyro_noise_empty",
+            with("method: static\n            outputs:\n              - {key: gyro_z, pass: [-100 deg/h, 100 deg/h]}",
+                 "method: rotation\n            gyro_noise: {}\n            outputs:\n"
+                 "              - {key: azimuth}"),
+            "gyro_noise: give at least one figure"},
         Bad{"align_base",
             with("method: static\n            outputs:\n              - {key: gyro_z, pass: [-100 deg/h, 100 deg/h]}",
                  "method: align\n            base: wobbly\n            outputs:\n              - {key: yaw}"),
@@ -640,6 +653,161 @@ TEST(Runner, StoresEveryStepKindByItsName) {
   EXPECT_EQ(std::set<std::string>(kinds.begin(), kinds.end()),
             (std::set<std::string>{"home", "move", "rate", "stop", "settle", "record", "power", "prompt", "repeat",
                                    "for-each", "estimate", "report"}));
+}
+
+// The IMU's noise figures from the bench file reach the rotation estimate:
+// a large Gauss-Markov drift stated there puts the drift between the two
+// static periods into the sigmas (the bias's grows far above what the white
+// noise alone gives), a step's own gyro_noise takes precedence over the
+// bench file's, and the run's record says where the figures came from.
+TEST(Runner, TheBenchFilesGyroNoiseFiguresReachTheRotationEstimate) {
+  Rig r;
+  // The simulated lab's bench file carries its unit's figures (tactical grade, drivers/sim truth.cc).
+  ASSERT_TRUE(r.bench.imu);
+  EXPECT_NEAR(r.bench.imu->gyro_noise.arw_degpsqrth, 0.05, 1e-9);
+  EXPECT_NEAR(r.bench.imu->gyro_noise.gm_sigma_degph, 0.05, 1e-9);
+  EXPECT_DOUBLE_EQ(r.bench.imu->gyro_noise.gm_tau_s, 750.0);
+  EXPECT_NEAR(r.bench.imu->accel_noise.gm_sigma_ug, 20.0, 1e-6);
+  EXPECT_DOUBLE_EQ(r.bench.imu->accel_noise.gm_tau_s, 300.0);
+  EXPECT_FALSE(r.bench.imu->noise_where.empty());
+  const auto rotation = [](const std::string& step_noise) {
+    return parse_procedure(R"(procedure: rotation
+version: 1
+roles: [table, imu, power]
+steps:
+  - home: {axis: 1}
+  - power: {action: on}
+  - record: {duration: 30 s, label: before}
+  - move: {axis: 1, by: 90 deg, rate: 10 deg/s, accel: 10 deg/s^2}
+  - settle: {time: 2 s, until: in-position}
+  - record: {duration: 30 s, label: after}
+  - estimate:
+      method: rotation)" + step_noise +
+                               R"(
+      outputs:
+        - {key: gyro_bias_x}
+        - {key: gyro_bias_y}
+  - power: {action: off}
+)",
+                           "rotation.yaml")
+        .value();
+  };
+  // The stored 1-sigma of gyro_bias_x (deg/h) of a run with `bench_noise` as the bench file's figures.
+  const auto sigma_bias_x = [&r](const Procedure& p, const drivers::GyroNoise& bench_noise, std::string* said) {
+    RunOptions o;
+    o.gyro_noise = bench_noise;
+    o.noise_where = "bench.yaml:9:7";
+    o.on_line = [said](const std::string& l) {
+      if (l.find("gyro noise figures") != std::string::npos) *said += l;
+    };
+    const RunResult res = r.run(p, o);
+    EXPECT_EQ(res.exit_code, 0) << res.reason;
+    auto trials = r.store->trials("SN-T");
+    EXPECT_TRUE(trials && !trials->empty());
+    if (!trials || trials->empty()) return std::numeric_limits<double>::quiet_NaN();
+    auto ms = r.store->measurements(trials->back().id);
+    EXPECT_TRUE(ms);
+    for (const db::Measurement& m : *ms)
+      if (m.name.ends_with("gyro_bias_x") && m.sigma) return *m.sigma;  // "rotation.gyro_bias_x"
+    ADD_FAILURE() << "no gyro_bias_x with a sigma";
+    return std::numeric_limits<double>::quiet_NaN();
+  };
+  drivers::GyroNoise drifting;  // a MEMS unit's drift, far above the simulated tactical unit's
+  drifting.gm_sigma_degph = 30.0;
+  drifting.gm_tau_s = 300.0;
+  std::string none_said, bench_said, step_said;
+  const double none = sigma_bias_x(rotation(""), drivers::GyroNoise{}, &none_said);
+  const double bench = sigma_bias_x(rotation(""), drifting, &bench_said);
+  // The step's figures (white noise only) win over the bench file's drift.
+  const double step = sigma_bias_x(rotation("\n      gyro_noise: {arw: 0.05 deg/sqrt(h)}"), drifting, &step_said);
+  EXPECT_THAT(none_said, HasSubstr("not given"));
+  EXPECT_THAT(bench_said, HasSubstr("from the bench file (bench.yaml:9:7)"));
+  EXPECT_THAT(step_said, HasSubstr("from the procedure step"));
+  // White noise alone: 0.05 deg/sqrt(h) over 30 s periods is about 0.5 deg/h
+  // per period mean; the stated drift changes the bias by several deg/h
+  // between periods 40 s apart (sigma 30 deg/h, tau 300 s).
+  std::printf("sigma gyro_bias_x: none %.3g deg/h, bench file's drift %.3g deg/h, step's figures %.3g deg/h\n", none,
+              bench, step);
+  EXPECT_GT(bench, 5.0 * none);
+  EXPECT_LT(step, 2.0 * none);
+  EXPECT_LT(none, 2.0);
+}
+
+// The bench file's Gauss-Markov drift figures reach the alignment filter's
+// drift states (its white noise it measures from the record): a MEMS unit's
+// drift stated there widens the gyro-bias sigma the filter reports, and the
+// run's record says where each triad's figures came from.
+TEST(Runner, TheBenchFilesDriftFiguresReachTheAlignFilter) {
+  Rig r;
+  const Procedure p = parse_procedure(R"(procedure: align
+version: 1
+roles: [table, imu, power]
+steps:
+  - home: {axis: 1}
+  - power: {action: on}
+  - record: {duration: 60 s, label: align}
+  - estimate:
+      method: align
+      base: static
+      outputs:
+        - {key: yaw}
+        - {key: gyro_bias_y}
+  - power: {action: off}
+)",
+                                      "align.yaml")
+                          .value();
+  // The stored 1-sigma of gyro_bias_y (deg/h) with `gyro`, `accel` as the bench file's figures.
+  const auto sigma_bias_y = [&r, &p](const drivers::GyroNoise& gyro, const drivers::AccelNoise& accel,
+                                     std::string* said) {
+    RunOptions o;
+    o.gyro_noise = gyro;
+    o.accel_noise = accel;
+    o.noise_where = "bench.yaml:9:7";
+    o.on_line = [said](const std::string& l) {
+      if (l.find("drift figures") != std::string::npos) *said += l;
+    };
+    const RunResult res = r.run(p, o);
+    EXPECT_EQ(res.exit_code, 0) << res.reason;
+    auto trials = r.store->trials("SN-T");
+    EXPECT_TRUE(trials && !trials->empty());
+    if (!trials || trials->empty()) return std::numeric_limits<double>::quiet_NaN();
+    auto ms = r.store->measurements(trials->back().id);
+    EXPECT_TRUE(ms);
+    for (const db::Measurement& m : *ms)
+      if (m.name.ends_with("gyro_bias_y") && m.sigma) return *m.sigma;
+    ADD_FAILURE() << "no gyro_bias_y with a sigma";
+    return std::numeric_limits<double>::quiet_NaN();
+  };
+  drivers::GyroNoise mems_gyro;  // the simulated MEMS unit's drift (drivers/sim truth.cc), 60x the tactical one's
+  mems_gyro.gm_sigma_degph = 3.0;
+  mems_gyro.gm_tau_s = 300.0;
+  drivers::AccelNoise mems_accel;
+  mems_accel.gm_sigma_ug = 100.0;
+  mems_accel.gm_tau_s = 300.0;
+  drivers::GyroNoise white_only;  // no drift figure: the filter keeps its defaults for the gyros
+  white_only.arw_degpsqrth = 0.05;
+  std::string none_said, bench_said, partial_said;
+  const double none = sigma_bias_y({}, {}, &none_said);
+  const double bench = sigma_bias_y(mems_gyro, mems_accel, &bench_said);
+  const double partial = sigma_bias_y(white_only, {}, &partial_said);
+  EXPECT_THAT(none_said, HasSubstr("gyro drift figures not given (the filter's defaults), accelerometer drift "
+                                   "figures not given (the filter's defaults); used "));
+  EXPECT_THAT(bench_said, HasSubstr("gyro drift figures from the bench file (bench.yaml:9:7), accelerometer drift "
+                                    "figures from the bench file (bench.yaml:9:7); used 3 deg/h at 300 s, 100 ug at "
+                                    "300 s"));
+  EXPECT_THAT(partial_said, HasSubstr("gyro drift figures not given"));
+  std::printf("align sigma gyro_bias_y: defaults %.3g deg/h, MEMS drift figures %.3g deg/h, white only %.3g deg/h\n",
+              none, bench, partial);
+  // The bias the filter reports is the turn-on bias plus the drift state: a
+  // stationary 3 deg/h drift is barely told from it in a minute, so its
+  // sigma comes near the drift's; with the defaults (0.05 deg/h of drift)
+  // it stays under the 1 deg/h turn-on prior. An ARW alone leaves the
+  // defaults (the filter measures white noise itself; each run is a new
+  // record, so the adapted sigmas differ a little).
+  EXPECT_GT(bench, 2.0);
+  EXPECT_GT(bench, 2.0 * none);
+  EXPECT_LT(none, 1.0);
+  EXPECT_LT(partial, 1.0);
 }
 
 TEST(Runner, AFailedLimitIsExitOne) {

@@ -182,6 +182,11 @@ int run_run(const RunArgs& a) {
   o.lat_deg = bench.latitude_deg;
   o.height_m = bench.height_m;
   o.g_mps2 = bench.g_mps2;
+  if (bench.imu) {
+    o.gyro_noise = bench.imu->gyro_noise;
+    o.accel_noise = bench.imu->accel_noise;
+    o.noise_where = bench.imu->noise_where;
+  }
   o.yes = a.yes;
   // Marked simulated only when the bench says so and the table identified as
   // the simulated lab's (checked by the motion supervisor).

@@ -197,7 +197,7 @@ Result<LevelSpec> parse_level(const Fields& f) {
 }
 
 Result<ImuSpec> parse_imu(const Fields& f) {
-  RB_CHECK(f.expect_map({"format", "link", "rate_hz", "stale", "model", "serial"}));
+  RB_CHECK(f.expect_map({"format", "link", "rate_hz", "stale", "model", "serial", "gyro_noise", "accel_noise"}));
   ImuSpec s;
   RB_TRY(format, f.text("format"));
   if (format != "kvh" && format != "stim") return f.error(f.node()["format"], "format must be kvh or stim");
@@ -212,6 +212,17 @@ Result<ImuSpec> parse_imu(const Fields& f) {
   s.config.stale_s = stale;
   RB_TRY(id, parse_identity(f, format == "kvh" ? "KVH 1750-style" : "STIM300-style"));
   s.config.identity = id;
+  const ReadQuantity as_written = [&f](const YAML::Node& n, Dimension d) { return f.quantity_of(n, d); };
+  if (f.has("gyro_noise")) {
+    RB_TRY(g, read_gyro_noise(f.child("gyro_noise"), as_written));
+    s.gyro_noise = g;
+    s.noise_where = f.where(f.node()["gyro_noise"]);
+  }
+  if (f.has("accel_noise")) {
+    RB_TRY(a, read_accel_noise(f.child("accel_noise"), as_written));
+    s.accel_noise = a;
+    if (s.noise_where.empty()) s.noise_where = f.where(f.node()["accel_noise"]);
+  }
   return s;
 }
 

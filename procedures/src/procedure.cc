@@ -9,7 +9,6 @@
 
 #include "ratebench/config/quantity.h"
 #include "ratebench/config/yaml_fields.h"
-#include "ratebench/core/units.h"
 #include "ratebench/procedures/method_outputs.h"
 #include "text.h"
 
@@ -414,26 +413,10 @@ Result<Step> Parser::step(const YAML::Node& item) {
     }
     if (const YAML::Node gn = b["gyro_noise"]; gn.IsDefined()) {
       if (m != "rotation") return error(gn, "gyro_noise is an input of the rotation method only");
-      RB_CHECK(keys(gn, {"arw", "rrw", "bias_instability", "gm_sigma", "gm_tau"}));
-      EstimateStep::GyroNoise& g = e.gyro_noise;
-      const auto positive = [&](const char* key, Dimension d, double* out) -> Status {
-        if (!gn[key].IsDefined()) return Status::success();
-        RB_TRY(v, qty(gn[key], d));
-        if (!(v > 0.0)) return error(gn[key], std::string(key) + " must be positive");
-        *out = v;
-        return Status::success();
-      };
-      RB_CHECK(positive("arw", Dimension::kRandomWalk, &g.arw_degpsqrth));
-      RB_CHECK(positive("rrw", Dimension::kRateRandomWalk, &g.rrw_degphpsqrth));
-      RB_CHECK(positive("bias_instability", Dimension::kGyroBias, &g.bias_instability_degph));
-      RB_CHECK(positive("gm_sigma", Dimension::kGyroBias, &g.gm_sigma_degph));
-      RB_CHECK(positive("gm_tau", Dimension::kTime, &g.gm_tau_s));
-      // kGyroBias is rad/s inside: the step keeps deg/h, as it is written.
-      g.bias_instability_degph /= units::degph_to_radps(1.0);
-      g.gm_sigma_degph /= units::degph_to_radps(1.0);
-      if (std::isnan(g.gm_sigma_degph) != std::isnan(g.gm_tau_s)) {
-        return error(gn, "gm_sigma and gm_tau go together (a Gauss-Markov drift needs both)");
-      }
+      // The bench file's reader: the same fields, units and bounds.
+      RB_TRY(g, drivers::read_gyro_noise(Fields(f_.file(), gn),
+                                         [this](const YAML::Node& n, Dimension d) { return qty(n, d); }));
+      e.gyro_noise = g;
     }
     s.text = "estimate " + m + " (" + std::to_string(e.outputs.size()) + " outputs)";
     s.body = std::move(e);

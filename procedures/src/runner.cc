@@ -892,6 +892,27 @@ Status Runner::perform(const Step& s, const EstimateStep& est) {
       fo.gyro_bias_given_radps = rotation_bias_->first;
       fo.gyro_bias_given_sigma_radps = rotation_bias_->second;
     }
+    // The bench file's drift figures for the filter's Gauss-Markov states
+    // (the record cannot resolve them; white noise it measures itself),
+    // else the filter's defaults; the event says which, per triad.
+    const bool gyro_gm = std::isfinite(o_.gyro_noise.gm_sigma_degph);
+    if (gyro_gm) {
+      fo.gyro_gm_sigma_radps = units::degph_to_radps(o_.gyro_noise.gm_sigma_degph);
+      fo.gyro_gm_tau_s = o_.gyro_noise.gm_tau_s;
+    }
+    if (o_.accel_noise.given()) {
+      fo.accel_gm_sigma_mps2 = units::ug_to_mps2(o_.accel_noise.gm_sigma_ug);
+      fo.accel_gm_tau_s = o_.accel_noise.gm_tau_s;
+    }
+    const auto source = [this](bool given) {
+      return given ? "from the bench file (" + o_.noise_where + ")" : std::string("not given (the filter's defaults)");
+    };
+    char used[160];
+    std::snprintf(used, sizeof used, "; used %.3g deg/h at %.4g s, %.3g ug at %.4g s",
+                  units::radps_to_degph(fo.gyro_gm_sigma_radps), fo.gyro_gm_tau_s,
+                  fo.accel_gm_sigma_mps2 / units::ug_to_mps2(1.0), fo.accel_gm_tau_s);
+    event("estimate", s.where + ": align: gyro drift figures " + source(gyro_gm) + ", accelerometer drift figures " +
+                          source(o_.accel_noise.given()) + used);
     RB_TRY(a, estimation::fine_align(last, fo));
     r["roll"] = {a.euler.roll_rad, a.sigma_rad[0]};
     r["pitch"] = {a.euler.pitch_rad, a.sigma_rad[1]};
@@ -901,9 +922,15 @@ Status Runner::perform(const Step& s, const EstimateStep& est) {
   } else if (est.method == "rotation") {
     estimation::RotationOptions ro;
     ro.lat_rad = lat_rad_;
-    // The procedure's gyro noise figures (NaN: not given) put the drift
-    // between the periods into the sigmas and the test.
-    const EstimateStep::GyroNoise& gn = est.gyro_noise;
+    // The gyro noise figures put the drift between the periods into the
+    // sigmas and the test: the step's, else the bench file's, else none
+    // (the estimator then resolves what the periods can).
+    const bool step_noise = est.gyro_noise.given();
+    const EstimateStep::GyroNoise& gn = step_noise ? est.gyro_noise : o_.gyro_noise;
+    event("estimate", s.where + ": rotation: gyro noise figures " +
+                          (step_noise              ? std::string("from the procedure step")
+                           : o_.gyro_noise.given() ? "from the bench file (" + o_.noise_where + ")"
+                                                   : std::string("not given (neither the step nor the bench file)")));
     ro.noise.white_radpsqrts.setConstant(units::deg_to_rad(gn.arw_degpsqrth) / 60.0);
     ro.noise.rate_random_walk_radpsps.setConstant(units::degph_to_radps(gn.rrw_degphpsqrth) / 60.0);
     ro.noise.bias_instability_radps.setConstant(units::degph_to_radps(gn.bias_instability_degph));

@@ -469,7 +469,34 @@ std::string SimLab::bench_yaml(BenchTable pick) const {
   if (o_.axes > 1) y << "    - {name: tilt, max_rate: 60 deg/s, max_accel: 30 deg/s^2}\n";
   y << "level: {protocol: " << (o_.level_bei ? "bei" : "nivel") << ", link: " << link(level_link_) << "}\n";
   y << "imu: {format: " << (o_.imu_format == drivers::ImuFormat::kKvh ? "kvh" : "stim")
-    << ", rate_hz: " << o_.imu_rate_hz << ", model: SIM-IMU, link: " << link(imu_link_) << "}\n";
+    << ", rate_hz: " << o_.imu_rate_hz << ", model: SIM-IMU, link: " << link(imu_link_);
+  // The simulated unit's own noise figures, as a data sheet states them (the
+  // largest axis; the Gauss-Markov drift with its time constant), so that
+  // the estimators that take figures get the truth model's.
+  const TriadErrors& ge = o_.imu_model.gyro;
+  const TriadErrors& ae = o_.imu_model.accel;
+  char fig[256];
+  if (ge.white.maxCoeff() > 0.0 || ge.gm_sigma.maxCoeff() > 0.0) {
+    y << ",\n      gyro_noise: {";
+    const char* sep = "";
+    if (ge.white.maxCoeff() > 0.0) {
+      std::snprintf(fig, sizeof fig, "arw: %.6g deg/sqrt(h)", units::rad_to_deg(ge.white.maxCoeff()) * 60.0);
+      y << fig;
+      sep = ", ";
+    }
+    if (ge.gm_sigma.maxCoeff() > 0.0) {
+      std::snprintf(fig, sizeof fig, "%sgm_sigma: %.6g deg/h, gm_tau: %.6g s", sep,
+                    units::radps_to_degph(ge.gm_sigma.maxCoeff()), ge.gm_tau_s.maxCoeff());
+      y << fig;
+    }
+    y << "}";
+  }
+  if (ae.gm_sigma.maxCoeff() > 0.0) {
+    std::snprintf(fig, sizeof fig, ",\n      accel_noise: {gm_sigma: %.6g ug, gm_tau: %.6g s}",
+                  ae.gm_sigma.maxCoeff() / units::ug_to_mps2(1.0), ae.gm_tau_s.maxCoeff());
+    y << fig;
+  }
+  y << "}\n";
   y << "power: {link: {transport: tcp, host: 127.0.0.1, port: " << relay_.port() << "}, unit_id: 1, coil: 0}\n";
   return y.str();
 }

@@ -14,6 +14,7 @@
 #include "ratebench/core/clock.h"
 #include "ratebench/drivers/ascii_table.h"
 #include "ratebench/drivers/modbus_table.h"
+#include "ratebench/drivers/noise_figures.h"
 #include "ratebench/drivers/power_relay.h"
 #include "ratebench/drivers/stream.h"
 #include "ratebench/drivers/stream_instruments.h"
@@ -51,6 +52,13 @@ struct LevelSpec {
 struct ImuSpec {
   LinkSpec link;
   StreamImuConfig config;
+  // The unit's noise figures (optional `gyro_noise:` and `accel_noise:`),
+  // for the estimators that take them (the rotation method's drift between
+  // its static periods, the alignment filter's drift states) unless a
+  // procedure step gives its own. NaN: not given.
+  GyroNoise gyro_noise;
+  AccelNoise accel_noise;
+  std::string noise_where;  // file:line:column of the first of the two blocks ("" : none)
 };
 
 struct PowerSpec {

@@ -6,7 +6,6 @@
 // for-each variable), substituted on load. Every error reads
 // file:line:column: message.
 
-#include <limits>
 #include <map>
 #include <optional>
 #include <string>
@@ -16,6 +15,7 @@
 #include "ratebench/config/quantity.h"
 #include "ratebench/core/result.h"
 #include "ratebench/drivers/instruments.h"
+#include "ratebench/drivers/noise_figures.h"
 
 namespace ratebench::procedures {
 
@@ -103,15 +103,10 @@ struct EstimateStep {
   // rotation: the gyro's noise figures (a long static record's Allan or
   // Gauss-Markov fit, or the data sheet), so that the drift between the
   // static periods is in the sigmas and the chi-square test; NaN: not given
-  // (the estimator then resolves what the periods can). Technician units:
+  // (the bench file's `imu: gyro_noise:` then, if it has one; else the
+  // estimator resolves what the periods can). Technician units:
   // deg/sqrt(h), deg/h/sqrt(h), deg/h, s.
-  struct GyroNoise {
-    double arw_degpsqrth = std::numeric_limits<double>::quiet_NaN();           // N
-    double rrw_degphpsqrth = std::numeric_limits<double>::quiet_NaN();         // K
-    double bias_instability_degph = std::numeric_limits<double>::quiet_NaN();  // B
-    double gm_sigma_degph = std::numeric_limits<double>::quiet_NaN();          // with gm_tau_s
-    double gm_tau_s = std::numeric_limits<double>::quiet_NaN();
-  };
+  using GyroNoise = drivers::GyroNoise;
   GyroNoise gyro_noise;
 };
 struct ReportStep {

@@ -20,6 +20,7 @@
 #include "ratebench/db/store.h"
 #include "ratebench/drivers/instruments.h"
 #include "ratebench/drivers/motion_supervisor.h"
+#include "ratebench/drivers/noise_figures.h"
 #include "ratebench/procedures/procedure.h"
 
 namespace ratebench::procedures {
@@ -61,8 +62,13 @@ struct RunOptions {
   double lat_deg = 0.0;
   double g_mps2 = 0.0;  // 0: normal gravity
   double height_m = 0.0;
-  bool yes = false;        // answer prompts that need only a confirmation
-  bool simulated = false;  // the instruments are the simulated lab's: trials are marked so
+  // The IMU's noise figures from the bench file (NaN: not given), for the
+  // estimators that take them; a step's own gyro_noise replaces the gyro's.
+  drivers::GyroNoise gyro_noise;
+  drivers::AccelNoise accel_noise;
+  std::string noise_where;  // the bench file's file:line:column of them, for the run's record
+  bool yes = false;         // answer prompts that need only a confirmation
+  bool simulated = false;   // the instruments are the simulated lab's: trials are marked so
   std::function<bool()> stop_requested;
   std::function<std::string()> stop_reason;  // "SIGTERM", for the run's record
   // Asks the operator; returns false to abort. Unset: prompts need --yes.
