@@ -37,6 +37,16 @@ deadline=$((SECONDS + 120))
 until [ -f bench.yaml ] || [ "$SECONDS" -ge "$deadline" ]; do sleep 0.1; done
 [ -f bench.yaml ] || fail "no bench file"
 grep -q "127.0.0.1" bench.yaml || fail "bench file does not point at loopback"
+# The simulated unit's noise figures, as a data sheet states them (tactical grade by default).
+grep -q "gyro_noise: {arw: 0.05 deg/sqrt(h), gm_sigma: 0.05 deg/h, gm_tau: 750 s}" bench.yaml ||
+  fail "bench file without the gyros' noise figures: $(cat bench.yaml)"
+grep -q "accel_noise: {gm_sigma: 20 ug, gm_tau: 300 s}" bench.yaml ||
+  fail "bench file without the accelerometers' drift figures: $(cat bench.yaml)"
+# A figure in the wrong unit is exit 2 naming file, line, column and field, before anything connects.
+sed 's#gm_sigma: 20 ug#gm_sigma: 20 deg/h#' bench.yaml >badnoise.yaml
+expect_rc 2 "$RB" table status --bench badnoise.yaml
+grep -Eq 'badnoise\.yaml:[0-9]+:[0-9]+: unit "deg/h" is not a unit of an accelerometer bias.*\(in "gm_sigma"\)' err.txt ||
+  fail "bad accel_noise: $(cat err.txt)"
 
 expect_rc 0 "$RB" table status --bench bench.yaml --json
 grep -q '"model":"RB-SIM-1291"' out.txt || fail "status: $(cat out.txt)"
