@@ -158,13 +158,16 @@ TEST(BenchFile, TheImusNoiseFiguresAreReadInTechnicianUnits) {
   EXPECT_DOUBLE_EQ(imu.gyro_noise.gm_tau_s, 750.0);
   EXPECT_NEAR(imu.accel_noise.gm_sigma_ug, 20.0, 1e-9);
   EXPECT_DOUBLE_EQ(imu.accel_noise.gm_tau_s, 300.0);
-  EXPECT_EQ(imu.noise_where, "lab.yaml:16:19");  // where the run's record says they came from
+  // Where the run's record says they came from: each block's own place.
+  EXPECT_EQ(imu.gyro_noise.where, "lab.yaml:16:19");
+  EXPECT_EQ(imu.accel_noise.where, "lab.yaml:18:20");
   // Without the blocks nothing is given (the estimators resolve what the data can).
   auto plain = parse_bench(kGood, "lab.yaml");
   ASSERT_TRUE(plain) << plain.error().message;
   EXPECT_FALSE(plain->imu->gyro_noise.given());
   EXPECT_FALSE(plain->imu->accel_noise.given());
-  EXPECT_TRUE(plain->imu->noise_where.empty());
+  EXPECT_TRUE(plain->imu->gyro_noise.where.empty());
+  EXPECT_TRUE(plain->imu->accel_noise.where.empty());
   // One figure alone is enough (the white noise, say).
   auto arw = parse_bench(replaced("baud: 921600}", "baud: 921600}, gyro_noise: {arw: 0.3 deg/sqrt(h)}"), "lab.yaml");
   ASSERT_TRUE(arw) << arw.error().message;

@@ -669,7 +669,8 @@ TEST(Runner, TheBenchFilesGyroNoiseFiguresReachTheRotationEstimate) {
   EXPECT_DOUBLE_EQ(r.bench.imu->gyro_noise.gm_tau_s, 750.0);
   EXPECT_NEAR(r.bench.imu->accel_noise.gm_sigma_ug, 20.0, 1e-6);
   EXPECT_DOUBLE_EQ(r.bench.imu->accel_noise.gm_tau_s, 300.0);
-  EXPECT_FALSE(r.bench.imu->noise_where.empty());
+  EXPECT_THAT(r.bench.imu->gyro_noise.where, HasSubstr("sim:"));  // the bench file's place, for the run's record
+  EXPECT_THAT(r.bench.imu->accel_noise.where, HasSubstr("sim:"));
   const auto rotation = [](const std::string& step_noise) {
     return parse_procedure(R"(procedure: rotation
 version: 1
@@ -696,7 +697,7 @@ steps:
   const auto sigma_bias_x = [&r](const Procedure& p, const drivers::GyroNoise& bench_noise, std::string* said) {
     RunOptions o;
     o.gyro_noise = bench_noise;
-    o.noise_where = "bench.yaml:9:7";
+    o.gyro_noise.where = "bench.yaml:9:7";
     o.on_line = [said](const std::string& l) {
       if (l.find("gyro noise figures") != std::string::npos) *said += l;
     };
@@ -722,7 +723,7 @@ steps:
   const double step = sigma_bias_x(rotation("\n      gyro_noise: {arw: 0.05 deg/sqrt(h)}"), drifting, &step_said);
   EXPECT_THAT(none_said, HasSubstr("not given"));
   EXPECT_THAT(bench_said, HasSubstr("from the bench file (bench.yaml:9:7)"));
-  EXPECT_THAT(step_said, HasSubstr("from the procedure step"));
+  EXPECT_THAT(step_said, HasSubstr("from the procedure step (rotation.yaml:13:19)"));
   // White noise alone: 0.05 deg/sqrt(h) over 30 s periods is about 0.5 deg/h
   // per period mean; the stated drift changes the bias by several deg/h
   // between periods 40 s apart (sigma 30 deg/h, tau 300 s).
@@ -762,7 +763,8 @@ steps:
     RunOptions o;
     o.gyro_noise = gyro;
     o.accel_noise = accel;
-    o.noise_where = "bench.yaml:9:7";
+    o.gyro_noise.where = "bench.yaml:9:7";
+    o.accel_noise.where = "bench.yaml:10:7";
     o.on_line = [said](const std::string& l) {
       if (l.find("drift figures") != std::string::npos) *said += l;
     };
@@ -793,7 +795,7 @@ steps:
   EXPECT_THAT(none_said, HasSubstr("gyro drift figures not given (the filter's defaults), accelerometer drift "
                                    "figures not given (the filter's defaults); used "));
   EXPECT_THAT(bench_said, HasSubstr("gyro drift figures from the bench file (bench.yaml:9:7), accelerometer drift "
-                                    "figures from the bench file (bench.yaml:9:7); used 3 deg/h at 300 s, 100 ug at "
+                                    "figures from the bench file (bench.yaml:10:7); used 3 deg/h at 300 s, 100 ug at "
                                     "300 s"));
   EXPECT_THAT(partial_said, HasSubstr("gyro drift figures not given"));
   std::printf("align sigma gyro_bias_y: defaults %.3g deg/h, MEMS drift figures %.3g deg/h, white only %.3g deg/h\n",

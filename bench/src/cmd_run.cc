@@ -185,7 +185,6 @@ int run_run(const RunArgs& a) {
   if (bench.imu) {
     o.gyro_noise = bench.imu->gyro_noise;
     o.accel_noise = bench.imu->accel_noise;
-    o.noise_where = bench.imu->noise_where;
   }
   o.yes = a.yes;
   // Marked simulated only when the bench says so and the table identified as

@@ -216,12 +216,10 @@ Result<ImuSpec> parse_imu(const Fields& f) {
   if (f.has("gyro_noise")) {
     RB_TRY(g, read_gyro_noise(f.child("gyro_noise"), as_written));
     s.gyro_noise = g;
-    s.noise_where = f.where(f.node()["gyro_noise"]);
   }
   if (f.has("accel_noise")) {
     RB_TRY(a, read_accel_noise(f.child("accel_noise"), as_written));
     s.accel_noise = a;
-    if (s.noise_where.empty()) s.noise_where = f.where(f.node()["accel_noise"]);
   }
   return s;
 }

@@ -1,7 +1,5 @@
 #include "ratebench/drivers/noise_figures.h"
 
-#include <string>
-
 #include "ratebench/config/yaml_fields.h"
 #include "ratebench/core/units.h"
 
@@ -44,6 +42,7 @@ Result<GyroNoise> read_gyro_noise(const Fields& f, const ReadQuantity& read) {
   if (std::isnan(g.gm_sigma_degph) != std::isnan(g.gm_tau_s))
     return f.error("gyro_noise: gm_sigma and gm_tau go together (a Gauss-Markov drift needs both)");
   if (!g.given()) return f.error("gyro_noise: give at least one figure (arw, rrw, bias_instability, gm_sigma)");
+  g.where = f.where();
   return g;
 }
 
@@ -60,6 +59,7 @@ Result<AccelNoise> read_accel_noise(const Fields& f, const ReadQuantity& read) {
   RB_CHECK(figure(f, read, "gm_tau", Dimension::kTime, 1.0, 1e7, "10^7 s", &a.gm_tau_s));
   if (std::isnan(a.gm_sigma_ug) || std::isnan(a.gm_tau_s))
     return f.error("accel_noise: give gm_sigma and gm_tau (the accelerometers' Gauss-Markov drift)");
+  a.where = f.where();
   return a;
 }
 

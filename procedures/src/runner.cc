@@ -904,15 +904,16 @@ Status Runner::perform(const Step& s, const EstimateStep& est) {
       fo.accel_gm_sigma_mps2 = units::ug_to_mps2(o_.accel_noise.gm_sigma_ug);
       fo.accel_gm_tau_s = o_.accel_noise.gm_tau_s;
     }
-    const auto source = [this](bool given) {
-      return given ? "from the bench file (" + o_.noise_where + ")" : std::string("not given (the filter's defaults)");
+    const auto source = [](bool given, const std::string& where) {
+      return given ? "from the bench file (" + where + ")" : std::string("not given (the filter's defaults)");
     };
     char used[160];
     std::snprintf(used, sizeof used, "; used %.3g deg/h at %.4g s, %.3g ug at %.4g s",
                   units::radps_to_degph(fo.gyro_gm_sigma_radps), fo.gyro_gm_tau_s,
                   fo.accel_gm_sigma_mps2 / units::ug_to_mps2(1.0), fo.accel_gm_tau_s);
-    event("estimate", s.where + ": align: gyro drift figures " + source(gyro_gm) + ", accelerometer drift figures " +
-                          source(o_.accel_noise.given()) + used);
+    event("estimate", s.where + ": align: gyro drift figures " + source(gyro_gm, o_.gyro_noise.where) +
+                          ", accelerometer drift figures " + source(o_.accel_noise.given(), o_.accel_noise.where) +
+                          used);
     RB_TRY(a, estimation::fine_align(last, fo));
     r["roll"] = {a.euler.roll_rad, a.sigma_rad[0]};
     r["pitch"] = {a.euler.pitch_rad, a.sigma_rad[1]};
@@ -928,8 +929,8 @@ Status Runner::perform(const Step& s, const EstimateStep& est) {
     const bool step_noise = est.gyro_noise.given();
     const EstimateStep::GyroNoise& gn = step_noise ? est.gyro_noise : o_.gyro_noise;
     event("estimate", s.where + ": rotation: gyro noise figures " +
-                          (step_noise              ? std::string("from the procedure step")
-                           : o_.gyro_noise.given() ? "from the bench file (" + o_.noise_where + ")"
+                          (step_noise              ? "from the procedure step (" + est.gyro_noise.where + ")"
+                           : o_.gyro_noise.given() ? "from the bench file (" + o_.gyro_noise.where + ")"
                                                    : std::string("not given (neither the step nor the bench file)")));
     ro.noise.white_radpsqrts.setConstant(units::deg_to_rad(gn.arw_degpsqrth) / 60.0);
     ro.noise.rate_random_walk_radpsps.setConstant(units::degph_to_radps(gn.rrw_degphpsqrth) / 60.0);

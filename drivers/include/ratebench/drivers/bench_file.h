@@ -58,7 +58,6 @@ struct ImuSpec {
   // procedure step gives its own. NaN: not given.
   GyroNoise gyro_noise;
   AccelNoise accel_noise;
-  std::string noise_where;  // file:line:column of the first of the two blocks ("" : none)
 };
 
 struct PowerSpec {

@@ -9,6 +9,7 @@
 #include <cmath>
 #include <functional>
 #include <limits>
+#include <string>
 
 #include "ratebench/config/quantity.h"
 #include "ratebench/core/result.h"
@@ -29,6 +30,7 @@ struct GyroNoise {
   double bias_instability_degph = kNone;  // B, bias instability (flicker), deg/h
   double gm_sigma_degph = kNone;          // Gauss-Markov drift, stationary 1-sigma, deg/h (with gm_tau_s)
   double gm_tau_s = kNone;                // its time constant, s
+  std::string where;                      // file:line:column of the block read ("": none), for the run's record
   bool given() const {
     return std::isfinite(arw_degpsqrth) || std::isfinite(rrw_degphpsqrth) || std::isfinite(bias_instability_degph) ||
            std::isfinite(gm_sigma_degph);
@@ -42,6 +44,7 @@ struct AccelNoise {
   static constexpr double kNone = std::numeric_limits<double>::quiet_NaN();
   double gm_sigma_ug = kNone;  // Gauss-Markov drift, stationary 1-sigma, micro-g (with gm_tau_s)
   double gm_tau_s = kNone;     // its time constant, s
+  std::string where;           // file:line:column of the block read ("": none)
   bool given() const { return std::isfinite(gm_sigma_ug); }
 };
 

@@ -62,13 +62,13 @@ struct RunOptions {
   double lat_deg = 0.0;
   double g_mps2 = 0.0;  // 0: normal gravity
   double height_m = 0.0;
-  // The IMU's noise figures from the bench file (NaN: not given), for the
-  // estimators that take them; a step's own gyro_noise replaces the gyro's.
+  // The IMU's noise figures from the bench file (NaN: not given; `where`
+  // their file:line:column, for the run's record), for the estimators that
+  // take them; a step's own gyro_noise replaces the gyro's.
   drivers::GyroNoise gyro_noise;
   drivers::AccelNoise accel_noise;
-  std::string noise_where;  // the bench file's file:line:column of them, for the run's record
-  bool yes = false;         // answer prompts that need only a confirmation
-  bool simulated = false;   // the instruments are the simulated lab's: trials are marked so
+  bool yes = false;        // answer prompts that need only a confirmation
+  bool simulated = false;  // the instruments are the simulated lab's: trials are marked so
   std::function<bool()> stop_requested;
   std::function<std::string()> stop_reason;  // "SIGTERM", for the run's record
   // Asks the operator; returns false to abort. Unset: prompts need --yes.
