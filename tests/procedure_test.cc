@@ -655,6 +655,28 @@ TEST(Runner, StoresEveryStepKindByItsName) {
                                    "for-each", "estimate", "report"}));
 }
 
+// Runs `p` with `o`, keeps the output lines that contain `said_if` in
+// `said`, and returns the stored 1-sigma of the last trial's measurement
+// whose name ends with `name` ("rotation.gyro_bias_x"); NaN if none.
+double stored_sigma_of_run(Rig& r, const Procedure& p, RunOptions o, const std::string& said_if, std::string* said,
+                           const std::string& name) {
+  o.on_line = [said, said_if](const std::string& l) {
+    if (l.find(said_if) != std::string::npos) *said += l;
+  };
+  const RunResult res = r.run(p, o);
+  EXPECT_EQ(res.exit_code, 0) << res.reason;
+  auto trials = r.store->trials("SN-T");
+  EXPECT_TRUE(trials && !trials->empty());
+  if (!trials || trials->empty()) return std::numeric_limits<double>::quiet_NaN();
+  auto ms = r.store->measurements(trials->back().id);
+  EXPECT_TRUE(ms);
+  if (!ms) return std::numeric_limits<double>::quiet_NaN();
+  for (const db::Measurement& m : *ms)
+    if (m.name.ends_with(name) && m.sigma) return *m.sigma;
+  ADD_FAILURE() << "no " << name << " with a sigma";
+  return std::numeric_limits<double>::quiet_NaN();
+}
+
 // The IMU's noise figures from the bench file reach the rotation estimate:
 // a large Gauss-Markov drift stated there puts the drift between the two
 // static periods into the sigmas (the bias's grows far above what the white
@@ -698,20 +720,7 @@ steps:
     RunOptions o;
     o.gyro_noise = bench_noise;
     o.gyro_noise.where = "bench.yaml:9:7";
-    o.on_line = [said](const std::string& l) {
-      if (l.find("gyro noise figures") != std::string::npos) *said += l;
-    };
-    const RunResult res = r.run(p, o);
-    EXPECT_EQ(res.exit_code, 0) << res.reason;
-    auto trials = r.store->trials("SN-T");
-    EXPECT_TRUE(trials && !trials->empty());
-    if (!trials || trials->empty()) return std::numeric_limits<double>::quiet_NaN();
-    auto ms = r.store->measurements(trials->back().id);
-    EXPECT_TRUE(ms);
-    for (const db::Measurement& m : *ms)
-      if (m.name.ends_with("gyro_bias_x") && m.sigma) return *m.sigma;  // "rotation.gyro_bias_x"
-    ADD_FAILURE() << "no gyro_bias_x with a sigma";
-    return std::numeric_limits<double>::quiet_NaN();
+    return stored_sigma_of_run(r, p, o, "gyro noise figures", said, "gyro_bias_x");
   };
   drivers::GyroNoise drifting;  // a MEMS unit's drift, far above the simulated tactical unit's
   drifting.gm_sigma_degph = 30.0;
@@ -765,20 +774,7 @@ steps:
     o.accel_noise = accel;
     o.gyro_noise.where = "bench.yaml:9:7";
     o.accel_noise.where = "bench.yaml:10:7";
-    o.on_line = [said](const std::string& l) {
-      if (l.find("drift figures") != std::string::npos) *said += l;
-    };
-    const RunResult res = r.run(p, o);
-    EXPECT_EQ(res.exit_code, 0) << res.reason;
-    auto trials = r.store->trials("SN-T");
-    EXPECT_TRUE(trials && !trials->empty());
-    if (!trials || trials->empty()) return std::numeric_limits<double>::quiet_NaN();
-    auto ms = r.store->measurements(trials->back().id);
-    EXPECT_TRUE(ms);
-    for (const db::Measurement& m : *ms)
-      if (m.name.ends_with("gyro_bias_y") && m.sigma) return *m.sigma;
-    ADD_FAILURE() << "no gyro_bias_y with a sigma";
-    return std::numeric_limits<double>::quiet_NaN();
+    return stored_sigma_of_run(r, p, o, "drift figures", said, "gyro_bias_y");
   };
   drivers::GyroNoise mems_gyro;  // the simulated MEMS unit's drift (drivers/sim truth.cc), 60x the tactical one's
   mems_gyro.gm_sigma_degph = 3.0;
