@@ -92,6 +92,21 @@ struct Row {
   // the turn's true angle) with respect to that chain's heading.
   int chain = -1;
   Eigen::Vector3d d = Eigen::Vector3d::Zero();
+  // The mounting (orientation chain) the equation was recorded in, and its
+  // sensitivity to that mounting's misfit eps (a small rotation of the body
+  // against the labels, rad): the equation moves by j . eps.
+  int mount = -1;
+  Eigen::Vector3d j = Eigen::Vector3d::Zero();
+  double offset = 0.0;  // its sensitivity to an offset common to the mounting (none modelled yet: 0)
+};
+
+// What the mountings add: the misfit eps ~ N(0, tau2 I) (rad^2) and an
+// offset common to a mounting's static positions ~ N(0, rho2) (the drift's
+// share that the positions of one mounting, recorded minutes apart, have in
+// common; raw units squared).
+struct Mounting {
+  double tau2 = 0.0, rho2 = 0.0;
+  bool any() const { return tau2 > 0.0 || rho2 > 0.0; }
 };
 
 using Extra = std::array<double, 2>;  // the extra variance of each group
@@ -101,26 +116,65 @@ struct RowFit {
   Eigen::MatrixXd cov;
   Extra extra{0.0, 0.0};
   double chi2 = 0.0;
+  double reml = 0.0;             // restricted log-likelihood, -(log|V| + log|A' V^-1 A| + chi2) / 2
   Extra chi2_group{0.0, 0.0};    // chi^2 of each group's equations
   Extra expect_group{0.0, 0.0};  // what the noise makes it on average: the sum of (1 - leverage)
   bool ok = false;
 };
 
-double row_weight(const Row& r, const Extra& extra) {
-  return 1.0 / std::sqrt(r.var + r.extra_coef * extra[static_cast<size_t>(r.group)]);
+// The equations' covariance: each its own noise and its group's extra
+// variance, and, within one mounting, the mounting's misfit eps ~ N(0,
+// tau2 I) that moves every equation of it by j . eps, so that the equations
+// of one mounting and one group share tau2 j j^T. Whitens M (a row per
+// equation) in place by the Cholesky factor of each such block; returns
+// log|V|.
+double whiten(const std::vector<Row>& rows, const Extra& extra, const Mounting& mt, Eigen::MatrixXd& M) {
+  double logdet = 0.0;
+  std::map<std::pair<int, int>, std::vector<Eigen::Index>> blocks;
+  const auto var_of = [&extra](const Row& r) { return r.var + r.extra_coef * extra[static_cast<size_t>(r.group)]; };
+  for (size_t i = 0; i < rows.size(); ++i) {
+    const Row& r = rows[i];
+    if (r.mount >= 0 && ((mt.tau2 > 0.0 && r.j.squaredNorm() > 0.0) || (mt.rho2 > 0.0 && r.offset != 0.0))) {
+      blocks[{r.mount, r.group}].push_back(static_cast<Eigen::Index>(i));
+      continue;
+    }
+    M.row(static_cast<Eigen::Index>(i)) /= std::sqrt(var_of(r));
+    logdet += std::log(var_of(r));
+  }
+  for (const auto& [key, idx] : blocks) {
+    const auto n = static_cast<Eigen::Index>(idx.size());
+    Eigen::MatrixXd J(n, 3), B(n, M.cols());
+    Eigen::VectorXd z(n);
+    for (Eigen::Index a = 0; a < n; ++a) {
+      const Row& r = rows[static_cast<size_t>(idx[static_cast<size_t>(a)])];
+      J.row(a) = r.j.transpose();
+      z[a] = r.offset;
+      B.row(a) = M.row(idx[static_cast<size_t>(a)]);
+    }
+    Eigen::MatrixXd V = mt.tau2 * J * J.transpose() + mt.rho2 * z * z.transpose();
+    for (Eigen::Index a = 0; a < n; ++a) V(a, a) += var_of(rows[static_cast<size_t>(idx[static_cast<size_t>(a)])]);
+    const Eigen::LLT<Eigen::MatrixXd> llt(V);  // positive definite: every var is positive
+    B = llt.matrixL().solve(B);
+    for (Eigen::Index a = 0; a < n; ++a) {
+      M.row(idx[static_cast<size_t>(a)]) = B.row(a);
+      logdet += 2.0 * std::log(llt.matrixL()(a, a));
+    }
+  }
+  return logdet;
 }
 
-RowFit solve_weighted(const std::vector<Row>& rows, const Extra& extra, int np, bool leverage = false) {
+RowFit solve_weighted(const std::vector<Row>& rows, const Extra& extra, int np, bool leverage = false,
+                      const Mounting& mt = {}) {
   RowFit f;
   const auto m = static_cast<Eigen::Index>(rows.size());
-  Eigen::MatrixXd A(m, np);
-  Eigen::VectorXd y(m);
+  Eigen::MatrixXd M(m, np + 1);
   for (Eigen::Index i = 0; i < m; ++i) {
     const Row& r = rows[static_cast<size_t>(i)];
-    const double w = row_weight(r, extra);
-    A.row(i) = w * r.a.head(np).transpose();
-    y[i] = w * r.y;
+    M.row(i) << r.a.head(np).transpose(), r.y;
   }
+  const double logdet = whiten(rows, extra, mt, M);
+  const Eigen::MatrixXd A = M.leftCols(np);
+  const Eigen::VectorXd y = M.col(np);
   // Columns differ by orders of magnitude (rates of 1e-5 rad/s beside 1):
   // scale them before the rank test.
   const Eigen::VectorXd cn = A.colwise().norm().transpose().cwiseMax(1e-300);
@@ -134,6 +188,10 @@ RowFit solve_weighted(const std::vector<Row>& rows, const Extra& extra, int np, 
   f.cov = cn.cwiseInverse().asDiagonal() * Ninv * cn.cwiseInverse().asDiagonal();
   const Eigen::VectorXd e = As * ps - y;
   f.chi2 = e.squaredNorm();
+  double logdet_normal = 0.0;  // log|A' V^-1 A| = log|As' As| + 2 sum log cn
+  for (Eigen::Index i = 0; i < np; ++i)
+    logdet_normal += 2.0 * (std::log(std::abs(qr.matrixR()(i, i))) + std::log(cn[i]));
+  f.reml = -0.5 * (logdet + logdet_normal + f.chi2);
   for (Eigen::Index i = 0; i < m; ++i)
     f.chi2_group[static_cast<size_t>(rows[static_cast<size_t>(i)].group)] += e[i] * e[i];
   if (leverage) {
@@ -155,8 +213,9 @@ RowFit solve_weighted(const std::vector<Row>& rows, const Extra& extra, int np, 
 // widened weights. It never narrows them.
 // shared: this row's share of parameters common to the rows (estimated
 // headings), taken from its degrees of freedom.
-RowFit fit_row(const std::vector<Row>& rows, int np, double shared = 0.0) {
-  RowFit f = solve_weighted(rows, Extra{0.0, 0.0}, np);
+// mt: what the mountings add, held.
+RowFit fit_row(const std::vector<Row>& rows, int np, double shared = 0.0, const Mounting& mt = {}) {
+  RowFit f = solve_weighted(rows, Extra{0.0, 0.0}, np, false, mt);
   if (!f.ok) return f;
   const double free = static_cast<double>(rows.size() - static_cast<size_t>(np));
   const double dof = free - shared;
@@ -168,13 +227,13 @@ RowFit fit_row(const std::vector<Row>& rows, int np, double shared = 0.0) {
       for (const Row& r : rows)
         if (static_cast<size_t>(r.group) == g) hi = std::max(hi, r.var / r.extra_coef);
       if (!(hi > 0.0)) continue;  // no equations in this group
-      const RowFit at = solve_weighted(rows, ex, np, true);
+      const RowFit at = solve_weighted(rows, ex, np, true, mt);
       if (!at.ok) return f;
       const double target = at.expect_group[g] * dof / free;
       const auto chi2_at = [&](double v) {
         Extra e = ex;
         e[g] = v;
-        return solve_weighted(rows, e, np).chi2_group[g];
+        return solve_weighted(rows, e, np, false, mt).chi2_group[g];
       };
       if (at.chi2_group[g] <= target && ex[g] == 0.0) continue;
       // The turns' noise model is complete (ARW, the angle's sigma) unless a
@@ -206,7 +265,7 @@ RowFit fit_row(const std::vector<Row>& rows, int np, double shared = 0.0) {
       ex[g] = hi;
     }
   }
-  RowFit out = solve_weighted(rows, ex, np);
+  RowFit out = solve_weighted(rows, ex, np, false, mt);
   return out.ok ? out : f;
 }
 
@@ -508,6 +567,9 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
       r.a << g * d.seg->up_b, 1.0, d.t_mid_s - t_ref;
       r.y = d.accel.mean[k];
       r.var = std::max(1e-300, d.accel.sigma_mean[k] * d.accel.sigma_mean[k]);
+      // A misfit eps of the mounting tilts up to up + up x eps: row k moves by g (e_k x up) . eps.
+      r.mount = d.chain;
+      r.j = g * Eigen::Vector3d::Unit(k).cross(d.seg->up_b);
       arows[static_cast<size_t>(k)].push_back(r);
     }
   }
@@ -515,11 +577,58 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
     return Error::bad_input("too few labelled static positions: found " + std::to_string(n_acc) +
                             ", need at least 6 (each axis up and down: +x -x +y -y +z -z)");
   }
+  // The mountings' misfit (two or more of them: a fixture's faces, each a
+  // little off its label): the accelerometers see it at g eps, far above
+  // their noise. Its variance tau2 (per axis, isotropic) maximises the
+  // three rows' restricted likelihood (REML; each row's own extra variance
+  // found for it by Paule-Mandel at each tau2), which tells the scatter
+  // shared within a mounting from the scatter of each position. The gyros'
+  // turns see the same eps (a turn axis tilted by it) and take this tau2.
+  Mounting mount;
+  if (chains.size() >= 2) {
+    const auto reml_at = [&](double t2) {
+      double l = 0.0;
+      for (size_t k = 0; k < 3; ++k) {
+        const RowFit f = fit_row(arows[k], np, 0.0, Mounting{t2, 0.0});
+        if (!f.ok) return -std::numeric_limits<double>::infinity();
+        l += f.reml;
+      }
+      return l;
+    };
+    // A log grid of sigma from 0.01 arcsec to 3 deg (a factor 3.5 a step),
+    // then golden section about its best.
+    const double lo = std::log(units::deg_to_rad(0.01 / 3600.0)), hi = std::log(units::deg_to_rad(3.0));
+    const int n = 11;
+    const auto at_log = [&](double x) { return reml_at(std::exp(2.0 * x)); };
+    double best = reml_at(0.0), best_log = -std::numeric_limits<double>::infinity();
+    for (int i = 0; i <= n; ++i) {
+      const double x = lo + (hi - lo) * i / n, l = at_log(x);
+      if (l > best) best = l, best_log = x;
+    }
+    if (std::isfinite(best_log)) {
+      const double gr = 0.5 * (std::sqrt(5.0) - 1.0);
+      double a = best_log - (hi - lo) / n, b = best_log + (hi - lo) / n;
+      double x1 = b - gr * (b - a), x2 = a + gr * (b - a), l1 = at_log(x1), l2 = at_log(x2);
+      for (int i = 0; i < 14; ++i) {
+        if (l1 > l2) {
+          b = x2, x2 = x1, l2 = l1;
+          x1 = b - gr * (b - a), l1 = at_log(x1);
+        } else {
+          a = x1, x1 = x2, l1 = l2;
+          x2 = a + gr * (b - a), l2 = at_log(x2);
+        }
+      }
+      const double x = l1 > l2 ? x1 : x2;
+      mount.tau2 = std::exp(2.0 * (std::max(l1, l2) >= best ? x : best_log));
+    }
+  }
+  out.mounting_misfit_sigma_rad = std::sqrt(mount.tau2);
+  const Mounting misfit_only{mount.tau2, 0.0};  // what the gyros take
   {
     std::array<RowFit, 3> fa;
     bool ok = true;
     for (size_t k = 0; k < 3; ++k) {
-      fa[k] = fit_row(arows[k], np);
+      fa[k] = fit_row(arows[k], np, 0.0, mount);
       ok = ok && fa[k].ok;
       out.accel_extra_sigma_mps2[static_cast<Eigen::Index>(k)] = std::sqrt(fa[k].extra[0]);
       if (np == 5 && fa[k].ok) out.accel_drift_mps3[static_cast<Eigen::Index>(k)] = fa[k].p[4];
@@ -652,6 +761,11 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
           for (int j = 0; j < 3; ++j) r.var += K(k, j) * K(k, j) * earth_var[i][j];
         r.extra_coef = 1.0;
         r.group = 1;
+        // The mounting's misfit eps tilts the turn axis to axis + axis x eps:
+        // row k moves by turn K_k . (axis x eps) = turn (K_k' x axis) . eps.
+        // (A static mean moves by K_k . (omega_b x eps): Omega eps, far below its noise.)
+        r.mount = d.chain;
+        r.j = d.turn_rad * Eigen::Vector3d(K.row(k).transpose()).cross(d.seg->turn_axis_b);
       }
       r.var = std::max(r.var, 1e-300);
       rows.push_back(r);
@@ -691,7 +805,7 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
           chains[c].psi = units::deg_to_rad(15.0 * step);
           double chi2 = 0.0;
           for (int k = 0; k < 3; ++k) {
-            const RowFit f = solve_weighted(gyro_rows(k, K), Extra{0.0, 0.0}, np);
+            const RowFit f = solve_weighted(gyro_rows(k, K), Extra{0.0, 0.0}, np, false, misfit_only);
             chi2 += f.ok ? f.chi2 : std::numeric_limits<double>::infinity();
           }
           if (chi2 < best) best = chi2, best_psi = chains[c].psi;
@@ -716,15 +830,23 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
           Eigen::Index i = 0;
           for (int k = 0; k < 3; ++k) {
             const Eigen::VectorXd& p = fg[static_cast<size_t>(k)].p;
-            for (const Row& row : rows[static_cast<size_t>(k)]) {
-              const double w = row_weight(row, extra[static_cast<size_t>(k)]);
-              A.block(i, k * np, 1, np) = w * row.a.head(np).transpose();
+            const std::vector<Row>& rk = rows[static_cast<size_t>(k)];
+            // [this row's parameters, the headings, the residual], whitened together.
+            Eigen::MatrixXd M = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(rk.size()), np + nu + 1);
+            for (size_t q = 0; q < rk.size(); ++q) {
+              const Row& row = rk[q];
+              const auto iq = static_cast<Eigen::Index>(q);
+              M.block(iq, 0, 1, np) = row.a.head(np).transpose();
               for (Eigen::Index u = 0; u < nu; ++u)
-                if (row.chain == static_cast<int>(est[static_cast<size_t>(u)]))
-                  A(i, 3 * np + u) = w * row.d.dot(p.head<3>());
-              r[i] = w * (row.y - row.a.head(np).dot(p));
-              ++i;
+                if (row.chain == static_cast<int>(est[static_cast<size_t>(u)])) M(iq, np + u) = row.d.dot(p.head<3>());
+              M(iq, np + nu) = row.y - row.a.head(np).dot(p);
             }
+            whiten(rk, extra[static_cast<size_t>(k)], misfit_only, M);
+            const auto mk = static_cast<Eigen::Index>(rk.size());
+            A.block(i, k * np, mk, np) = M.leftCols(np);
+            A.block(i, 3 * np, mk, nu) = M.middleCols(np, nu);
+            r.segment(i, mk) = M.col(np + nu);
+            i += mk;
           }
           const Eigen::VectorXd cn = A.colwise().norm().transpose().cwiseMax(1e-300);
           const Eigen::MatrixXd As = A * cn.cwiseInverse().asDiagonal();
@@ -751,7 +873,7 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
       joint_cov.reset();
       for (int pass = 0; pass < 2 && ok; ++pass) {
         for (int k = 0; k < 3 && ok; ++k) {
-          fg[static_cast<size_t>(k)] = fit_row(gyro_rows(k, K), np, shared);
+          fg[static_cast<size_t>(k)] = fit_row(gyro_rows(k, K), np, shared, misfit_only);
           ok = fg[static_cast<size_t>(k)].ok;
           if (ok) extra[static_cast<size_t>(k)] = fg[static_cast<size_t>(k)].extra;
         }

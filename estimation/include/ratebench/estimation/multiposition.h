@@ -195,6 +195,10 @@ struct PositionsResult {
   Eigen::Vector3d accel_extra_sigma_mps2 = Eigen::Vector3d::Zero();
   Eigen::Vector3d gyro_extra_sigma_radps = Eigen::Vector3d::Zero();     // the static means'
   Eigen::Vector3d gyro_turn_extra_sigma_rad = Eigen::Vector3d::Zero();  // the turns' (angle units)
+  // The misfit between the mountings (orientation chains: a fixture's faces),
+  // 1-sigma per axis of the small rotation that sets each off its labels,
+  // rad; found from the accelerometers with two or more mountings, 0 else.
+  double mounting_misfit_sigma_rad = 0.0;
   // The biases' linear drift over the record (raw units per second; NaN
   // when not fitted); the biases above are at the record's middle.
   bool drift_fitted = false;
