@@ -436,7 +436,9 @@ Record simulate_fixture(const Grade& gr, const Eigen::Matrix3d& Mg, const Eigen:
 // RMS error against its mean reported sigma, and the Mahalanobis^2 of each
 // triad's 12 parameters, over 100 fixtures and records.
 TEST(PositionsFixtureMonteCarlo, TheFixturesMountingMisfitIsInTheSigmas) {
-  const double lat = 47.92 * kDeg, rate_hz = 25.0;
+  // 10 Hz: the estimates depend on the means and the integrated turns, not
+  // on the rate (the simulator gives each sample its exact increment).
+  const double lat = 47.92 * kDeg, rate_hz = 10.0;
   // A tactical unit (the simulated lab's ARW, a larger drift): each face's
   // heading is then found to about 2 deg from its four 30 s positions.
   const Grade gr{0.05 * kDeg / 60.0, 10 * kDegPerHour, 1.0 * kDegPerHour, 300.0,
@@ -450,6 +452,7 @@ TEST(PositionsFixtureMonteCarlo, TheFixturesMountingMisfitIsInTheSigmas) {
   const int runs = 100;
   TriadStats gyro, accel;
   Eigen::Vector3d g_turn_extra = Eigen::Vector3d::Zero(), a_extra = Eigen::Vector3d::Zero();
+  Eigen::Vector3d g_walk = Eigen::Vector3d::Zero(), a_walk = Eigen::Vector3d::Zero();
   for (int run = 0; run < runs; ++run) {
     const Record r = simulate_fixture(gr, Mg, Ma, lat, face_sigma, 30.0, 3.0, rate_hz, rng);
     PositionsOptions o;
@@ -466,6 +469,8 @@ TEST(PositionsFixtureMonteCarlo, TheFixturesMountingMisfitIsInTheSigmas) {
     EXPECT_EQ(res->segments_with_orientation, r.segments.size());
     g_turn_extra += res->gyro_turn_extra_sigma_rad / runs;
     a_extra += res->accel_extra_sigma_mps2 / runs;
+    g_walk += res->gyro_drift_walk_radpspsqrts / runs;
+    a_walk += res->accel_drift_walk_mps2psqrts / runs;
     gyro.add(res->gyro, r.gyro_bias, Mg);
     accel.add(res->accel, r.accel_bias, Ma);
   }
@@ -474,15 +479,13 @@ TEST(PositionsFixtureMonteCarlo, TheFixturesMountingMisfitIsInTheSigmas) {
       "accel %.3g %.3g %.3g ug\n",
       face_sigma / kDeg * 60.0, runs, g_turn_extra.x() / kDeg * 3600, g_turn_extra.y() / kDeg * 3600,
       g_turn_extra.z() / kDeg * 3600, a_extra.x() / kMicroG, a_extra.y() / kMicroG, a_extra.z() / kMicroG);
-  // The misfit's share: every misalignment of both triads, and the gyros'
-  // whole 12-vector. Not yet held (printed, docs/estimation.md): the
-  // accelerometer bias and scale factors, which the drift shared by a
-  // face's positions (30 ug at 300 s here) makes 1.5-2.5 times their sigma,
-  // and the gyro biases, 0.74-0.80 (conservative).
-  gyro.check("gyro", kDegPerHour, "deg/h", true);
-  const double sd = std::sqrt(24.0 / runs);
-  EXPECT_NEAR(gyro.chi2 / runs, 12.0, 4 * sd);
-  accel.check("accel", kMicroG, "ug", true);
+  std::printf("mean drift walk: gyro %.3g %.3g %.3g deg/h/sqrt(h), accel %.3g %.3g %.3g ug/sqrt(s)\n",
+              g_walk.x() / kDegPerHour * 60.0, g_walk.y() / kDegPerHour * 60.0, g_walk.z() / kDegPerHour * 60.0,
+              a_walk.x() / kMicroG, a_walk.y() / kMicroG, a_walk.z() / kMicroG);
+  // Every bias, scale factor and misalignment of both triads, and each
+  // triad's Mahalanobis^2.
+  gyro.check("gyro", kDegPerHour, "deg/h");
+  accel.check("accel", kMicroG, "ug");
 }
 
 // The encoder's angle must agree with the label (within 5 deg): a turn

@@ -97,16 +97,21 @@ struct Row {
   // against the labels, rad): the equation moves by j . eps.
   int mount = -1;
   Eigen::Vector3d j = Eigen::Vector3d::Zero();
-  double offset = 0.0;  // its sensitivity to an offset common to the mounting (none modelled yet: 0)
+  // The bias drift's share: the equation reads wz times the drift's mean
+  // over [w0_s, w1_s] (s from the record's start; wz 1 for a static mean,
+  // the turn's duration for a turn; 0: none).
+  double w0_s = 0.0, w1_s = 0.0, wz = 0.0;
 };
 
-// What the mountings add: the misfit eps ~ N(0, tau2 I) (rad^2) and an
-// offset common to a mounting's static positions ~ N(0, rho2) (the drift's
-// share that the positions of one mounting, recorded minutes apart, have in
-// common; raw units squared).
+// What the equations share beyond their own noise: each mounting's misfit
+// eps ~ N(0, tau2 I) (rad^2), and the bias drift beyond its linear trend, a
+// random walk of rate q (raw units^2 per second), so that positions minutes
+// apart (a face's four, two faces in a row) share most of it. The random
+// walk is taken about its duration-weighted mean over the static rows: the
+// bias column then carries that mean (the turn-on bias plus the drift's
+// mean over the positions), and the drift column the trend.
 struct Mounting {
-  double tau2 = 0.0, rho2 = 0.0;
-  bool any() const { return tau2 > 0.0 || rho2 > 0.0; }
+  double tau2 = 0.0, q = 0.0;
 };
 
 using Extra = std::array<double, 2>;  // the extra variance of each group
@@ -115,6 +120,7 @@ struct RowFit {
   Eigen::VectorXd p;
   Eigen::MatrixXd cov;
   Extra extra{0.0, 0.0};
+  double q = 0.0;  // the drift's random-walk rate used (raw^2/s)
   double chi2 = 0.0;
   double reml = 0.0;             // restricted log-likelihood, -(log|V| + log|A' V^-1 A| + chi2) / 2
   Extra chi2_group{0.0, 0.0};    // chi^2 of each group's equations
@@ -122,44 +128,61 @@ struct RowFit {
   bool ok = false;
 };
 
-// The equations' covariance: each its own noise and its group's extra
-// variance, and, within one mounting, the mounting's misfit eps ~ N(0,
-// tau2 I) that moves every equation of it by j . eps, so that the equations
-// of one mounting and one group share tau2 j j^T. Whitens M (a row per
-// equation) in place by the Cholesky factor of each such block; returns
-// log|V|.
+// E[W_1 W_2] for the means W_i of a standard Wiener process over two
+// intervals of one record: disjoint, the earlier one's middle; the same
+// interval [a, b], a + (b - a) / 3.
+double wiener_mean_cov(const Row& r1, const Row& r2, bool same) {
+  if (same) return r1.w0_s + (r1.w1_s - r1.w0_s) / 3.0;
+  return r1.w1_s <= r2.w0_s ? 0.5 * (r1.w0_s + r1.w1_s) : 0.5 * (r2.w0_s + r2.w1_s);
+}
+
+// The equations' covariance V: each its own noise and its group's extra
+// variance; within one mounting tau2 j_a . j_b (the shared misfit); and the
+// drift's q wz_a wz_b cov(W_a - c'W, W_b - c'W), c the static rows' duration
+// weights. Whitens M (a row per equation) in place by V's Cholesky factor;
+// returns log|V| (NaN when V is not positive definite).
 double whiten(const std::vector<Row>& rows, const Extra& extra, const Mounting& mt, Eigen::MatrixXd& M) {
-  double logdet = 0.0;
-  std::map<std::pair<int, int>, std::vector<Eigen::Index>> blocks;
   const auto var_of = [&extra](const Row& r) { return r.var + r.extra_coef * extra[static_cast<size_t>(r.group)]; };
-  for (size_t i = 0; i < rows.size(); ++i) {
-    const Row& r = rows[i];
-    if (r.mount >= 0 && ((mt.tau2 > 0.0 && r.j.squaredNorm() > 0.0) || (mt.rho2 > 0.0 && r.offset != 0.0))) {
-      blocks[{r.mount, r.group}].push_back(static_cast<Eigen::Index>(i));
-      continue;
+  const auto n = static_cast<Eigen::Index>(rows.size());
+  const auto row = [&rows](Eigen::Index i) -> const Row& { return rows[static_cast<size_t>(i)]; };
+  bool shared = false;
+  for (const Row& r : rows)
+    shared = shared || (mt.tau2 > 0.0 && r.mount >= 0 && r.j.squaredNorm() > 0.0) || (mt.q > 0.0 && r.wz != 0.0);
+  double logdet = 0.0;
+  if (!shared) {
+    for (Eigen::Index i = 0; i < n; ++i) {
+      M.row(i) /= std::sqrt(var_of(row(i)));
+      logdet += std::log(var_of(row(i)));
     }
-    M.row(static_cast<Eigen::Index>(i)) /= std::sqrt(var_of(r));
-    logdet += std::log(var_of(r));
+    return logdet;
   }
-  for (const auto& [key, idx] : blocks) {
-    const auto n = static_cast<Eigen::Index>(idx.size());
-    Eigen::MatrixXd J(n, 3), B(n, M.cols());
-    Eigen::VectorXd z(n);
-    for (Eigen::Index a = 0; a < n; ++a) {
-      const Row& r = rows[static_cast<size_t>(idx[static_cast<size_t>(a)])];
-      J.row(a) = r.j.transpose();
-      z[a] = r.offset;
-      B.row(a) = M.row(idx[static_cast<size_t>(a)]);
-    }
-    Eigen::MatrixXd V = mt.tau2 * J * J.transpose() + mt.rho2 * z * z.transpose();
-    for (Eigen::Index a = 0; a < n; ++a) V(a, a) += var_of(rows[static_cast<size_t>(idx[static_cast<size_t>(a)])]);
-    const Eigen::LLT<Eigen::MatrixXd> llt(V);  // positive definite: every var is positive
-    B = llt.matrixL().solve(B);
-    for (Eigen::Index a = 0; a < n; ++a) {
-      M.row(idx[static_cast<size_t>(a)]) = B.row(a);
-      logdet += 2.0 * std::log(llt.matrixL()(a, a));
-    }
+  Eigen::MatrixXd V = Eigen::MatrixXd::Zero(n, n);
+  for (Eigen::Index i = 0; i < n; ++i) V(i, i) = var_of(row(i));
+  if (mt.tau2 > 0.0) {
+    for (Eigen::Index a = 0; a < n; ++a)
+      for (Eigen::Index b = 0; b < n; ++b)
+        if (row(a).mount >= 0 && row(a).mount == row(b).mount) V(a, b) += mt.tau2 * row(a).j.dot(row(b).j);
   }
+  if (mt.q > 0.0) {
+    Eigen::VectorXd c = Eigen::VectorXd::Zero(n);
+    for (Eigen::Index i = 0; i < n; ++i)
+      if (row(i).wz != 0.0 && row(i).group == 0) c[i] = row(i).w1_s - row(i).w0_s;
+    if (c.sum() > 0.0) c /= c.sum();
+    Eigen::MatrixXd W = Eigen::MatrixXd::Zero(n, n);
+    for (Eigen::Index a = 0; a < n; ++a)
+      for (Eigen::Index b = 0; b < n; ++b)
+        if (row(a).wz != 0.0 && row(b).wz != 0.0) W(a, b) = wiener_mean_cov(row(a), row(b), a == b);
+    const Eigen::VectorXd Wc = W * c;
+    const double cWc = c.dot(Wc);
+    for (Eigen::Index a = 0; a < n; ++a)
+      for (Eigen::Index b = 0; b < n; ++b)
+        if (row(a).wz != 0.0 && row(b).wz != 0.0)
+          V(a, b) += mt.q * row(a).wz * row(b).wz * (W(a, b) - Wc[a] - Wc[b] + cWc);
+  }
+  const Eigen::LLT<Eigen::MatrixXd> llt(V);
+  if (llt.info() != Eigen::Success) return kNaN;
+  M = llt.matrixL().solve(M);
+  for (Eigen::Index a = 0; a < n; ++a) logdet += 2.0 * std::log(llt.matrixL()(a, a));
   return logdet;
 }
 
@@ -173,6 +196,7 @@ RowFit solve_weighted(const std::vector<Row>& rows, const Extra& extra, int np, 
     M.row(i) << r.a.head(np).transpose(), r.y;
   }
   const double logdet = whiten(rows, extra, mt, M);
+  if (!std::isfinite(logdet)) return f;
   const Eigen::MatrixXd A = M.leftCols(np);
   const Eigen::VectorXd y = M.col(np);
   // Columns differ by orders of magnitude (rates of 1e-5 rad/s beside 1):
@@ -200,8 +224,54 @@ RowFit solve_weighted(const std::vector<Row>& rows, const Extra& extra, int np, 
       f.expect_group[static_cast<size_t>(rows[static_cast<size_t>(i)].group)] += 1.0 - Q.row(i).squaredNorm();
   }
   f.extra = extra;
+  f.q = mt.q;
   f.ok = std::isfinite(f.chi2) && f.cov.allFinite();
   return f;
+}
+
+// The x that maximises l(x) over [lo, hi] (log scale of a variance: a
+// grid of n + 1 points, then golden section about the best); -inf when
+// x = -inf (the variance 0) is best.
+template <class F>
+double argmax_log(const F& l, double lo, double hi, int n) {
+  double best = l(-std::numeric_limits<double>::infinity()), best_x = -std::numeric_limits<double>::infinity();
+  for (int i = 0; i <= n; ++i) {
+    const double x = lo + (hi - lo) * i / n, v = l(x);
+    if (v > best) best = v, best_x = x;
+  }
+  if (!std::isfinite(best_x)) return best_x;
+  const double gr = 0.5 * (std::sqrt(5.0) - 1.0);
+  double a = best_x - (hi - lo) / n, b = best_x + (hi - lo) / n;
+  double x1 = b - gr * (b - a), x2 = a + gr * (b - a), l1 = l(x1), l2 = l(x2);
+  for (int i = 0; i < 10; ++i) {
+    if (l1 > l2) {
+      b = x2, x2 = x1, l2 = l1;
+      x1 = b - gr * (b - a), l1 = l(x1);
+    } else {
+      a = x1, x1 = x2, l1 = l2;
+      x2 = a + gr * (b - a), l2 = l(x2);
+    }
+  }
+  return std::max(l1, l2) >= best ? (l1 > l2 ? x1 : x2) : best_x;
+}
+
+// The drift's random-walk rate q that maximises the restricted likelihood
+// of the rows (the rest held): from 1e-7 to 1e3 per second of the static
+// means' typical variance, or 0.
+double reml_drift_rate(const std::vector<Row>& rows, const Extra& extra, int np, const Mounting& mt) {
+  std::vector<double> v;
+  for (const Row& r : rows)
+    if (r.wz != 0.0 && r.group == 0) v.push_back(r.var / (r.wz * r.wz));
+  if (v.size() < 4) return 0.0;
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+  const double unit = v[v.size() / 2];
+  const auto l = [&](double x) {
+    const RowFit f =
+        solve_weighted(rows, extra, np, false, Mounting{mt.tau2, std::isfinite(x) ? unit * std::exp(x) : 0.0});
+    return f.ok ? f.reml : -std::numeric_limits<double>::infinity();
+  };
+  const double x = argmax_log(l, std::log(1e-7), std::log(1e3), 10);
+  return std::isfinite(x) ? unit * std::exp(x) : 0.0;
 }
 
 // Weighted least squares with the weights the noise gives; when the
@@ -213,8 +283,11 @@ RowFit solve_weighted(const std::vector<Row>& rows, const Extra& extra, int np, 
 // widened weights. It never narrows them.
 // shared: this row's share of parameters common to the rows (estimated
 // headings), taken from its degrees of freedom.
-// mt: what the mountings add, held.
-RowFit fit_row(const std::vector<Row>& rows, int np, double shared = 0.0, const Mounting& mt = {}) {
+// mt: what the mountings add, held. drift: the static means' scatter is
+// the drift's random walk, its rate found by REML (mt.q ignored), instead
+// of an extra variance of group 0.
+RowFit fit_row(const std::vector<Row>& rows, int np, double shared = 0.0, Mounting mt = {}, bool drift = false) {
+  if (drift) mt.q = reml_drift_rate(rows, Extra{0.0, 0.0}, np, mt);
   RowFit f = solve_weighted(rows, Extra{0.0, 0.0}, np, false, mt);
   if (!f.ok) return f;
   const double free = static_cast<double>(rows.size() - static_cast<size_t>(np));
@@ -222,7 +295,7 @@ RowFit fit_row(const std::vector<Row>& rows, int np, double shared = 0.0, const 
   if (!(dof > 0.0) || f.chi2 <= dof) return f;
   Extra ex{0.0, 0.0};
   for (int round = 0; round < 3; ++round) {
-    for (size_t g = 0; g < 2; ++g) {
+    for (size_t g = drift ? 1 : 0; g < 2; ++g) {
       double hi = 0.0;
       for (const Row& r : rows)
         if (static_cast<size_t>(r.group) == g) hi = std::max(hi, r.var / r.extra_coef);
@@ -265,6 +338,7 @@ RowFit fit_row(const std::vector<Row>& rows, int np, double shared = 0.0, const 
       ex[g] = hi;
     }
   }
+  if (drift && ex[1] > 0.0) mt.q = reml_drift_rate(rows, ex, np, mt);  // the turns widened: q again
   RowFit out = solve_weighted(rows, ex, np, false, mt);
   return out.ok ? out : f;
 }
@@ -455,10 +529,28 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
   // The bias drift column, about the record's middle, when the positions
   // can spare a parameter (10 or more): a drift over the record would
   // otherwise pass into the scale factors of positions far apart in time.
-  const double t_ref = 0.5 * (s.front().t_s + s.back().t_s);
+  // t_ref: the static positions' duration-weighted mean time, where the
+  // trend's value is the drift's mean over them.
+  const double t0_s = s.front().t_s;
   size_t statics = 0;
-  for (const SegData& d : data) statics += d.seg->kind == PositionSegment::Kind::kStatic;
+  double t_ref = 0.0, t_static = 0.0;
+  for (const SegData& d : data) {
+    if (d.seg->kind != PositionSegment::Kind::kStatic) continue;
+    ++statics;
+    t_ref += d.T_s * d.t_mid_s;
+    t_static += d.T_s;
+  }
+  t_ref = t_static > 0.0 ? t_ref / t_static : 0.5 * (s.front().t_s + s.back().t_s);
   const int np = statics >= 10 ? 5 : 4;
+  // With the drift's trend fitted, the positions' scatter about it is the
+  // drift's random walk (shared by neighbours in time), not independent.
+  const bool drift_walk = np == 5;
+  const auto set_walk = [&](Row& r, const SegData& d, double wz) {
+    if (!drift_walk) return;
+    r.w0_s = d.t_mid_s - 0.5 * d.T_s - t0_s;
+    r.w1_s = d.t_mid_s + 0.5 * d.T_s - t0_s;
+    r.wz = wz;
+  };
   out.drift_fitted = np == 5;
   if (np == 4)
     out.notes.push_back("bias drift not fitted: fewer than 10 positions (its scatter widens the sigmas instead)");
@@ -570,6 +662,7 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
       // A misfit eps of the mounting tilts up to up + up x eps: row k moves by g (e_k x up) . eps.
       r.mount = d.chain;
       r.j = g * Eigen::Vector3d::Unit(k).cross(d.seg->up_b);
+      set_walk(r, d, 1.0);
       arows[static_cast<size_t>(k)].push_back(r);
     }
   }
@@ -584,67 +677,69 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
   // found for it by Paule-Mandel at each tau2), which tells the scatter
   // shared within a mounting from the scatter of each position. The gyros'
   // turns see the same eps (a turn axis tilted by it) and take this tau2.
+  // With the drift's random walk, each row's rate q is found by REML with
+  // tau2 held and tau2 with the rates held, twice (without it, each row's
+  // extra variance is found at each tau2).
   Mounting mount;
-  if (chains.size() >= 2) {
-    const auto reml_at = [&](double t2) {
-      double l = 0.0;
-      for (size_t k = 0; k < 3; ++k) {
-        const RowFit f = fit_row(arows[k], np, 0.0, Mounting{t2, 0.0});
-        if (!f.ok) return -std::numeric_limits<double>::infinity();
-        l += f.reml;
-      }
-      return l;
-    };
-    // A log grid of sigma from 0.01 arcsec to 3 deg (a factor 3.5 a step),
-    // then golden section about its best.
-    const double lo = std::log(units::deg_to_rad(0.01 / 3600.0)), hi = std::log(units::deg_to_rad(3.0));
-    const int n = 11;
-    const auto at_log = [&](double x) { return reml_at(std::exp(2.0 * x)); };
-    double best = reml_at(0.0), best_log = -std::numeric_limits<double>::infinity();
-    for (int i = 0; i <= n; ++i) {
-      const double x = lo + (hi - lo) * i / n, l = at_log(x);
-      if (l > best) best = l, best_log = x;
+  std::array<double, 3> a_walk{};
+  const auto accel_reml_at = [&](double t2) {
+    double l = 0.0;
+    for (size_t k = 0; k < 3; ++k) {
+      const RowFit f = drift_walk ? solve_weighted(arows[k], Extra{0.0, 0.0}, np, false, Mounting{t2, a_walk[k]})
+                                  : fit_row(arows[k], np, 0.0, Mounting{t2, 0.0});
+      if (!f.ok) return -std::numeric_limits<double>::infinity();
+      l += f.reml;
     }
-    if (std::isfinite(best_log)) {
-      const double gr = 0.5 * (std::sqrt(5.0) - 1.0);
-      double a = best_log - (hi - lo) / n, b = best_log + (hi - lo) / n;
-      double x1 = b - gr * (b - a), x2 = a + gr * (b - a), l1 = at_log(x1), l2 = at_log(x2);
-      for (int i = 0; i < 14; ++i) {
-        if (l1 > l2) {
-          b = x2, x2 = x1, l2 = l1;
-          x1 = b - gr * (b - a), l1 = at_log(x1);
-        } else {
-          a = x1, x1 = x2, l1 = l2;
-          x2 = a + gr * (b - a), l2 = at_log(x2);
-        }
-      }
-      const double x = l1 > l2 ? x1 : x2;
-      mount.tau2 = std::exp(2.0 * (std::max(l1, l2) >= best ? x : best_log));
+    return l;
+  };
+  // The tau2 that maximises a restricted likelihood: sigma from 0.01 arcsec
+  // to 3 deg (a factor 3.5 a step), or 0.
+  const auto search_tau2 = [](const auto& reml_at) {
+    const double x = argmax_log([&](double lx) { return reml_at(std::isfinite(lx) ? std::exp(2.0 * lx) : 0.0); },
+                                std::log(units::deg_to_rad(0.01 / 3600.0)), std::log(units::deg_to_rad(3.0)), 11);
+    return std::isfinite(x) ? std::exp(2.0 * x) : 0.0;
+  };
+  const auto accel_walks = [&]() {
+    if (drift_walk)
+      for (size_t k = 0; k < 3; ++k) a_walk[k] = reml_drift_rate(arows[k], Extra{0.0, 0.0}, np, mount);
+  };
+  accel_walks();
+  if (chains.size() >= 2) {
+    for (int round = 0; round < (drift_walk ? 2 : 1); ++round) {
+      mount.tau2 = search_tau2(accel_reml_at);
+      accel_walks();
     }
   }
-  out.mounting_misfit_sigma_rad = std::sqrt(mount.tau2);
-  const Mounting misfit_only{mount.tau2, 0.0};  // what the gyros take
-  {
+  const auto fit_accel = [&]() {
     std::array<RowFit, 3> fa;
     bool ok = true;
     for (size_t k = 0; k < 3; ++k) {
-      fa[k] = fit_row(arows[k], np, 0.0, mount);
+      fa[k] = fit_row(arows[k], np, 0.0, mount, drift_walk);
       ok = ok && fa[k].ok;
       out.accel_extra_sigma_mps2[static_cast<Eigen::Index>(k)] = std::sqrt(fa[k].extra[0]);
+      out.accel_drift_walk_mps2psqrts[static_cast<Eigen::Index>(k)] = std::sqrt(fa[k].q);
       if (np == 5 && fa[k].ok) out.accel_drift_mps3[static_cast<Eigen::Index>(k)] = fa[k].p[4];
     }
-    if (!ok || !calibration_from_rows(fa, out.accel)) {
-      return Error::bad_input(
-          "the labelled positions do not determine the accelerometer calibration: record each axis "
-          "up and down (+x -x +y -y +z -z)");
+    out.accel = TriadCalibration{};
+    if (!ok || !calibration_from_rows(fa, out.accel)) return false;
+    for (const SegData& d : data) {
+      if (d.seg->kind != PositionSegment::Kind::kStatic) continue;
+      const Eigen::Vector3d r = out.accel.apply(d.accel.mean) - g * d.seg->up_b;
+      for (int k = 0; k < 3; ++k) out.accel.residuals.push_back(r[k]);
     }
+    set_rms(out.accel);
+    out.mounting_misfit_sigma_rad = std::sqrt(mount.tau2);
+    return true;
+  };
+  if (!fit_accel()) {
+    return Error::bad_input(
+        "the labelled positions do not determine the accelerometer calibration: record each axis "
+        "up and down (+x -x +y -y +z -z)");
   }
-  for (const SegData& d : data) {
-    if (d.seg->kind != PositionSegment::Kind::kStatic) continue;
-    const Eigen::Vector3d r = out.accel.apply(d.accel.mean) - g * d.seg->up_b;
-    for (int k = 0; k < 3; ++k) out.accel.residuals.push_back(r[k]);
-  }
-  set_rms(out.accel);
+  // What the gyros take (each row finds its own drift); the gyro turns see
+  // the misfit too (a turn axis tilted by it), and tau2 is found again from
+  // both triads once the gyros' matrix is known.
+  Mounting misfit_only{mount.tau2, 0.0};
 
   // The classic six-position closed form, as a cross-check.
   bool six = true;
@@ -752,6 +847,7 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
           r.var += K.row(k).squaredNorm() * Om * Om / 3.0;
         }
         r.extra_coef = 1.0;
+        set_walk(r, d, 1.0);
       } else {
         r.y = d.theta_raw[k];
         r.a << theta_true_at(i), d.T_s, d.T_s * (d.t_mid_s - t_ref);
@@ -766,6 +862,7 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
         // (A static mean moves by K_k . (omega_b x eps): Omega eps, far below its noise.)
         r.mount = d.chain;
         r.j = d.turn_rad * Eigen::Vector3d(K.row(k).transpose()).cross(d.seg->turn_axis_b);
+        set_walk(r, d, d.T_s);  // the drift integrated over the turn
       }
       r.var = std::max(r.var, 1e-300);
       rows.push_back(r);
@@ -797,6 +894,7 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
       const double shared = static_cast<double>(nu) / 3.0;
       Eigen::Matrix3d K = raw_per_radps * Eigen::Matrix3d::Identity();
       std::array<Extra, 3> extra{};
+      std::array<double, 3> walk{};  // each row's drift rate q
       // Each estimated heading starts at the best of a 15 deg grid (the
       // others held), the rows fitted with the noise weights alone.
       for (const size_t c : est) {
@@ -841,7 +939,8 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
                 if (row.chain == static_cast<int>(est[static_cast<size_t>(u)])) M(iq, np + u) = row.d.dot(p.head<3>());
               M(iq, np + nu) = row.y - row.a.head(np).dot(p);
             }
-            whiten(rk, extra[static_cast<size_t>(k)], misfit_only, M);
+            const Mounting mk_shared{misfit_only.tau2, walk[static_cast<size_t>(k)]};
+            if (!std::isfinite(whiten(rk, extra[static_cast<size_t>(k)], mk_shared, M))) return false;
             const auto mk = static_cast<Eigen::Index>(rk.size());
             A.block(i, k * np, mk, np) = M.leftCols(np);
             A.block(i, 3 * np, mk, nu) = M.middleCols(np, nu);
@@ -873,13 +972,27 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
       joint_cov.reset();
       for (int pass = 0; pass < 2 && ok; ++pass) {
         for (int k = 0; k < 3 && ok; ++k) {
-          fg[static_cast<size_t>(k)] = fit_row(gyro_rows(k, K), np, shared, misfit_only);
+          fg[static_cast<size_t>(k)] = fit_row(gyro_rows(k, K), np, shared, misfit_only, drift_walk);
           ok = fg[static_cast<size_t>(k)].ok;
           if (ok) extra[static_cast<size_t>(k)] = fg[static_cast<size_t>(k)].extra;
+          if (ok) walk[static_cast<size_t>(k)] = fg[static_cast<size_t>(k)].q;
         }
         if (ok && nu > 0) ok = joint();
         if (ok && pass == 0) {
           for (int k = 0; k < 3; ++k) K.row(k) = fg[static_cast<size_t>(k)].p.head<3>().transpose();
+          if (chains.size() >= 2) {
+            // The misfit from both triads: the accelerometers see g eps, the
+            // turns turn eps (their noise far below it), the rest held.
+            misfit_only.tau2 = search_tau2([&](double t2) {
+              double l = accel_reml_at(t2);
+              for (int k = 0; k < 3; ++k) {
+                const RowFit f = solve_weighted(gyro_rows(k, K), extra[static_cast<size_t>(k)], np, false,
+                                                Mounting{t2, walk[static_cast<size_t>(k)]});
+                l += f.ok ? f.reml : -std::numeric_limits<double>::infinity();
+              }
+              return l;
+            });
+          }
         }
       }
       if (nu == 0) break;
@@ -909,6 +1022,7 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
       for (int k = 0; k < 3; ++k) {
         out.gyro_extra_sigma_radps[k] = std::sqrt(fg[static_cast<size_t>(k)].extra[0]) / raw_per_radps;
         out.gyro_turn_extra_sigma_rad[k] = std::sqrt(fg[static_cast<size_t>(k)].extra[1]) / raw_per_radps;
+        out.gyro_drift_walk_radpspsqrts[k] = std::sqrt(fg[static_cast<size_t>(k)].q) / raw_per_radps;
         if (np == 5) out.gyro_drift_radps2[k] = fg[static_cast<size_t>(k)].p[4];
       }
       for (size_t i = 0; i < data.size(); ++i) {
@@ -926,6 +1040,13 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
         ch.h.heading_rad = ch.h.sigma_heading_rad = kNaN;
         ch.h.why = "the gyro is not fitted";
       }
+    }
+  }
+  if (misfit_only.tau2 != mount.tau2) {
+    mount.tau2 = misfit_only.tau2;
+    if (!fit_accel()) {
+      return Error::bad_input(
+          "the labelled positions do not determine the accelerometer calibration with the mountings' misfit");
     }
   }
   for (const Chain& ch : chains) {

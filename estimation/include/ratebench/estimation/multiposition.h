@@ -199,8 +199,18 @@ struct PositionsResult {
   // 1-sigma per axis of the small rotation that sets each off its labels,
   // rad; found from the accelerometers with two or more mountings, 0 else.
   double mounting_misfit_sigma_rad = 0.0;
+  // With the drift's trend fitted (10 or more positions), the scatter of
+  // the static means about it is taken as a random walk of the bias (what a
+  // Gauss-Markov drift looks like over minutes: positions close in time
+  // share it), its density found per row by REML: accel m/s^2/sqrt(s), gyro
+  // rad/s/sqrt(s); 0 when not used or not seen. The extra sigmas above then
+  // leave the static means out (0).
+  Eigen::Vector3d accel_drift_walk_mps2psqrts = Eigen::Vector3d::Zero();
+  Eigen::Vector3d gyro_drift_walk_radpspsqrts = Eigen::Vector3d::Zero();
   // The biases' linear drift over the record (raw units per second; NaN
-  // when not fitted); the biases above are at the record's middle.
+  // when not fitted); the biases above are at the static positions'
+  // duration-weighted mean time (about the record's middle): the turn-on
+  // bias plus the drift's mean over the positions.
   bool drift_fitted = false;
   Eigen::Vector3d accel_drift_mps3 = Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
   Eigen::Vector3d gyro_drift_radps2 = Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
