@@ -468,17 +468,21 @@ def multiposition(c, proc, tag, static, positions, args, model_matrix, matrix_kn
     six-position fit cannot be consistent: its misfit, and so its stored sigma, grows).
     Sigma bound: each record's mean has white noise N_a / sqrt(T) and the drift's residual,
     and the noise-free fit leaves a misfit s_geo (its residual rms); with n records and n_j
-    of them with axis j vertical, a bias has sigma sqrt(s^2 / n), a matrix entry of column j
-    sqrt(s^2 / n_j) / g, s^2 = N_a^2 / T + drift^2 + s_geo^2. The stored sigmas (from the
-    fit's own residuals) may be at most 3 times that."""
+    of them with axis j vertical, the noise's share of a bias is (N_a^2 / T + drift^2) / n, of
+    a matrix entry of column j the same over n_j (and g^2). The misfit is one tilt for the
+    records of one group, those with the same label, mounting (fixture face) and outer angle,
+    which differ by turns about the vertical only (a 24-position face's four headings): it
+    averages over groups, not records, s_geo^2 / m (m groups; m_j with axis j vertical). The
+    stored sigmas (from the fit's own residuals) may be at most 3 times that."""
     db, t, s, est = c.run_one_trial(proc, tag, args)
     cal = read_calibration(os.path.join(c.work, tag + "-cal.yaml"))
     drift, drift_sd = t.drift("accel", 1, WARMUP, t.trial_span(1))
-    rows, ys, n_vertical = [], [[], [], []], [0, 0, 0]
+    rows, ys, n_vertical, groups = [], [[], [], []], [0, 0, 0], {}
     for label, inner, outer, face in positions:
         up = {"+x": [1, 0, 0], "-x": [-1, 0, 0], "+y": [0, 1, 0], "-y": [0, -1, 0], "+z": [0, 0, 1],
               "-z": [0, 0, -1]}[label]
         n_vertical = [n + abs(u) for n, u in zip(n_vertical, up)]
+        groups[(label, outer, face)] = up
         raw = t.accel_reading(t.C_n_b(inner, outer, face), 1, drift)
         rows.append([t.g * u for u in up] + [1.0])
         for k in range(3):
@@ -495,12 +499,14 @@ def multiposition(c, proc, tag, static, positions, args, model_matrix, matrix_kn
     M = t.accel["scale_misalignment"]
     Na = t.accel["white_mpspsqrts"]
     n = len(positions)
-    s_rec = [math.sqrt(Na[k]**2 / static + drift_sd[k]**2 + s_geo[k]**2) for k in range(3)]
+    m_vertical = [sum(abs(up[j]) for up in groups.values()) for j in range(3)]
+    s_noise = [math.sqrt(Na[k]**2 / static + drift_sd[k]**2) for k in range(3)]
+    bias_bound = [3.0 * math.sqrt(s_noise[k]**2 / n + s_geo[k]**2 / len(groups)) for k in range(3)]
     ug = 1e-6 * G0
     for k, ax in enumerate("xyz"):
         v, sg = cal["accel"]["bias"][k], cal["accel"]["bias_sigma"][k]
         c.check("accel bias %s (fit truth)" % ax, v, bfit[k], math.hypot(sg, drift_sd[k]), "ug", ug)
-        c.bound("accel bias %s" % ax, sg, 3.0 * s_rec[k] / math.sqrt(n), "ug", ug)
+        c.bound("accel bias %s" % ax, sg, bias_bound[k], "ug", ug)
         c.check("accel bias %s (error model)" % ax, v, model_b[k], math.hypot(sg, drift_sd[k]), "ug", ug)
         # The stored measurement is the file's bias.
         c.check("stored accel_bias_%s = file" % ax, est["accel_bias_" + ax][0], v, 1e-3 * ug, "ug", ug)
@@ -511,7 +517,8 @@ def multiposition(c, proc, tag, static, positions, args, model_matrix, matrix_kn
             one = 1.0 if i == j else 0.0  # printed off the identity
             what = "accel matrix[%d][%d] (%s)" % (i, j, "scale" if i == j else "misalignment")
             c.check(what, cal["accel"]["matrix"][i][j] - one, T[i][j] - one, math.hypot(sg, drift_rel), "ppm", 1e-6)
-            c.bound(what, sg, 3.0 * s_rec[i] / (t.g * math.sqrt(n_vertical[j])), "ppm", 1e-6)
+            c.bound(what, sg, 3.0 * math.sqrt(s_noise[i]**2 / n_vertical[j] + s_geo[i]**2 / m_vertical[j]) / t.g, "ppm",
+                    1e-6)
             if model_matrix is None:
                 continue
             mt = model_matrix(t)[i][j]

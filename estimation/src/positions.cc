@@ -284,8 +284,8 @@ double reml_drift_rate(const std::vector<Row>& rows, const Extra& extra, int np,
 // shared: this row's share of parameters common to the rows (estimated
 // headings), taken from its degrees of freedom.
 // mt: what the mountings add, held. drift: the static means' scatter is
-// the drift's random walk, its rate found by REML (mt.q ignored), instead
-// of an extra variance of group 0.
+// first the drift's random walk, its rate found by REML (mt.q ignored); the
+// extra variances then only widen what it leaves unexplained.
 RowFit fit_row(const std::vector<Row>& rows, int np, double shared = 0.0, Mounting mt = {}, bool drift = false) {
   if (drift) mt.q = reml_drift_rate(rows, Extra{0.0, 0.0}, np, mt);
   RowFit f = solve_weighted(rows, Extra{0.0, 0.0}, np, false, mt);
@@ -295,7 +295,7 @@ RowFit fit_row(const std::vector<Row>& rows, int np, double shared = 0.0, Mounti
   if (!(dof > 0.0) || f.chi2 <= dof) return f;
   Extra ex{0.0, 0.0};
   for (int round = 0; round < 3; ++round) {
-    for (size_t g = drift ? 1 : 0; g < 2; ++g) {
+    for (size_t g = 0; g < 2; ++g) {
       double hi = 0.0;
       for (const Row& r : rows)
         if (static_cast<size_t>(r.group) == g) hi = std::max(hi, r.var / r.extra_coef);
@@ -338,7 +338,7 @@ RowFit fit_row(const std::vector<Row>& rows, int np, double shared = 0.0, Mounti
       ex[g] = hi;
     }
   }
-  if (drift && ex[1] > 0.0) mt.q = reml_drift_rate(rows, ex, np, mt);  // the turns widened: q again
+  if (drift && ex[1] > 0.0 && ex[0] == 0.0) mt.q = reml_drift_rate(rows, ex, np, mt);  // the turns widened: q again
   RowFit out = solve_weighted(rows, ex, np, false, mt);
   return out.ok ? out : f;
 }
