@@ -144,8 +144,8 @@ int run_list(const std::string& db_path, const std::string& what, const std::str
     auto r = store->trials(imu);
     if (!r) return report(r.error());
     if (!json)
-      std::printf("%6s %6s  %-20s %-21s %-9s %10s %10s  %s\n", "trial", "run", "imu", "power on", "state", "samples",
-                  "seconds", "source");
+      std::printf("%6s %6s  %-20s %-21s %-9s %10s %10s  %-16s %s\n", "trial", "run", "imu", "power on", "state",
+                  "samples", "seconds", "bench", "source");
     for (const auto& x : *r) {
       if (json) {
         j.push_back({{"id", x.id},
@@ -160,9 +160,10 @@ int run_list(const std::string& db_path, const std::string& what, const std::str
                      {"bench", x.bench_name},
                      {"uuid", x.uuid}});
       } else {
-        std::printf("%6lld %6lld  %-20s %-21s %-9s %10lld %10.1f  %s\n", static_cast<long long>(x.id),
+        std::printf("%6lld %6lld  %-20s %-21s %-9s %10lld %10.1f  %-16s %s\n", static_cast<long long>(x.id),
                     static_cast<long long>(x.run_id), x.imu_serial.c_str(), x.power_on_utc.c_str(), x.state.c_str(),
-                    static_cast<long long>(x.samples), x.duration_s, x.source.c_str());
+                    static_cast<long long>(x.samples), x.duration_s, x.bench_name.empty() ? "-" : x.bench_name.c_str(),
+                    x.source.c_str());
       }
     }
   }
