@@ -221,6 +221,10 @@ struct Unit {
   Eigen::Vector3d b_g = Eigen::Vector3d::Zero(), b_a = Eigen::Vector3d::Zero();
   double arw_radpsqrts = 0.0;  // gyro white noise N
   double vrw_mpspsqrts = 0.0;  // accelerometer white noise
+  // First-order Gauss-Markov drift of each bias about its turn-on value
+  // (stationary: it starts at a random value of its own sigma).
+  double gm_gyro_radps = 0.0, gm_gyro_tau_s = 1.0;
+  double gm_accel_mps2 = 0.0, gm_accel_tau_s = 1.0;
 };
 
 // A MEMS unit of the ADIS16488 class: 0.3 deg/sqrt(h), 0.029 m/s/sqrt(h);
@@ -276,8 +280,12 @@ Plan draw_plan(std::mt19937_64& rng, int holds, double hold_s, double slow_s) {
 // rotation vector of the inertial increment over dt (the earth's rotation
 // written out: C_b^i(t) = C_e^i(t) C_n^e C_b^n(t), so the increment is
 // C_b^n(t_{k-1})^T Exp(omega_ie^n dt) C_b^n(t_k)).
-std::vector<ImuSample> simulate(const Plan& p, const Unit& unit, double lat, double rate_hz, uint64_t seed) {
-  std::mt19937_64 rng(seed);
+// The biases drift (Gauss-Markov, exact discretisation; their own random
+// stream, so that without drift the samples are those of a unit without it);
+// mean_b_g, when given, receives the gyro bias averaged over the record.
+std::vector<ImuSample> simulate(const Plan& p, const Unit& unit, double lat, double rate_hz, uint64_t seed,
+                                Eigen::Vector3d* mean_b_g = nullptr) {
+  std::mt19937_64 rng(seed), rng_gm(seed ^ 0x9e3779b97f4a7c15ULL);
   std::normal_distribution<double> n01(0.0, 1.0);
   const double dt = 1.0 / rate_hz, g = wgs84_gravity(lat);
   double total = 0.0;
@@ -305,16 +313,24 @@ std::vector<ImuSample> simulate(const Plan& p, const Unit& unit, double lat, dou
   const size_t K = static_cast<size_t>(total * rate_hz);
   std::vector<ImuSample> out(K);
   Eigen::Matrix3d C_prev = attitude(-dt);
+  const auto n3 = [&](std::mt19937_64& r) { return Eigen::Vector3d(n01(r), n01(r), n01(r)); };
+  Eigen::Vector3d x_g = unit.gm_gyro_radps * n3(rng_gm), x_a = unit.gm_accel_mps2 * n3(rng_gm);
+  const double phi_g = std::exp(-dt / unit.gm_gyro_tau_s), phi_a = std::exp(-dt / unit.gm_accel_tau_s);
+  Eigen::Vector3d sum_b_g = Eigen::Vector3d::Zero();
   for (size_t k = 0; k < K; ++k) {
     const double t = static_cast<double>(k) * dt;
     const Eigen::Matrix3d C = attitude(t);
     const Eigen::Vector3d w = rot_log(C_prev.transpose() * E * C) / dt;
     const Eigen::Vector3d f = C.transpose() * Eigen::Vector3d(0.0, 0.0, -g);
     out[k].t_s = t;
-    out[k].omega_b_radps = Gi * w + unit.b_g + sg * Eigen::Vector3d(n01(rng), n01(rng), n01(rng));
-    out[k].f_b_mps2 = Li * f + unit.b_a + sa * Eigen::Vector3d(n01(rng), n01(rng), n01(rng));
+    out[k].omega_b_radps = Gi * w + unit.b_g + x_g + sg * Eigen::Vector3d(n01(rng), n01(rng), n01(rng));
+    out[k].f_b_mps2 = Li * f + unit.b_a + x_a + sa * Eigen::Vector3d(n01(rng), n01(rng), n01(rng));
+    sum_b_g += unit.b_g + x_g;
     C_prev = C;
+    x_g = phi_g * x_g + unit.gm_gyro_radps * std::sqrt(1.0 - phi_g * phi_g) * n3(rng_gm);
+    x_a = phi_a * x_a + unit.gm_accel_mps2 * std::sqrt(1.0 - phi_a * phi_a) * n3(rng_gm);
   }
+  if (mean_b_g) *mean_b_g = sum_b_g / static_cast<double>(K);
   return out;
 }
 
@@ -652,7 +668,11 @@ TEST(OrientationFreeDegreesOfFreedom, TenIntervalsLeaveTheRightCountAndTheSigmas
   // (t0; t1 t2; t3 t4 t5); analytic Jacobian in (b, t).
   const GyroData d = gyro_data(sc.s, *r, sc.lat, sc.o.g_mps2);
   Eigen::MatrixXd J(10, 9);
+  // Also the derivative of each interval's calibrated up u = c / |c|,
+  // c = L (y - b), in the same parameters (the gyro cost's up terms use it).
+  std::vector<Eigen::Matrix<double, 3, 9>> dup_da;
   double ss = 0.0;
+  const int idx[6][2] = {{0, 0}, {1, 0}, {1, 1}, {2, 0}, {2, 1}, {2, 2}};
   for (size_t i = 0; i < r->statics.size(); ++i) {
     Eigen::Vector3d ma = Eigen::Vector3d::Zero();
     for (size_t k = r->statics[i].begin; k < r->statics[i].end; ++k) ma += sc.s[k].f_b_mps2;
@@ -661,10 +681,15 @@ TEST(OrientationFreeDegreesOfFreedom, TenIntervalsLeaveTheRightCountAndTheSigmas
     ss += std::pow(c.norm() - sc.o.g_mps2, 2);
     const auto row = static_cast<Eigen::Index>(i);
     J.block<1, 3>(row, 0) = -(u.transpose() * r->accel.matrix);
-    const int idx[6][2] = {{0, 0}, {1, 0}, {1, 1}, {2, 0}, {2, 1}, {2, 2}};
     for (int k = 0; k < 6; ++k) J(row, 3 + k) = u[idx[k][0]] * x[idx[k][1]];
+    const Eigen::Matrix3d P = (Eigen::Matrix3d::Identity() - u * u.transpose()) / c.norm();
+    Eigen::Matrix<double, 3, 9> dc = Eigen::Matrix<double, 3, 9>::Zero();
+    dc.leftCols<3>() = -r->accel.matrix;
+    for (int k = 0; k < 6; ++k) dc(idx[k][0], 3 + k) = x[idx[k][1]];
+    dup_da.push_back(P * dc);
   }
-  const Eigen::MatrixXd Ca = (J.transpose() * J).inverse() * (ss / 1.0);
+  const Eigen::MatrixXd JtJa_inv = (J.transpose() * J).inverse();
+  const Eigen::MatrixXd Ca = JtJa_inv * (ss / 1.0);
   for (int i = 0; i < 3; ++i) EXPECT_NEAR(r->accel.sigma_bias[i], std::sqrt(Ca(i, i)), 1e-5 * std::sqrt(Ca(i, i))) << i;
   EXPECT_NEAR(r->accel.sigma_matrix(2, 1), std::sqrt(Ca(7, 7)), 1e-5 * std::sqrt(Ca(7, 7)));
   // Gyros: the whole cost solved here, its Jacobian at the optimum.
@@ -680,7 +705,21 @@ TEST(OrientationFreeDegreesOfFreedom, TenIntervalsLeaveTheRightCountAndTheSigmas
   Eigen::MatrixXd Jg = Eigen::MatrixXd::Zero(crs.num_rows, crs.num_cols);
   for (int row = 0; row < crs.num_rows; ++row)
     for (int q = crs.rows[row]; q < crs.rows[row + 1]; ++q) Jg(row, crs.cols[q]) = crs.values[q];
-  const Eigen::MatrixXd Cg = (Jg.transpose() * Jg).inverse() * std::max(1.0, chi2 / 26.0);
+  // The accelerometer calibration's errors carried through the up terms
+  // (rows 6 i .. 6 i + 2: each static adds its up term, then its earth-rate
+  // term): dx/da = -(Jg^T Jg)^-1 Jg^T Ja, Ja = -weight du/da; the
+  // accelerometers' variance the larger of their residuals' and their noise's.
+  Eigen::MatrixXd Ja = Eigen::MatrixXd::Zero(crs.num_rows, 9);
+  double s2a_noise = 0.0;
+  for (size_t i = 0; i < r->statics.size(); ++i) {
+    const double w = d.g * std::sqrt(d.count[i]) / d.sigma_f;
+    Ja.block(static_cast<Eigen::Index>(6 * i), 0, 3, 9) = -w * dup_da[i];
+    s2a_noise += d.sigma_f * d.sigma_f / d.count[i] / static_cast<double>(r->statics.size());
+  }
+  const Eigen::MatrixXd Hinv = (Jg.transpose() * Jg).inverse();
+  const Eigen::MatrixXd dxda = -(Hinv * (Jg.transpose() * Ja));
+  const Eigen::MatrixXd Cg =
+      Hinv * std::max(1.0, chi2 / 26.0) + dxda * (JtJa_inv * std::max(ss / 1.0, s2a_noise)) * dxda.transpose();
   std::printf("10 intervals: chi^2 %.4g over 26 degrees of freedom\n", chi2);
   for (int k = 0; k < 12; ++k) {
     const double want = std::sqrt(Cg(k, k));
@@ -688,44 +727,142 @@ TEST(OrientationFreeDegreesOfFreedom, TenIntervalsLeaveTheRightCountAndTheSigmas
   }
 }
 
-// Monte Carlo over 100 runs of the simulator above (each its own unit,
-// attitudes, turns and noise): per group the RMS error over the mean
-// reported sigma is within 0.8-1.25, and about 68 % of the errors lie within
-// one sigma. The gyros are calibrated into the accelerometers' frame (the
-// norm calibration fixes it), so the truth is taken in the estimated one:
-// G_true' = (L_hat L_true^-1) G_true.
-TEST(OrientationFreeMonteCarlo, DISABLED_GyroSigmasMatchTheErrors) {
-  constexpr int kRuns = 100;
-  struct Group {
-    const char* name;
-    double se2 = 0.0, ssig = 0.0, inside = 0.0, n = 0.0;
-  } groups[3] = {{"bias (rad/s)"}, {"scale factor"}, {"misalignment"}};
-  for (int run = 0; run < kRuns; ++run) {
-    const Scene sc = scene(5000 + static_cast<uint64_t>(run), 12, 50.0, false);
+// Monte Carlo over the simulator above (each run its own unit, attitudes,
+// turns and noise): per parameter the RMS error, the mean reported sigma
+// and the coverage of the 1- and 2-sigma intervals. The gyros are calibrated
+// into the accelerometers' frame (the norm calibration fixes it), so the
+// truth is taken in the estimated one: G_true' = (L_hat L_true^-1) G_true.
+struct McStats {
+  double se2 = 0.0, ssig = 0.0, in1 = 0.0, in2 = 0.0, n = 0.0;
+  void add(double e, double s) {
+    se2 += e * e;
+    ssig += s;
+    in1 += std::abs(e) < s ? 1.0 : 0.0;
+    in2 += std::abs(e) < 2.0 * s ? 1.0 : 0.0;
+    n += 1.0;
+  }
+  double rms() const { return std::sqrt(se2 / n); }
+  double mean_sigma() const { return ssig / n; }
+};
+
+// A unit's grade at realistic values (1-sigma over units; turn-on biases
+// and drift as the data sheets state them).
+struct Grade {
+  double arw_degpsqrth, vrw_mpspsqrth;      // white noise
+  double gyro_bias_degph, accel_bias_mps2;  // turn-on
+  double gyro_matrix, accel_matrix;         // scale factor and misalignment
+  double gm_gyro_degph, gm_gyro_tau_s, gm_accel_mps2, gm_accel_tau_s;
+};
+// ADIS16488 class: 0.3 deg/sqrt(h), 0.029 m/s/sqrt(h), turn-on bias 0.05
+// deg/s and 5 mg, scale and misalignment 2e-3, in-run drift 5 deg/h and 0.1 mg.
+constexpr Grade kMems{0.3, 0.029, 180.0, 5e-3 * 9.8, 2e-3, 2e-3, 5.0, 300.0, 1e-4 * 9.8, 300.0};
+// Tactical (fibre-optic gyro class): 0.05 deg/sqrt(h), 0.02 m/s/sqrt(h),
+// turn-on bias 10 deg/h and 1 mg, 500 ppm, drift 0.5 deg/h and 20 micro-g.
+constexpr Grade kTactical{0.05, 0.02, 10.0, 1e-3 * 9.8, 5e-4, 5e-4, 0.5, 600.0, 2e-5 * 9.8, 600.0};
+
+Unit draw_unit(std::mt19937_64& rng, const Grade& gr) {
+  std::normal_distribution<double> n01(0.0, 1.0);
+  Unit u;
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) {
+      u.G(i, j) += gr.gyro_matrix * n01(rng);
+      if (j <= i) u.L(i, j) += gr.accel_matrix * n01(rng);
+    }
+    u.b_g[i] = gr.gyro_bias_degph * kDegPerHour * n01(rng);
+    u.b_a[i] = gr.accel_bias_mps2 * n01(rng);
+  }
+  u.arw_radpsqrts = gr.arw_degpsqrth * kPi / 180.0 / 60.0;
+  u.vrw_mpspsqrts = gr.vrw_mpspsqrth / 60.0;
+  u.gm_gyro_radps = gr.gm_gyro_degph * kDegPerHour;
+  u.gm_gyro_tau_s = gr.gm_gyro_tau_s;
+  u.gm_accel_mps2 = gr.gm_accel_mps2;
+  u.gm_accel_tau_s = gr.gm_accel_tau_s;
+  return u;
+}
+
+struct McConfig {
+  int runs = 100;
+  int holds = 12;
+  double hold_s = 8.0, slow_s = 20.0, rate_hz = 50.0;
+  Grade grade = kTactical;
+  uint64_t seed = 5000;
+};
+
+std::array<McStats, 12> monte_carlo(const McConfig& c) {
+  std::array<McStats, 12> st{};
+  for (int run = 0; run < c.runs; ++run) {
+    const uint64_t seed = c.seed + static_cast<uint64_t>(run);
+    std::mt19937_64 rng(seed);
+    Scene sc;
+    sc.lat = 48.0 * kPi / 180.0;
+    sc.unit = draw_unit(rng, c.grade);
+    const Plan plan = draw_plan(rng, c.holds, c.hold_s, c.slow_s);
+    Eigen::Vector3d b_g_mean;
+    sc.s = simulate(plan, sc.unit, sc.lat, c.rate_hz, seed + 1000, &b_g_mean);
+    sc.o.g_mps2 = wgs84_gravity(sc.lat);
+    sc.o.lat_rad = sc.lat;
     const auto r = multipos_orientation_free(sc.s, sc.o);
-    ASSERT_TRUE(r) << run << ": " << r.error().message;
-    ASSERT_TRUE(r->gyro.fitted) << run;
-    const Eigen::Matrix3d Gt = r->accel.matrix * sc.unit.L.inverse() * sc.unit.G;
-    const auto add = [](Group& g, double e, double s) {
-      ASSERT_TRUE(std::isfinite(s) && s > 0.0);
-      g.se2 += e * e;
-      g.ssig += s;
-      g.inside += std::abs(e) < s ? 1.0 : 0.0;
-      g.n += 1.0;
-    };
-    for (int i = 0; i < 3; ++i) {
-      add(groups[0], r->gyro.bias[i] - sc.unit.b_g[i], r->gyro.sigma_bias[i]);
-      for (int j = 0; j < 3; ++j)
-        add(groups[i == j ? 1 : 2], r->gyro.matrix(i, j) - Gt(i, j), r->gyro.sigma_matrix(i, j));
+    EXPECT_TRUE(r) << run << ": " << r.error().message;
+    if (!r) continue;
+    EXPECT_TRUE(r->gyro.fitted) << run;
+    // The truth in the body frame of the accelerometer convention (L lower
+    // triangular): the sigmas carry the accelerometer calibration's errors.
+    const Eigen::Matrix3d& Gt = sc.unit.G;
+    for (int k = 0; k < 12; ++k) {
+      const double e = k < 9 ? r->gyro.matrix(k / 3, k % 3) - Gt(k / 3, k % 3) : r->gyro.bias[k - 9] - b_g_mean[k - 9];
+      const double s = sigma_of(r->gyro, k);
+      EXPECT_TRUE(std::isfinite(s) && s > 0.0) << run << " parameter " << k;
+      if (std::isfinite(s) && s > 0.0) st[static_cast<size_t>(k)].add(e, s);
     }
   }
-  for (const Group& g : groups) {
-    const double rms = std::sqrt(g.se2 / g.n), mean_sigma = g.ssig / g.n;
-    std::printf("%-14s RMS error %.3g, mean sigma %.3g, ratio %.3f, within 1 sigma %.0f %%\n", g.name, rms, mean_sigma,
-                rms / mean_sigma, 100.0 * g.inside / g.n);
-    EXPECT_GT(rms / mean_sigma, 0.8) << g.name;
-    EXPECT_LT(rms / mean_sigma, 1.25) << g.name;
+  const char* names[12] = {"G00", "G01", "G02", "G10", "G11", "G12", "G20", "G21", "G22", "b_x", "b_y", "b_z"};
+  std::printf("%-4s %11s %11s %6s %6s %6s\n", "", "RMS error", "mean sigma", "ratio", "1-sig", "2-sig");
+  for (int k = 0; k < 12; ++k) {
+    const McStats& s = st[static_cast<size_t>(k)];
+    const double f = k < 9 ? 1.0 : 1.0 / kDegPerHour;  // bias in deg/h
+    std::printf("%-4s %11.4g %11.4g %6.3f %5.0f%% %5.0f%%\n", names[k], f * s.rms(), f * s.mean_sigma(),
+                s.rms() / s.mean_sigma(), 100.0 * s.in1 / s.n, 100.0 * s.in2 / s.n);
   }
+  return st;
+}
+
+// Per parameter: RMS error over mean sigma within 0.8-1.25, and the
+// coverage of the 1- and 2-sigma intervals within 3 binomial sigmas of
+// 68.3 % and 95.4 % over 100 runs (54-82 %, at least 89 %).
+void expect_calibrated(const std::array<McStats, 12>& st) {
+  for (int k = 0; k < 12; ++k) {
+    const McStats& s = st[static_cast<size_t>(k)];
+    ASSERT_GT(s.n, 0.0) << k;
+    const double ratio = s.rms() / s.mean_sigma(), p1 = s.in1 / s.n, p2 = s.in2 / s.n;
+    EXPECT_GT(ratio, 0.8) << "parameter " << k;
+    EXPECT_LT(ratio, 1.25) << "parameter " << k;
+    const double b1 = 3.0 * std::sqrt(0.683 * 0.317 / s.n), b2 = 3.0 * std::sqrt(0.954 * 0.046 / s.n);
+    EXPECT_NEAR(p1, 0.683, b1) << "parameter " << k;
+    EXPECT_GT(p2, 0.954 - b2) << "parameter " << k;
+  }
+}
+
+// 100 tactical units (realistic turn-on biases, scale factors and
+// misalignments, Gauss-Markov drift of both triads), 12 holds of 8 s, the
+// default path: every weight from the noise the estimator finds in the data.
+// 25 Hz keeps the run short; the simulator's increments are exact at any rate.
+TEST(OrientationFreeMonteCarlo, TacticalGyroSigmasMatchTheErrors) {
+  McConfig c;
+  c.grade = kTactical;
+  c.rate_hz = 25.0;
+  expect_calibrated(monte_carlo(c));
+}
+
+// The same with MEMS units (ADIS16488 class): a static mean's noise (6 deg/h
+// over 8 s) is comparable with the horizontal earth rate (10 deg/h at 48 deg),
+// so each hold's heading is uncertain by about 0.7 rad. It enters the fit
+// only through the earth's turn during the motions (Omega cos L T, 1e-3 rad
+// over a slow turn): the sigmas hold there too.
+TEST(OrientationFreeMonteCarlo, MemsGyroSigmasMatchTheErrors) {
+  McConfig c;
+  c.grade = kMems;
+  c.rate_hz = 25.0;
+  expect_calibrated(monte_carlo(c));
 }
 
 }  // namespace

@@ -63,15 +63,19 @@ struct StaticAttitude {
 
 // The accelerometers' calibrated gravity direction of a static interval
 // against its attitude's up (2 independent components; the third is second
-// order), weighted by the direction noise of the mean.
+// order), weighted by the direction noise of the mean. The direction is
+// computed from the accelerometer calibration (held constant in the gyro
+// solve), so that the Jacobian carries its errors into the gyro covariance.
 struct UpResidual {
   const StaticAttitude* att;
-  Eigen::Vector3d up_measured;
+  Eigen::Vector3d y_a;  // raw accelerometer mean
   double weight;
   template <typename T>
-  bool operator()(const T* const d, T* r) const {
+  bool operator()(const T* const d, const T* const ba, const T* const ta, T* r) const {
     const Eigen::Matrix<T, 3, 1> u = att->rotate(d, att->up0);
-    for (int i = 0; i < 3; ++i) r[i] = T(weight) * (u[i] - T(up_measured[i]));
+    const Eigen::Matrix<T, 3, 1> c = lower(ta) * (y_a.cast<T>() - Eigen::Map<const Eigen::Matrix<T, 3, 1>>(ba));
+    const Eigen::Matrix<T, 3, 1> up_measured = c / c.norm();
+    for (int i = 0; i < 3; ++i) r[i] = T(weight) * (u[i] - up_measured[i]);
     return true;
   }
 };
@@ -216,13 +220,17 @@ Result<MultiposResult> multipos_orientation_free(std::span<const ImuSample> s, c
   ceres::Solve(so, &pa, &sum);
   if (!sum.IsSolutionUsable()) return Error::bad_input("accelerometer fit failed: " + sum.message);
   TriadCalibration& A = out.accel;
+  // (J^T J)^-1 of the norm fit over (b, t) and its residual variance: the
+  // accelerometer calibration's covariance, carried into the gyros' below.
+  Eigen::Matrix<double, 9, 9> accel_cov;
+  double accel_s2 = std::numeric_limits<double>::quiet_NaN();
   A.bias = Eigen::Vector3d(b[0], b[1], b[2]);
   A.matrix = lower(t);
   for (const auto& y : ya) A.residuals.push_back(A.apply(y).norm() - o.g_mps2);
   {
     ceres::Covariance::Options co;
     ceres::Covariance cov(co);
-    std::vector<std::pair<const double*, const double*>> blocks = {{b, b}, {t, t}};
+    std::vector<std::pair<const double*, const double*>> blocks = {{b, b}, {b, t}, {t, t}};
     if (!cov.Compute(blocks, &pa)) {
       return Error::bad_input(
           "the static orientations do not determine the accelerometer calibration (covariance is "
@@ -231,9 +239,15 @@ Result<MultiposResult> multipos_orientation_free(std::span<const ImuSample> s, c
     const double s2 = residual_variance(A.residuals, 9);  // NaN: sigmas undetermined, said below
     out.accel_dof = static_cast<int>(n) - 9;
     if (!std::isfinite(s2)) out.notes.push_back("accelerometer sigmas undetermined: no degree of freedom is left");
-    double cb[9], ct[36];
+    double cb[9], cbt[18], ct[36];
     cov.GetCovarianceBlock(b, b, cb);
+    cov.GetCovarianceBlock(b, t, cbt);
     cov.GetCovarianceBlock(t, t, ct);
+    accel_s2 = s2;
+    accel_cov.topLeftCorner<3, 3>() = Eigen::Map<Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(cb);
+    accel_cov.topRightCorner<3, 6>() = Eigen::Map<Eigen::Matrix<double, 3, 6, Eigen::RowMajor>>(cbt);
+    accel_cov.bottomLeftCorner<6, 3>() = accel_cov.topRightCorner<3, 6>().transpose();
+    accel_cov.bottomRightCorner<6, 6>() = Eigen::Map<Eigen::Matrix<double, 6, 6, Eigen::RowMajor>>(ct);
     for (int i = 0; i < 3; ++i) A.sigma_bias[i] = std::sqrt(s2 * cb[4 * i]);
     const int idx[6][2] = {{0, 0}, {1, 0}, {1, 1}, {2, 0}, {2, 1}, {2, 2}};
     for (int k = 0; k < 6; ++k) A.sigma_matrix(idx[k][0], idx[k][1]) = std::sqrt(s2 * ct[7 * k]);
@@ -336,9 +350,9 @@ Result<MultiposResult> multipos_orientation_free(std::span<const ImuSample> s, c
   for (size_t i = 0; i < n; ++i) {
     const double count = static_cast<double>((*statics)[i].size());
     if (!pg.HasParameterBlock(d[i].data())) pg.AddParameterBlock(d[i].data(), 3);
-    pg.AddResidualBlock(new ceres::AutoDiffCostFunction<UpResidual, 3, 3>(
-                            new UpResidual{&att[i], up[i], o.g_mps2 * std::sqrt(count) / sigma_f}),
-                        nullptr, d[i].data());
+    pg.AddResidualBlock(new ceres::AutoDiffCostFunction<UpResidual, 3, 3, 3, 6>(
+                            new UpResidual{&att[i], ya[i], o.g_mps2 * std::sqrt(count) / sigma_f}),
+                        nullptr, d[i].data(), b, t);
     if (o.lat_rad) {
       pg.AddResidualBlock(new ceres::AutoDiffCostFunction<EarthRateResidual, 3, 9, 3, 3>(
                               new EarthRateResidual{&att[i], yg[i], std::sqrt(count * dt_mean) / N}),
@@ -347,6 +361,9 @@ Result<MultiposResult> multipos_orientation_free(std::span<const ImuSample> s, c
       pg.SetManifold(d[i].data(), new ceres::SubsetManifold(3, {2}));  // no heading without the earth rate
     }
   }
+  // The accelerometer calibration is given (its errors enter the covariance).
+  pg.SetParameterBlockConstant(b);
+  pg.SetParameterBlockConstant(t);
   if (!o.lat_rad) {
     pg.SetParameterBlockConstant(bg);
     out.notes.push_back(
@@ -367,35 +384,69 @@ Result<MultiposResult> multipos_orientation_free(std::span<const ImuSample> s, c
                      (o.lat_rad ? 12.0 : 9.0);
   out.gyro_dof = static_cast<int>(dof);
   {
+    // The covariance from the Jacobian at the optimum, over x = (matrix,
+    // bias, attitudes) and a = the accelerometer calibration (b, t), held
+    // constant in the solve: H = Jx^T Jx, and to first order the solution
+    // moves by dx/da = -H^-1 Jx^T Ja when a does, so
+    //   Cov(x) = s2 H^-1 + (dx/da) Cov(a) (dx/da)^T.
+    // The second term is the accelerometers' frame and scale errors seen
+    // through the up directions: the gyros are calibrated into the body
+    // frame the accelerometer convention defines, and the accelerometer
+    // calibration's own errors are part of the gyros'.
+    pg.SetParameterBlockVariable(b);
+    pg.SetParameterBlockVariable(t);
     ceres::Problem::EvaluateOptions eo;
+    eo.parameter_blocks = {Tg};
+    if (o.lat_rad) eo.parameter_blocks.push_back(bg);
+    for (auto& di : d) eo.parameter_blocks.push_back(di.data());
+    eo.parameter_blocks.push_back(b);
+    eo.parameter_blocks.push_back(t);
     double cost = 0.0;
     std::vector<double> res;
-    pg.Evaluate(eo, &cost, &res, nullptr, nullptr);
+    ceres::CRSMatrix crs;
+    pg.Evaluate(eo, &cost, &res, nullptr, &crs);
     double ss = 0.0;
     for (double v : res) ss += v * v;
     out.gyro_chi2 = ss;
-    ceres::Covariance::Options co;
-    ceres::Covariance cov(co);
-    std::vector<std::pair<const double*, const double*>> blocks = {{Tg, Tg}, {bg, bg}};
+    const int nx = crs.num_cols - 9, ng = o.lat_rad ? 12 : 9;
+    Eigen::MatrixXd J = Eigen::MatrixXd::Zero(crs.num_rows, crs.num_cols);
+    for (int row = 0; row < crs.num_rows; ++row)
+      for (int q = crs.rows[row]; q < crs.rows[row + 1]; ++q) J(row, crs.cols[q]) = crs.values[q];
+    const Eigen::MatrixXd Jx = J.leftCols(nx), Ja = J.rightCols(9);
+    // Equilibrated (unit diagonal) so that the condition number compares
+    // directions, not the parameters' units.
+    const Eigen::MatrixXd H = Jx.transpose() * Jx;
+    const Eigen::VectorXd scale = H.diagonal().cwiseMax(1e-300).cwiseSqrt().cwiseInverse();
+    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(scale.asDiagonal() * H * scale.asDiagonal());
     // Undetermined until shown otherwise (never 0): no latitude leaves the
     // bias unfitted, a singular covariance leaves every sigma open.
     G.sigma_bias.setConstant(std::numeric_limits<double>::quiet_NaN());
     G.sigma_matrix.setConstant(std::numeric_limits<double>::quiet_NaN());
-    if (cov.Compute(blocks, &pg)) {
+    const Eigen::VectorXd lambda = es.eigenvalues();
+    if (es.info() == Eigen::Success && lambda.minCoeff() > 1e-12 * lambda.maxCoeff()) {
+      const Eigen::MatrixXd Hinv =
+          scale.asDiagonal() *
+          (es.eigenvectors() * lambda.cwiseInverse().asDiagonal() * es.eigenvectors().transpose()) * scale.asDiagonal();
       // The weights are the noise's own: the scatter only ever widens them.
       const double rv = dof > 0.0 ? ss / dof : std::numeric_limits<double>::quiet_NaN();
       const double s2 = std::isfinite(rv) ? std::max(1.0, rv) : 1.0;
-      double cT[81], cb[9];
-      cov.GetCovarianceBlock(Tg, Tg, cT);
-      for (int k = 0; k < 9; ++k) G.sigma_matrix(k / 3, k % 3) = std::sqrt(s2 * cT[10 * k]);
-      if (o.lat_rad) {
-        cov.GetCovarianceBlock(bg, bg, cb);
-        for (int i = 0; i < 3; ++i) G.sigma_bias[i] = std::sqrt(s2 * cb[4 * i]);
-      }
+      // The accelerometers' covariance on the same rule: their noise (a norm
+      // residual's, sigma_f^2 / count) unless the scatter is wider.
+      double s2a_noise = 0.0;
+      for (size_t i = 0; i < n; ++i) s2a_noise += sigma_f * sigma_f / static_cast<double>((*statics)[i].size());
+      s2a_noise /= static_cast<double>(n);
+      const double s2a = std::isfinite(accel_s2) ? std::max(accel_s2, s2a_noise) : s2a_noise;
+      const Eigen::MatrixXd dxda = -(Hinv.topRows(ng) * (Jx.transpose() * Ja));
+      const Eigen::MatrixXd C = s2 * Hinv.topLeftCorner(ng, ng) + dxda * (s2a * accel_cov) * dxda.transpose();
+      for (int k = 0; k < 9; ++k) G.sigma_matrix(k / 3, k % 3) = std::sqrt(C(k, k));
+      if (o.lat_rad)
+        for (int i = 0; i < 3; ++i) G.sigma_bias[i] = std::sqrt(C(9 + i, 9 + i));
     } else {
       out.notes.push_back(
           "gyro sigmas undetermined: the covariance is singular (the motions do not turn about all three axes)");
     }
+    pg.SetParameterBlockConstant(b);
+    pg.SetParameterBlockConstant(t);
   }
   // Residuals in physical units (rad), not weighted.
   G.residuals.clear();
