@@ -783,13 +783,16 @@ Unit draw_unit(std::mt19937_64& rng, const Grade& gr) {
 struct McConfig {
   int runs = 100;
   int holds = 12;
-  double hold_s = 8.0, slow_s = 20.0, rate_hz = 50.0;
+  // 20 Hz and slow turns of 10 s keep 100 runs short under the sanitizers;
+  // the simulator's increments are exact at any rate.
+  double hold_s = 8.0, slow_s = 10.0, rate_hz = 20.0;
   Grade grade = kTactical;
   uint64_t seed = 5000;
 };
 
 std::array<McStats, 12> monte_carlo(const McConfig& c) {
   std::array<McStats, 12> st{};
+  double chi2_per_dof = 0.0;
   for (int run = 0; run < c.runs; ++run) {
     const uint64_t seed = c.seed + static_cast<uint64_t>(run);
     std::mt19937_64 rng(seed);
@@ -805,6 +808,7 @@ std::array<McStats, 12> monte_carlo(const McConfig& c) {
     EXPECT_TRUE(r) << run << ": " << r.error().message;
     if (!r) continue;
     EXPECT_TRUE(r->gyro.fitted) << run;
+    chi2_per_dof += r->gyro_chi2 / r->gyro_dof / c.runs;
     // The truth in the body frame of the accelerometer convention (L lower
     // triangular): the sigmas carry the accelerometer calibration's errors.
     const Eigen::Matrix3d& Gt = sc.unit.G;
@@ -815,6 +819,7 @@ std::array<McStats, 12> monte_carlo(const McConfig& c) {
       if (std::isfinite(s) && s > 0.0) st[static_cast<size_t>(k)].add(e, s);
     }
   }
+  std::printf("mean gyro chi^2 / dof %.3f\n", chi2_per_dof);
   const char* names[12] = {"G00", "G01", "G02", "G10", "G11", "G12", "G20", "G21", "G22", "b_x", "b_y", "b_z"};
   std::printf("%-4s %11s %11s %6s %6s %6s\n", "", "RMS error", "mean sigma", "ratio", "1-sig", "2-sig");
   for (int k = 0; k < 12; ++k) {
@@ -845,23 +850,20 @@ void expect_calibrated(const std::array<McStats, 12>& st) {
 // 100 tactical units (realistic turn-on biases, scale factors and
 // misalignments, Gauss-Markov drift of both triads), 12 holds of 8 s, the
 // default path: every weight from the noise the estimator finds in the data.
-// 25 Hz keeps the run short; the simulator's increments are exact at any rate.
 TEST(OrientationFreeMonteCarlo, TacticalGyroSigmasMatchTheErrors) {
   McConfig c;
   c.grade = kTactical;
-  c.rate_hz = 25.0;
   expect_calibrated(monte_carlo(c));
 }
 
 // The same with MEMS units (ADIS16488 class): a static mean's noise (6 deg/h
 // over 8 s) is comparable with the horizontal earth rate (10 deg/h at 48 deg),
 // so each hold's heading is uncertain by about 0.7 rad. It enters the fit
-// only through the earth's turn during the motions (Omega cos L T, 1e-3 rad
+// only through the earth's turn during the motions (Omega cos L T, 5e-4 rad
 // over a slow turn): the sigmas hold there too.
 TEST(OrientationFreeMonteCarlo, MemsGyroSigmasMatchTheErrors) {
   McConfig c;
   c.grade = kMems;
-  c.rate_hz = 25.0;
   expect_calibrated(monte_carlo(c));
 }
 

@@ -25,7 +25,10 @@
 //     the corrected gyro integrated over each motion must carry the start's
 //     up, turned by the earth's rotation during the motion (exactly,
 //     Rot(omega_ie^b T)), onto the end's (sigma N sqrt(T_motion)). Degrees
-//     of freedom 2 motions + 2 intervals - 12. Without a latitude the earth
+//     of freedom 2 motions + 2 intervals - 12. The gyro covariance carries
+//     the accelerometer calibration's errors through the up directions
+//     (first order), so its frame is that of the accelerometer convention,
+//     errors included. Without a latitude the earth
 //     rate is unknown: the bias is the statics' mean (sigma undetermined,
 //     NaN), the attitudes have no heading, the earth's turn is an error
 //     budget of the motions (Omega T), 2 motions - 9 degrees of freedom.
