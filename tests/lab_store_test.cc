@@ -586,6 +586,8 @@ TEST(LabStore, TheServerStoppedMidSyncThenRestartedResumesWithNothingLostOrTwice
   ASSERT_EQ(pg.ctl("resume"), 0);
   EXPECT_EQ(count(uri, "chunks"), 256);  // what was committed survived
   EXPECT_EQ(count(uri, "measurements"), 0);
+  // Cut short: the trial is not complete in the lab store, so no report uses it yet.
+  EXPECT_EQ(scalar(uri, "SELECT string_agg(state, ',') FROM trials"), "recording");
   scalar(uri, "DROP TRIGGER hold ON chunks_y2026m11");
   EXPECT_EQ(run_ratebench({"db", "sync", "--from", local, "--to", uri}, dir.file("out2")), 0)
       << read_file(dir.file("out2"));
@@ -594,6 +596,7 @@ TEST(LabStore, TheServerStoppedMidSyncThenRestartedResumesWithNothingLostOrTwice
   EXPECT_EQ(count(uri, "chunks"), 600);
   EXPECT_EQ(count(uri, "(SELECT DISTINCT stream_id, seq FROM chunks) c"), 600);
   EXPECT_EQ(count(uri, "measurements"), 2);
+  EXPECT_EQ(scalar(uri, "SELECT string_agg(state, ',') FROM trials"), "complete");
   auto lab = db::Store::open(uri);
   ASSERT_TRUE(lab);
   expect_in_lab(local, *lab);
@@ -616,6 +619,10 @@ TEST(LabStore, BadUrisAndRefusedLoginsExitWithAClearMessageAndNoPassword) {
       {"postgresql://127.0.0.1:" + port + "/postgres?sslmode=bogus&password=" + secret, 2, "sslmode"},
       {"postgresql://postgres:" + secret + "@127.0.0.1:1/postgres", 3, "cannot connect"},
       {"service=no-such-service", 2, "no-such-service"},
+      // Not taken for a file path (whose error would echo it): libpq's, in any case or as keywords.
+      {"user=bench password=" + secret + " host=127.0.0.1 port=1 dbname=x", 3, "cannot connect"},
+      {"PostgreSQL://bench:" + secret + "@127.0.0.1:1/x", 2, "not a PostgreSQL connection"},  // libpq: lowercase
+      {"postgresql:/bench:" + secret + "@127.0.0.1/x", 2, "not a PostgreSQL connection"},
   };
   for (size_t i = 0; i < cases.size(); ++i) {
     const std::string out = dir.file("out" + std::to_string(i));
