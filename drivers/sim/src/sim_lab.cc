@@ -117,10 +117,15 @@ void SimLab::set_power(bool on) {
     }
     return;
   }
-  // The time first: the IMU thread reads it once it sees the new count.
-  if (!power_.exchange(true)) {
+  // The time, then the count, then the power: the IMU thread reads the power
+  // first, so once it sees it on it sees this turn-on's count and time too
+  // (seeing the power before the count, it sent frames with the last
+  // turn-on's errors and drew this one's later, from a different stream).
+  // power_mu_ is held: no other set_power runs between the load and the store.
+  if (!power_.load()) {
     power_on_t_s_ = clock_.now_s();
     ++power_cycles_;
+    power_.store(true);
   }
 }
 
