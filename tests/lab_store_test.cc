@@ -870,9 +870,9 @@ std::pair<std::vector<std::string>, std::vector<std::string>> documented_roles()
 }
 
 // The roles docs/schema.md gives a lab, applied as written: the owner
-// creates the schema, a bench role that may only add syncs trials of
-// months the store has no partition for yet, and a reader role lists and
-// reports but cannot write.
+// creates the schema, a bench role that may only insert syncs trials of
+// months the store has no partition for yet and completes a run it synced
+// while it recorded, and a reader role lists and reports but cannot write.
 TEST(LabStore, TheDocumentedRolesLetABenchOpenNewMonthsAndAReaderReport) {
   const auto [before, after] = documented_roles();
   ASSERT_GE(before.size(), 2u);
@@ -926,11 +926,93 @@ TEST(LabStore, TheDocumentedRolesLetABenchOpenNewMonthsAndAReaderReport) {
   const int reader_sync = run_ratebench({"db", "sync", "--from", local, "--to", as("engineer")}, dir.file("r3"));
   EXPECT_NE(reader_sync, 0);
   EXPECT_NE(read_file(dir.file("r3")).find("permission denied"), std::string::npos) << read_file(dir.file("r3"));
+  // A run synced while it records, then at its end, all as the bench: it
+  // arrives running and recording, and the owner's functions complete it.
+  const std::string live = dir.file("live.sqlite");
+  {
+    auto s = db::Store::open(live);
+    ASSERT_TRUE(s) << s.error().message;
+    const int64_t bench = *s->bench("bench-L", "name: bench-L\n");
+    const int64_t imu = *s->imu("SN-LIVE", "");
+    db::RunInfo ri;
+    ri.procedure_name = "live";
+    ri.bench_id = bench;
+    ri.imu_id = imu;
+    const int64_t run = *s->begin_run(ri);
+    const int64_t instrument = *s->add_instrument(bench, {"imu", "from-bench-file", "SN-LIVE", "", "bench file"}, run);
+    db::TrialInfo ti;
+    ti.run_id = run;
+    ti.imu_id = imu;
+    ti.seq = 1;
+    ti.power_on_utc = "2026-12-03T09:00:00Z";
+    ti.source = "live";
+    const int64_t trial = *s->begin_trial(ti);
+    const int64_t step = *s->add_step(run, trial, 1, "record 1 s", "record");
+    auto w = s->open_stream(trial, "imu", {log::Column::t, log::Column::gz}, 10.0);
+    ASSERT_TRUE(w) << w.error().message;
+    log::LogData d;
+    for (int i = 0; i < 10; ++i) {
+      d[log::Column::t].push_back(0.1 * i);
+      d[log::Column::gz].push_back(1e-5 * i);
+    }
+    ASSERT_TRUE(w->append(d));
+    ASSERT_TRUE(w->flush());
+    ASSERT_EQ(run_ratebench({"db", "sync", "--from", live, "--to", as("bench_07")}, dir.file("l1")), 0)
+        << read_file(dir.file("l1"));
+    const std::string lab_db = with_db(server, "ratebench");
+    const std::string lab_run = "(SELECT id FROM runs WHERE procedure_name = 'live')";
+    EXPECT_EQ(scalar(lab_db, "SELECT outcome FROM runs WHERE id = " + lab_run), "running");
+    EXPECT_EQ(scalar(lab_db, "SELECT state FROM trials WHERE run_id = " + lab_run), "recording");
+    EXPECT_EQ(scalar(lab_db, "SELECT outcome FROM steps WHERE run_id = " + lab_run), "running");
+    ASSERT_TRUE(s->update_instrument(instrument, {"imu", "model-L", "SN-LIVE", "2.1", "device"}));
+    ASSERT_TRUE(s->imu("SN-LIVE", "model-L"));
+    ASSERT_TRUE(s->end_step(step, "done"));
+    ASSERT_TRUE(s->end_trial(trial, "complete"));
+    ASSERT_TRUE(s->end_run(run, "pass"));
+    ASSERT_EQ(run_ratebench({"db", "sync", "--from", live, "--to", as("bench_07")}, dir.file("l2")), 0)
+        << read_file(dir.file("l2"));
+    EXPECT_EQ(scalar(lab_db, "SELECT outcome || ' ' || (ended_utc IS NOT NULL) FROM runs WHERE id = " + lab_run),
+              "pass true");
+    EXPECT_EQ(scalar(lab_db, "SELECT state FROM trials WHERE run_id = " + lab_run), "complete");
+    EXPECT_EQ(scalar(lab_db, "SELECT outcome || ' ' || (ended_utc IS NOT NULL) FROM steps WHERE run_id = " + lab_run),
+              "done true");
+    EXPECT_EQ(scalar(lab_db, "SELECT model || ' ' || firmware || ' ' || source FROM instruments WHERE run_id = " +
+                                 lab_run + " AND role = 'imu'"),
+              "model-L 2.1 device");
+    EXPECT_EQ(scalar(lab_db, "SELECT model FROM imus WHERE serial = 'SN-LIVE'"), "model-L");
+  }
+  // The bench role may only insert: no UPDATE or DELETE on any table, and
+  // the functions do not move a finished row again.
   PGconn* c = PQconnectdb(as("bench_07").c_str());
-  PGresult* del = PQexec(c, "DELETE FROM measurements");
-  EXPECT_EQ(PQresultStatus(del), PGRES_FATAL_ERROR);
-  PQclear(del);
+  ASSERT_EQ(PQstatus(c), CONNECTION_OK) << PQerrorMessage(c);
+  for (const db::TableDef& t : db::tables()) {
+    const std::string col = t.columns.back().name;
+    for (const std::string& sql : {"UPDATE " + std::string(t.name) + " SET " + col + " = " + col + " WHERE false",
+                                   "DELETE FROM " + std::string(t.name) + " WHERE false"}) {
+      PGresult* r = PQexec(c, sql.c_str());
+      EXPECT_EQ(PQresultStatus(r), PGRES_FATAL_ERROR) << sql;
+      EXPECT_NE(std::string(PQerrorMessage(c)).find("permission denied"), std::string::npos) << sql;
+      PQclear(r);
+    }
+  }
+  for (const char* sql :
+       {"SELECT ratebench_end_run(id, '2030-01-01T00:00:00Z', 'fail', 'rewritten') FROM runs WHERE outcome <> "
+        "'running'",
+        "SELECT ratebench_end_trial(id, 'aborted') FROM trials WHERE state <> 'recording'",
+        "SELECT ratebench_end_step(id, '2030-01-01T00:00:00Z', 'rewritten', '') FROM steps WHERE ended_utc IS NOT NULL",
+        "SELECT ratebench_identify_instrument(id, 'rewritten', 'x', 'x') FROM instruments WHERE source = 'device'",
+        "SELECT ratebench_name_imu(id, 'rewritten') FROM imus WHERE model <> ''"}) {
+    PGresult* r = PQexec(c, sql);
+    EXPECT_EQ(PQresultStatus(r), PGRES_TUPLES_OK) << sql << ": " << PQerrorMessage(c);
+    PQclear(r);
+  }
   PQfinish(c);
+  const std::string lab_db = with_db(server, "ratebench");
+  EXPECT_EQ(scalar(lab_db, "SELECT count(*) FROM runs WHERE outcome = 'fail' OR abort_reason = 'rewritten'"), "0");
+  EXPECT_EQ(scalar(lab_db, "SELECT count(*) FROM trials WHERE state = 'aborted'"), "0");
+  EXPECT_EQ(scalar(lab_db, "SELECT count(*) FROM steps WHERE outcome = 'rewritten'"), "0");
+  EXPECT_EQ(scalar(lab_db, "SELECT count(*) FROM instruments WHERE model = 'rewritten'"), "0");
+  EXPECT_EQ(scalar(lab_db, "SELECT count(*) FROM imus WHERE model = 'rewritten'"), "0");
   scalar(server, "DROP DATABASE IF EXISTS ratebench WITH (FORCE)");
 }
 

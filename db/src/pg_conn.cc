@@ -277,8 +277,10 @@ namespace {
 // place: then opening it changes nothing, and a role that may only read
 // (or only add) opens it as well as the owner.
 Result<bool> current(Conn& c) {
-  Result<Res> has = c.query("SELECT to_regclass('ratebench_schema') IS NOT NULL, to_regprocedure('" +
-                            std::string(kPgMonthPartitionFunction) + "(date)') IS NOT NULL");
+  std::string functions = "true";
+  for (const PgFunction& f : pg_owner_functions())
+    functions += " AND to_regprocedure('" + std::string(f.name) + "(" + f.args + ")') IS NOT NULL";
+  Result<Res> has = c.query("SELECT to_regclass('ratebench_schema') IS NOT NULL, " + functions);
   if (!has) return has.error();
   if (std::string(PQgetvalue(has->get(), 0, 0)) != "t") return false;
   Result<Res> v = c.query("SELECT version FROM ratebench_schema");
@@ -336,7 +338,7 @@ Status migrate(Conn& c) {
                                  " failed: " + s.error().message));
     }
   }
-  if (Status s = c.exec(month_partition_function_sql()); !s) return unlock(s);
+  if (Status s = c.exec(owner_functions_sql()); !s) return unlock(s);
   return unlock(Status::success());
 }
 

@@ -266,10 +266,11 @@ std::string month_partition_name(const std::string& month) {
   return name;
 }
 
-std::string month_partition_function_sql() {
+namespace {
+
+std::string month_partition_body() {
   // A bench role may not create a partition of a table it does not own; the
-  // function runs as its owner (the store's owner, who migrates), so a bench
-  // needs only EXECUTE on it. Two benches creating a month take turns.
+  // function runs as its owner. Two benches creating a month take turns.
   std::string storage;
   for (const TableDef& t : tables())
     if (t.month == TableDef::Month::partitioned)
@@ -277,8 +278,7 @@ std::string month_partition_function_sql() {
         if (c.incompressible)
           storage += "    EXECUTE format('ALTER TABLE %I ALTER COLUMN " + std::string(c.name) +
                      " SET STORAGE EXTERNAL', part);\n";
-  return "CREATE OR REPLACE FUNCTION " + std::string(kPgMonthPartitionFunction) +
-         "(first_day date) RETURNS void LANGUAGE plpgsql SECURITY DEFINER SET search_path FROM CURRENT AS $f$\n"
+  return "RETURNS void LANGUAGE plpgsql SECURITY DEFINER SET search_path FROM CURRENT AS $f$\n"
          "DECLARE part text := 'chunks_y' || to_char(first_day, 'YYYY') || 'm' || to_char(first_day, 'MM');\n"
          "BEGIN\n"
          "  IF first_day IS NULL OR first_day <> date_trunc('month', first_day)::date THEN\n"
@@ -292,9 +292,50 @@ std::string month_partition_function_sql() {
          "(first_day + interval '1 month')::date);\n" +
          storage +
          "  END IF;\n"
-         "END $f$;\n"
-         "REVOKE ALL ON FUNCTION " +
-         kPgMonthPartitionFunction + "(date) FROM PUBLIC;\n";
+         "END $f$";
+}
+
+// An UPDATE that runs as the owner (positional parameters: a column of the
+// same name would shadow a named one).
+std::string forward_only(const std::string& update) {
+  return "RETURNS void LANGUAGE sql SECURITY DEFINER SET search_path FROM CURRENT AS $f$ " + update + " $f$";
+}
+
+}  // namespace
+
+const std::vector<PgFunction>& pg_owner_functions() {
+  static const std::vector<PgFunction> f = {
+      {kPgMonthPartitionFunction, "date", "first_day date", month_partition_body()},
+      // A running run ends once: its end, outcome and reason, never again.
+      {"ratebench_end_run", "bigint, text, text, text", "bigint, text, text, text",
+       forward_only("UPDATE runs SET ended_utc = $2, outcome = $3, abort_reason = $4 "
+                    "WHERE id = $1 AND outcome = 'running' AND $3 <> 'running'")},
+      // A recording trial takes its final state once (complete or aborted).
+      {"ratebench_end_trial", "bigint, text", "bigint, text",
+       forward_only("UPDATE trials SET state = $2 WHERE id = $1 AND state = 'recording' AND $2 <> 'recording'")},
+      // An open step takes its end, outcome and detail once.
+      {"ratebench_end_step", "bigint, text, text, text", "bigint, text, text, text",
+       forward_only("UPDATE steps SET ended_utc = $2, outcome = $3, detail_json = $4 "
+                    "WHERE id = $1 AND ended_utc IS NULL AND $2 IS NOT NULL")},
+      // An instrument named by the bench file takes, once, what the unit
+      // itself said at power-on.
+      {"ratebench_identify_instrument", "bigint, text, text, text", "bigint, text, text, text",
+       forward_only("UPDATE instruments SET model = $2, serial = $3, firmware = $4, source = 'device' "
+                    "WHERE id = $1 AND source = 'bench file'")},
+      // An IMU first seen without a model takes the first model given.
+      {"ratebench_name_imu", "bigint, text", "bigint, text",
+       forward_only("UPDATE imus SET model = $2 WHERE id = $1 AND model = '' AND $2 <> ''")},
+  };
+  return f;
+}
+
+std::string owner_functions_sql() {
+  std::string out;
+  for (const PgFunction& f : pg_owner_functions()) {
+    out += "CREATE OR REPLACE FUNCTION " + std::string(f.name) + "(" + f.params + ") " + f.body +
+           ";\nREVOKE ALL ON FUNCTION " + f.name + "(" + f.args + ") FROM PUBLIC;\n";
+  }
+  return out;
 }
 
 }  // namespace ratebench::db

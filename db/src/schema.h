@@ -81,14 +81,23 @@ std::string render_schema(Dialect d);
 // A shared step's SQL with its dialect tokens filled in.
 std::string render_step(const std::string& sql, Dialect d);
 // PostgreSQL: the partition of chunks for a month ("2026-12-01"): its name,
-// and the function that creates it (SECURITY DEFINER: a bench role that
-// may only add rows still opens a new month). The function is the lab
-// store's machinery, like the partitions it makes, not a versioned step:
-// migrate() creates it where it is missing.
+// and the owner's functions. A bench role may only insert; what reaches the
+// lab store after its row (a new month's partition, a run's end, a trial's
+// final state, a step's outcome, a unit's own identity, an IMU's model)
+// goes through SECURITY DEFINER functions that run as the owner and only
+// move a row forward, once. They are the lab store's machinery, like the
+// partitions, not a versioned step: migrate() creates any that is missing.
 inline constexpr const char* kPgMonthPartitionFunction = "ratebench_month_partition";
+struct PgFunction {
+  const char* name;
+  const char* args;    // argument types, as to_regprocedure and GRANT name them
+  const char* params;  // as declared (a released function keeps its names)
+  std::string body;    // CREATE OR REPLACE FUNCTION name(args) <body>
+};
+const std::vector<PgFunction>& pg_owner_functions();
 std::string month_partition_name(const std::string& month);
-std::string month_partition_function_sql();
-
+// Every owner function, created or replaced, and taken from PUBLIC.
+std::string owner_functions_sql();
 // pg_advisory_lock keys: migrations, and creating a month's chunk partition.
 inline constexpr long long kPgMigrationLock = 0x7261746562656e31LL;  // "ratebenc" "1"
 inline constexpr long long kPgPartitionLock = 0x7261746562656e32LL;

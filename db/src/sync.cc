@@ -76,14 +76,34 @@ class Syncer {
     return pg::i64(r->get(), 0, 0);
   }
 
+  // A row's lab id: inserted if new, else the one there. Two statements, so
+  // that a row another bench committed meanwhile is seen (READ COMMITTED);
+  // the bench role may only insert, so nothing is updated on a conflict.
+  Result<int64_t> insert_or_find(const std::string& insert, const std::vector<pg::Param>& params,
+                                 const std::string& find, const std::vector<pg::Param>& find_params) {
+    Result<pg::Res> r = lab_.query(insert + " ON CONFLICT DO NOTHING RETURNING id", params);
+    if (!r) return r.error();
+    if (PQntuples(r->get()) == 1) return pg::i64(r->get(), 0, 0);
+    return one_id(find, find_params);
+  }
+
+  // One of the owner's forward-only completions (schema.h, pg_owner_functions).
+  Status complete(const std::string& function, const std::vector<pg::Param>& params) {
+    std::string sql = "SELECT " + function + "(";
+    for (size_t i = 0; i < params.size(); ++i) sql += (i ? ", $" : "$") + std::to_string(i + 1);
+    Result<pg::Res> r = lab_.query(sql + ")", params);
+    if (!r) return r.error();
+    return Status::success();
+  }
+
   Result<std::optional<int64_t>> bench_id(const Stmt& s, int name_col) {
     if (s.null(name_col)) return std::optional<int64_t>();
     const std::string name = s.text(name_col);
     if (auto it = benches_.find(name); it != benches_.end()) return std::optional<int64_t>(it->second);
-    Result<int64_t> id = one_id(
-        "INSERT INTO benches(name, bench_file, created_utc) VALUES ($1, $2, $3) "
-        "ON CONFLICT (name) DO UPDATE SET bench_file = EXCLUDED.bench_file RETURNING id",
-        {name, s.text(name_col + 1), s.text(name_col + 2)});
+    // The lab keeps a bench's first bench file; every run carries its own.
+    Result<int64_t> id = insert_or_find("INSERT INTO benches(name, bench_file, created_utc) VALUES ($1, $2, $3)",
+                                        {name, s.text(name_col + 1), s.text(name_col + 2)},
+                                        "SELECT id FROM benches WHERE name = $1", {name});
     if (!id) return id.error();
     benches_[name] = *id;
     return std::optional<int64_t>(*id);
@@ -91,11 +111,12 @@ class Syncer {
 
   Result<int64_t> imu_id(const std::string& serial, const std::string& model) {
     if (auto it = imus_.find(serial); it != imus_.end()) return it->second;
-    Result<int64_t> id = one_id(
-        "INSERT INTO imus(serial, model) VALUES ($1, $2) ON CONFLICT (serial) DO UPDATE SET model = "
-        "CASE WHEN EXCLUDED.model <> '' THEN EXCLUDED.model ELSE imus.model END RETURNING id",
-        {serial, model});
+    Result<int64_t> id = insert_or_find("INSERT INTO imus(serial, model) VALUES ($1, $2)", {serial, model},
+                                        "SELECT id FROM imus WHERE serial = $1", {serial});
     if (!id) return id.error();
+    if (!model.empty()) {
+      if (Status s = complete("ratebench_name_imu", {p(*id), model}); !s) return s.error();
+    }
     imus_[serial] = *id;
     return *id;
   }
@@ -121,9 +142,7 @@ class Syncer {
     // leaves a complete trial with samples missing.
     for (const auto& [local, state] : trial_state) {
       if (state == "recording") continue;
-      Result<pg::Res> set =
-          lab_.query("UPDATE trials SET state = $1 WHERE id = $2 AND state <> $1", {state, p(trials.at(local))});
-      if (!set) return set.error();
+      if (Status s = complete("ratebench_end_trial", {p(trials.at(local)), state}); !s) return s;
       out->trials_synced.push_back(trial_uuid[local]);
     }
     out->trials += static_cast<int64_t>(trials.size());
@@ -149,16 +168,18 @@ class Syncer {
       if (!id) return id.error();
       imu = *id;
     }
-    Result<int64_t> run = one_id(
+    Result<int64_t> run = insert_or_find(
         "INSERT INTO runs(uuid, local_id, bench_id, imu_id, procedure_name, procedure_text, procedure_sha256, "
         "bench_file, software_version, operator, started_utc, ended_utc, outcome, abort_reason, writer_pid, "
-        "writer_host) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16) "
-        "ON CONFLICT (uuid) DO UPDATE SET ended_utc = EXCLUDED.ended_utc, outcome = EXCLUDED.outcome, "
-        "abort_reason = EXCLUDED.abort_reason RETURNING id",
+        "writer_host) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16)",
         {r.text(0), p(local_run), p(*bench), p(imu), r.text(1), r.text(2), r.text(3), r.text(4), r.text(5), r.text(6),
-         r.text(7), opt_text(r, 8), r.text(9), r.text(10), p(r.i64(11)), r.text(12)});
+         r.text(7), opt_text(r, 8), r.text(9), r.text(10), p(r.i64(11)), r.text(12)},
+        "SELECT id FROM runs WHERE uuid = $1", {r.text(0)});
     if (!run) return run.error();
     run_ = *run;
+    if (r.text(9) != "running") {  // it ended after the lab store first had it
+      if (Status s = complete("ratebench_end_run", {p(run_), opt_text(r, 8), r.text(9), r.text(10)}); !s) return s;
+    }
     {
       Stmt in(db_,
               "SELECT n.id, n.role, n.model, n.serial, n.firmware, n.source, b.name, b.bench_file, b.created_utc "
@@ -167,13 +188,16 @@ class Syncer {
       while (in.step() == SQLITE_ROW) {
         Result<std::optional<int64_t>> b = bench_id(in, 6);
         if (!b) return b.error();
-        Result<pg::Res> x = lab_.query(
+        Result<int64_t> x = insert_or_find(
             "INSERT INTO instruments(run_id, local_id, bench_id, role, model, serial, firmware, source) "
-            "VALUES ($1, $2, $3, $4, $5, $6, $7, $8) ON CONFLICT (run_id, local_id) DO UPDATE SET role = "
-            "EXCLUDED.role, model = EXCLUDED.model, serial = EXCLUDED.serial, firmware = EXCLUDED.firmware, "
-            "source = EXCLUDED.source",
-            {p(run_), p(in.i64(0)), p(*b), in.text(1), in.text(2), in.text(3), in.text(4), in.text(5)});
+            "VALUES ($1, $2, $3, $4, $5, $6, $7, $8)",
+            {p(run_), p(in.i64(0)), p(*b), in.text(1), in.text(2), in.text(3), in.text(4), in.text(5)},
+            "SELECT id FROM instruments WHERE run_id = $1 AND local_id = $2", {p(run_), p(in.i64(0))});
         if (!x) return x.error();
+        if (in.text(5) == "device") {  // the unit said who it is after the lab store first had its row
+          if (Status s = complete("ratebench_identify_instrument", {p(*x), in.text(2), in.text(3), in.text(4)}); !s)
+            return s;
+        }
       }
     }
     {
@@ -185,12 +209,12 @@ class Syncer {
       while (t.step() == SQLITE_ROW) {
         Result<int64_t> imu_lab = imu_id(t.text(2), t.text(3));
         if (!imu_lab) return imu_lab.error();
-        Result<int64_t> id = one_id(
+        Result<int64_t> id = insert_or_find(
             "INSERT INTO trials(uuid, local_id, run_id, imu_id, seq, power_on_utc, off_before_s, warmup_s, temp_c, "
-            "state, source, header_json, simulated) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13) "
-            "ON CONFLICT (uuid) DO UPDATE SET state = trials.state RETURNING id",
+            "state, source, header_json, simulated) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13)",
             {t.text(1), p(t.i64(0)), p(run_), p(*imu_lab), p(t.i64(4)), t.text(5), p(opt_f64(t, 6)), p(opt_f64(t, 7)),
-             p(opt_f64(t, 8)), std::string("recording"), t.text(10), t.text(11), p(t.i64(12))});
+             p(opt_f64(t, 8)), std::string("recording"), t.text(10), t.text(11), p(t.i64(12))},
+            "SELECT id FROM trials WHERE uuid = $1", {t.text(1)});
         if (!id) return id.error();
         (*trials)[t.i64(0)] = *id;
         (*trial_state)[t.i64(0)] = t.text(9);
@@ -199,10 +223,10 @@ class Syncer {
         Stmt s(db_, "SELECT id, kind, columns, rate_hz FROM streams WHERE trial_id = ?1 ORDER BY id");
         s.bind(1, t.i64(0));
         while (s.step() == SQLITE_ROW) {
-          Result<int64_t> sid = one_id(
-              "INSERT INTO streams(trial_id, local_id, kind, columns, rate_hz, month) VALUES ($1, $2, $3, $4, $5, $6) "
-              "ON CONFLICT (trial_id, local_id) DO UPDATE SET kind = EXCLUDED.kind RETURNING id",
-              {p(*id), p(s.i64(0)), s.text(1), s.text(2), p(s.f64(3)), month});
+          Result<int64_t> sid = insert_or_find(
+              "INSERT INTO streams(trial_id, local_id, kind, columns, rate_hz, month) VALUES ($1, $2, $3, $4, $5, $6)",
+              {p(*id), p(s.i64(0)), s.text(1), s.text(2), p(s.f64(3)), month},
+              "SELECT id FROM streams WHERE trial_id = $1 AND local_id = $2", {p(*id), p(s.i64(0))});
           if (!sid) return sid.error();
           Stmt l(db_, "SELECT idx, label FROM stream_labels WHERE stream_id = ?1 ORDER BY idx");
           l.bind(1, s.i64(0));
@@ -222,14 +246,16 @@ class Syncer {
              "WHERE run_id = ?1 ORDER BY id");
       s.bind(1, local_run);
       while (s.step() == SQLITE_ROW) {
-        Result<int64_t> id = one_id(
+        Result<int64_t> id = insert_or_find(
             "INSERT INTO steps(run_id, local_id, trial_id, seq, name, kind, started_utc, ended_utc, outcome, "
-            "detail_json) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10) ON CONFLICT (run_id, local_id) DO UPDATE "
-            "SET ended_utc = EXCLUDED.ended_utc, outcome = EXCLUDED.outcome, detail_json = EXCLUDED.detail_json "
-            "RETURNING id",
+            "detail_json) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10)",
             {p(run_), p(s.i64(0)), mapped(*trials, s, 1), p(s.i64(2)), s.text(3), s.text(4), s.text(5), opt_text(s, 6),
-             s.text(7), s.text(8)});
+             s.text(7), s.text(8)},
+            "SELECT id FROM steps WHERE run_id = $1 AND local_id = $2", {p(run_), p(s.i64(0))});
         if (!id) return id.error();
+        if (!s.null(6)) {  // it ended after the lab store first had it
+          if (Status st = complete("ratebench_end_step", {p(*id), s.text(6), s.text(7), s.text(8)}); !st) return st;
+        }
         (*steps)[s.i64(0)] = *id;
       }
     }
