@@ -861,10 +861,9 @@ TEST(OrientationFreeMonteCarlo, TacticalGyroSigmasMatchTheErrors) {
 // so each hold's heading is uncertain by about 0.7 rad. It enters the fit
 // only through the earth's turn during the motions (Omega cos L T, 5e-4 rad
 // over a slow turn): the sigmas hold there too (docs/estimation.md has the
-// figures). Disabled in the suite: its large biases make each fit iterate
-// longer, about 140 s of CPU under ASan for 100 runs (the tactical one 25 s);
-// run it with --gtest_also_run_disabled_tests.
-TEST(OrientationFreeMonteCarlo, DISABLED_MemsGyroSigmasMatchTheErrors) {
+// figures). Its large biases make each fit iterate longer: about 40 s under
+// ASan for 100 runs (the tactical one 15 s).
+TEST(OrientationFreeMonteCarlo, MemsGyroSigmasMatchTheErrors) {
   McConfig c;
   c.grade = kMems;
   expect_calibrated(monte_carlo(c));

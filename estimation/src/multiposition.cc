@@ -108,7 +108,15 @@ struct EarthRateResidual {
 // form leaves (Omega T)^2 / 2, above a navigation gyro's noise over 20 s).
 // omega_ie^b0 is the start attitude's earth rate (the model's, not the noisy
 // reading: the reading's noise is the earth-rate residual's).
-struct MotionResidual {
+//
+// The rotation over the motion is integrated in doubles with its derivative
+// carried along (an 18-wide Jet through every sample was the fit's whole
+// cost): with phi_k = M (w_k - b) dt_k and R = Exp(phi_0) ... Exp(phi_N-1),
+// R(p + dp) = R(p) Exp(J dp), where J follows
+//   J_{k+1} = Exp(phi_k)^T J_k + Jr(phi_k) dphi_k/dp   (Jr: SO(3)'s right Jacobian),
+// the exact derivative of the same product.
+class MotionResidual : public ceres::SizedCostFunction<3, 9, 3, 3, 3> {
+ public:
   std::vector<Eigen::Vector3d> w;  // raw gyro
   std::vector<double> dt;
   const StaticAttitude* start;
@@ -116,30 +124,89 @@ struct MotionResidual {
   double weight;
   double T_motion_s = 0.0;
   bool with_earth = false;
-  template <typename T>
-  bool operator()(const T* const Tg, const T* const bg, const T* const d0, const T* const d1, T* r) const {
-    const Eigen::Map<const Eigen::Matrix<T, 3, 3, Eigen::RowMajor>> M(Tg);
-    const Eigen::Map<const Eigen::Matrix<T, 3, 1>> b(bg);
-    Eigen::Quaternion<T> q(T(1), T(0), T(0), T(0));  // body(start) <- body(now)
-    for (size_t k = 0; k < w.size(); ++k) {
-      const Eigen::Matrix<T, 3, 1> half = T(0.5 * dt[k]) * (M * (w[k].cast<T>() - b));
-      const T n2 = half.squaredNorm();
-      const T c = T(1) - n2 / T(2) + n2 * n2 / T(24);
-      const T s = T(1) - n2 / T(6) + n2 * n2 / T(120);  // sin(n) / n
-      q = q * Eigen::Quaternion<T>(c, s * half.x(), s * half.y(), s * half.z());
+
+  MotionResidual(const StaticAttitude* s, const StaticAttitude* e) : start(s), end(e), weight(1.0) {}
+
+  bool Evaluate(double const* const* x, double* r, double** jac) const override {
+    Eigen::Quaterniond q;  // body(start) <- body(end)
+    Eigen::Matrix<double, 3, 12> J;
+    integrate(x[0], x[1], &q, jac && (jac[0] || jac[1]) ? &J : nullptr);
+    using Jet3 = ceres::Jet<double, 3>;
+    Jet3 d0[3], d1[3];
+    for (int i = 0; i < 3; ++i) {
+      d0[i] = Jet3(x[2][i], i);
+      d1[i] = Jet3(x[3][i], i);
     }
-    q.normalize();
-    Eigen::Matrix<T, 3, 1> up0 = start->rotate(d0, start->up0);
-    if (with_earth) {
-      const Eigen::Matrix<T, 3, 1> turn = T(T_motion_s) * start->rotate(d0, start->omega0);
-      T out[3];
-      ceres::AngleAxisRotatePoint(turn.data(), up0.data(), out);
-      up0 = Eigen::Matrix<T, 3, 1>(out[0], out[1], out[2]);
+    const Eigen::Matrix<Jet3, 3, 1> up0 = start_up(d0), up1 = end->rotate(d1, end->up0);
+    const Eigen::Matrix3d Rt = q.conjugate().toRotationMatrix();
+    Eigen::Vector3d up0_a, pred;
+    Eigen::Matrix3d dup0, dup1;
+    for (int i = 0; i < 3; ++i) {
+      up0_a[i] = up0[i].a;
+      dup0.row(i) = up0[i].v.transpose();
+      dup1.row(i) = up1[i].v.transpose();
     }
-    const Eigen::Matrix<T, 3, 1> pred = q.conjugate() * up0;
-    const Eigen::Matrix<T, 3, 1> up1 = end->rotate(d1, end->up0);
-    for (int i = 0; i < 3; ++i) r[i] = T(weight) * (pred[i] - up1[i]);
+    pred = Rt * up0_a;
+    for (int i = 0; i < 3; ++i) r[i] = weight * (pred[i] - up1[i].a);
+    if (!jac) return true;
+    using Rows3 = Eigen::Matrix<double, 3, Eigen::Dynamic, Eigen::RowMajor>;
+    // pred(p + dp) = Exp(-J dp) pred = pred + [pred]x J dp.
+    const Eigen::Matrix<double, 3, 12> dp = weight * skew(pred) * J;
+    if (jac[0]) Eigen::Map<Rows3>(jac[0], 3, 9) = dp.leftCols<9>();
+    if (jac[1]) Eigen::Map<Rows3>(jac[1], 3, 3) = dp.rightCols<3>();
+    if (jac[2]) Eigen::Map<Rows3>(jac[2], 3, 3) = weight * Rt * dup0;
+    if (jac[3]) Eigen::Map<Rows3>(jac[3], 3, 3) = -weight * dup1;
     return true;
+  }
+
+ private:
+  static Eigen::Matrix3d skew(const Eigen::Vector3d& v) {
+    Eigen::Matrix3d m;
+    m << 0.0, -v.z(), v.y(), v.z(), 0.0, -v.x(), -v.y(), v.x(), 0.0;
+    return m;
+  }
+
+  // The start's up, carried by the earth's turn during the motion.
+  template <typename T>
+  Eigen::Matrix<T, 3, 1> start_up(const T* d0) const {
+    Eigen::Matrix<T, 3, 1> up0 = start->rotate(d0, start->up0);
+    if (!with_earth) return up0;
+    const Eigen::Matrix<T, 3, 1> turn = T(T_motion_s) * start->rotate(d0, start->omega0);
+    T out[3];
+    ceres::AngleAxisRotatePoint(turn.data(), up0.data(), out);
+    return Eigen::Matrix<T, 3, 1>(out[0], out[1], out[2]);
+  }
+
+  void integrate(const double* Tg, const double* bg, Eigen::Quaterniond* q, Eigen::Matrix<double, 3, 12>* J) const {
+    const Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> M(Tg);
+    const Eigen::Map<const Eigen::Vector3d> b(bg);
+    q->setIdentity();
+    if (J) J->setZero();
+    Eigen::Matrix<double, 3, 12> dphi = Eigen::Matrix<double, 3, 12>::Zero();
+    for (size_t k = 0; k < w.size(); ++k) {
+      const Eigen::Vector3d u = (w[k] - b) * dt[k];
+      const Eigen::Vector3d phi = M * u;
+      // A sample turns a few mrad at most: below 0.01 rad the series are
+      // exact in doubles (the next terms are below 1e-20) and spare sin, cos.
+      const double a2 = phi.squaredNorm(), a = std::sqrt(a2), small = a < 0.01;
+      const double h2 = a2 / 4.0;  // the half angle, squared
+      const double ch = small ? 1.0 - h2 / 2.0 + h2 * h2 / 24.0 - h2 * h2 * h2 / 720.0 : std::cos(a / 2.0);
+      const double sh = small ? 0.5 * (1.0 - h2 / 6.0 + h2 * h2 / 120.0 - h2 * h2 * h2 / 5040.0)  // sin(a/2) / a
+                              : std::sin(a / 2.0) / a;
+      const Eigen::Quaterniond step(ch, sh * phi.x(), sh * phi.y(), sh * phi.z());
+      *q = *q * step;
+      if (!J) continue;
+      const Eigen::Matrix3d K = skew(phi);
+      // Jr = I - (1 - cos a) / a^2 [phi]x + (a - sin a) / a^3 [phi]x^2.
+      const double c1 = small ? 0.5 - a2 / 24.0 + a2 * a2 / 720.0 - a2 * a2 * a2 / 40320.0 : (1.0 - std::cos(a)) / a2;
+      const double c2 =
+          small ? 1.0 / 6.0 - a2 / 120.0 + a2 * a2 / 5040.0 - a2 * a2 * a2 / 362880.0 : (a - std::sin(a)) / (a2 * a);
+      const Eigen::Matrix3d Jr = Eigen::Matrix3d::Identity() - c1 * K + c2 * K * K;
+      for (int i = 0; i < 3; ++i) dphi.block<1, 3>(i, 3 * i) = u.transpose();  // dphi_i / dM_ij = u_j
+      dphi.rightCols<3>() = -dt[k] * M;
+      *J = step.toRotationMatrix().transpose() * *J + Jr * dphi;
+    }
+    q->normalize();
   }
 };
 
@@ -326,7 +393,7 @@ Result<MultiposResult> multipos_orientation_free(std::span<const ImuSample> s, c
   for (size_t i = 0; i + 1 < n; ++i) {
     const size_t b0 = (*statics)[i].end, e0 = (*statics)[i + 1].begin;
     if (e0 <= b0) continue;
-    auto* r = new MotionResidual{{}, {}, &att[i], &att[i + 1], 1.0};
+    auto* r = new MotionResidual(&att[i], &att[i + 1]);
     double T_motion = 0.0;
     for (size_t k = b0; k < e0; ++k) {
       r->w.push_back(s[k].omega_b_radps);
@@ -338,8 +405,7 @@ Result<MultiposResult> multipos_orientation_free(std::span<const ImuSample> s, c
     // Error budget of one motion: the gyro noise integrated over it; without
     // a latitude the earth's turn too, which is then not modelled.
     r->weight = 1.0 / (r->with_earth ? N * std::sqrt(T_motion) : N * std::sqrt(T_motion) + Omega * T_motion);
-    pg.AddResidualBlock(new ceres::AutoDiffCostFunction<MotionResidual, 3, 9, 3, 3, 3>(r), nullptr, Tg, bg, d[i].data(),
-                        d[i + 1].data());
+    pg.AddResidualBlock(r, nullptr, Tg, bg, d[i].data(), d[i + 1].data());
     motions.push_back(r);
     ++out.motions_used;
   }
@@ -454,7 +520,8 @@ Result<MultiposResult> multipos_orientation_free(std::span<const ImuSample> s, c
     const MotionResidual* m = motions[j];
     const size_t i = static_cast<size_t>(m->start - att.data());
     double r[3];
-    (*m)(Tg, bg, d[i].data(), d[i + 1].data(), r);
+    const double* x[4] = {Tg, bg, d[i].data(), d[i + 1].data()};
+    m->Evaluate(x, r, nullptr);
     for (double v : r) G.residuals.push_back(v / m->weight);
   }
   G.fitted = true;
