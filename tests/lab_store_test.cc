@@ -482,15 +482,19 @@ TEST(LabStore, TheSchemaRenderedFromTheDescriptionIsTheReleasedVersion1) {
     ASSERT_TRUE(lab) << lab.error().message;
     EXPECT_EQ(lab->schema_version(), db::kPgSchemaVersion);
   }
+  // A lab store made at version 1 opens as it is (no step runs again; the
+  // owner's machinery, not versioned, is added): then the two are the same.
+  scalar(released, "CREATE TABLE ratebench_schema (version INTEGER NOT NULL); INSERT INTO ratebench_schema VALUES (1)");
+  {
+    auto old = db::Store::open(released);
+    ASSERT_TRUE(old) << old.error().message;
+    EXPECT_EQ(old->schema_version(), db::kPgSchemaVersion);
+  }
   const std::string want = schema_of(released), got = schema_of(rendered);
   EXPECT_NE(want.find("partitioned chunks RANGE (month)"), std::string::npos) << want;
   EXPECT_NE(want.find("storage chunks.data e"), std::string::npos) << want;
+  EXPECT_NE(want.find("column runs.lab_login"), std::string::npos) << want;
   EXPECT_EQ(got, want);
-  // A lab store made at version 1 opens as it is (no step runs again).
-  scalar(released, "CREATE TABLE ratebench_schema (version INTEGER NOT NULL); INSERT INTO ratebench_schema VALUES (1)");
-  auto old = db::Store::open(released);
-  ASSERT_TRUE(old) << old.error().message;
-  EXPECT_EQ(old->schema_version(), db::kPgSchemaVersion);
 }
 
 TEST(LabStore, FourBenchesSyncAtOnceFromFourProcesses) {
@@ -879,7 +883,7 @@ TEST(LabStore, TheDocumentedRolesLetABenchOpenNewMonthsAndAReaderReport) {
   ASSERT_GE(after.size(), 10u);
   const std::string server = shared_server();
   scalar(server, "DROP DATABASE IF EXISTS ratebench WITH (FORCE)");
-  for (const char* r : {"engineer", "bench_07", "ratebench_reader", "ratebench_bench", "ratebench_owner"})
+  for (const char* r : {"engineer", "bench_07", "bench_08", "ratebench_reader", "ratebench_bench", "ratebench_owner"})
     scalar(server, std::string("DROP ROLE IF EXISTS ") + r);
   for (const std::string& sql : before) scalar(server, sql);
   const std::string base = server.substr(0, server.find("://") + 3);
@@ -964,6 +968,39 @@ TEST(LabStore, TheDocumentedRolesLetABenchOpenNewMonthsAndAReaderReport) {
     EXPECT_EQ(scalar(lab_db, "SELECT outcome FROM runs WHERE id = " + lab_run), "running");
     EXPECT_EQ(scalar(lab_db, "SELECT state FROM trials WHERE run_id = " + lab_run), "recording");
     EXPECT_EQ(scalar(lab_db, "SELECT outcome FROM steps WHERE run_id = " + lab_run), "running");
+    // Another bench's login can neither end that run nor add to it, nor
+    // sync the same store (its run is bench_07's).
+    {
+      scalar(server, "CREATE ROLE bench_08 LOGIN IN ROLE ratebench_bench");
+      PGconn* other = PQconnectdb(as("bench_08").c_str());
+      ASSERT_EQ(PQstatus(other), CONNECTION_OK) << PQerrorMessage(other);
+      for (const std::string& sql :
+           {"SELECT ratebench_end_run(" + lab_run + ", '2030-01-01T00:00:00Z', 'pass', 'not mine')",
+            "SELECT ratebench_end_trial(id, 'complete') FROM trials WHERE run_id = " + lab_run,
+            "SELECT ratebench_end_step(id, '2030-01-01T00:00:00Z', 'done', '') FROM steps WHERE run_id = " + lab_run,
+            "SELECT ratebench_identify_instrument(id, 'not mine', 'x', 'x') FROM instruments WHERE run_id = " +
+                lab_run}) {
+        PGresult* r = PQexec(other, sql.c_str());
+        EXPECT_EQ(PQresultStatus(r), PGRES_TUPLES_OK) << sql << ": " << PQerrorMessage(other);
+        PQclear(r);
+      }
+      PGresult* add = PQexec(other, ("INSERT INTO events(run_id, local_id, t_utc, kind, message) VALUES (" + lab_run +
+                                     ", 999, '2030-01-01T00:00:00Z', 'operator', 'not mine')")
+                                        .c_str());
+      EXPECT_EQ(PQresultStatus(add), PGRES_FATAL_ERROR);
+      EXPECT_NE(std::string(PQerrorMessage(other)).find("only the login that delivered a run adds to it"),
+                std::string::npos)
+          << PQerrorMessage(other);
+      PQclear(add);
+      PQfinish(other);
+      EXPECT_EQ(run_ratebench({"db", "sync", "--from", live, "--to", as("bench_08")}, dir.file("l8")), 2);
+      EXPECT_NE(read_file(dir.file("l8")).find("delivered by login bench_07"), std::string::npos)
+          << read_file(dir.file("l8"));
+      EXPECT_EQ(scalar(lab_db, "SELECT outcome || ' ' || abort_reason FROM runs WHERE id = " + lab_run), "running ");
+      EXPECT_EQ(scalar(lab_db, "SELECT state FROM trials WHERE run_id = " + lab_run), "recording");
+      EXPECT_EQ(scalar(lab_db, "SELECT count(*) FROM instruments WHERE model = 'not mine'"), "0");
+      EXPECT_EQ(scalar(lab_db, "SELECT count(*) FROM events WHERE message = 'not mine'"), "0");
+    }
     ASSERT_TRUE(s->update_instrument(instrument, {"imu", "model-L", "SN-LIVE", "2.1", "device"}));
     ASSERT_TRUE(s->imu("SN-LIVE", "model-L"));
     ASSERT_TRUE(s->end_step(step, "done"));
@@ -1006,8 +1043,27 @@ TEST(LabStore, TheDocumentedRolesLetABenchOpenNewMonthsAndAReaderReport) {
     EXPECT_EQ(PQresultStatus(r), PGRES_TUPLES_OK) << sql << ": " << PQerrorMessage(c);
     PQclear(r);
   }
+  // Nor can it add to its own run once that has ended, or stand a
+  // temporary table in for one of the store's (the docs take TEMPORARY from
+  // PUBLIC, and the functions search the store's schema before pg_temp).
+  PGresult* late = PQexec(c,
+                          "INSERT INTO events(run_id, local_id, t_utc, kind, message) SELECT id, 999, "
+                          "'2030-01-01T00:00:00Z', 'operator', 'rewritten' FROM runs WHERE procedure_name = 'live'");
+  EXPECT_EQ(PQresultStatus(late), PGRES_FATAL_ERROR);
+  PQclear(late);
+  PGresult* temp = PQexec(c, "CREATE TEMP TABLE runs (LIKE public.runs)");
+  EXPECT_EQ(PQresultStatus(temp), PGRES_FATAL_ERROR);
+  EXPECT_NE(std::string(PQerrorMessage(c)).find("permission denied"), std::string::npos) << PQerrorMessage(c);
+  PQclear(temp);
   PQfinish(c);
   const std::string lab_db = with_db(server, "ratebench");
+  EXPECT_EQ(scalar(lab_db,
+                   "SELECT count(*) FROM pg_proc WHERE proname LIKE 'ratebench\\_%' AND NOT "
+                   "('search_path=public, pg_temp' = ANY (COALESCE(proconfig, '{}')))"),
+            "0");
+  EXPECT_EQ(scalar(lab_db, "SELECT count(*) FROM pg_proc WHERE proname LIKE 'ratebench\\_%'"),
+            std::to_string(db::pg_owner_functions().size()));
+  EXPECT_EQ(scalar(lab_db, "SELECT count(*) FROM events WHERE message = 'rewritten'"), "0");
   EXPECT_EQ(scalar(lab_db, "SELECT count(*) FROM runs WHERE outcome = 'fail' OR abort_reason = 'rewritten'"), "0");
   EXPECT_EQ(scalar(lab_db, "SELECT count(*) FROM trials WHERE state = 'aborted'"), "0");
   EXPECT_EQ(scalar(lab_db, "SELECT count(*) FROM steps WHERE outcome = 'rewritten'"), "0");

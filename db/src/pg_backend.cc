@@ -24,7 +24,7 @@ class PgBackend final : public Backend {
   const std::string& path() const override { return c_.display(); }
   bool is_lab_store() const override { return true; }
   int schema_version() override {
-    Result<pg::Res> r = c_.query("SELECT version FROM ratebench_schema");
+    Result<pg::Res> r = c_.query("SELECT max(version) FROM ratebench_schema");
     return r && PQntuples(r->get()) == 1 ? static_cast<int>(pg::i64(r->get(), 0, 0)) : -1;
   }
 

@@ -144,10 +144,20 @@ Result<Conn> Conn::connect(const std::string& conninfo, SyncAbort* abort) {
     while (!m.empty() && (m.back() == '\n' || m.back() == ' ')) m.pop_back();
     // What the user must fix (a login refused, a missing database or service
     // definition, a bad option value) is bad input; a server out of reach a fault.
+    // Judged on libpq's own words, not the names it quotes (a host called
+    // "invalid-db" is not an invalid option).
+    std::string words;
+    bool quoted = false;
+    for (char ch : m) {
+      if (ch == '"')
+        quoted = !quoted;
+      else if (!quoted)
+        words += ch;
+    }
     bool user_error = false;
     for (const char* k : {"authentication", "password", "no pg_hba.conf entry", "does not exist",
                           "definition of service", "invalid", "service file"})
-      user_error = user_error || m.find(k) != std::string::npos;
+      user_error = user_error || words.find(k) != std::string::npos;
     const std::string msg = c.display_ + ": cannot connect: " + m;
     return user_error ? Error::bad_input(msg +
                                          " (credentials come from PGPASSFILE, the service file or PG* "
@@ -283,9 +293,9 @@ Result<bool> current(Conn& c) {
   Result<Res> has = c.query("SELECT to_regclass('ratebench_schema') IS NOT NULL, " + functions);
   if (!has) return has.error();
   if (std::string(PQgetvalue(has->get(), 0, 0)) != "t") return false;
-  Result<Res> v = c.query("SELECT version FROM ratebench_schema");
+  Result<Res> v = c.query("SELECT max(version) FROM ratebench_schema");
   if (!v) return v.error();
-  if (PQntuples(v->get()) == 0) return false;
+  if (PQgetisnull(v->get(), 0, 0)) return false;
   const int version = static_cast<int>(i64(v->get(), 0, 0));
   if (version > kPgSchemaVersion) {
     return Error::bad_input(c.display() + ": lab store schema version " + std::to_string(version) +
@@ -312,11 +322,14 @@ Status migrate(Conn& c) {
     }
     return s;
   };
+  // Another bench may have migrated while this one waited: the machinery's
+  // ALTER and triggers lock tables that bench may already be syncing into.
+  if (Result<bool> now = current(c); !now || *now) return unlock(now ? Status::success() : Status(now.error()));
   if (Status s = c.exec("CREATE TABLE IF NOT EXISTS ratebench_schema (version INTEGER NOT NULL)"); !s) return unlock(s);
-  Result<Res> v = c.query("SELECT version FROM ratebench_schema");
+  Result<Res> v = c.query("SELECT max(version) FROM ratebench_schema");
   if (!v) return unlock(v.error());
   int version = 0;
-  if (PQntuples(v->get()) == 0) {
+  if (PQgetisnull(v->get(), 0, 0)) {
     if (Status s = c.exec("INSERT INTO ratebench_schema VALUES (0)"); !s) return unlock(s);
   } else {
     version = static_cast<int>(i64(v->get(), 0, 0));
@@ -338,7 +351,9 @@ Status migrate(Conn& c) {
                                  " failed: " + s.error().message));
     }
   }
-  if (Status s = c.exec(owner_functions_sql()); !s) return unlock(s);
+  Result<Res> schema = c.query("SELECT quote_ident(current_schema())");
+  if (!schema) return unlock(schema.error());
+  if (Status s = c.exec(owner_functions_sql(PQgetvalue(schema->get(), 0, 0))); !s) return unlock(s);
   return unlock(Status::success());
 }
 

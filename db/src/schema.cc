@@ -268,6 +268,11 @@ std::string month_partition_name(const std::string& month) {
 
 namespace {
 
+// Every owner function runs with the store's schema, then pg_temp, on its
+// path: a login's temporary table of the same name cannot stand in for one
+// of the store's (pg_temp first, the default, would let it).
+constexpr const char* kPath = "SET search_path = {schema}, pg_temp";
+
 std::string month_partition_body() {
   // A bench role may not create a partition of a table it does not own; the
   // function runs as its owner. Two benches creating a month take turns.
@@ -278,7 +283,8 @@ std::string month_partition_body() {
         if (c.incompressible)
           storage += "    EXECUTE format('ALTER TABLE %I ALTER COLUMN " + std::string(c.name) +
                      " SET STORAGE EXTERNAL', part);\n";
-  return "RETURNS void LANGUAGE plpgsql SECURITY DEFINER SET search_path FROM CURRENT AS $f$\n"
+  return std::string("RETURNS void LANGUAGE plpgsql SECURITY DEFINER ") + kPath +
+         " AS $f$\n"
          "DECLARE part text := 'chunks_y' || to_char(first_day, 'YYYY') || 'm' || to_char(first_day, 'MM');\n"
          "BEGIN\n"
          "  IF first_day IS NULL OR first_day <> date_trunc('month', first_day)::date THEN\n"
@@ -295,11 +301,41 @@ std::string month_partition_body() {
          "END $f$";
 }
 
+// The runs this login delivered that are still running: the only ones a
+// bench adds to or completes.
+constexpr const char* kOpenRuns = "(SELECT id FROM runs WHERE outcome = 'running' AND lab_login = session_user)";
+
 // An UPDATE that runs as the owner (positional parameters: a column of the
 // same name would shadow a named one).
 std::string forward_only(const std::string& update) {
-  return "RETURNS void LANGUAGE sql SECURITY DEFINER SET search_path FROM CURRENT AS $f$ " + update + " $f$";
+  return std::string("RETURNS void LANGUAGE sql SECURITY DEFINER ") + kPath + " AS $f$ " + update + " $f$";
 }
+
+// Before a row under runs is inserted: its run is open and this login's.
+// TG_ARGV[0] says how the row reaches its run (run_id, a trial, a stream).
+std::string check_open_body() {
+  return std::string("RETURNS trigger LANGUAGE plpgsql ") + kPath +
+         " AS $f$\n"
+         "DECLARE run bigint;\n"
+         "BEGIN\n"
+         "  IF TG_ARGV[0] = 'trial' THEN\n"
+         "    SELECT t.run_id INTO run FROM trials t WHERE t.id = NEW.trial_id;\n"
+         "  ELSIF TG_ARGV[0] = 'stream' THEN\n"
+         "    SELECT t.run_id INTO run FROM streams s JOIN trials t ON t.id = s.trial_id WHERE s.id = NEW.stream_id;\n"
+         "  ELSE\n"
+         "    run := NEW.run_id;\n"
+         "  END IF;\n"
+         "  IF run IS NULL OR run NOT IN " +
+         kOpenRuns +
+         " THEN\n"
+         "    RAISE EXCEPTION 'a row of % for run % refused: only the login that delivered a run adds to it, "
+         "while it is running', TG_TABLE_NAME, run USING ERRCODE = 'insufficient_privilege';\n"
+         "  END IF;\n"
+         "  RETURN NEW;\n"
+         "END $f$";
+}
+
+std::string in_open_run(const std::string& update) { return update + " AND run_id IN " + kOpenRuns; }
 
 }  // namespace
 
@@ -309,31 +345,57 @@ const std::vector<PgFunction>& pg_owner_functions() {
       // A running run ends once: its end, outcome and reason, never again.
       {"ratebench_end_run", "bigint, text, text, text", "bigint, text, text, text",
        forward_only("UPDATE runs SET ended_utc = $2, outcome = $3, abort_reason = $4 "
-                    "WHERE id = $1 AND outcome = 'running' AND $3 <> 'running'")},
+                    "WHERE id = $1 AND outcome = 'running' AND $3 <> 'running' AND lab_login = session_user")},
       // A recording trial takes its final state once (complete or aborted).
       {"ratebench_end_trial", "bigint, text", "bigint, text",
-       forward_only("UPDATE trials SET state = $2 WHERE id = $1 AND state = 'recording' AND $2 <> 'recording'")},
+       forward_only(in_open_run("UPDATE trials SET state = $2 WHERE id = $1 AND state = 'recording' AND "
+                                "$2 <> 'recording'"))},
       // An open step takes its end, outcome and detail once.
       {"ratebench_end_step", "bigint, text, text, text", "bigint, text, text, text",
-       forward_only("UPDATE steps SET ended_utc = $2, outcome = $3, detail_json = $4 "
-                    "WHERE id = $1 AND ended_utc IS NULL AND $2 IS NOT NULL")},
+       forward_only(in_open_run("UPDATE steps SET ended_utc = $2, outcome = $3, detail_json = $4 "
+                                "WHERE id = $1 AND ended_utc IS NULL AND $2 IS NOT NULL"))},
       // An instrument named by the bench file takes, once, what the unit
       // itself said at power-on.
       {"ratebench_identify_instrument", "bigint, text, text, text", "bigint, text, text, text",
-       forward_only("UPDATE instruments SET model = $2, serial = $3, firmware = $4, source = 'device' "
-                    "WHERE id = $1 AND source = 'bench file'")},
+       forward_only(in_open_run("UPDATE instruments SET model = $2, serial = $3, firmware = $4, source = 'device' "
+                                "WHERE id = $1 AND source = 'bench file'"))},
       // An IMU first seen without a model takes the first model given.
       {"ratebench_name_imu", "bigint, text", "bigint, text",
        forward_only("UPDATE imus SET model = $2 WHERE id = $1 AND model = '' AND $2 <> ''")},
+      // Not granted to anyone: the triggers' (a trigger runs its function
+      // whoever inserts).
+      {"ratebench_stamp_login", "", "",
+       std::string("RETURNS trigger LANGUAGE plpgsql ") + kPath +
+           " AS $f$ BEGIN NEW.lab_login := session_user; RETURN NEW; END $f$",
+       false},
+      {"ratebench_check_open", "", "", check_open_body(), false},
   };
   return f;
 }
 
-std::string owner_functions_sql() {
-  std::string out;
+std::string owner_functions_sql(const std::string& schema_ident) {
+  // Which login delivered a run: stamped on insert, whatever the row said.
+  std::string out = "ALTER TABLE runs ADD COLUMN IF NOT EXISTS lab_login text NOT NULL DEFAULT session_user;\n";
   for (const PgFunction& f : pg_owner_functions()) {
-    out += "CREATE OR REPLACE FUNCTION " + std::string(f.name) + "(" + f.params + ") " + f.body +
+    std::string body = f.body;
+    for (size_t at; (at = body.find("{schema}")) != std::string::npos;) body.replace(at, 8, schema_ident);
+    out += "CREATE OR REPLACE FUNCTION " + std::string(f.name) + "(" + f.params + ") " + body +
            ";\nREVOKE ALL ON FUNCTION " + f.name + "(" + f.args + ") FROM PUBLIC;\n";
+  }
+  out +=
+      "CREATE OR REPLACE TRIGGER ratebench_stamp_login BEFORE INSERT ON runs FOR EACH ROW EXECUTE FUNCTION "
+      "ratebench_stamp_login();\n";
+  // Every table under runs, and how its rows reach their run.
+  for (const auto& [table, via] : std::vector<std::pair<const char*, const char*>>{{"instruments", "run"},
+                                                                                   {"trials", "run"},
+                                                                                   {"steps", "run"},
+                                                                                   {"events", "run"},
+                                                                                   {"streams", "trial"},
+                                                                                   {"measurements", "trial"},
+                                                                                   {"stream_labels", "stream"},
+                                                                                   {"chunks", "stream"}}) {
+    out += std::string("CREATE OR REPLACE TRIGGER ratebench_check_open BEFORE INSERT ON ") + table +
+           " FOR EACH ROW EXECUTE FUNCTION ratebench_check_open('" + via + "');\n";
   }
   return out;
 }

@@ -90,14 +90,19 @@ std::string render_step(const std::string& sql, Dialect d);
 inline constexpr const char* kPgMonthPartitionFunction = "ratebench_month_partition";
 struct PgFunction {
   const char* name;
-  const char* args;    // argument types, as to_regprocedure and GRANT name them
-  const char* params;  // as declared (a released function keeps its names)
-  std::string body;    // CREATE OR REPLACE FUNCTION name(args) <body>
+  const char* args;     // argument types, as to_regprocedure and GRANT name them
+  const char* params;   // as declared (a released function keeps its names)
+  std::string body;     // CREATE OR REPLACE FUNCTION name(params) <body>
+  bool granted = true;  // EXECUTE for benches (docs/schema.md); else a trigger's
 };
 const std::vector<PgFunction>& pg_owner_functions();
 std::string month_partition_name(const std::string& month);
-// Every owner function, created or replaced, and taken from PUBLIC.
-std::string owner_functions_sql();
+// The owner's machinery in the schema schema_ident (quoted): runs.lab_login
+// (the login that delivered a run), every function, created or replaced and
+// taken from PUBLIC, and the triggers: a run's login stamped on insert, and
+// a row under runs refused unless its run is running and this login's.
+std::string owner_functions_sql(const std::string& schema_ident);
+
 // pg_advisory_lock keys: migrations, and creating a month's chunk partition.
 inline constexpr long long kPgMigrationLock = 0x7261746562656e31LL;  // "ratebenc" "1"
 inline constexpr long long kPgPartitionLock = 0x7261746562656e32LL;

@@ -126,12 +126,14 @@ class Syncer {
     std::map<int64_t, std::string> trial_state, trial_uuid;
     std::vector<StreamToSend> streams;
     if (Status s = lab_.exec("BEGIN"); !s) return s;
-    Status meta = metadata(local_run, &trials, &steps, &trial_state, &trial_uuid, &streams, out);
+    bool ended_in_lab = false;
+    Status meta = metadata(local_run, &trials, &steps, &trial_state, &trial_uuid, &streams, &ended_in_lab);
     if (!meta) {
       (void)lab_.exec("ROLLBACK");
       return meta;
     }
     if (Status s = lab_.exec("COMMIT"); !s) return s;
+    if (ended_in_lab) return Status::success();  // wholly there: it ends only once all of it is in
     for (const StreamToSend& st : streams) {
       if (Status s = chunks(st, out); !s) return s;
     }
@@ -145,6 +147,12 @@ class Syncer {
       if (Status s = complete("ratebench_end_trial", {p(trials.at(local)), state}); !s) return s;
       out->trials_synced.push_back(trial_uuid[local]);
     }
+    // The run ends last, and with it the lab store takes nothing more of it.
+    if (run_end_.outcome != "running") {
+      if (Status s = complete("ratebench_end_run", {p(run_), run_end_.ended_utc, run_end_.outcome, run_end_.reason});
+          !s)
+        return s;
+    }
     out->trials += static_cast<int64_t>(trials.size());
     ++out->runs;
     return Status::success();
@@ -152,7 +160,7 @@ class Syncer {
 
   Status metadata(int64_t local_run, std::map<int64_t, int64_t>* trials, std::map<int64_t, int64_t>* steps,
                   std::map<int64_t, std::string>* trial_state, std::map<int64_t, std::string>* trial_uuid,
-                  std::vector<StreamToSend>* streams, SyncResult*) {
+                  std::vector<StreamToSend>* streams, bool* ended_in_lab) {
     Stmt r(db_,
            "SELECT r.uuid, r.procedure_name, r.procedure_text, r.procedure_sha256, r.bench_file, r.software_version, "
            "r.operator, r.started_utc, r.ended_utc, r.outcome, r.abort_reason, r.writer_pid, r.writer_host, "
@@ -173,12 +181,24 @@ class Syncer {
         "bench_file, software_version, operator, started_utc, ended_utc, outcome, abort_reason, writer_pid, "
         "writer_host) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16)",
         {r.text(0), p(local_run), p(*bench), p(imu), r.text(1), r.text(2), r.text(3), r.text(4), r.text(5), r.text(6),
-         r.text(7), opt_text(r, 8), r.text(9), r.text(10), p(r.i64(11)), r.text(12)},
+         r.text(7), std::nullopt, std::string("running"), std::string(), p(r.i64(11)), r.text(12)},
         "SELECT id FROM runs WHERE uuid = $1", {r.text(0)});
     if (!run) return run.error();
     run_ = *run;
-    if (r.text(9) != "running") {  // it ended after the lab store first had it
-      if (Status s = complete("ratebench_end_run", {p(run_), opt_text(r, 8), r.text(9), r.text(10)}); !s) return s;
+    run_end_ = {opt_text(r, 8), r.text(9), r.text(10)};
+    // A run arrives running and ends once all of it is in (run_in_snapshot);
+    // only the login that delivered it adds to it (the lab store's triggers).
+    Result<pg::Res> lab_run =
+        lab_.query("SELECT outcome, lab_login, lab_login = session_user FROM runs WHERE id = $1", {p(run_)});
+    if (!lab_run) return lab_run.error();
+    if (std::string(PQgetvalue(lab_run->get(), 0, 0)) != "running") {
+      *ended_in_lab = true;
+      return Status::success();
+    }
+    if (std::string(PQgetvalue(lab_run->get(), 0, 2)) != "t") {
+      return Error::bad_input(lab_.display() + ": run " + r.text(0) + " of " + path_ +
+                              " is in the lab store as delivered by login " + PQgetvalue(lab_run->get(), 0, 1) +
+                              ", which alone adds to it: sync it as that login");
     }
     {
       Stmt in(db_,
@@ -368,6 +388,10 @@ class Syncer {
   std::string path_;
   SyncOptions o_;
   int64_t run_ = 0;
+  struct RunEnd {
+    std::optional<std::string> ended_utc;
+    std::string outcome, reason;
+  } run_end_;
   std::map<std::string, int64_t> benches_, imus_;
 };
 
