@@ -637,6 +637,29 @@ TEST(LabStore, BadUrisAndRefusedLoginsExitWithAClearMessageAndNoPassword) {
     EXPECT_NE(text.find(cases[i].says), std::string::npos) << text;
     EXPECT_EQ(text.find(secret), std::string::npos) << "the password was printed: " << text;
   }
+  // Locations that are not taken for the lab store (a SQLite path, then),
+  // on every command that takes one: whatever the error, no password.
+  const std::string url = "bench:" + secret + "@127.0.0.1:1/x";
+  const std::vector<std::vector<std::string>> misplaced = {
+      {"db", "sync", "--from", "postgresql://" + url, "--to", "service=no-such-service"},
+      {"report", "repeatability", "--db", "jdbc:postgresql://" + url, "--imu", "SN1"},
+      {"db", "list", "trials", "--db", "pgsql://" + url},
+      {"db", "list", "trials", "--db", " postgresql://" + url},
+      {"db", "export", "--db", "pgsql://" + url, "--trial", "1", "-o", dir.file("x.csv")},
+      {"analyze", "allan", "--db", "pgsql://" + url, "--trial", "1"},
+  };
+  for (size_t i = 0; i < misplaced.size(); ++i) {
+    const std::string out = dir.file("misplaced" + std::to_string(i));
+    const int code = run_ratebench(misplaced[i], out);
+    const std::string text = read_file(out);
+    EXPECT_EQ(code, 2) << misplaced[i][0] << " " << misplaced[i][1] << ": " << text;
+    EXPECT_EQ(text.find(secret), std::string::npos) << "the password was printed: " << text;
+    EXPECT_NE(text.find("***"), std::string::npos) << text;
+  }
+  EXPECT_EQ(db::redact_secrets("host=h password = 'a b c' dbname=d"), "host=h password = *** dbname=d");
+  EXPECT_EQ(db::redact_secrets("x: postgresql://u:p@h:5/d?PassWord=q&sslmode=require y"),
+            "x: postgresql://u:***@h:5/d?PassWord=***&sslmode=require y");
+  EXPECT_EQ(db::redact_secrets("postgresql://u@h/d and /tmp/a:b@c"), "postgresql://u@h/d and /tmp/a:b@c");
   // The right password, from PGPASSFILE, logs in: the role bench syncs
   // into a database of its own.
   scalar(server, "DROP DATABASE IF EXISTS lab_auth WITH (FORCE)");

@@ -4,12 +4,13 @@
 #include <memory>
 
 #include "commands.h"
+#include "ratebench/db/store.h"
 #include "ratebench/drivers/motion_supervisor.h"
 
 namespace ratebench::cli {
 
 int report(const Error& error) {
-  std::cerr << "ratebench: " << error.message << "\n";
+  std::cerr << "ratebench: " << ratebench::db::redact_secrets(error.message) << "\n";
   return error.exit_code();
 }
 
@@ -20,6 +21,10 @@ int main(int argc, char** argv) {
   Action action;
   const std::unique_ptr<CLI::App> app_owner = make_app(action);
   CLI::App& app = *app_owner;
+  // A parse error quotes the value it refused: a store location's password never.
+  app.failure_message([](const CLI::App* a, const CLI::Error& e) {
+    return ratebench::db::redact_secrets(CLI::FailureMessage::simple(a, e));
+  });
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -102,7 +102,11 @@ Result<std::unique_ptr<Backend>> open_sqlite(const std::string& path) {
   auto b = std::make_unique<SqliteBackend>();
   SqliteBackend& s = *b;
   s.path_ = path;
-  if (sqlite3_open_v2(path.c_str(), &s.db_, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE, nullptr) != SQLITE_OK) {
+  if (const int rc = sqlite3_open_v2(path.c_str(), &s.db_, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE, nullptr);
+      rc != SQLITE_OK) {
+    // A path that cannot be opened or made (no such folder, no permission) is the user's to fix.
+    if (rc == SQLITE_CANTOPEN || rc == SQLITE_PERM)
+      return Error::bad_input(path + ": cannot open: " + sqlite3_errmsg(s.db_));
     return s.sql_error("cannot open");
   }
   sqlite3_busy_timeout(s.db_, 5000);

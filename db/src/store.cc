@@ -5,6 +5,7 @@
 #include <openssl/evp.h>
 #include <openssl/rand.h>
 
+#include <algorithm>
 #include <cassert>
 #include <cctype>
 #include <cstring>
@@ -127,6 +128,32 @@ bool is_lab_uri(const std::string& where) {
   const size_t key_end = where.find_first_not_of("abcdefghijklmnopqrstuvwxyz_", k);
   return key_end != std::string::npos && key_end > k && where.find_first_not_of(' ', key_end) != std::string::npos &&
          where[where.find_first_not_of(' ', key_end)] == '=';
+}
+
+std::string redact_secrets(std::string s) {
+  constexpr const char* kMask = "***";
+  // scheme://user:PASSWORD@host: the authority ends at / ? # or a space; its last @ ends the user's part.
+  for (size_t at = s.find("://"); at != std::string::npos; at = s.find("://", at + 3)) {
+    const size_t start = at + 3, end = std::min(s.find_first_of("/?# \t\n'\"", start), s.size());
+    const size_t user_end = s.rfind('@', end == 0 ? 0 : end - 1);
+    if (user_end == std::string::npos || user_end < start) continue;
+    const size_t colon = s.find(':', start);
+    if (colon != std::string::npos && colon < user_end) s.replace(colon + 1, user_end - colon - 1, kMask);
+  }
+  // password=VALUE, PASSWORD = 'quoted value' (libpq keywords; a URI's query).
+  std::string lower = s;
+  for (char& c : lower) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  for (size_t at = lower.find("password"); at != std::string::npos; at = lower.find("password", at + 1)) {
+    size_t v = lower.find_first_not_of(' ', at + 8);
+    if (v == std::string::npos || lower[v] != '=') continue;
+    v = lower.find_first_not_of(' ', v + 1);
+    if (v == std::string::npos) break;
+    size_t end = lower[v] == '\'' ? lower.find('\'', v + 1) : lower.find_first_of(" &\t\n\"", v);
+    end = end == std::string::npos ? s.size() : end + (lower[v] == '\'' ? 1 : 0);
+    s.replace(v, end - v, kMask);
+    lower.replace(v, end - v, kMask);
+  }
+  return s;
 }
 
 // ------------------------------------------------------------------ Store

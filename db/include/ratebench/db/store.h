@@ -223,6 +223,13 @@ class Store {
 // rather than a SQLite file.
 bool is_lab_uri(const std::string& where);
 
+// `text` with every password a store location could carry masked: the
+// user's of scheme://user:PASSWORD@host and any password=VALUE (a libpq
+// keyword or a URI's query). Every message ratebench prints goes through it,
+// so a mistyped location (a swapped --from, jdbc:postgresql://...) never
+// prints the password it carries.
+std::string redact_secrets(std::string text);
+
 // UTC now as ISO 8601 (seconds).
 std::string utc_now();
 
