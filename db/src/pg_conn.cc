@@ -172,14 +172,24 @@ Result<Conn> Conn::connect(const std::string& conninfo, SyncAbort* abort) {
   return c;
 }
 
-Error Conn::error(const std::string& what) const {
-  return Error::fault(display_ + ": " + what + ": " + unquoted(PQerrorMessage(c_.get())));
+Error Conn::error(const std::string& what, const PGresult* r) const {
+  const std::string msg = display_ + ": " + what + ": " + unquoted(PQerrorMessage(c_.get()));
+  // Refused by the lab's roles (a GRANT missing, or another login's run):
+  // the lab's to set up, not a fault of the bench.
+  const char* state = r ? PQresultErrorField(r, PG_DIAG_SQLSTATE) : nullptr;
+  if (state && std::string(state) == "42501") {
+    return Error::bad_input(msg +
+                            " (the lab store's roles, docs/schema.md \"Roles\": a bench adds only to its own "
+                            "running runs, and its role needs EXECUTE on each ratebench_ function, which the owner "
+                            "grants)");
+  }
+  return Error::fault(msg);
 }
 
 Status Conn::exec(const std::string& sql) {
   Res r(PQexec(c_.get(), sql.c_str()));
   const auto st = PQresultStatus(r.get());
-  if (st != PGRES_COMMAND_OK && st != PGRES_TUPLES_OK) return error(sql.substr(0, sql.find_first_of("\n(")));
+  if (st != PGRES_COMMAND_OK && st != PGRES_TUPLES_OK) return error(sql.substr(0, sql.find_first_of("\n(")), r.get());
   return Status::success();
 }
 
@@ -201,13 +211,13 @@ Result<Res> Conn::query(const std::string& sql, const std::vector<Param>& params
   Res r(
       PQexecPrepared(c_.get(), name->c_str(), static_cast<int>(v.size()), v.data(), nullptr, nullptr, binary ? 1 : 0));
   const auto st = PQresultStatus(r.get());
-  if (st != PGRES_COMMAND_OK && st != PGRES_TUPLES_OK) return error(sql.substr(0, sql.find_first_of("\n(")));
+  if (st != PGRES_COMMAND_OK && st != PGRES_TUPLES_OK) return error(sql.substr(0, sql.find_first_of("\n(")), r.get());
   return r;
 }
 
 Status Conn::copy_begin(const std::string& sql) {
   Res r(PQexec(c_.get(), sql.c_str()));
-  if (PQresultStatus(r.get()) != PGRES_COPY_IN) return error("COPY");
+  if (PQresultStatus(r.get()) != PGRES_COPY_IN) return error("COPY", r.get());
   static const char kHeader[] = "PGCOPY\n\377\r\n\0";
   std::string h(kHeader, 11);
   put_i32(h, 0);  // flags
@@ -227,7 +237,7 @@ Status Conn::copy_end() {
   if (PQputCopyEnd(c_.get(), nullptr) != 1) return error("COPY end");
   Status out = Status::success();
   while (PGresult* r = PQgetResult(c_.get())) {
-    if (PQresultStatus(r) != PGRES_COMMAND_OK && out) out = error("COPY");
+    if (PQresultStatus(r) != PGRES_COMMAND_OK && out) out = error("COPY", r);
     PQclear(r);
   }
   return out;

@@ -62,7 +62,7 @@ class Conn {
   Result<Res> query(const std::string& sql, const std::vector<Param>& params = {}, bool binary = false);
   // The name of `sql` prepared on this connection (for PQsendQueryPrepared).
   Result<std::string> prepared(const std::string& sql, int nparams);
-  Error error(const std::string& what) const;
+  Error error(const std::string& what, const PGresult* r = nullptr) const;
 
   // COPY ... FROM STDIN (FORMAT binary): begin, put tuples, end.
   Status copy_begin(const std::string& sql);
