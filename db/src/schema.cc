@@ -301,9 +301,13 @@ std::string month_partition_body() {
          "END $f$";
 }
 
-// The runs this login delivered that are still running: the only ones a
-// bench adds to or completes.
-constexpr const char* kOpenRuns = "(SELECT id FROM runs WHERE outcome = 'running' AND lab_login = session_user)";
+// Whether run RUN (an expression) is still running and this login's: the
+// only runs a bench adds to or completes. A lookup by id (a set of open
+// runs would be a scan of every run, for every row).
+std::string open_run(const std::string& run) {
+  return "EXISTS (SELECT 1 FROM runs r WHERE r.id = " + run +
+         " AND r.outcome = 'running' AND r.lab_login = session_user)";
+}
 
 // An UPDATE that runs as the owner (positional parameters: a column of the
 // same name would shadow a named one).
@@ -325,8 +329,8 @@ std::string check_open_body() {
          "  ELSE\n"
          "    run := NEW.run_id;\n"
          "  END IF;\n"
-         "  IF run IS NULL OR run NOT IN " +
-         kOpenRuns +
+         "  IF run IS NULL OR NOT " +
+         open_run("run") +
          " THEN\n"
          "    RAISE EXCEPTION 'a row of % for run % refused: only the login that delivered a run adds to it, "
          "while it is running', TG_TABLE_NAME, run USING ERRCODE = 'insufficient_privilege';\n"
@@ -335,7 +339,7 @@ std::string check_open_body() {
          "END $f$";
 }
 
-std::string in_open_run(const std::string& update) { return update + " AND run_id IN " + kOpenRuns; }
+std::string in_open_run(const std::string& update) { return update + " AND " + open_run("run_id"); }
 
 }  // namespace
 
