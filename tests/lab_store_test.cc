@@ -803,6 +803,32 @@ TEST(LabStore, ARunWhoseLabServerIsDownCompletesAndSaysWhatIsUnsynced) {
   EXPECT_EQ(lab->runs()->back().outcome, "complete");
 }
 
+// A lab server that takes connections and never answers: a listening
+// socket on loopback (the kernel completes the handshakes; nobody reads or
+// writes), and the store URI that points at it.
+struct HungListener {
+  int fd = socket(AF_INET, SOCK_STREAM, 0);
+  std::string uri;
+  HungListener() {
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    socklen_t len = sizeof a;
+    if (fd < 0 || bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0 || listen(fd, 16) != 0 ||
+        getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len) != 0) {
+      if (fd >= 0) close(fd);
+      fd = -1;
+      return;
+    }
+    uri = "postgresql://postgres@127.0.0.1:" + std::to_string(ntohs(a.sin_port)) + "/lab";
+  }
+  ~HungListener() {
+    if (fd >= 0) close(fd);
+  }
+  HungListener(const HungListener&) = delete;
+  HungListener& operator=(const HungListener&) = delete;
+};
+
 // A lab server that takes the connection and never answers (hung, or a
 // firewall that lets the handshake through): the run's end does not wait
 // out libpq's connect timeout; the sync is stopped and says so.
@@ -810,23 +836,15 @@ TEST(LabStore, AHungLabServerIsLeftAtTheRunsEndNotWaitedFor) {
   testutil::TempDir dir;
   const std::string local = dir.file("bench.sqlite");
   make_bench_store(local, {});
-  const int listener = socket(AF_INET, SOCK_STREAM, 0);
-  ASSERT_GE(listener, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  ASSERT_EQ(bind(listener, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
-  ASSERT_EQ(listen(listener, 16), 0);  // the kernel completes the handshakes; nobody reads or writes
-  socklen_t len = sizeof a;
-  ASSERT_EQ(getsockname(listener, reinterpret_cast<sockaddr*>(&a), &len), 0);
-  const std::string uri = "postgresql://postgres@127.0.0.1:" + std::to_string(ntohs(a.sin_port)) + "/lab";
+  const HungListener hung;
+  ASSERT_GE(hung.fd, 0);
+  const std::string& uri = hung.uri;
   db::BackgroundSync sync(local, uri, 0, std::chrono::milliseconds(1));
   const auto out = sync.finish();
   EXPECT_FALSE(out.complete);
   EXPECT_TRUE(out.trials_synced.empty());
   EXPECT_NE(out.last_error.find("did not answer"), std::string::npos) << out.last_error;
   EXPECT_NE(out.last_error.find("stopped"), std::string::npos) << out.last_error;
-  close(listener);
 }
 
 // A lab store that has not answered since the run began (its connection
@@ -835,23 +853,15 @@ TEST(LabStore, ALabServerSilentSinceTheRunBeganIsNotWaitedForAtItsEnd) {
   testutil::TempDir dir;
   const std::string local = dir.file("bench.sqlite");
   make_bench_store(local, {});
-  const int listener = socket(AF_INET, SOCK_STREAM, 0);
-  ASSERT_GE(listener, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  ASSERT_EQ(bind(listener, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
-  ASSERT_EQ(listen(listener, 16), 0);
-  socklen_t len = sizeof a;
-  ASSERT_EQ(getsockname(listener, reinterpret_cast<sockaddr*>(&a), &len), 0);
-  const std::string uri = "postgresql://postgres@127.0.0.1:" + std::to_string(ntohs(a.sin_port)) + "/lab";
+  const HungListener hung;
+  ASSERT_GE(hung.fd, 0);
+  const std::string& uri = hung.uri;
   // A grace of 0: the attempt the sync began with is past it at once.
   db::BackgroundSync sync(local, uri, 0, std::chrono::milliseconds(1), std::chrono::milliseconds(0));
   const auto out = sync.finish();
   EXPECT_FALSE(out.complete);
   EXPECT_TRUE(out.trials_synced.empty());
   EXPECT_NE(out.last_error.find("did not answer during the run"), std::string::npos) << out.last_error;
-  close(listener);
 }
 
 // The run's sync keeps one connection from the run's start: with a server
