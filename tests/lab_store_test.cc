@@ -654,12 +654,16 @@ TEST(LabStore, BadUrisAndRefusedLoginsExitWithAClearMessageAndNoPassword) {
     const std::string text = read_file(out);
     EXPECT_EQ(code, 2) << misplaced[i][0] << " " << misplaced[i][1] << ": " << text;
     EXPECT_EQ(text.find(secret), std::string::npos) << "the password was printed: " << text;
-    EXPECT_NE(text.find("***"), std::string::npos) << text;
+    EXPECT_TRUE(text.find("***") != std::string::npos || text.find("not repeated") != std::string::npos) << text;
   }
   EXPECT_EQ(db::redact_secrets("host=h password = 'a b c' dbname=d"), "host=h password = *** dbname=d");
   EXPECT_EQ(db::redact_secrets("x: postgresql://u:p@h:5/d?PassWord=q&sslmode=require y"),
             "x: postgresql://u:***@h:5/d?PassWord=***&sslmode=require y");
   EXPECT_EQ(db::redact_secrets("postgresql://u@h/d and /tmp/a:b@c"), "postgresql://u@h/d and /tmp/a:b@c");
+  EXPECT_EQ(db::redact_secrets("jdbc:postgresql://u:pa/SeCrEt@h/db"), "jdbc:postgresql://u:***@h/db");
+  EXPECT_EQ(db::redact_secrets("Password=\"SeCrEt\" host=h"), "Password=*** host=h");
+  EXPECT_EQ(db::redact_secrets("Password='it\\'s SeCrEt' host=h"), "Password=*** host=h");
+  EXPECT_EQ(db::redact_secrets("password=\tSeCrEt host=h"), "password=\t*** host=h");
   // The right password, from PGPASSFILE, logs in: the role bench syncs
   // into a database of its own.
   scalar(server, "DROP DATABASE IF EXISTS lab_auth WITH (FORCE)");
@@ -1050,6 +1054,17 @@ TEST(LabStore, TheDocumentedRolesLetABenchOpenNewMonthsAndAReaderReport) {
                                  lab_run + " AND role = 'imu'"),
               "model-L 2.1 device");
     EXPECT_EQ(scalar(lab_db, "SELECT model FROM imus WHERE serial = 'SN-LIVE'"), "model-L");
+    // A result saved after the run (analyze --save) still reaches it.
+    db::Measurement m;
+    m.trial_id = trial;
+    m.name = "allan.arw_z";
+    m.value = 0.01;
+    m.unit = "deg/sqrt(h)";
+    m.estimator = "allan";
+    ASSERT_TRUE(s->add_measurement(m));
+    ASSERT_EQ(run_ratebench({"db", "sync", "--from", live, "--to", as("bench_07")}, dir.file("l3")), 0)
+        << read_file(dir.file("l3"));
+    EXPECT_EQ(scalar(lab_db, "SELECT count(*) FROM measurements WHERE name = 'allan.arw_z'"), "1");
   }
   // The bench role may only insert: no UPDATE or DELETE on any table, and
   // the functions do not move a finished row again.
@@ -1080,8 +1095,8 @@ TEST(LabStore, TheDocumentedRolesLetABenchOpenNewMonthsAndAReaderReport) {
   // temporary table in for one of the store's (the docs take TEMPORARY from
   // PUBLIC, and the functions search the store's schema before pg_temp).
   PGresult* late = PQexec(c,
-                          "INSERT INTO events(run_id, local_id, t_utc, kind, message) SELECT id, 999, "
-                          "'2030-01-01T00:00:00Z', 'operator', 'rewritten' FROM runs WHERE procedure_name = 'live'");
+                          "INSERT INTO steps(run_id, local_id, seq, name, kind, started_utc) SELECT id, 999, 9, "
+                          "'rewritten', 'record', '2030-01-01T00:00:00Z' FROM runs WHERE procedure_name = 'live'");
   EXPECT_EQ(PQresultStatus(late), PGRES_FATAL_ERROR);
   PQclear(late);
   PGresult* temp = PQexec(c, "CREATE TEMP TABLE runs (LIKE public.runs)");
@@ -1096,7 +1111,7 @@ TEST(LabStore, TheDocumentedRolesLetABenchOpenNewMonthsAndAReaderReport) {
             "0");
   EXPECT_EQ(scalar(lab_db, "SELECT count(*) FROM pg_proc WHERE proname LIKE 'ratebench\\_%'"),
             std::to_string(db::pg_owner_functions().size()));
-  EXPECT_EQ(scalar(lab_db, "SELECT count(*) FROM events WHERE message = 'rewritten'"), "0");
+  EXPECT_EQ(scalar(lab_db, "SELECT count(*) FROM steps WHERE name = 'rewritten'"), "0");
   EXPECT_EQ(scalar(lab_db, "SELECT count(*) FROM runs WHERE outcome = 'fail' OR abort_reason = 'rewritten'"), "0");
   EXPECT_EQ(scalar(lab_db, "SELECT count(*) FROM trials WHERE state = 'aborted'"), "0");
   EXPECT_EQ(scalar(lab_db, "SELECT count(*) FROM steps WHERE outcome = 'rewritten'"), "0");

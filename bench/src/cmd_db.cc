@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <iostream>
 #include <memory>
 
@@ -173,14 +174,16 @@ int run_list(const std::string& db_path, const std::string& what, const std::str
 
 }  // namespace
 
-CLI::Validator store_location() {
-  return CLI::Validator(
-      [](std::string& s) -> std::string {
-        if (db::is_lab_uri(s)) return "";
-        return CLI::ExistingFile(s);
-      },
-      "FILE|URI", "store");
+// A store that is neither a file nor the lab store: the value is not
+// repeated (a mistyped location may carry a password).
+std::string no_such_store(const std::string& s) {
+  std::error_code ec;
+  if (db::is_lab_uri(s) || std::filesystem::is_regular_file(s, ec)) return "";
+  return "no such file, and not a postgresql:// URI or service=NAME (the value is not repeated: it may hold a "
+         "password)";
 }
+
+CLI::Validator store_location() { return CLI::Validator(no_such_store, "FILE|URI", "store"); }
 
 void add_db_command(CLI::App& app, Action& action) {
   CLI::App* dbc =
@@ -236,7 +239,14 @@ void add_db_command(CLI::App& app, Action& action) {
         "Push a bench's store into the lab store: every committed run, trial, sample, measurement and event.\n"
         "Idempotent (a second sync adds nothing), resumable (an interrupted one picks up where it stopped),\n"
         "exact (every sample bit for bit). Credentials come from libpq: PGPASSFILE, service files, PG*.");
-    c->add_option("--from", *from, "The bench's SQLite store")->required()->check(CLI::ExistingFile);
+    c->add_option("--from", *from, "The bench's SQLite store")
+        ->required()
+        ->check(CLI::Validator(
+            [](std::string& s) -> std::string {
+              std::error_code ec;
+              return std::filesystem::is_regular_file(s, ec) ? "" : "no such file (the value is not repeated)";
+            },
+            "FILE", "bench store"));
     c->add_option("--to", *to, "The lab store: postgresql://host/db?sslmode=verify-full or service=NAME")->required();
     c->add_flag("--json", *json, "JSON on stdout");
     c->callback([&action, from, to, json] { action = [from, to, json] { return run_sync(*from, *to, *json); }; });

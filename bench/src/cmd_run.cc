@@ -252,10 +252,11 @@ int run_run(const RunArgs& a) {
         if (!so.trials_synced.count(t.uuid)) ++unsynced;
       }
     }
-    summary["sync"] = {{"complete", so.complete}, {"unsynced_trials", unsynced}, {"error", so.last_error}};
+    const std::string sync_error = db::redact_secrets(so.last_error);
+    summary["sync"] = {{"complete", so.complete}, {"unsynced_trials", unsynced}, {"error", sync_error}};
     sync_line = so.complete ? "sync: the run and its " + std::to_string(of) + " trial(s) are in the lab store"
                             : "sync: " + std::to_string(unsynced) + " of " + std::to_string(of) +
-                                  " trial(s) and the run's end not yet in the lab store (" + so.last_error +
+                                  " trial(s) and the run's end not yet in the lab store (" + sync_error +
                                   "); ratebench db sync --from " + a.db + " --to URI delivers them";
   }
   if (a.json) {

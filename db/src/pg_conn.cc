@@ -55,7 +55,9 @@ std::string display_of(PQconninfoOption* opts) {
         k != "sslmode")
       continue;
     if (!s.empty()) s += ' ';
-    s += k + "=" + o->val;
+    // A URI whose password holds an unencoded / or @ parses with the
+    // password inside another field: a value with an @ is not shown.
+    s += k + "=" + (std::string(o->val).find('@') == std::string::npos ? std::string(o->val) : "(not shown)");
   }
   return "postgresql store (" + s + ")";
 }
@@ -168,7 +170,10 @@ Result<Conn> Conn::connect(const std::string& conninfo, SyncAbort* abort) {
     abort->attach(PQsocket(c.c_.get()));
     c.abort_ = abort;
   }
-  if (Status s = c.exec("SET client_min_messages = warning; SET DateStyle = ISO"); !s) return s.error();
+  // lock_timeout: a lock another session holds (a migration, a month's
+  // partition) is waited for a minute, not for ever.
+  if (Status s = c.exec("SET client_min_messages = warning; SET DateStyle = ISO; SET lock_timeout = '60s'"); !s)
+    return s.error();
   return c;
 }
 

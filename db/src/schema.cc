@@ -281,20 +281,22 @@ std::string month_partition_body() {
     if (t.month == TableDef::Month::partitioned)
       for (const ColumnDef& c : t.columns)
         if (c.incompressible)
-          storage += "    EXECUTE format('ALTER TABLE %I ALTER COLUMN " + std::string(c.name) +
+          storage += "    EXECUTE pg_catalog.format('ALTER TABLE %I ALTER COLUMN " + std::string(c.name) +
                      " SET STORAGE EXTERNAL', part);\n";
   return std::string("RETURNS void LANGUAGE plpgsql SECURITY DEFINER ") + kPath +
          " AS $f$\n"
-         "DECLARE part text := 'chunks_y' || to_char(first_day, 'YYYY') || 'm' || to_char(first_day, 'MM');\n"
+         "DECLARE part text := 'chunks_y' || pg_catalog.to_char(first_day::timestamp, 'YYYY') || 'm' || "
+         "pg_catalog.to_char(first_day::timestamp, 'MM');\n"
          "BEGIN\n"
-         "  IF first_day IS NULL OR first_day <> date_trunc('month', first_day)::date THEN\n"
+         "  IF first_day IS NULL OR first_day <> pg_catalog.date_trunc('month', first_day::timestamp)::date THEN\n"
          "    RAISE EXCEPTION 'not the first day of a month: %', first_day;\n"
          "  END IF;\n"
-         "  PERFORM pg_advisory_xact_lock(" +
+         "  PERFORM pg_catalog.pg_advisory_xact_lock(" +
          std::to_string(kPgPartitionLock) +
          ");\n"
-         "  IF to_regclass(part) IS NULL THEN\n"
-         "    EXECUTE format('CREATE TABLE %I PARTITION OF chunks FOR VALUES FROM (%L) TO (%L)', part, first_day, "
+         "  IF pg_catalog.to_regclass(part) IS NULL THEN\n"
+         "    EXECUTE pg_catalog.format('CREATE TABLE %I PARTITION OF chunks FOR VALUES FROM (%L) TO (%L)', part, "
+         "first_day, "
          "(first_day + interval '1 month')::date);\n" +
          storage +
          "  END IF;\n"
@@ -307,6 +309,11 @@ std::string month_partition_body() {
 std::string open_run(const std::string& run) {
   return "EXISTS (SELECT 1 FROM runs r WHERE r.id = " + run +
          " AND r.outcome = 'running' AND r.lab_login = session_user)";
+}
+
+// Whether run RUN is this login's, running or not (results an analysis adds later).
+std::string own_run(const std::string& run) {
+  return "EXISTS (SELECT 1 FROM runs r WHERE r.id = " + run + " AND r.lab_login = session_user)";
 }
 
 // An UPDATE that runs as the owner (positional parameters: a column of the
@@ -329,11 +336,11 @@ std::string check_open_body() {
          "  ELSE\n"
          "    run := NEW.run_id;\n"
          "  END IF;\n"
-         "  IF run IS NULL OR NOT " +
-         open_run("run") +
-         " THEN\n"
+         "  IF run IS NULL OR NOT (CASE WHEN TG_ARGV[1] = 'finished too' THEN " +
+         own_run("run") + " ELSE " + open_run("run") +
+         " END) THEN\n"
          "    RAISE EXCEPTION 'a row of % for run % refused: only the login that delivered a run adds to it, "
-         "while it is running', TG_TABLE_NAME, run USING ERRCODE = 'insufficient_privilege';\n"
+         "and only results once it has ended', TG_TABLE_NAME, run USING ERRCODE = 'insufficient_privilege';\n"
          "  END IF;\n"
          "  RETURN NEW;\n"
          "END $f$";
@@ -363,6 +370,10 @@ const std::vector<PgFunction>& pg_owner_functions() {
       {"ratebench_identify_instrument", "bigint, text, text, text", "bigint, text, text, text",
        forward_only(in_open_run("UPDATE instruments SET model = $2, serial = $3, firmware = $4, source = 'device' "
                                 "WHERE id = $1 AND source = 'bench file'"))},
+      // A run the lab store had before it recorded logins is the first
+      // login's to sync it.
+      {"ratebench_claim_run", "bigint", "bigint",
+       forward_only("UPDATE runs SET lab_login = session_user WHERE id = $1 AND lab_login IS NULL")},
       // An IMU first seen without a model takes the first model given.
       {"ratebench_name_imu", "bigint, text", "bigint, text",
        forward_only("UPDATE imus SET model = $2 WHERE id = $1 AND model = '' AND $2 <> ''")},
@@ -378,8 +389,26 @@ const std::vector<PgFunction>& pg_owner_functions() {
 }
 
 std::string owner_functions_sql(const std::string& schema_ident) {
-  // Which login delivered a run: stamped on insert, whatever the row said.
-  std::string out = "ALTER TABLE runs ADD COLUMN IF NOT EXISTS lab_login text NOT NULL DEFAULT session_user;\n";
+  // Which login delivered a run: stamped on insert, whatever the row said
+  // (runs from before are NULL, for their first login to claim).
+  std::string out =
+      "ALTER TABLE runs ADD COLUMN IF NOT EXISTS lab_login text;\n"
+      "ALTER TABLE runs ALTER COLUMN lab_login SET DEFAULT session_user;\n";
+  // Only the owner writes the schema's version or creates in its schema,
+  // whatever a lab granted before (a bench's function of a built-in's name,
+  // taking the exact types, would run inside the owner's functions).
+  out +=
+      "DO $d$ DECLARE g record; BEGIN\n"
+      "  FOR g IN SELECT DISTINCT grantee FROM information_schema.role_table_grants WHERE table_name = "
+      "'ratebench_schema' AND privilege_type <> 'SELECT' AND grantee <> current_user LOOP\n"
+      "    EXECUTE pg_catalog.format('REVOKE INSERT, UPDATE, DELETE, TRUNCATE ON ratebench_schema FROM %s', "
+      "CASE WHEN g.grantee = 'PUBLIC' THEN 'PUBLIC' ELSE pg_catalog.quote_ident(g.grantee) END);\n"
+      "  END LOOP;\n"
+      "  BEGIN EXECUTE 'REVOKE CREATE ON SCHEMA ' || pg_catalog.quote_ident(pg_catalog.current_schema()) || "
+      "' FROM PUBLIC';\n"
+      "  EXCEPTION WHEN insufficient_privilege THEN RAISE WARNING 'ratebench: cannot revoke CREATE on the schema from "
+      "PUBLIC: its owner should (docs/schema.md, Roles)'; END;\n"
+      "END $d$;\n";
   for (const PgFunction& f : pg_owner_functions()) {
     std::string body = f.body;
     for (size_t at; (at = body.find("{schema}")) != std::string::npos;) body.replace(at, 8, schema_ident);
@@ -390,14 +419,15 @@ std::string owner_functions_sql(const std::string& schema_ident) {
       "CREATE OR REPLACE TRIGGER ratebench_stamp_login BEFORE INSERT ON runs FOR EACH ROW EXECUTE FUNCTION "
       "ratebench_stamp_login();\n";
   // Every table under runs, and how its rows reach their run.
-  for (const auto& [table, via] : std::vector<std::pair<const char*, const char*>>{{"instruments", "run"},
-                                                                                   {"trials", "run"},
-                                                                                   {"steps", "run"},
-                                                                                   {"events", "run"},
-                                                                                   {"streams", "trial"},
-                                                                                   {"measurements", "trial"},
-                                                                                   {"stream_labels", "stream"},
-                                                                                   {"chunks", "stream"}}) {
+  for (const auto& [table, via] :
+       std::vector<std::pair<const char*, const char*>>{{"instruments", "run"},
+                                                        {"trials", "run"},
+                                                        {"steps", "run"},
+                                                        {"events", "run', 'finished too"},
+                                                        {"streams", "trial"},
+                                                        {"measurements", "trial', 'finished too"},
+                                                        {"stream_labels", "stream"},
+                                                        {"chunks", "stream"}}) {
     out += std::string("CREATE OR REPLACE TRIGGER ratebench_check_open BEFORE INSERT ON ") + table +
            " FOR EACH ROW EXECUTE FUNCTION ratebench_check_open('" + via + "');\n";
   }

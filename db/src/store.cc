@@ -134,7 +134,8 @@ std::string redact_secrets(std::string s) {
   constexpr const char* kMask = "***";
   // scheme://user:PASSWORD@host: the authority ends at / ? # or a space; its last @ ends the user's part.
   for (size_t at = s.find("://"); at != std::string::npos; at = s.find("://", at + 3)) {
-    const size_t start = at + 3, end = std::min(s.find_first_of("/?# \t\n'\"", start), s.size());
+    // To the last @ before a space or quote: a password with an unencoded / or @ is masked whole.
+    const size_t start = at + 3, end = std::min(s.find_first_of(" \t\n'\"", start), s.size());
     const size_t user_end = s.rfind('@', end == 0 ? 0 : end - 1);
     if (user_end == std::string::npos || user_end < start) continue;
     const size_t colon = s.find(':', start);
@@ -144,12 +145,19 @@ std::string redact_secrets(std::string s) {
   std::string lower = s;
   for (char& c : lower) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
   for (size_t at = lower.find("password"); at != std::string::npos; at = lower.find("password", at + 1)) {
-    size_t v = lower.find_first_not_of(' ', at + 8);
+    size_t v = lower.find_first_not_of(" \t", at + 8);
     if (v == std::string::npos || lower[v] != '=') continue;
-    v = lower.find_first_not_of(' ', v + 1);
+    v = lower.find_first_not_of(" \t", v + 1);
     if (v == std::string::npos) break;
-    size_t end = lower[v] == '\'' ? lower.find('\'', v + 1) : lower.find_first_of(" &\t\n\"", v);
-    end = end == std::string::npos ? s.size() : end + (lower[v] == '\'' ? 1 : 0);
+    size_t end = v;
+    if (lower[v] == '\'' || lower[v] == '"') {  // quoted (libpq's '...' with \ escapes), to its closing quote
+      const char q = lower[v];
+      for (end = v + 1; end < lower.size() && lower[end] != q; ++end)
+        if (lower[end] == '\\') ++end;
+      end = std::min(end + 1, s.size());
+    } else {
+      end = std::min(lower.find_first_of(" &\t\n", v), s.size());
+    }
     s.replace(v, end - v, kMask);
     lower.replace(v, end - v, kMask);
   }

@@ -133,7 +133,14 @@ class Syncer {
       return meta;
     }
     if (Status s = lab_.exec("COMMIT"); !s) return s;
-    if (ended_in_lab) return Status::success();  // wholly there: it ends only once all of it is in
+    // Wholly there (it ends only once all of it is in): only results an
+    // analysis saved since (analyze --save) are still to come.
+    if (!refused_.empty()) {
+      out->runs_refused.push_back(refused_);
+      refused_.clear();
+      return Status::success();
+    }
+    if (ended_in_lab) return results(local_run, trials, steps, out);
     for (const StreamToSend& st : streams) {
       if (Status s = chunks(st, out); !s) return s;
     }
@@ -188,17 +195,25 @@ class Syncer {
     run_end_ = {opt_text(r, 8), r.text(9), r.text(10)};
     // A run arrives running and ends once all of it is in (run_in_snapshot);
     // only the login that delivered it adds to it (the lab store's triggers).
-    Result<pg::Res> lab_run =
-        lab_.query("SELECT outcome, lab_login, lab_login = session_user FROM runs WHERE id = $1", {p(run_)});
+    Result<pg::Res> lab_run = lab_.query(
+        "SELECT outcome, lab_login, lab_login = session_user, lab_login IS NULL FROM runs WHERE id = $1", {p(run_)});
     if (!lab_run) return lab_run.error();
-    if (std::string(PQgetvalue(lab_run->get(), 0, 0)) != "running") {
-      *ended_in_lab = true;
+    if (std::string(PQgetvalue(lab_run->get(), 0, 3)) == "t") {  // from before logins were recorded
+      if (Status s = complete("ratebench_claim_run", {p(run_)}); !s) return s;
+    } else if (std::string(PQgetvalue(lab_run->get(), 0, 2)) != "t") {
+      refused_ = "run " + r.text(0) + " is the lab store's as delivered by login " + PQgetvalue(lab_run->get(), 0, 1) +
+                 ", which alone adds to it";
       return Status::success();
     }
-    if (std::string(PQgetvalue(lab_run->get(), 0, 2)) != "t") {
-      return Error::bad_input(lab_.display() + ": run " + r.text(0) + " of " + path_ +
-                              " is in the lab store as delivered by login " + PQgetvalue(lab_run->get(), 0, 1) +
-                              ", which alone adds to it: sync it as that login");
+    if (std::string(PQgetvalue(lab_run->get(), 0, 0)) != "running") {
+      *ended_in_lab = true;
+      for (const auto& [table, ids] : {std::pair{"trials", trials}, std::pair{"steps", steps}}) {
+        Result<pg::Res> m =
+            lab_.query(std::string("SELECT local_id, id FROM ") + table + " WHERE run_id = $1", {p(run_)});
+        if (!m) return m.error();
+        for (int k = 0; k < PQntuples(m->get()); ++k) (*ids)[pg::i64(m->get(), k, 0)] = pg::i64(m->get(), k, 1);
+      }
+      return Status::success();
     }
     {
       Stmt in(db_,
@@ -388,6 +403,7 @@ class Syncer {
   std::string path_;
   SyncOptions o_;
   int64_t run_ = 0;
+  std::string refused_;  // why the run in hand is not this login's to add to
   struct RunEnd {
     std::optional<std::string> ended_utc;
     std::string outcome, reason;
@@ -429,6 +445,13 @@ Result<SyncResult> sync_over(sqlite3* local, pg::Conn& c, const std::string& loc
   SyncResult out;
   for (int64_t run : runs) {
     if (Status s = syncer.run(run, &out); !s) return s.error();
+  }
+  // Another login's runs are left; every other run went on.
+  if (!out.runs_refused.empty()) {
+    std::string why = local_path + ": " + std::to_string(out.runs_refused.size()) +
+                      " run(s) not synced (every other run was): " + out.runs_refused.front();
+    if (out.runs_refused.size() > 1) why += "; and " + std::to_string(out.runs_refused.size() - 1) + " more";
+    return Error::bad_input(why + " (sync those as that login)");
   }
   return out;
 }

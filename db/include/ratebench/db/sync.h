@@ -54,6 +54,7 @@ struct SyncResult {
   int64_t runs = 0, trials = 0;  // in the local store's scope (all, or the run)
   int64_t chunks_sent = 0, samples_sent = 0, measurements_sent = 0, events_sent = 0;
   std::vector<std::string> trials_synced;  // UUIDs of ended trials now wholly in the lab store
+  std::vector<std::string> runs_refused;   // runs another login delivered, and why
 };
 
 // Pushes `local_path` (a SQLite store) into the lab store at `lab` (a
