@@ -219,6 +219,7 @@ struct Stats {
 struct TriadStats {
   Stats bias[3], K[3][3];
   double chi2 = 0.0;
+  double z2[12] = {};  // each parameter's (error / its sigma)^2: what makes up the Mahalanobis^2
   int runs = 0;
   void add(const TriadCalibration& cal, const Eigen::Vector3d& b_true, const Eigen::Matrix3d& M_true) {
     const Eigen::Matrix3d K_est = cal.error_matrix();  // raw = (I + K) si
@@ -231,15 +232,14 @@ struct TriadStats {
     const Eigen::Matrix3d T_true = (Eigen::Matrix3d::Identity() + M_true).inverse();
     for (int k = 0; k < 9; ++k) e[3 + k] = cal.matrix(k / 3, k % 3) - T_true(k / 3, k % 3);
     chi2 += e.dot(cal.covariance->ldlt().solve(e));
+    for (int k = 0; k < 12; ++k) z2[k] += e[k] * e[k] / (*cal.covariance)(k, k);
     ++runs;
   }
   // RMS error / mean reported sigma within 0.8-1.25 for every parameter;
   // the mean Mahalanobis^2 (chi^2 with 12 degrees of freedom: mean 12, sd
   // sqrt(24 / runs)) within 4 of its sd.
   // only_misalignments: hold the six misalignments alone (the rest printed).
-  // mahalanobis: hold the mean Mahalanobis^2 too (else printed).
-  void check(const char* what, double unit_bias, const char* ub, bool only_misalignments = false,
-             bool mahalanobis = true) const {
+  void check(const char* what, double unit_bias, const char* ub, bool only_misalignments = false) const {
     for (int i = 0; i < 3; ++i) {
       std::printf("%s bias %c: rms %.4g %s, mean sigma %.4g, ratio %.3f\n", what, "xyz"[i],
                   std::sqrt(bias[i].ss / bias[i].n) / unit_bias, ub, bias[i].sigma / bias[i].n / unit_bias,
@@ -258,8 +258,11 @@ struct TriadStats {
       }
     }
     const double sd = std::sqrt(24.0 / runs);
-    std::printf("%s mean Mahalanobis^2: %.2f (12 +- %.2f)\n", what, chi2 / runs, sd);
-    if (!only_misalignments && mahalanobis) {
+    std::printf("%s mean Mahalanobis^2: %.2f (12 +- %.2f); mean z^2 of [bias, matrix row-major]:", what, chi2 / runs,
+                sd);
+    for (double z : z2) std::printf(" %.2f", z / runs);
+    std::printf("\n");
+    if (!only_misalignments) {
       EXPECT_NEAR(chi2 / runs, 12.0, 4 * sd) << what;
     }
   }
@@ -485,13 +488,12 @@ TEST(PositionsFixtureMonteCarlo, TheFixturesMountingMisfitIsInTheSigmas) {
   std::printf("mean drift walk: gyro %.3g %.3g %.3g deg/h/sqrt(h), accel %.3g %.3g %.3g ug/sqrt(s)\n",
               g_walk.x() / kDegPerHour * 60.0, g_walk.y() / kDegPerHour * 60.0, g_walk.z() / kDegPerHour * 60.0,
               a_walk.x() / kMicroG, a_walk.y() / kMicroG, a_walk.z() / kMicroG);
-  // Every bias, scale factor and misalignment of both triads, and the gyros'
-  // Mahalanobis^2. Not held yet (printed; docs/estimation.md): the
-  // accelerometers' Mahalanobis^2, 15.2 against 12 +- 2 (their biases y and
-  // z, set by the drift's extrapolation from the first and last faces, are
-  // 13-15 % optimistic).
+  // Every bias, scale factor and misalignment of both triads, and both
+  // triads' Mahalanobis^2 (the accelerometers' was 15.2 with the plug-in
+  // covariance at the drift's REML rate; it holds with the covariance over
+  // the rate's posterior: docs/estimation.md).
   gyro.check("gyro", kDegPerHour, "deg/h");
-  accel.check("accel", kMicroG, "ug", false, false);
+  accel.check("accel", kMicroG, "ug");
 }
 
 // The encoder's angle must agree with the label (within 5 deg): a turn

@@ -136,12 +136,36 @@ double wiener_mean_cov(const Row& r1, const Row& r2, bool same) {
   return r1.w1_s <= r2.w0_s ? 0.5 * (r1.w0_s + r1.w1_s) : 0.5 * (r2.w0_s + r2.w1_s);
 }
 
+// The drift's share of the equations' covariance per unit rate q:
+// wz_a wz_b cov(W_a - c'W, W_b - c'W), c the static rows' duration weights
+// (the walk about its duration-weighted mean over the static positions).
+Eigen::MatrixXd drift_structure(const std::vector<Row>& rows) {
+  const auto n = static_cast<Eigen::Index>(rows.size());
+  const auto row = [&rows](Eigen::Index i) -> const Row& { return rows[static_cast<size_t>(i)]; };
+  Eigen::VectorXd c = Eigen::VectorXd::Zero(n);
+  for (Eigen::Index i = 0; i < n; ++i)
+    if (row(i).wz != 0.0 && row(i).group == 0) c[i] = row(i).w1_s - row(i).w0_s;
+  if (c.sum() > 0.0) c /= c.sum();
+  Eigen::MatrixXd W = Eigen::MatrixXd::Zero(n, n);
+  for (Eigen::Index a = 0; a < n; ++a)
+    for (Eigen::Index b = 0; b < n; ++b)
+      if (row(a).wz != 0.0 && row(b).wz != 0.0) W(a, b) = wiener_mean_cov(row(a), row(b), a == b);
+  const Eigen::VectorXd Wc = W * c;
+  const double cWc = c.dot(Wc);
+  Eigen::MatrixXd D = Eigen::MatrixXd::Zero(n, n);
+  for (Eigen::Index a = 0; a < n; ++a)
+    for (Eigen::Index b = 0; b < n; ++b)
+      if (row(a).wz != 0.0 && row(b).wz != 0.0) D(a, b) = row(a).wz * row(b).wz * (W(a, b) - Wc[a] - Wc[b] + cWc);
+  return D;
+}
+
 // The equations' covariance V: each its own noise and its group's extra
 // variance; within one mounting tau2 j_a . j_b (the shared misfit); and the
-// drift's q wz_a wz_b cov(W_a - c'W, W_b - c'W), c the static rows' duration
-// weights. Whitens M (a row per equation) in place by V's Cholesky factor;
-// returns log|V| (NaN when V is not positive definite).
-double whiten(const std::vector<Row>& rows, const Extra& extra, const Mounting& mt, Eigen::MatrixXd& M) {
+// drift's q times drift_structure (drift: it, computed already). Whitens M
+// (a row per equation) in place by V's Cholesky factor; returns log|V| (NaN
+// when V is not positive definite).
+double whiten(const std::vector<Row>& rows, const Extra& extra, const Mounting& mt, Eigen::MatrixXd& M,
+              const Eigen::MatrixXd* drift = nullptr) {
   const auto var_of = [&extra](const Row& r) { return r.var + r.extra_coef * extra[static_cast<size_t>(r.group)]; };
   const auto n = static_cast<Eigen::Index>(rows.size());
   const auto row = [&rows](Eigen::Index i) -> const Row& { return rows[static_cast<size_t>(i)]; };
@@ -163,22 +187,7 @@ double whiten(const std::vector<Row>& rows, const Extra& extra, const Mounting& 
       for (Eigen::Index b = 0; b < n; ++b)
         if (row(a).mount >= 0 && row(a).mount == row(b).mount) V(a, b) += mt.tau2 * row(a).j.dot(row(b).j);
   }
-  if (mt.q > 0.0) {
-    Eigen::VectorXd c = Eigen::VectorXd::Zero(n);
-    for (Eigen::Index i = 0; i < n; ++i)
-      if (row(i).wz != 0.0 && row(i).group == 0) c[i] = row(i).w1_s - row(i).w0_s;
-    if (c.sum() > 0.0) c /= c.sum();
-    Eigen::MatrixXd W = Eigen::MatrixXd::Zero(n, n);
-    for (Eigen::Index a = 0; a < n; ++a)
-      for (Eigen::Index b = 0; b < n; ++b)
-        if (row(a).wz != 0.0 && row(b).wz != 0.0) W(a, b) = wiener_mean_cov(row(a), row(b), a == b);
-    const Eigen::VectorXd Wc = W * c;
-    const double cWc = c.dot(Wc);
-    for (Eigen::Index a = 0; a < n; ++a)
-      for (Eigen::Index b = 0; b < n; ++b)
-        if (row(a).wz != 0.0 && row(b).wz != 0.0)
-          V(a, b) += mt.q * row(a).wz * row(b).wz * (W(a, b) - Wc[a] - Wc[b] + cWc);
-  }
+  if (mt.q > 0.0) V += mt.q * (drift ? *drift : drift_structure(rows));
   const Eigen::LLT<Eigen::MatrixXd> llt(V);
   if (llt.info() != Eigen::Success) return kNaN;
   M = llt.matrixL().solve(M);
@@ -186,16 +195,23 @@ double whiten(const std::vector<Row>& rows, const Extra& extra, const Mounting& 
   return logdet;
 }
 
+// drift_info: also the restricted likelihood's Fisher information for
+// x = log q at mt.q, I(x) = tr(P dV P dV) / 2 with dV = q D (D =
+// drift_structure), P = V^-1 - V^-1 A (A' V^-1 A)^-1 A' V^-1 = L^-T (I -
+// Q Q') L^-1 (L: V's Cholesky factor, Q: an orthonormal basis of L^-1 A).
 RowFit solve_weighted(const std::vector<Row>& rows, const Extra& extra, int np, bool leverage = false,
-                      const Mounting& mt = {}) {
+                      const Mounting& mt = {}, double* drift_info = nullptr) {
   RowFit f;
   const auto m = static_cast<Eigen::Index>(rows.size());
-  Eigen::MatrixXd M(m, np + 1);
+  Eigen::MatrixXd D;
+  if (drift_info) D = drift_structure(rows);
+  Eigen::MatrixXd M(m, np + 1 + D.cols());
   for (Eigen::Index i = 0; i < m; ++i) {
     const Row& r = rows[static_cast<size_t>(i)];
-    M.row(i) << r.a.head(np).transpose(), r.y;
+    M.block(i, 0, 1, np + 1) << r.a.head(np).transpose(), r.y;
   }
-  const double logdet = whiten(rows, extra, mt, M);
+  if (drift_info) M.rightCols(m) = D;
+  const double logdet = whiten(rows, extra, mt, M, drift_info ? &D : nullptr);
   if (!std::isfinite(logdet)) return f;
   const Eigen::MatrixXd A = M.leftCols(np);
   const Eigen::VectorXd y = M.col(np);
@@ -222,6 +238,14 @@ RowFit solve_weighted(const std::vector<Row>& rows, const Extra& extra, int np, 
     const Eigen::MatrixXd Q = qr.householderQ() * Eigen::MatrixXd::Identity(m, np);
     for (Eigen::Index i = 0; i < m; ++i)
       f.expect_group[static_cast<size_t>(rows[static_cast<size_t>(i)].group)] += 1.0 - Q.row(i).squaredNorm();
+  }
+  if (drift_info) {
+    Eigen::MatrixXd X = M.rightCols(m).transpose();                // D L^-T
+    if (!std::isfinite(whiten(rows, extra, mt, X, &D))) return f;  // L^-1 D L^-T
+    const Eigen::MatrixXd Q = qr.householderQ() * Eigen::MatrixXd::Identity(m, np);
+    X -= Q * (Q.transpose() * X);  // (I - Q Q') X ...
+    X -= (X * Q) * Q.transpose();  // ... (I - Q Q')
+    *drift_info = 0.5 * mt.q * mt.q * X.squaredNorm();
   }
   f.extra = extra;
   f.q = mt.q;
@@ -255,16 +279,23 @@ double argmax_log(const F& l, double lo, double hi, int n) {
   return std::max(l1, l2) >= best ? (l1 > l2 ? x1 : x2) : best_x;
 }
 
-// The drift's random-walk rate q that maximises the restricted likelihood
-// of the rows (the rest held): from 1e-7 to 1e3 per second of the static
-// means' typical variance, or 0.
-double reml_drift_rate(const std::vector<Row>& rows, const Extra& extra, int np, const Mounting& mt) {
+// The scale of the drift's rate: the static means' typical variance per
+// second (their median), or 0 when fewer than 4 static means carry it.
+double drift_unit(const std::vector<Row>& rows) {
   std::vector<double> v;
   for (const Row& r : rows)
     if (r.wz != 0.0 && r.group == 0) v.push_back(r.var / (r.wz * r.wz));
   if (v.size() < 4) return 0.0;
   std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
-  const double unit = v[v.size() / 2];
+  return v[v.size() / 2];
+}
+
+// The drift's random-walk rate q that maximises the restricted likelihood
+// of the rows (the rest held): from 1e-7 to 1e3 per second of the static
+// means' typical variance, or 0.
+double reml_drift_rate(const std::vector<Row>& rows, const Extra& extra, int np, const Mounting& mt) {
+  const double unit = drift_unit(rows);
+  if (!(unit > 0.0)) return 0.0;
   const auto l = [&](double x) {
     const RowFit f =
         solve_weighted(rows, extra, np, false, Mounting{mt.tau2, std::isfinite(x) ? unit * std::exp(x) : 0.0});
@@ -272,6 +303,76 @@ double reml_drift_rate(const std::vector<Row>& rows, const Extra& extra, int np,
   };
   const double x = argmax_log(l, std::log(1e-7), std::log(1e3), 10);
   return std::isfinite(x) ? unit * std::exp(x) : 0.0;
+}
+
+// The covariance of a row's parameters with the drift's rate not known but
+// estimated (from a row's 18 to 45 equations: a handful of degrees of
+// freedom, the rate of a row coming out at 0 now and then): the covariance
+// at each rate averaged over the rate's posterior, plus the spread of the
+// estimate over it about p (the REML rate's). The posterior is the
+// restricted likelihood in x = log q times the reference (Jeffreys) prior
+// sqrt(I(x)), proper because I vanishes where the drift is far below the
+// noise. For a variance known to nu degrees of freedom this is the
+// Student-t variance, nu / (nu - 2) times the plug-in one, so that
+// e' C^-1 e keeps its chi-square mean. The plug-in covariance at the REML
+// rate gave the 24-position fixture's accelerometers a Mahalanobis^2 of
+// 15.2 against 12: the rows whose rate came out low had their biases (set
+// by extrapolating the drift from the first or last faces) several sigmas
+// off.
+Eigen::MatrixXd drift_predictive_cov(const std::vector<Row>& rows, const Extra& extra, int np, const Mounting& mt,
+                                     const Eigen::VectorXd& p, const Eigen::MatrixXd& plugin) {
+  const double unit = drift_unit(rows);
+  if (!(unit > 0.0)) return plugin;
+  struct Point {
+    double lp;
+    Eigen::VectorXd p;
+    Eigen::MatrixXd cov;
+  };
+  std::vector<Point> pts;
+  double best = -std::numeric_limits<double>::infinity();
+  const double lo = std::log(1e-7), hi = std::log(1e3);
+  double h = kNaN;  // the step, set at the first rate evaluated
+  const auto eval = [&](double x) {
+    const Mounting at{mt.tau2, unit * std::exp(x)};
+    double info = 0.0;
+    const RowFit f = solve_weighted(rows, extra, np, false, at, &info);
+    if (!f.ok || !(info > 0.0)) return -std::numeric_limits<double>::infinity();
+    if (!std::isfinite(h)) h = std::clamp(0.7 / std::sqrt(info), 0.05, 0.5);
+    const double lp = f.reml + 0.5 * std::log(info);
+    best = std::max(best, lp);
+    pts.push_back({lp, f.p, f.cov});
+    return lp;
+  };
+  // From the posterior's mode (the REML rate, or at a rate of 0 the best
+  // of a coarse scan) outwards until it has fallen by e^-8, in steps of 0.7
+  // of its width there, 1 / sqrt(I) (at most 0.5).
+  double x0 = mt.q > 0.0 ? std::log(mt.q / unit) : kNaN;
+  if (!std::isfinite(x0)) {
+    double top = -std::numeric_limits<double>::infinity();
+    for (double x = lo; x <= hi; x += 1.5) {
+      const double lp = eval(x);
+      if (lp > top) top = lp, x0 = x;
+    }
+    pts.clear();
+    best = -std::numeric_limits<double>::infinity();
+    if (!std::isfinite(x0)) return plugin;
+  }
+  h = kNaN;
+  if (!std::isfinite(eval(x0))) return plugin;
+  for (const double dir : {-1.0, 1.0})
+    for (double x = x0 + h * dir; x >= lo && x <= hi; x += h * dir)
+      if (!(eval(x) > best - 8.0)) break;
+  if (pts.empty() || !std::isfinite(best)) return plugin;
+  Eigen::MatrixXd C = Eigen::MatrixXd::Zero(np, np);
+  double wsum = 0.0;
+  for (const Point& pt : pts) {
+    const double w = std::exp(pt.lp - best);
+    const Eigen::VectorXd dp = pt.p - p;
+    C += w * (pt.cov + dp * dp.transpose());
+    wsum += w;
+  }
+  C /= wsum;
+  return C.allFinite() ? Eigen::MatrixXd(0.5 * (C + C.transpose())) : plugin;
 }
 
 // Weighted least squares with the weights the noise gives; when the
@@ -286,7 +387,13 @@ double reml_drift_rate(const std::vector<Row>& rows, const Extra& extra, int np,
 // mt: what the mountings add, held. drift: the static means' scatter is
 // first the drift's random walk, its rate found by REML (mt.q ignored); the
 // extra variances then only widen what it leaves unexplained.
-RowFit fit_row(const std::vector<Row>& rows, int np, double shared = 0.0, Mounting mt = {}, bool drift = false) {
+// integrate: the caller takes the covariance over the drift rate's
+// posterior (drift_predictive_cov), which covers a rate that came out low;
+// the static means' extra variance, the plug-in's cover for it, is then
+// left out (both together counted it twice: the 18-position tumble's
+// accelerometer Mahalanobis^2 fell to 10.6).
+RowFit fit_row(const std::vector<Row>& rows, int np, double shared = 0.0, Mounting mt = {}, bool drift = false,
+               bool integrate = false) {
   if (drift) mt.q = reml_drift_rate(rows, Extra{0.0, 0.0}, np, mt);
   RowFit f = solve_weighted(rows, Extra{0.0, 0.0}, np, false, mt);
   if (!f.ok) return f;
@@ -296,6 +403,7 @@ RowFit fit_row(const std::vector<Row>& rows, int np, double shared = 0.0, Mounti
   Extra ex{0.0, 0.0};
   for (int round = 0; round < 3; ++round) {
     for (size_t g = 0; g < 2; ++g) {
+      if (g == 0 && integrate) continue;
       double hi = 0.0;
       for (const Row& r : rows)
         if (static_cast<size_t>(r.group) == g) hi = std::max(hi, r.var / r.extra_coef);
@@ -714,7 +822,9 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
     std::array<RowFit, 3> fa;
     bool ok = true;
     for (size_t k = 0; k < 3; ++k) {
-      fa[k] = fit_row(arows[k], np, 0.0, mount, drift_walk);
+      fa[k] = fit_row(arows[k], np, 0.0, mount, drift_walk, drift_walk);
+      if (drift_walk && fa[k].ok)
+        fa[k].cov = drift_predictive_cov(arows[k], fa[k].extra, np, Mounting{mount.tau2, fa[k].q}, fa[k].p, fa[k].cov);
       ok = ok && fa[k].ok;
       out.accel_extra_sigma_mps2[static_cast<Eigen::Index>(k)] = std::sqrt(fa[k].extra[0]);
       out.accel_drift_walk_mps2psqrts[static_cast<Eigen::Index>(k)] = std::sqrt(fa[k].q);
@@ -972,7 +1082,8 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
       joint_cov.reset();
       for (int pass = 0; pass < 2 && ok; ++pass) {
         for (int k = 0; k < 3 && ok; ++k) {
-          fg[static_cast<size_t>(k)] = fit_row(gyro_rows(k, K), np, shared, misfit_only, drift_walk);
+          fg[static_cast<size_t>(k)] =
+              fit_row(gyro_rows(k, K), np, shared, misfit_only, drift_walk, drift_walk && nu == 0);
           ok = fg[static_cast<size_t>(k)].ok;
           if (ok) extra[static_cast<size_t>(k)] = fg[static_cast<size_t>(k)].extra;
           if (ok) walk[static_cast<size_t>(k)] = fg[static_cast<size_t>(k)].q;
@@ -995,7 +1106,14 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
           }
         }
       }
-      if (nu == 0) break;
+      if (nu == 0) {
+        // Each row alone: its covariance over its drift rate's posterior.
+        for (int k = 0; k < 3 && ok && drift_walk; ++k) {
+          RowFit& f = fg[static_cast<size_t>(k)];
+          f.cov = drift_predictive_cov(gyro_rows(k, K), f.extra, np, Mounting{misfit_only.tau2, f.q}, f.p, f.cov);
+        }
+        break;
+      }
       bool again = false;
       for (Eigen::Index u = 0; u < nu; ++u) {
         Chain& ch = chains[est[static_cast<size_t>(u)]];
