@@ -206,8 +206,10 @@ struct PositionsResult {
   // the static means about it is taken as a random walk of the bias (what a
   // Gauss-Markov drift looks like over minutes: positions close in time
   // share it), its density found per row by REML: accel m/s^2/sqrt(s), gyro
-  // rad/s/sqrt(s); 0 when not used or not seen. The extra sigmas above then
-  // leave the static means out (0).
+  // rad/s/sqrt(s); 0 when not used or not seen (its REML value: a row fitted
+  // alone reports the covariance over the rate's posterior, and its static
+  // means' extra sigma above is then 0; the gyros with estimated headings
+  // keep the covariance at this rate and the extra sigma).
   Eigen::Vector3d accel_drift_walk_mps2psqrts = Eigen::Vector3d::Zero();
   Eigen::Vector3d gyro_drift_walk_radpspsqrts = Eigen::Vector3d::Zero();
   // The biases' linear drift over the record (raw units per second; NaN
