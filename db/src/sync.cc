@@ -96,6 +96,10 @@ class Syncer {
     return Status::success();
   }
 
+  // The run in hand as the lab store has it: open to this login, ended
+  // there (only new results to send), or another login's.
+  enum class LabRun { open, ended, refused };
+
   Result<std::optional<int64_t>> bench_id(const Stmt& s, int name_col) {
     if (s.null(name_col)) return std::optional<int64_t>();
     const std::string name = s.text(name_col);
@@ -126,21 +130,20 @@ class Syncer {
     std::map<int64_t, std::string> trial_state, trial_uuid;
     std::vector<StreamToSend> streams;
     if (Status s = lab_.exec("BEGIN"); !s) return s;
-    bool ended_in_lab = false;
-    Status meta = metadata(local_run, &trials, &steps, &trial_state, &trial_uuid, &streams, &ended_in_lab);
+    LabRun lab_run = LabRun::open;
+    Status meta = metadata(local_run, &trials, &steps, &trial_state, &trial_uuid, &streams, &lab_run);
     if (!meta) {
       (void)lab_.exec("ROLLBACK");
       return meta;
     }
     if (Status s = lab_.exec("COMMIT"); !s) return s;
-    // Wholly there (it ends only once all of it is in): only results an
-    // analysis saved since (analyze --save) are still to come.
-    if (!refused_.empty()) {
+    if (lab_run == LabRun::refused) {
       out->runs_refused.push_back(refused_);
-      refused_.clear();
       return Status::success();
     }
-    if (ended_in_lab) return results(local_run, trials, steps, out);
+    // Wholly there (it ends only once all of it is in): only results an
+    // analysis saved since (analyze --save) are still to come.
+    if (lab_run == LabRun::ended) return results(local_run, trials, steps, out);
     for (const StreamToSend& st : streams) {
       if (Status s = chunks(st, out); !s) return s;
     }
@@ -167,7 +170,7 @@ class Syncer {
 
   Status metadata(int64_t local_run, std::map<int64_t, int64_t>* trials, std::map<int64_t, int64_t>* steps,
                   std::map<int64_t, std::string>* trial_state, std::map<int64_t, std::string>* trial_uuid,
-                  std::vector<StreamToSend>* streams, bool* ended_in_lab) {
+                  std::vector<StreamToSend>* streams, LabRun* lab_state) {
     Stmt r(db_,
            "SELECT r.uuid, r.procedure_name, r.procedure_text, r.procedure_sha256, r.bench_file, r.software_version, "
            "r.operator, r.started_utc, r.ended_utc, r.outcome, r.abort_reason, r.writer_pid, r.writer_host, "
@@ -203,10 +206,11 @@ class Syncer {
     } else if (std::string(PQgetvalue(lab_run->get(), 0, 2)) != "t") {
       refused_ = "run " + r.text(0) + " is the lab store's as delivered by login " + PQgetvalue(lab_run->get(), 0, 1) +
                  ", which alone adds to it";
+      *lab_state = LabRun::refused;
       return Status::success();
     }
     if (std::string(PQgetvalue(lab_run->get(), 0, 0)) != "running") {
-      *ended_in_lab = true;
+      *lab_state = LabRun::ended;
       for (const auto& [table, ids] : {std::pair{"trials", trials}, std::pair{"steps", steps}}) {
         Result<pg::Res> m =
             lab_.query(std::string("SELECT local_id, id FROM ") + table + " WHERE run_id = $1", {p(run_)});
@@ -403,7 +407,7 @@ class Syncer {
   std::string path_;
   SyncOptions o_;
   int64_t run_ = 0;
-  std::string refused_;  // why the run in hand is not this login's to add to
+  std::string refused_;  // why the run in hand is not this login's to add to (LabRun::refused)
   struct RunEnd {
     std::optional<std::string> ended_utc;
     std::string outcome, reason;
