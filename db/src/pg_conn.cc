@@ -148,14 +148,7 @@ Result<Conn> Conn::connect(const std::string& conninfo, SyncAbort* abort) {
     // definition, a bad option value) is bad input; a server out of reach a fault.
     // Judged on libpq's own words, not the names it quotes (a host called
     // "invalid-db" is not an invalid option).
-    std::string words;
-    bool quoted = false;
-    for (char ch : m) {
-      if (ch == '"')
-        quoted = !quoted;
-      else if (!quoted)
-        words += ch;
-    }
+    const std::string words = unquoted(m);
     bool user_error = false;
     for (const char* k : {"authentication", "password", "no pg_hba.conf entry", "does not exist",
                           "definition of service", "invalid", "service file"})
