@@ -9,6 +9,7 @@
 #include <limits>
 #include <map>
 
+#include "ratebench/core/attitude.h"
 #include "ratebench/core/earth.h"
 #include "ratebench/core/units.h"
 #include "ratebench/estimation/statistics.h"
@@ -160,12 +161,6 @@ class MotionResidual : public ceres::SizedCostFunction<3, 9, 3, 3, 3> {
   }
 
  private:
-  static Eigen::Matrix3d skew(const Eigen::Vector3d& v) {
-    Eigen::Matrix3d m;
-    m << 0.0, -v.z(), v.y(), v.z(), 0.0, -v.x(), -v.y(), v.x(), 0.0;
-    return m;
-  }
-
   // The start's up, carried by the earth's turn during the motion.
   template <typename T>
   Eigen::Matrix<T, 3, 1> start_up(const T* d0) const {
