@@ -105,6 +105,7 @@ struct BenchStoreOptions {
   int trials = 3;
   double seconds = 20.0, rate_hz = 200.0;
   uint64_t seed = 1;
+  std::string first_month = "2026-11";  // the first trial's power-on month (the others' 2026-12)
 };
 
 // A bench's store as the runner leaves it: a run per store, trials (one in
@@ -131,8 +132,9 @@ void make_bench_store(const std::string& path, const BenchStoreOptions& o) {
     ti.run_id = run;
     ti.imu_id = imu;
     ti.seq = k + 1;
-    char when[32];
-    std::snprintf(when, sizeof when, "2026-%02d-%02dT08:%02d:00Z", k == 0 ? 11 : 12, 1 + k, static_cast<int>(o.seed));
+    char when[48];
+    std::snprintf(when, sizeof when, "%s-%02dT08:%02d:00Z", k == 0 ? o.first_month.c_str() : "2026-12", 1 + k,
+                  static_cast<int>(o.seed));
     ti.power_on_utc = when;
     ti.source = "live";
     const int64_t trial = *s->begin_trial(ti);
@@ -664,6 +666,11 @@ TEST(LabStore, BadUrisAndRefusedLoginsExitWithAClearMessageAndNoPassword) {
   EXPECT_EQ(db::redact_secrets("Password=\"SeCrEt\" host=h"), "Password=*** host=h");
   EXPECT_EQ(db::redact_secrets("Password='it\\'s SeCrEt' host=h"), "Password=*** host=h");
   EXPECT_EQ(db::redact_secrets("password=\tSeCrEt host=h"), "password=\t*** host=h");
+  // libpq percent-decodes a URI query's keys: an encoded one is a password too.
+  EXPECT_EQ(db::redact_secrets("postgresql://h/d?pass%77ord=SeCrEt&sslmode=require"),
+            "postgresql://h/d?pass%77ord=***&sslmode=require");
+  EXPECT_EQ(db::redact_secrets("postgresql://h/d?%70%41SSWORD=SeCrEt"), "postgresql://h/d?%70%41SSWORD=***");
+  EXPECT_EQ(db::redact_secrets("postgresql://h/d?password=a&password=b"), "postgresql://h/d?password=***&password=***");
   // The right password, from PGPASSFILE, logs in: the role bench syncs
   // into a database of its own.
   scalar(server, "DROP DATABASE IF EXISTS lab_auth WITH (FORCE)");
@@ -739,6 +746,11 @@ TEST(LabStore, TheRepeatabilityReportOverTheLabStoreEqualsTheOneOverTheMergedBen
   nlohmann::json jm = nlohmann::json::parse(procedures::render_json(*rm));
   jl.erase("store");
   jm.erase("store");
+  // The lab store names the login that delivered each trial's run; a bench's own store has none.
+  for (auto& p : jl["trial_provenance"]) {
+    EXPECT_FALSE(p.value("lab_login", "").empty()) << p.dump();
+    p.erase("lab_login");
+  }
   EXPECT_EQ(jl.dump(), jm.dump());
   // db export and analyze read the lab store as they read a bench's file.
   for (const auto& [db, name] : {std::pair{uri, "lab"}, std::pair{merged, "local"}}) {
@@ -1065,6 +1077,102 @@ TEST(LabStore, TheDocumentedRolesLetABenchOpenNewMonthsAndAReaderReport) {
     ASSERT_EQ(run_ratebench({"db", "sync", "--from", live, "--to", as("bench_07")}, dir.file("l3")), 0)
         << read_file(dir.file("l3"));
     EXPECT_EQ(scalar(lab_db, "SELECT count(*) FROM measurements WHERE name = 'allan.arw_z'"), "1");
+  }
+  // A run the release before delivered (no login recorded; it ended the run
+  // on its first sync, even one cut short: a stream's chunks are missing)
+  // is claimed by the first login to sync it, and completed.
+  {
+    const std::string lab_db = with_db(server, "ratebench");
+    const std::string run_a = "(SELECT id FROM runs WHERE bench_id = (SELECT id FROM benches WHERE name = 'bench-A'))";
+    scalar(lab_db, "UPDATE benches SET lab_login = NULL WHERE name = 'bench-A'");
+    scalar(lab_db, "UPDATE runs SET lab_login = NULL WHERE id = " + run_a);
+    scalar(lab_db,
+           "DELETE FROM chunks WHERE stream_id = (SELECT min(s.id) FROM streams s JOIN trials t ON t.id = "
+           "s.trial_id WHERE t.run_id = " +
+               run_a + ")");
+    ASSERT_EQ(run_ratebench({"db", "sync", "--from", local, "--to", as("bench_07")}, dir.file("c1")), 0)
+        << read_file(dir.file("c1"));
+    auto lab = db::Store::open(as("ratebench_owner"));
+    ASSERT_TRUE(lab) << lab.error().message;
+    expect_in_lab(local, *lab);
+    EXPECT_EQ(
+        scalar(lab_db,
+               "SELECT outcome || ' ' || lab_login || ' ' || (ended_utc IS NOT NULL) FROM runs WHERE id = " + run_a),
+        "pass bench_07 true");
+    EXPECT_EQ(scalar(lab_db, "SELECT lab_login FROM benches WHERE name = 'bench-A'"), "bench_07");
+  }
+  // One login cannot hinder another: the ids it picks are not taken, it
+  // makes partitions only for its own open runs' months (none after next
+  // month), and it files no run under another login's bench.
+  {
+    const std::string lab_db = with_db(server, "ratebench");
+    PGconn* other = PQconnectdb(as("bench_08").c_str());
+    ASSERT_EQ(PQstatus(other), CONNECTION_OK) << PQerrorMessage(other);
+    const auto on_08 = [&](const std::string& sql) {
+      PGresult* r = PQexec(other, sql.c_str());
+      const ExecStatusType st = PQresultStatus(r);
+      PQclear(r);
+      return st;
+    };
+    for (const std::string& sql :
+         {std::string("INSERT INTO imus(id, serial) SELECT (SELECT max(id) FROM imus) + g, 'SQUAT-' || g FROM "
+                      "generate_series(1, 50) g"),
+          std::string("INSERT INTO runs(id, uuid, local_id, procedure_name, started_utc, writer_pid, writer_host) "
+                      "SELECT (SELECT max(id) FROM runs) + g, gen_random_uuid(), g, 'squat', '2026-12-01', 1, 'x' "
+                      "FROM generate_series(1, 50) g")})
+      EXPECT_EQ(on_08(sql), PGRES_COMMAND_OK) << sql << ": " << PQerrorMessage(other);
+    EXPECT_EQ(on_08("SELECT ratebench_month_partition(min(id)) FROM streams"), PGRES_FATAL_ERROR);
+    EXPECT_NE(std::string(PQerrorMessage(other)).find("not of a run this login has open"), std::string::npos)
+        << PQerrorMessage(other);
+    PQfinish(other);
+    // bench_07's next runs are not held up by the ids bench_08 picked.
+    const std::string more = dir.file("more.sqlite");
+    BenchStoreOptions m;
+    m.serial = "SN-MORE";
+    m.trials = 1;
+    m.seconds = 1.0;
+    make_bench_store(more, m);
+    ASSERT_EQ(run_ratebench({"db", "sync", "--from", more, "--to", as("bench_07")}, dir.file("m1")), 0)
+        << read_file(dir.file("m1"));
+    // A store with a run of bench_07's bench-A and one of bench-8, whose first
+    // trial's clock said 2099: bench-8's arrives, its 2099 samples in the
+    // default partition, and the other is refused, naming bench_07.
+    const std::string mixed = dir.file("mixed.sqlite");
+    BenchStoreOptions a, b;
+    a.serial = "SN-8A";
+    a.trials = 1;
+    a.seconds = 1.0;
+    b.bench = "bench-8";
+    b.serial = "SN-8B";
+    b.trials = 2;
+    b.seconds = 1.0;
+    b.first_month = "2099-01";
+    make_bench_store(mixed, a);
+    make_bench_store(mixed, b);
+    EXPECT_EQ(run_ratebench({"db", "sync", "--from", mixed, "--to", as("bench_08")}, dir.file("x1")), 2);
+    EXPECT_NE(read_file(dir.file("x1")).find("bench-A, which the lab store has as delivered by login bench_07"),
+              std::string::npos)
+        << read_file(dir.file("x1"));
+    EXPECT_EQ(scalar(lab_db, "SELECT count(*) FROM trials t JOIN imus i ON i.id = t.imu_id WHERE i.serial = 'SN-8A'"),
+              "0");
+    EXPECT_EQ(scalar(lab_db,
+                     "SELECT count(*) || ' ' || min(r.lab_login) || ' ' || min(r.outcome) FROM trials t JOIN "
+                     "imus i ON i.id = t.imu_id JOIN runs r ON r.id = t.run_id WHERE i.serial = 'SN-8B'"),
+              "2 bench_08 pass");
+    EXPECT_EQ(scalar(lab_db, "SELECT to_regclass('chunks_y2099m01') IS NULL"), "t");
+    EXPECT_EQ(scalar(lab_db, "SELECT count(*) > 0 FROM chunks_default"), "t");
+    EXPECT_EQ(scalar(lab_db, "SELECT lab_login FROM benches WHERE name = 'bench-8'"), "bench_08");
+    // The listings name the login beside the bench.
+    ASSERT_EQ(
+        run_ratebench({"db", "list", "trials", "--db", as("engineer"), "--imu", "SN-8B", "--json"}, dir.file("x2")), 0)
+        << read_file(dir.file("x2"));
+    const nlohmann::json listed = nlohmann::json::parse(read_file(dir.file("x2")));
+    ASSERT_EQ(listed.size(), 2u);
+    EXPECT_EQ(listed[0]["bench"], "bench-8");
+    EXPECT_EQ(listed[0]["lab_login"], "bench_08");
+    ASSERT_EQ(run_ratebench({"db", "list", "runs", "--db", as("engineer")}, dir.file("x3")), 0)
+        << read_file(dir.file("x3"));
+    EXPECT_NE(read_file(dir.file("x3")).find("bench_08"), std::string::npos) << read_file(dir.file("x3"));
   }
   // The bench role may only insert: no UPDATE or DELETE on any table, and
   // the functions do not move a finished row again.

@@ -122,9 +122,11 @@ int run_list(const std::string& db_path, const std::string& what, const std::str
   } else if (what == "runs") {
     auto r = store->runs();
     if (!r) return report(r.error());
+    // The lab store names the login that delivered each run.
+    const bool lab = store->is_lab_store();
     if (!json)
-      std::printf("%6s  %-24s %-20s %-21s %-9s %6s  %s\n", "run", "procedure", "imu", "started", "outcome", "trials",
-                  "reason");
+      std::printf("%6s  %-24s %-20s %-21s %-9s %6s  %s%s\n", "run", "procedure", "imu", "started", "outcome", "trials",
+                  lab ? "login            " : "", "reason");
     for (const auto& x : *r) {
       if (json) {
         j.push_back({{"id", x.id},
@@ -135,10 +137,13 @@ int run_list(const std::string& db_path, const std::string& what, const std::str
                      {"outcome", x.outcome},
                      {"abort_reason", x.abort_reason},
                      {"trials", x.trials}});
+        if (!x.lab_login.empty()) j.back()["lab_login"] = x.lab_login;  // the lab store's
       } else {
-        std::printf("%6lld  %-24s %-20s %-21s %-9s %6lld  %s\n", static_cast<long long>(x.id), x.procedure_name.c_str(),
-                    x.imu_serial.c_str(), x.started_utc.c_str(), x.outcome.c_str(), static_cast<long long>(x.trials),
-                    x.abort_reason.c_str());
+        char login[40] = "";
+        if (lab) std::snprintf(login, sizeof login, "%-16s ", x.lab_login.empty() ? "-" : x.lab_login.c_str());
+        std::printf("%6lld  %-24s %-20s %-21s %-9s %6lld  %s%s\n", static_cast<long long>(x.id),
+                    x.procedure_name.c_str(), x.imu_serial.c_str(), x.started_utc.c_str(), x.outcome.c_str(),
+                    static_cast<long long>(x.trials), login, x.abort_reason.c_str());
       }
     }
   } else {
@@ -160,11 +165,15 @@ int run_list(const std::string& db_path, const std::string& what, const std::str
                      {"source", x.source},
                      {"bench", x.bench_name},
                      {"uuid", x.uuid}});
+        if (!x.lab_login.empty()) j.back()["lab_login"] = x.lab_login;  // the lab store's
       } else {
+        // The lab store's bench names what the login that delivered it said.
+        const std::string bench = x.bench_name.empty()  ? "-"
+                                  : x.lab_login.empty() ? x.bench_name
+                                                        : x.bench_name + " (login " + x.lab_login + ")";
         std::printf("%6lld %6lld  %-20s %-21s %-9s %10lld %10.1f  %-16s %s\n", static_cast<long long>(x.id),
                     static_cast<long long>(x.run_id), x.imu_serial.c_str(), x.power_on_utc.c_str(), x.state.c_str(),
-                    static_cast<long long>(x.samples), x.duration_s, x.bench_name.empty() ? "-" : x.bench_name.c_str(),
-                    x.source.c_str());
+                    static_cast<long long>(x.samples), x.duration_s, bench.c_str(), x.source.c_str());
       }
     }
   }

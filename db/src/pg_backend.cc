@@ -147,7 +147,7 @@ class PgBackend final : public Backend {
     // primary key's stream_id prefix finds them; no sample is read).
     Result<pg::Res> r = c_.query(
         "SELECT t.id, t.run_id, t.imu_id, i.serial, t.seq, t.power_on_utc, t.state, t.source, r.procedure_name, "
-        "COALESCE(c.n, 0), COALESCE(c.span, 0), t.simulated, t.uuid, COALESCE(b.name, '') "
+        "COALESCE(c.n, 0), COALESCE(c.span, 0), t.simulated, t.uuid, COALESCE(b.name, ''), COALESCE(r.lab_login, '') "
         "FROM trials t JOIN imus i ON t.imu_id = i.id JOIN runs r ON t.run_id = r.id "
         "LEFT JOIN benches b ON r.bench_id = b.id "
         "LEFT JOIN LATERAL (SELECT SUM(ch.n) AS n, MAX(ch.t1_s) - MIN(ch.t0_s) AS span FROM streams s "
@@ -181,6 +181,7 @@ class PgBackend final : public Backend {
       t.simulated = pg::i64(x, i, 11) != 0;
       t.uuid = pg::text(x, i, 12);
       t.bench_name = pg::text(x, i, 13);
+      t.lab_login = pg::text(x, i, 14);
       listed_.at[t.id] = listed_.trials.size();
       listed_.runs_at.try_emplace(t.run_id, listed_.trials.size());
       listed_.trials.push_back({t.id, t.run_id, t.samples});
@@ -192,14 +193,14 @@ class PgBackend final : public Backend {
   Result<std::vector<RunRow>> runs() override {
     Result<pg::Res> r = c_.query(
         "SELECT r.id, r.procedure_name, r.started_utc, COALESCE(r.ended_utc, ''), r.outcome, r.abort_reason, "
-        "r.operator, COALESCE(i.serial, ''), (SELECT COUNT(*) FROM trials t WHERE t.run_id = r.id) "
-        "FROM runs r LEFT JOIN imus i ON r.imu_id = i.id ORDER BY r.started_utc, r.id");
+        "r.operator, COALESCE(i.serial, ''), (SELECT COUNT(*) FROM trials t WHERE t.run_id = r.id), "
+        "COALESCE(r.lab_login, '') FROM runs r LEFT JOIN imus i ON r.imu_id = i.id ORDER BY r.started_utc, r.id");
     if (!r) return r.error();
     std::vector<RunRow> out;
     PGresult* x = r->get();
     for (int i = 0; i < PQntuples(x); ++i) {
       out.push_back({pg::i64(x, i, 0), pg::text(x, i, 1), pg::text(x, i, 2), pg::text(x, i, 3), pg::text(x, i, 4),
-                     pg::text(x, i, 5), pg::text(x, i, 6), pg::text(x, i, 7), pg::i64(x, i, 8)});
+                     pg::text(x, i, 5), pg::text(x, i, 6), pg::text(x, i, 7), pg::i64(x, i, 8), pg::text(x, i, 9)});
     }
     return out;
   }
@@ -484,7 +485,8 @@ class PgBackend final : public Backend {
 
   Status fetch_provenance(const std::vector<int64_t>& ids, std::map<int64_t, RunProvenance>* out) {
     Result<pg::Res> r = c_.query(
-        "SELECT r.id, r.software_version, COALESCE(b.name, ''), COALESCE(i.model, '') FROM runs r "
+        "SELECT r.id, r.software_version, COALESCE(b.name, ''), COALESCE(i.model, ''), COALESCE(r.lab_login, '') "
+        "FROM runs r "
         "LEFT JOIN benches b ON r.bench_id = b.id LEFT JOIN imus i ON r.imu_id = i.id WHERE r.id = ANY($1::bigint[])",
         {array_of(ids)});
     if (!r) return r.error();
@@ -493,6 +495,7 @@ class PgBackend final : public Backend {
       p.software_version = pg::text(r->get(), i, 1);
       p.bench_name = pg::text(r->get(), i, 2);
       p.imu_model = pg::text(r->get(), i, 3);
+      p.lab_login = pg::text(r->get(), i, 4);
     }
     Result<pg::Res> in = c_.query(
         "SELECT run_id, role, model, serial, firmware, source FROM instruments WHERE run_id = ANY($1::bigint[]) "

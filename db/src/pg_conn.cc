@@ -170,16 +170,19 @@ Result<Conn> Conn::connect(const std::string& conninfo, SyncAbort* abort) {
   return c;
 }
 
+namespace {
+constexpr const char* kRolesHint =
+    " (the lab store's roles, docs/schema.md \"Roles\": a bench adds only to its own running runs, and its role "
+    "needs EXECUTE on each ratebench_ function, which the owner grants)";
+}  // namespace
+
 Error Conn::error(const std::string& what, const PGresult* r) const {
   const std::string msg = display_ + ": " + what + ": " + unquoted(PQerrorMessage(c_.get()));
   // Refused by the lab's roles (a GRANT missing, or another login's run):
   // the lab's to set up, not a fault of the bench.
   const char* state = r ? PQresultErrorField(r, PG_DIAG_SQLSTATE) : nullptr;
   if (state && std::string(state) == "42501") {
-    return Error::bad_input(msg +
-                            " (the lab store's roles, docs/schema.md \"Roles\": a bench adds only to its own "
-                            "running runs, and its role needs EXECUTE on each ratebench_ function, which the owner "
-                            "grants)");
+    return Error::bad_input(msg + kRolesHint);
   }
   return Error::fault(msg);
 }
@@ -280,11 +283,11 @@ std::string month_of(const std::string& utc) {
   return b;
 }
 
-Status ensure_month_partition(Conn& c, const std::string& month) {
+Status ensure_month_partition(Conn& c, int64_t stream_id, const std::string& month) {
   Result<Res> have = c.query("SELECT 1 FROM pg_class WHERE relname = $1", {month_partition_name(month)});
   if (!have) return have.error();
   if (PQntuples(have->get()) > 0) return Status::success();
-  Result<Res> made = c.query("SELECT " + std::string(kPgMonthPartitionFunction) + "($1::date)", {month});
+  Result<Res> made = c.query("SELECT " + std::string(kPgMonthPartitionFunction) + "($1::bigint)", {p(stream_id)});
   if (!made) return made.error();
   return Status::success();
 }
@@ -324,9 +327,12 @@ Status migrate(Conn& c) {
   auto unlock = [&](Status s) {
     (void)c.exec("SELECT pg_advisory_unlock(" + lock + ")");
     if (!s && s.error().message.find("permission denied") != std::string::npos) {
-      return Status(Error::bad_input(s.error().message + " (the lab store's schema is created and migrated by its "
-                                                         "owner: run ratebench db sync once as the owner; "
-                                                         "docs/schema.md, Roles)"));
+      // The owner's to do, not a grant to add: this hint instead of the roles' one.
+      std::string m = s.error().message;
+      if (size_t at = m.find(kRolesHint); at != std::string::npos)
+        m.erase(at, std::char_traits<char>::length(kRolesHint));
+      return Status(Error::bad_input(m + " (the lab store's schema is created and migrated by its owner: run "
+                                         "ratebench db sync once as the owner; docs/schema.md, Roles)"));
     }
     return s;
   };

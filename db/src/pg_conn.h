@@ -98,8 +98,9 @@ inline bool null(PGresult* r, int row, int col) { return PQgetisnull(r, row, col
 int64_t i64(PGresult* r, int row, int col);
 double f64(PGresult* r, int row, int col);
 
-// Creates the month partition of chunks for a month ("2026-12-01") if it is missing.
-Status ensure_month_partition(Conn& c, const std::string& month);
+// Creates the month partition of chunks for stream_id's month ("2026-12-01") if it is missing
+// (the stream of a run this login has open).
+Status ensure_month_partition(Conn& c, int64_t stream_id, const std::string& month);
 // Whether libpq can parse a connection string or URI (its error never quotes it).
 Status check_location(const std::string& conninfo);
 // "2026-12-17T08:00:00Z" -> "2026-12-01" (a malformed time -> the epoch month).

@@ -273,42 +273,56 @@ namespace {
 // of the store's (pg_temp first, the default, would let it).
 constexpr const char* kPath = "SET search_path = {schema}, pg_temp";
 
-std::string month_partition_body() {
-  // A bench role may not create a partition of a table it does not own; the
-  // function runs as its owner. Two benches creating a month take turns.
-  std::string storage;
-  for (const TableDef& t : tables())
-    if (t.month == TableDef::Month::partitioned)
-      for (const ColumnDef& c : t.columns)
-        if (c.incompressible)
-          storage += "    EXECUTE pg_catalog.format('ALTER TABLE %I ALTER COLUMN " + std::string(c.name) +
-                     " SET STORAGE EXTERNAL', part);\n";
-  return std::string("RETURNS void LANGUAGE plpgsql SECURITY DEFINER ") + kPath +
-         " AS $f$\n"
-         "DECLARE part text := 'chunks_y' || pg_catalog.to_char(first_day::timestamp, 'YYYY') || 'm' || "
-         "pg_catalog.to_char(first_day::timestamp, 'MM');\n"
-         "BEGIN\n"
-         "  IF first_day IS NULL OR first_day <> pg_catalog.date_trunc('month', first_day::timestamp)::date THEN\n"
-         "    RAISE EXCEPTION 'not the first day of a month: %', first_day;\n"
-         "  END IF;\n"
-         "  PERFORM pg_catalog.pg_advisory_xact_lock(" +
-         std::to_string(kPgPartitionLock) +
-         ");\n"
-         "  IF pg_catalog.to_regclass(part) IS NULL THEN\n"
-         "    EXECUTE pg_catalog.format('CREATE TABLE %I PARTITION OF chunks FOR VALUES FROM (%L) TO (%L)', part, "
-         "first_day, "
-         "(first_day + interval '1 month')::date);\n" +
-         storage +
-         "  END IF;\n"
-         "END $f$";
-}
-
 // Whether run RUN (an expression) is still running and this login's: the
 // only runs a bench adds to or completes. A lookup by id (a set of open
 // runs would be a scan of every run, for every row).
 std::string open_run(const std::string& run) {
   return "EXISTS (SELECT 1 FROM runs r WHERE r.id = " + run +
          " AND r.outcome = 'running' AND r.lab_login = session_user)";
+}
+
+std::string month_partition_body() {
+  // A bench role may not create a partition of a table it does not own; the
+  // function runs as its owner, and only for a stream of a run the login has
+  // open (a login cannot make partitions for months it has no samples of).
+  // A month after next is a bench clock's error, not a month to make: its
+  // chunks go to the default partition. Two benches creating a month take
+  // turns on a lock of chunks that only the owner may take.
+  std::string storage;
+  for (const TableDef& t : tables())
+    if (t.month == TableDef::Month::partitioned)
+      for (const ColumnDef& c : t.columns)
+        if (c.incompressible)
+          storage += "      EXECUTE pg_catalog.format('ALTER TABLE %I ALTER COLUMN " + std::string(c.name) +
+                     " SET STORAGE EXTERNAL', part);\n";
+  return std::string("RETURNS void LANGUAGE plpgsql SECURITY DEFINER ") + kPath +
+         " AS $f$\n"
+         "DECLARE first_day date; part text;\n"
+         "BEGIN\n"
+         "  SELECT s.month INTO first_day FROM streams s JOIN trials t ON t.id = s.trial_id WHERE s.id = stream AND " +
+         open_run("t.run_id") +
+         ";\n"
+         "  IF first_day IS NULL THEN\n"
+         "    RAISE EXCEPTION 'stream % is not of a run this login has open', stream USING ERRCODE = "
+         "'insufficient_privilege';\n"
+         "  END IF;\n"
+         "  IF first_day <> pg_catalog.date_trunc('month', first_day::timestamp)::date THEN\n"
+         "    RAISE EXCEPTION 'not the first day of a month: %', first_day;\n"
+         "  END IF;\n"
+         "  IF first_day > (pg_catalog.date_trunc('month', pg_catalog.now()) + interval '1 month')::date THEN\n"
+         "    RETURN;\n"
+         "  END IF;\n"
+         "  part := 'chunks_y' || pg_catalog.to_char(first_day::timestamp, 'YYYY') || 'm' || "
+         "pg_catalog.to_char(first_day::timestamp, 'MM');\n"
+         "  IF pg_catalog.to_regclass(part) IS NULL THEN\n"
+         "    LOCK TABLE chunks IN SHARE UPDATE EXCLUSIVE MODE;\n"
+         "    IF pg_catalog.to_regclass(part) IS NULL THEN\n"
+         "      EXECUTE pg_catalog.format('CREATE TABLE %I PARTITION OF chunks FOR VALUES FROM (%L) TO (%L)', part, "
+         "first_day, (first_day + interval '1 month')::date);\n" +
+         storage +
+         "    END IF;\n"
+         "  END IF;\n"
+         "END $f$";
 }
 
 // Whether run RUN is this login's, running or not (results an analysis adds later).
@@ -327,12 +341,27 @@ std::string forward_only(const std::string& update) {
 std::string check_open_body() {
   return std::string("RETURNS trigger LANGUAGE plpgsql ") + kPath +
          " AS $f$\n"
-         "DECLARE run bigint;\n"
+         "DECLARE run bigint; stream_month date;\n"
          "BEGIN\n"
+         "  IF TG_ARGV[0] = 'bench' THEN\n"
+         "    IF NEW.bench_id IS NOT NULL AND NOT EXISTS (SELECT 1 FROM benches b WHERE b.id = NEW.bench_id AND "
+         "b.lab_login = session_user) THEN\n"
+         "      RAISE EXCEPTION 'a run of bench % refused: a bench''s runs come from the login that first delivered "
+         "it', NEW.bench_id USING ERRCODE = 'insufficient_privilege';\n"
+         "    END IF;\n"
+         "    RETURN NEW;\n"
+         "  END IF;\n"
          "  IF TG_ARGV[0] = 'trial' THEN\n"
          "    SELECT t.run_id INTO run FROM trials t WHERE t.id = NEW.trial_id;\n"
          "  ELSIF TG_ARGV[0] = 'stream' THEN\n"
-         "    SELECT t.run_id INTO run FROM streams s JOIN trials t ON t.id = s.trial_id WHERE s.id = NEW.stream_id;\n"
+         "    SELECT t.run_id, s.month INTO run, stream_month FROM streams s JOIN trials t ON t.id = s.trial_id "
+         "WHERE s.id = NEW.stream_id;\n"
+         "    -- a chunk lies in its stream's month (readers find it there); no other row has a month\n"
+         "    IF TG_TABLE_NAME = 'chunks' THEN\n"
+         "      IF NEW.month IS DISTINCT FROM stream_month THEN\n"
+         "        RAISE EXCEPTION 'a chunk of stream % refused: not of its stream''s month', NEW.stream_id;\n"
+         "      END IF;\n"
+         "    END IF;\n"
          "  ELSE\n"
          "    run := NEW.run_id;\n"
          "  END IF;\n"
@@ -352,7 +381,7 @@ std::string in_open_run(const std::string& update) { return update + " AND " + o
 
 const std::vector<PgFunction>& pg_owner_functions() {
   static const std::vector<PgFunction> f = {
-      {kPgMonthPartitionFunction, "date", "first_day date", month_partition_body()},
+      {kPgMonthPartitionFunction, "bigint", "stream bigint", month_partition_body()},
       // A running run ends once: its end, outcome and reason, never again.
       {"ratebench_end_run", "bigint, text, text, text", "bigint, text, text, text",
        forward_only("UPDATE runs SET ended_utc = $2, outcome = $3, abort_reason = $4 "
@@ -371,9 +400,14 @@ const std::vector<PgFunction>& pg_owner_functions() {
        forward_only(in_open_run("UPDATE instruments SET model = $2, serial = $3, firmware = $4, source = 'device' "
                                 "WHERE id = $1 AND source = 'bench file'"))},
       // A run the lab store had before it recorded logins is the first
-      // login's to sync it.
+      // login's to sync it, open again: the release before ended a run on
+      // its first sync, and a cut one left its samples short.
       {"ratebench_claim_run", "bigint", "bigint",
-       forward_only("UPDATE runs SET lab_login = session_user WHERE id = $1 AND lab_login IS NULL")},
+       forward_only("UPDATE runs SET lab_login = session_user, outcome = 'running', ended_utc = NULL, "
+                    "abort_reason = '' WHERE id = $1 AND lab_login IS NULL")},
+      // Likewise a bench the lab store had before it recorded logins.
+      {"ratebench_claim_bench", "bigint", "bigint",
+       forward_only("UPDATE benches SET lab_login = session_user WHERE id = $1 AND lab_login IS NULL")},
       // An IMU first seen without a model takes the first model given.
       {"ratebench_name_imu", "bigint, text", "bigint, text",
        forward_only("UPDATE imus SET model = $2 WHERE id = $1 AND model = '' AND $2 <> ''")},
@@ -384,6 +418,25 @@ const std::vector<PgFunction>& pg_owner_functions() {
            " AS $f$ BEGIN NEW.lab_login := session_user; RETURN NEW; END $f$",
        false},
       {"ratebench_check_open", "", "", check_open_body(), false},
+      // Every row takes an id its table's sequence gave this session: the
+      // default's (the sequence's last value here), or else the next one,
+      // whatever id it came with. An id chosen ahead by one login would make
+      // another's insert fail. The owner's, so a bench needs no rights on
+      // the sequences; currval is undefined until this session's first.
+      {"ratebench_assign_id", "", "",
+       std::string("RETURNS trigger LANGUAGE plpgsql SECURITY DEFINER ") + kPath +
+           " AS $f$\n"
+           "DECLARE seq text := pg_catalog.pg_get_serial_sequence(pg_catalog.quote_ident(TG_TABLE_SCHEMA) || '.' || "
+           "pg_catalog.quote_ident(TG_TABLE_NAME), 'id');\n"
+           "BEGIN\n"
+           "  BEGIN\n"
+           "    IF NEW.id = pg_catalog.currval(seq) THEN RETURN NEW; END IF;\n"
+           "  EXCEPTION WHEN object_not_in_prerequisite_state THEN NULL;\n"
+           "  END;\n"
+           "  NEW.id := pg_catalog.nextval(seq);\n"
+           "  RETURN NEW;\n"
+           "END $f$",
+       false},
   };
   return f;
 }
@@ -391,9 +444,12 @@ const std::vector<PgFunction>& pg_owner_functions() {
 std::string owner_functions_sql(const std::string& schema_ident) {
   // Which login delivered a run: stamped on insert, whatever the row said
   // (runs from before are NULL, for their first login to claim).
-  std::string out =
-      "ALTER TABLE runs ADD COLUMN IF NOT EXISTS lab_login text;\n"
-      "ALTER TABLE runs ALTER COLUMN lab_login SET DEFAULT session_user;\n";
+  std::string out;
+  for (const char* table : {"runs", "benches"})
+    out += std::string("ALTER TABLE ") + table + " ADD COLUMN IF NOT EXISTS lab_login text;\nALTER TABLE " + table +
+           " ALTER COLUMN lab_login SET DEFAULT session_user;\n";
+  // The month partition of the release before took a date.
+  out += "DROP FUNCTION IF EXISTS ratebench_month_partition(date);\n";
   // Only the owner writes the schema's version or creates in its schema,
   // whatever a lab granted before (a bench's function of a built-in's name,
   // taking the exact types, would run inside the owner's functions).
@@ -415,12 +471,18 @@ std::string owner_functions_sql(const std::string& schema_ident) {
     out += "CREATE OR REPLACE FUNCTION " + std::string(f.name) + "(" + f.params + ") " + body +
            ";\nREVOKE ALL ON FUNCTION " + f.name + "(" + f.args + ") FROM PUBLIC;\n";
   }
-  out +=
-      "CREATE OR REPLACE TRIGGER ratebench_stamp_login BEFORE INSERT ON runs FOR EACH ROW EXECUTE FUNCTION "
-      "ratebench_stamp_login();\n";
+  for (const char* table : {"runs", "benches"})
+    out += std::string("CREATE OR REPLACE TRIGGER ratebench_stamp_login BEFORE INSERT ON ") + table +
+           " FOR EACH ROW EXECUTE FUNCTION ratebench_stamp_login();\n";
+  for (const TableDef& t : tables())
+    for (const ColumnDef& c : t.columns)
+      if (c.type == Type::id && t.month != TableDef::Month::partitioned)
+        out += std::string("CREATE OR REPLACE TRIGGER ratebench_assign_id BEFORE INSERT ON ") + t.name +
+               " FOR EACH ROW EXECUTE FUNCTION ratebench_assign_id();\n";
   // Every table under runs, and how its rows reach their run.
   for (const auto& [table, via] :
-       std::vector<std::pair<const char*, const char*>>{{"instruments", "run"},
+       std::vector<std::pair<const char*, const char*>>{{"runs", "bench"},
+                                                        {"instruments", "run"},
                                                         {"trials", "run"},
                                                         {"steps", "run"},
                                                         {"events", "run', 'finished too"},

@@ -97,15 +97,15 @@ struct PgFunction {
 };
 const std::vector<PgFunction>& pg_owner_functions();
 std::string month_partition_name(const std::string& month);
-// The owner's machinery in the schema schema_ident (quoted): runs.lab_login
-// (the login that delivered a run), every function, created or replaced and
-// taken from PUBLIC, and the triggers: a run's login stamped on insert, and
-// a row under runs refused unless its run is running and this login's.
+// The owner's machinery in the schema schema_ident (quoted): lab_login on
+// runs and benches (the login that delivered it), every function, created or
+// replaced and taken from PUBLIC, and the triggers: the login stamped on
+// insert, every id the sequence's, a run refused unless its bench is this
+// login's, and a row under runs unless its run is running and this login's.
 std::string owner_functions_sql(const std::string& schema_ident);
 
-// pg_advisory_lock keys: migrations, and creating a month's chunk partition.
+// The pg_advisory_lock key of migrations.
 inline constexpr long long kPgMigrationLock = 0x7261746562656e31LL;  // "ratebenc" "1"
-inline constexpr long long kPgPartitionLock = 0x7261746562656e32LL;
 
 // The steps after kBaseVersion, shared by both dialects (none yet: the
 // next schema change goes here, not into kSqliteSteps).

@@ -459,7 +459,7 @@ Result<std::vector<RunRow>> SqliteBackend::runs() {
   std::vector<RunRow> out;
   while (st.step() == SQLITE_ROW) {
     out.push_back(
-        {st.i64(0), st.text(1), st.text(2), st.text(3), st.text(4), st.text(5), st.text(6), st.text(7), st.i64(8)});
+        {st.i64(0), st.text(1), st.text(2), st.text(3), st.text(4), st.text(5), st.text(6), st.text(7), st.i64(8), {}});
   }
   return out;
 }

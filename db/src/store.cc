@@ -141,25 +141,41 @@ std::string redact_secrets(std::string s) {
     const size_t colon = s.find(':', start);
     if (colon != std::string::npos && colon < user_end) s.replace(colon + 1, user_end - colon - 1, kMask);
   }
-  // password=VALUE, PASSWORD = 'quoted value' (libpq keywords; a URI's query).
-  std::string lower = s;
-  for (char& c : lower) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  for (size_t at = lower.find("password"); at != std::string::npos; at = lower.find("password", at + 1)) {
-    size_t v = lower.find_first_not_of(" \t", at + 8);
-    if (v == std::string::npos || lower[v] != '=') continue;
-    v = lower.find_first_not_of(" \t", v + 1);
-    if (v == std::string::npos) break;
+  // password=VALUE, PASSWORD = 'quoted value' (libpq keywords; a URI's
+  // query, whose keys libpq percent-decodes: pass%77ord= is one too). The
+  // key is matched on the text decoded and case-folded; each match is masked
+  // from the last back, so the earlier ones' places still hold.
+  std::string key;
+  std::vector<size_t> from;  // key[i] came from s[from[i]]
+  for (size_t i = 0; i < s.size(); ++i) {
+    from.push_back(i);
+    if (s[i] == '%' && i + 2 < s.size() && std::isxdigit(static_cast<unsigned char>(s[i + 1])) &&
+        std::isxdigit(static_cast<unsigned char>(s[i + 2]))) {
+      key += static_cast<char>(std::stoi(s.substr(i + 1, 2), nullptr, 16));
+      i += 2;
+    } else {
+      key += s[i];
+    }
+  }
+  for (char& c : key) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  std::vector<size_t> key_ends;  // in s, just after each "password"
+  for (size_t at = key.find("password"); at != std::string::npos; at = key.find("password", at + 1))
+    key_ends.push_back(at + 8 < from.size() ? from[at + 8] : s.size());
+  for (auto it = key_ends.rbegin(); it != key_ends.rend(); ++it) {
+    size_t v = s.find_first_not_of(" \t", *it);
+    if (v == std::string::npos || s[v] != '=') continue;
+    v = s.find_first_not_of(" \t", v + 1);
+    if (v == std::string::npos) continue;
     size_t end = v;
-    if (lower[v] == '\'' || lower[v] == '"') {  // quoted (libpq's '...' with \ escapes), to its closing quote
-      const char q = lower[v];
-      for (end = v + 1; end < lower.size() && lower[end] != q; ++end)
-        if (lower[end] == '\\') ++end;
+    if (s[v] == '\'' || s[v] == '"') {  // quoted (libpq's '...' with \ escapes), to its closing quote
+      const char q = s[v];
+      for (end = v + 1; end < s.size() && s[end] != q; ++end)
+        if (s[end] == '\\') ++end;
       end = std::min(end + 1, s.size());
     } else {
-      end = std::min(lower.find_first_of(" &\t\n", v), s.size());
+      end = std::min(s.find_first_of(" &\t\n", v), s.size());
     }
     s.replace(v, end - v, kMask);
-    lower.replace(v, end - v, kMask);
   }
   return s;
 }

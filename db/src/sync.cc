@@ -76,12 +76,14 @@ class Syncer {
     return pg::i64(r->get(), 0, 0);
   }
 
-  // A row's lab id: inserted if new, else the one there. Two statements, so
-  // that a row another bench committed meanwhile is seen (READ COMMITTED);
-  // the bench role may only insert, so nothing is updated on a conflict.
-  Result<int64_t> insert_or_find(const std::string& insert, const std::vector<pg::Param>& params,
+  // A row's lab id: inserted if new, else the one there by its merge key
+  // (KEY: the columns of a unique constraint; any other conflict is an
+  // error). Two statements, so that a row another bench committed meanwhile
+  // is seen (READ COMMITTED); the bench role may only insert, so nothing is
+  // updated on a conflict.
+  Result<int64_t> insert_or_find(const std::string& insert, const char* key, const std::vector<pg::Param>& params,
                                  const std::string& find, const std::vector<pg::Param>& find_params) {
-    Result<pg::Res> r = lab_.query(insert + " ON CONFLICT DO NOTHING RETURNING id", params);
+    Result<pg::Res> r = lab_.query(insert + " ON CONFLICT (" + key + ") DO NOTHING RETURNING id", params);
     if (!r) return r.error();
     if (PQntuples(r->get()) == 1) return pg::i64(r->get(), 0, 0);
     return one_id(find, find_params);
@@ -100,22 +102,39 @@ class Syncer {
   // there (only new results to send), or another login's.
   enum class LabRun { open, ended, refused };
 
-  Result<std::optional<int64_t>> bench_id(const Stmt& s, int name_col) {
-    if (s.null(name_col)) return std::optional<int64_t>();
+  // A bench's lab id, and whose it is: the login that first delivered it
+  // (empty: this one's), which alone files runs under its name.
+  struct LabBench {
+    int64_t id = 0;
+    std::string other_login;
+  };
+  Result<std::optional<LabBench>> bench_id(const Stmt& s, int name_col) {
+    if (s.null(name_col)) return std::optional<LabBench>();
     const std::string name = s.text(name_col);
-    if (auto it = benches_.find(name); it != benches_.end()) return std::optional<int64_t>(it->second);
+    if (auto it = benches_.find(name); it != benches_.end()) return std::optional<LabBench>(it->second);
     // The lab keeps a bench's first bench file; every run carries its own.
     Result<int64_t> id = insert_or_find("INSERT INTO benches(name, bench_file, created_utc) VALUES ($1, $2, $3)",
-                                        {name, s.text(name_col + 1), s.text(name_col + 2)},
+                                        "name", {name, s.text(name_col + 1), s.text(name_col + 2)},
                                         "SELECT id FROM benches WHERE name = $1", {name});
     if (!id) return id.error();
-    benches_[name] = *id;
-    return std::optional<int64_t>(*id);
+    Result<pg::Res> login = lab_.query(
+        "SELECT lab_login IS NULL, COALESCE(lab_login = session_user, false), COALESCE(lab_login, '') "
+        "FROM benches WHERE id = $1",
+        {p(*id)});
+    if (!login) return login.error();
+    LabBench b{*id, {}};
+    if (std::string(PQgetvalue(login->get(), 0, 0)) == "t") {  // from before logins were recorded
+      if (Status st = complete("ratebench_claim_bench", {p(*id)}); !st) return st.error();
+    } else if (std::string(PQgetvalue(login->get(), 0, 1)) != "t") {
+      b.other_login = PQgetvalue(login->get(), 0, 2);
+    }
+    benches_[name] = b;
+    return std::optional<LabBench>(b);
   }
 
   Result<int64_t> imu_id(const std::string& serial, const std::string& model) {
     if (auto it = imus_.find(serial); it != imus_.end()) return it->second;
-    Result<int64_t> id = insert_or_find("INSERT INTO imus(serial, model) VALUES ($1, $2)", {serial, model},
+    Result<int64_t> id = insert_or_find("INSERT INTO imus(serial, model) VALUES ($1, $2)", "serial", {serial, model},
                                         "SELECT id FROM imus WHERE serial = $1", {serial});
     if (!id) return id.error();
     if (!model.empty()) {
@@ -178,8 +197,15 @@ class Syncer {
            "LEFT JOIN benches b ON r.bench_id = b.id WHERE r.id = ?1");
     r.bind(1, local_run);
     if (r.step() != SQLITE_ROW) return local_error("reading run " + std::to_string(local_run));
-    Result<std::optional<int64_t>> bench = bench_id(r, 15);
+    Result<std::optional<LabBench>> bench = bench_id(r, 15);
     if (!bench) return bench.error();
+    if (*bench && !(*bench)->other_login.empty()) {
+      refused_ = "run " + r.text(0) + " is of bench " + r.text(15) +
+                 ", which the lab store has as delivered by login " + (*bench)->other_login +
+                 ", which alone files runs under its name";
+      *lab_state = LabRun::refused;
+      return Status::success();
+    }
     std::optional<int64_t> imu;
     if (!r.null(13)) {
       Result<int64_t> id = imu_id(r.text(13), r.text(14));
@@ -190,8 +216,10 @@ class Syncer {
         "INSERT INTO runs(uuid, local_id, bench_id, imu_id, procedure_name, procedure_text, procedure_sha256, "
         "bench_file, software_version, operator, started_utc, ended_utc, outcome, abort_reason, writer_pid, "
         "writer_host) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16)",
-        {r.text(0), p(local_run), p(*bench), p(imu), r.text(1), r.text(2), r.text(3), r.text(4), r.text(5), r.text(6),
-         r.text(7), std::nullopt, std::string("running"), std::string(), p(r.i64(11)), r.text(12)},
+        "uuid",
+        {r.text(0), p(local_run), p(*bench ? std::optional<int64_t>((*bench)->id) : std::nullopt), p(imu), r.text(1),
+         r.text(2), r.text(3), r.text(4), r.text(5), r.text(6), r.text(7), std::nullopt, std::string("running"),
+         std::string(), p(r.i64(11)), r.text(12)},
         "SELECT id FROM runs WHERE uuid = $1", {r.text(0)});
     if (!run) return run.error();
     run_ = *run;
@@ -201,7 +229,8 @@ class Syncer {
     Result<pg::Res> lab_run = lab_.query(
         "SELECT outcome, lab_login, lab_login = session_user, lab_login IS NULL FROM runs WHERE id = $1", {p(run_)});
     if (!lab_run) return lab_run.error();
-    if (std::string(PQgetvalue(lab_run->get(), 0, 3)) == "t") {  // from before logins were recorded
+    const bool claimed = std::string(PQgetvalue(lab_run->get(), 0, 3)) == "t";
+    if (claimed) {  // from before logins were recorded: this login's now, and open again
       if (Status s = complete("ratebench_claim_run", {p(run_)}); !s) return s;
     } else if (std::string(PQgetvalue(lab_run->get(), 0, 2)) != "t") {
       refused_ = "run " + r.text(0) + " is the lab store's as delivered by login " + PQgetvalue(lab_run->get(), 0, 1) +
@@ -209,7 +238,7 @@ class Syncer {
       *lab_state = LabRun::refused;
       return Status::success();
     }
-    if (std::string(PQgetvalue(lab_run->get(), 0, 0)) != "running") {
+    if (!claimed && std::string(PQgetvalue(lab_run->get(), 0, 0)) != "running") {
       *lab_state = LabRun::ended;
       for (const auto& [table, ids] : {std::pair{"trials", trials}, std::pair{"steps", steps}}) {
         Result<pg::Res> m =
@@ -225,12 +254,13 @@ class Syncer {
               "FROM instruments n JOIN benches b ON n.bench_id = b.id WHERE n.run_id = ?1 ORDER BY n.id");
       in.bind(1, local_run);
       while (in.step() == SQLITE_ROW) {
-        Result<std::optional<int64_t>> b = bench_id(in, 6);
+        Result<std::optional<LabBench>> b = bench_id(in, 6);
         if (!b) return b.error();
         Result<int64_t> x = insert_or_find(
             "INSERT INTO instruments(run_id, local_id, bench_id, role, model, serial, firmware, source) "
             "VALUES ($1, $2, $3, $4, $5, $6, $7, $8)",
-            {p(run_), p(in.i64(0)), p(*b), in.text(1), in.text(2), in.text(3), in.text(4), in.text(5)},
+            "run_id, local_id",
+            {p(run_), p(in.i64(0)), p((*b)->id), in.text(1), in.text(2), in.text(3), in.text(4), in.text(5)},
             "SELECT id FROM instruments WHERE run_id = $1 AND local_id = $2", {p(run_), p(in.i64(0))});
         if (!x) return x.error();
         if (in.text(5) == "device") {  // the unit said who it is after the lab store first had its row
@@ -251,6 +281,7 @@ class Syncer {
         Result<int64_t> id = insert_or_find(
             "INSERT INTO trials(uuid, local_id, run_id, imu_id, seq, power_on_utc, off_before_s, warmup_s, temp_c, "
             "state, source, header_json, simulated) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13)",
+            "uuid",
             {t.text(1), p(t.i64(0)), p(run_), p(*imu_lab), p(t.i64(4)), t.text(5), p(opt_f64(t, 6)), p(opt_f64(t, 7)),
              p(opt_f64(t, 8)), std::string("recording"), t.text(10), t.text(11), p(t.i64(12))},
             "SELECT id FROM trials WHERE uuid = $1", {t.text(1)});
@@ -264,14 +295,15 @@ class Syncer {
         while (s.step() == SQLITE_ROW) {
           Result<int64_t> sid = insert_or_find(
               "INSERT INTO streams(trial_id, local_id, kind, columns, rate_hz, month) VALUES ($1, $2, $3, $4, $5, $6)",
-              {p(*id), p(s.i64(0)), s.text(1), s.text(2), p(s.f64(3)), month},
+              "trial_id, local_id", {p(*id), p(s.i64(0)), s.text(1), s.text(2), p(s.f64(3)), month},
               "SELECT id FROM streams WHERE trial_id = $1 AND local_id = $2", {p(*id), p(s.i64(0))});
           if (!sid) return sid.error();
           Stmt l(db_, "SELECT idx, label FROM stream_labels WHERE stream_id = ?1 ORDER BY idx");
           l.bind(1, s.i64(0));
           while (l.step() == SQLITE_ROW) {
             Result<pg::Res> x = lab_.query(
-                "INSERT INTO stream_labels(stream_id, idx, label) VALUES ($1, $2, $3) ON CONFLICT DO NOTHING",
+                "INSERT INTO stream_labels(stream_id, idx, label) VALUES ($1, $2, $3) ON CONFLICT (stream_id, idx) DO "
+                "NOTHING",
                 {p(*sid), p(l.i64(0)), l.text(1)});
             if (!x) return x.error();
           }
@@ -288,6 +320,7 @@ class Syncer {
         Result<int64_t> id = insert_or_find(
             "INSERT INTO steps(run_id, local_id, trial_id, seq, name, kind, started_utc, ended_utc, outcome, "
             "detail_json) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10)",
+            "run_id, local_id",
             {p(run_), p(s.i64(0)), mapped(*trials, s, 1), p(s.i64(2)), s.text(3), s.text(4), s.text(5), opt_text(s, 6),
              s.text(7), s.text(8)},
             "SELECT id FROM steps WHERE run_id = $1 AND local_id = $2", {p(run_), p(s.i64(0))});
@@ -304,7 +337,7 @@ class Syncer {
   // A stream's chunks after the last one the lab store holds, by binary
   // COPY, chunks_per_commit to a transaction.
   Status chunks(const StreamToSend& st, SyncResult* out) {
-    if (Status s = pg::ensure_month_partition(lab_, st.month); !s) return s;
+    if (Status s = pg::ensure_month_partition(lab_, st.lab_id, st.month); !s) return s;
     Result<pg::Res> last = lab_.query("SELECT COALESCE(MAX(seq), -1) FROM chunks WHERE stream_id = $1 AND month = $2",
                                       {p(st.lab_id), st.month});
     if (!last) return last.error();
@@ -412,7 +445,8 @@ class Syncer {
     std::optional<std::string> ended_utc;
     std::string outcome, reason;
   } run_end_;
-  std::map<std::string, int64_t> benches_, imus_;
+  std::map<std::string, LabBench> benches_;
+  std::map<std::string, int64_t> imus_;
 };
 
 }  // namespace

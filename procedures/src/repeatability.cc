@@ -519,7 +519,9 @@ nlohmann::json channel_json(const ChannelRepeatability& c, bool trend_shown) {
 }
 
 std::string instruments_text(const db::RunProvenance& p) {
-  std::string s = p.bench_name.empty() ? "" : p.bench_name + ": ";
+  std::string s = p.bench_name.empty()  ? ""
+                  : p.lab_login.empty() ? p.bench_name + ": "
+                                        : p.bench_name + " (delivered by login " + p.lab_login + "): ";
   for (size_t i = 0; i < p.instruments.size(); ++i) {
     const auto& x = p.instruments[i];
     s += (i ? "; " : "") + x.role + " " + x.model + (x.serial.empty() ? "" : " s/n " + x.serial) +
@@ -566,6 +568,7 @@ std::string render_json(const RepeatabilityReport& r) {
                                      {"bench", p.bench_name},
                                      {"imu_model", p.imu_model},
                                      {"instruments", in}});
+    if (!p.lab_login.empty()) j["trial_provenance"].back()["lab_login"] = p.lab_login;  // the lab store's
   }
   j["span_days"] = r.span_days;
   j["trend_shown"] = r.trend_shown;

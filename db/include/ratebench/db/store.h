@@ -84,12 +84,14 @@ struct TrialRow {
   bool simulated = false;
   std::string uuid;        // globally unique (schema 7); id is the store's own, for display
   std::string bench_name;  // the bench the trial ran on ("" for an import)
+  std::string lab_login;   // the lab store's: the login that delivered the run ("" in a bench's own store)
 };
 
 struct RunRow {
   int64_t id = 0;
   std::string procedure_name, started_utc, ended_utc, outcome, abort_reason, operator_name, imu_serial;
   int64_t trials = 0;
+  std::string lab_login;  // the lab store's: the login that delivered it ("" in a bench's own store)
 };
 
 // Per-chunk summary: the chunk's time span and, per numeric column, n, sum
@@ -102,6 +104,7 @@ struct InstrumentRow {
 };
 struct RunProvenance {
   std::string software_version, bench_name, imu_model;
+  std::string lab_login;  // the lab store's: the login that delivered the run ("" in a bench's own store)
   std::vector<InstrumentRow> instruments;
 };
 
