@@ -1225,6 +1225,16 @@ TEST(LabStore, TheDocumentedRolesLetABenchOpenNewMonthsAndAReaderReport) {
   EXPECT_EQ(scalar(lab_db, "SELECT count(*) FROM steps WHERE outcome = 'rewritten'"), "0");
   EXPECT_EQ(scalar(lab_db, "SELECT count(*) FROM instruments WHERE model = 'rewritten'"), "0");
   EXPECT_EQ(scalar(lab_db, "SELECT count(*) FROM imus WHERE model = 'rewritten'"), "0");
+  // A store whose machinery is older than this ratebench (a function
+  // missing): a bench's sync exits 2 and says the owner migrates it, once.
+  scalar(lab_db, "DROP FUNCTION ratebench_claim_bench(bigint)");
+  EXPECT_EQ(run_ratebench({"db", "sync", "--from", local, "--to", as("bench_07")}, dir.file("u1")), 2);
+  const std::string refused = read_file(dir.file("u1"));
+  EXPECT_NE(refused.find("migrated by its owner"), std::string::npos) << refused;
+  EXPECT_EQ(refused.find("which the owner grants"), std::string::npos) << refused;
+  ASSERT_EQ(run_ratebench({"db", "list", "runs", "--db", as("ratebench_owner")}, dir.file("u2")), 0)
+      << read_file(dir.file("u2"));
+  EXPECT_EQ(scalar(lab_db, "SELECT to_regprocedure('ratebench_claim_bench(bigint)') IS NOT NULL"), "t");
   scalar(server, "DROP DATABASE IF EXISTS ratebench WITH (FORCE)");
 }
 
