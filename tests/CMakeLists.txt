@@ -90,6 +90,7 @@ set_tests_properties(report_renders_in_chromium PROPERTIES LABELS "browser;slow"
 
 # --- wire formats: decoders, unit tests and bounded fuzzing ---------------
 ratebench_test(imu_frames_test SOURCES imu_frames_test.cc LIBS ratebench::drivers LABELS unit)
+ratebench_test(stream_imu_timing_test SOURCES stream_imu_timing_test.cc LIBS ratebench::drivers LABELS unit)
 ratebench_test(level_protocols_test SOURCES level_protocols_test.cc LIBS ratebench::drivers LABELS unit)
 ratebench_test(bench_file_test SOURCES bench_file_test.cc LIBS ratebench::drivers LABELS unit)
 # Bounded libFuzzer runs of every frame and line decoder: scripts/fuzz.sh

@@ -104,15 +104,22 @@ Result<size_t> StreamImu::poll(std::vector<ImuSample>& out, size_t max) {
   // So a silence alone does not re-anchor: frames after it that continue the
   // counter were queued; a power cycle restarts the counter (it continues
   // by chance once in `modulus_` cycles: those stamps then stay behind).
+  // A new anchor never takes the record's time back: the batch's first frame
+  // comes after the last one stamped. A unit whose clock runs fast (50 ppm is
+  // half a second in under three hours) keeps its own pace ahead of the
+  // bench's rather than stepping back, which would break every analysis.
   const double last_t = anchor_t_s_ + static_cast<double>(k) * dt_s;
   const bool power_cycled = seen_frame_ && first_step != 1 && silent_for(now_s, 1.0, kReanchorWall_s);
   if (!anchored_ || power_cycled || last_t - now_s > 0.5) {
+    double anchor_s = now_s - static_cast<double>(k) * dt_s;
+    if (seen_frame_) anchor_s = std::max(anchor_s, last_stamp_s_ + dt_s - decoded_[0].t_s * dt_s);
     anchored_ = true;
-    anchor_t_s_ = now_s - static_cast<double>(k) * dt_s;
+    anchor_t_s_ = anchor_s;
   }
   for (size_t i = 0; i < take; ++i) {
     ImuSample s = decoded_[i];
     s.t_s = anchor_t_s_ + s.t_s * dt_s;
+    last_stamp_s_ = s.t_s;
     out.push_back(s);
   }
   frames_since_anchor_ = k;

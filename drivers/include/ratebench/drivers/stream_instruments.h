@@ -73,6 +73,7 @@ class StreamImu final : public Imu {
   bool anchored_ = false;
   double anchor_t_s_ = 0.0;
   int64_t frames_since_anchor_ = 0;
+  double last_stamp_s_ = 0.0;  // the record's last sample time (once seen_frame_)
   int last_counter_ = -1;
   double last_frame_clock_s_ = 0.0;
   bool seen_frame_ = false;
