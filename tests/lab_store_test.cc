@@ -255,7 +255,7 @@ TEST(LabStore, SyncIsExactAndASecondSyncAddsNothing) {
   // The chunks went to their months' partitions, and queries prune to one.
   EXPECT_EQ(count(uri, "chunks_y2026m11"), 20);
   EXPECT_EQ(count(uri, "chunks_y2026m12"), 40);
-  EXPECT_EQ(count(uri, "chunks_default"), 0);
+  EXPECT_EQ(scalar(uri, "SELECT to_regclass('chunks_default') IS NULL"), "t");
   const auto before = row_counts(uri);
   auto again = db::sync_to_lab(local, uri);
   ASSERT_TRUE(again) << again.error().message;
@@ -487,11 +487,28 @@ TEST(LabStore, TheSchemaRenderedFromTheDescriptionIsTheReleasedVersion1) {
   // A lab store made at version 1 opens as it is (no step runs again; the
   // owner's machinery, not versioned, is added): then the two are the same.
   scalar(released, "CREATE TABLE ratebench_schema (version INTEGER NOT NULL); INSERT INTO ratebench_schema VALUES (1)");
+  // Its default partition held a chunk of a month that had none of its own:
+  // the machinery moves it to that month's and drops the default (a row
+  // there would stop its month from ever being attached).
+  scalar(released,
+         "INSERT INTO runs(uuid, local_id, procedure_name, started_utc, writer_pid, writer_host) VALUES "
+         "(gen_random_uuid(), 1, 'p', '2026-10-02', 1, 'h'); INSERT INTO imus(serial) VALUES ('SN'); "
+         "INSERT INTO trials(uuid, local_id, run_id, imu_id, seq, power_on_utc) VALUES (gen_random_uuid(), 1, 1, 1, 1, "
+         "'2026-10-02'); INSERT INTO streams(trial_id, local_id, kind, columns, rate_hz, month) VALUES (1, 1, 'imu', "
+         "'t', 1, '2026-10-01'); INSERT INTO chunks VALUES (1, 0, '2026-10-01', 0, 1, 1, '\\x00', '\\x00')");
+  EXPECT_EQ(count(released, "chunks_default"), 1);
   {
     auto old = db::Store::open(released);
     ASSERT_TRUE(old) << old.error().message;
     EXPECT_EQ(old->schema_version(), db::kPgSchemaVersion);
   }
+  EXPECT_EQ(scalar(released, "SELECT to_regclass('chunks_default') IS NULL"), "t");
+  EXPECT_EQ(count(released, "chunks_y2026m10"), 1);
+  EXPECT_EQ(scalar(released,
+                   "SELECT count(*) FROM pg_trigger WHERE tgrelid = 'chunks_y2026m10'::regclass AND "
+                   "tgname LIKE 'ratebench_%' AND tgenabled = 'O'"),
+            "1");
+  scalar(released, "DROP TABLE chunks_y2026m10");
   const std::string want = schema_of(released), got = schema_of(rendered);
   EXPECT_NE(want.find("partitioned chunks RANGE (month)"), std::string::npos) << want;
   EXPECT_NE(want.find("storage chunks.data e"), std::string::npos) << want;
@@ -1079,19 +1096,36 @@ TEST(LabStore, TheDocumentedRolesLetABenchOpenNewMonthsAndAReaderReport) {
     EXPECT_EQ(scalar(lab_db, "SELECT count(*) FROM measurements WHERE name = 'allan.arw_z'"), "1");
   }
   // A run the release before delivered (no login recorded; it ended the run
-  // on its first sync, even one cut short: a stream's chunks are missing)
-  // is claimed by the first login to sync it, and completed.
+  // on its first sync, even one cut short: a stream's chunks are missing),
+  // of a bench the upgrade finds the login of from its other runs: that
+  // login claims it and completes it. A run whose bench's login is not known
+  // is left for the owner to hand over.
+  const std::string lab_db = with_db(server, "ratebench");
   {
-    const std::string lab_db = with_db(server, "ratebench");
-    const std::string run_a = "(SELECT id FROM runs WHERE bench_id = (SELECT id FROM benches WHERE name = 'bench-A'))";
+    const std::string more = dir.file("more.sqlite");
+    BenchStoreOptions m;
+    m.serial = "SN-MORE";
+    m.trials = 1;
+    m.seconds = 1.0;
+    make_bench_store(more, m);  // bench-A's second run
+    ASSERT_EQ(run_ratebench({"db", "sync", "--from", more, "--to", as("bench_07")}, dir.file("c0")), 0)
+        << read_file(dir.file("c0"));
+    const std::string run_a =
+        "(SELECT t.run_id FROM trials t JOIN imus i ON i.id = t.imu_id WHERE i.serial = "
+        "'SN1234' LIMIT 1)";
     scalar(lab_db, "UPDATE benches SET lab_login = NULL WHERE name = 'bench-A'");
     scalar(lab_db, "UPDATE runs SET lab_login = NULL WHERE id = " + run_a);
     scalar(lab_db,
            "DELETE FROM chunks WHERE stream_id = (SELECT min(s.id) FROM streams s JOIN trials t ON t.id = "
            "s.trial_id WHERE t.run_id = " +
                run_a + ")");
-    ASSERT_EQ(run_ratebench({"db", "sync", "--from", local, "--to", as("bench_07")}, dir.file("c1")), 0)
+    // The upgrade: the owner's next command finds the machinery short (a trigger function missing).
+    scalar(lab_db, "DROP FUNCTION ratebench_assign_id() CASCADE");
+    ASSERT_EQ(run_ratebench({"db", "list", "runs", "--db", as("ratebench_owner")}, dir.file("c1")), 0)
         << read_file(dir.file("c1"));
+    EXPECT_EQ(scalar(lab_db, "SELECT lab_login FROM benches WHERE name = 'bench-A'"), "bench_07");
+    ASSERT_EQ(run_ratebench({"db", "sync", "--from", local, "--to", as("bench_07")}, dir.file("c2")), 0)
+        << read_file(dir.file("c2"));
     auto lab = db::Store::open(as("ratebench_owner"));
     ASSERT_TRUE(lab) << lab.error().message;
     expect_in_lab(local, *lab);
@@ -1099,13 +1133,22 @@ TEST(LabStore, TheDocumentedRolesLetABenchOpenNewMonthsAndAReaderReport) {
         scalar(lab_db,
                "SELECT outcome || ' ' || lab_login || ' ' || (ended_utc IS NOT NULL) FROM runs WHERE id = " + run_a),
         "pass bench_07 true");
-    EXPECT_EQ(scalar(lab_db, "SELECT lab_login FROM benches WHERE name = 'bench-A'"), "bench_07");
+    // A run of a bench whose login the store never had.
+    scalar(lab_db, "UPDATE benches SET lab_login = NULL WHERE name = 'bench-A'");
+    scalar(lab_db, "UPDATE runs SET lab_login = NULL WHERE id = " + run_a);
+    EXPECT_EQ(run_ratebench({"db", "sync", "--from", local, "--to", as("bench_07")}, dir.file("c3")), 2);
+    EXPECT_NE(read_file(dir.file("c3")).find("its bench's login is not known"), std::string::npos)
+        << read_file(dir.file("c3"));
+    EXPECT_EQ(scalar(lab_db, "SELECT lab_login IS NULL FROM runs WHERE id = " + run_a), "t");
+    scalar(lab_db, "UPDATE runs SET lab_login = 'bench_07' WHERE id = " + run_a);  // the owner hands it over
+    ASSERT_EQ(run_ratebench({"db", "sync", "--from", local, "--to", as("bench_07")}, dir.file("c4")), 0)
+        << read_file(dir.file("c4"));
   }
   // One login cannot hinder another: the ids it picks are not taken, it
-  // makes partitions only for its own open runs' months (none after next
-  // month), and it files no run under another login's bench.
+  // makes partitions only for its own open runs' months (1970 to next
+  // month), a bench name of another login's is its own bench, and what a
+  // row of its run points at is of that run.
   {
-    const std::string lab_db = with_db(server, "ratebench");
     PGconn* other = PQconnectdb(as("bench_08").c_str());
     ASSERT_EQ(PQstatus(other), CONNECTION_OK) << PQerrorMessage(other);
     const auto on_08 = [&](const std::string& sql) {
@@ -1119,24 +1162,36 @@ TEST(LabStore, TheDocumentedRolesLetABenchOpenNewMonthsAndAReaderReport) {
                       "generate_series(1, 50) g"),
           std::string("INSERT INTO runs(id, uuid, local_id, procedure_name, started_utc, writer_pid, writer_host) "
                       "SELECT (SELECT max(id) FROM runs) + g, gen_random_uuid(), g, 'squat', '2026-12-01', 1, 'x' "
-                      "FROM generate_series(1, 50) g")})
+                      "FROM generate_series(1, 50) g"),
+          std::string("INSERT INTO benches(name, created_utc) VALUES ('bench-10', 'x')")})
       EXPECT_EQ(on_08(sql), PGRES_COMMAND_OK) << sql << ": " << PQerrorMessage(other);
     EXPECT_EQ(on_08("SELECT ratebench_month_partition(min(id)) FROM streams"), PGRES_FATAL_ERROR);
     EXPECT_NE(std::string(PQerrorMessage(other)).find("not of a run this login has open"), std::string::npos)
         << PQerrorMessage(other);
+    const std::string squat = "(SELECT min(id) FROM runs WHERE procedure_name = 'squat')";
+    for (const std::string& sql :
+         {"INSERT INTO events(run_id, local_id, trial_id, t_utc, kind, message) SELECT " + squat +
+              ", 1, min(id), 'x', 'operator', 'forged' FROM trials",
+          "INSERT INTO steps(run_id, local_id, trial_id, seq, name, kind, started_utc) SELECT " + squat +
+              ", 1, min(id), 1, 'forged', 'record', 'x' FROM trials",
+          "INSERT INTO instruments(run_id, local_id, bench_id, role) SELECT " + squat +
+              ", 1, id, 'imu' FROM benches WHERE lab_login = 'bench_07' LIMIT 1"}) {
+      EXPECT_EQ(on_08(sql), PGRES_FATAL_ERROR) << sql;
+      EXPECT_NE(std::string(PQerrorMessage(other)).find("refused"), std::string::npos) << PQerrorMessage(other);
+    }
     PQfinish(other);
     // bench_07's next runs are not held up by the ids bench_08 picked.
-    const std::string more = dir.file("more.sqlite");
+    const std::string more = dir.file("more2.sqlite");
     BenchStoreOptions m;
-    m.serial = "SN-MORE";
+    m.serial = "SN-MORE2";
     m.trials = 1;
     m.seconds = 1.0;
     make_bench_store(more, m);
     ASSERT_EQ(run_ratebench({"db", "sync", "--from", more, "--to", as("bench_07")}, dir.file("m1")), 0)
         << read_file(dir.file("m1"));
-    // A store with a run of bench_07's bench-A and one of bench-8, whose first
-    // trial's clock said 2099: bench-8's arrives, its 2099 samples in the
-    // default partition, and the other is refused, naming bench_07.
+    // bench_08's store: a run it names bench-A (bench_07's name) and one of
+    // bench-8 whose first trial's clock said 2099. The first arrives under
+    // bench_08's own bench-A; the second waits, with a clear refusal.
     const std::string mixed = dir.file("mixed.sqlite");
     BenchStoreOptions a, b;
     a.serial = "SN-8A";
@@ -1150,25 +1205,26 @@ TEST(LabStore, TheDocumentedRolesLetABenchOpenNewMonthsAndAReaderReport) {
     make_bench_store(mixed, a);
     make_bench_store(mixed, b);
     EXPECT_EQ(run_ratebench({"db", "sync", "--from", mixed, "--to", as("bench_08")}, dir.file("x1")), 2);
-    EXPECT_NE(read_file(dir.file("x1")).find("bench-A, which the lab store has as delivered by login bench_07"),
-              std::string::npos)
-        << read_file(dir.file("x1"));
-    EXPECT_EQ(scalar(lab_db, "SELECT count(*) FROM trials t JOIN imus i ON i.id = t.imu_id WHERE i.serial = 'SN-8A'"),
-              "0");
+    EXPECT_NE(read_file(dir.file("x1")).find("power-on month 2099-01"), std::string::npos) << read_file(dir.file("x1"));
     EXPECT_EQ(scalar(lab_db,
-                     "SELECT count(*) || ' ' || min(r.lab_login) || ' ' || min(r.outcome) FROM trials t JOIN "
-                     "imus i ON i.id = t.imu_id JOIN runs r ON r.id = t.run_id WHERE i.serial = 'SN-8B'"),
-              "2 bench_08 pass");
-    EXPECT_EQ(scalar(lab_db, "SELECT to_regclass('chunks_y2099m01') IS NULL"), "t");
-    EXPECT_EQ(scalar(lab_db, "SELECT count(*) > 0 FROM chunks_default"), "t");
-    EXPECT_EQ(scalar(lab_db, "SELECT lab_login FROM benches WHERE name = 'bench-8'"), "bench_08");
+                     "SELECT count(*) || ' ' || min(r.lab_login) || ' ' || min(r.outcome) || ' ' || "
+                     "min(b.lab_login) FROM trials t JOIN imus i ON i.id = t.imu_id JOIN runs r ON r.id = "
+                     "t.run_id JOIN benches b ON b.id = r.bench_id WHERE i.serial = 'SN-8A'"),
+              "1 bench_08 pass bench_08");
+    EXPECT_EQ(scalar(lab_db, "SELECT count(*) FROM benches WHERE name = 'bench-A' AND lab_login = 'bench_08'"), "1");
+    EXPECT_EQ(scalar(lab_db, "SELECT to_regclass('chunks_y2099m01') IS NULL AND to_regclass('chunks_default') IS NULL"),
+              "t");
+    EXPECT_EQ(scalar(lab_db,
+                     "SELECT min(r.outcome) FROM trials t JOIN imus i ON i.id = t.imu_id JOIN runs r ON "
+                     "r.id = t.run_id WHERE i.serial = 'SN-8B'"),
+              "running");
     // The listings name the login beside the bench.
     ASSERT_EQ(
-        run_ratebench({"db", "list", "trials", "--db", as("engineer"), "--imu", "SN-8B", "--json"}, dir.file("x2")), 0)
+        run_ratebench({"db", "list", "trials", "--db", as("engineer"), "--imu", "SN-8A", "--json"}, dir.file("x2")), 0)
         << read_file(dir.file("x2"));
     const nlohmann::json listed = nlohmann::json::parse(read_file(dir.file("x2")));
-    ASSERT_EQ(listed.size(), 2u);
-    EXPECT_EQ(listed[0]["bench"], "bench-8");
+    ASSERT_EQ(listed.size(), 1u);
+    EXPECT_EQ(listed[0]["bench"], "bench-A");
     EXPECT_EQ(listed[0]["lab_login"], "bench_08");
     ASSERT_EQ(run_ratebench({"db", "list", "runs", "--db", as("engineer")}, dir.file("x3")), 0)
         << read_file(dir.file("x3"));
@@ -1212,7 +1268,6 @@ TEST(LabStore, TheDocumentedRolesLetABenchOpenNewMonthsAndAReaderReport) {
   EXPECT_NE(std::string(PQerrorMessage(c)).find("permission denied"), std::string::npos) << PQerrorMessage(c);
   PQclear(temp);
   PQfinish(c);
-  const std::string lab_db = with_db(server, "ratebench");
   EXPECT_EQ(scalar(lab_db,
                    "SELECT count(*) FROM pg_proc WHERE proname LIKE 'ratebench\\_%' AND NOT "
                    "('search_path=public, pg_temp' = ANY (COALESCE(proconfig, '{}')))"),
@@ -1227,14 +1282,14 @@ TEST(LabStore, TheDocumentedRolesLetABenchOpenNewMonthsAndAReaderReport) {
   EXPECT_EQ(scalar(lab_db, "SELECT count(*) FROM imus WHERE model = 'rewritten'"), "0");
   // A store whose machinery is older than this ratebench (a function
   // missing): a bench's sync exits 2 and says the owner migrates it, once.
-  scalar(lab_db, "DROP FUNCTION ratebench_claim_bench(bigint)");
+  scalar(lab_db, "DROP FUNCTION ratebench_name_imu(bigint, text)");
   EXPECT_EQ(run_ratebench({"db", "sync", "--from", local, "--to", as("bench_07")}, dir.file("u1")), 2);
   const std::string refused = read_file(dir.file("u1"));
   EXPECT_NE(refused.find("migrated by its owner"), std::string::npos) << refused;
   EXPECT_EQ(refused.find("which the owner grants"), std::string::npos) << refused;
   ASSERT_EQ(run_ratebench({"db", "list", "runs", "--db", as("ratebench_owner")}, dir.file("u2")), 0)
       << read_file(dir.file("u2"));
-  EXPECT_EQ(scalar(lab_db, "SELECT to_regprocedure('ratebench_claim_bench(bigint)') IS NOT NULL"), "t");
+  EXPECT_EQ(scalar(lab_db, "SELECT to_regprocedure('ratebench_name_imu(bigint, text)') IS NOT NULL"), "t");
   scalar(server, "DROP DATABASE IF EXISTS ratebench WITH (FORCE)");
 }
 

@@ -98,6 +98,18 @@ Status check_location(const std::string& conninfo) {
     return Error::bad_input("not a PostgreSQL connection string or URI: " + m);
   }
   PQconninfoFree(opts);
+  // A URI password with an unencoded / ? or # ends its user-info there, and
+  // libpq parses the rest of it as the host, the port or the database:
+  // refused before any of them is shown or sent.
+  if (const size_t at = conninfo.find("://"); at != std::string::npos) {
+    const size_t colon = conninfo.find(':', at + 3), first_at = conninfo.find('@', at + 3);
+    const size_t last_at = conninfo.rfind('@');
+    if (first_at != std::string::npos && colon < first_at &&
+        conninfo.substr(colon, last_at - colon).find_first_of("/?#") != std::string::npos)
+      return Error::bad_input(
+          "a PostgreSQL URI whose password holds an unencoded / ? or # (not repeated here): percent-encode it "
+          "(%2F %3F %23), or give the password through ~/.pgpass or PGPASSFILE");
+  }
   return Status::success();
 }
 
@@ -181,6 +193,7 @@ Error Conn::error(const std::string& what, const PGresult* r) const {
   // Refused by the lab's roles (a GRANT missing, or another login's run):
   // the lab's to set up, not a fault of the bench.
   const char* state = r ? PQresultErrorField(r, PG_DIAG_SQLSTATE) : nullptr;
+  if (state && std::string(state) == kPgBadDataState) return Error::bad_input(msg);
   if (state && std::string(state) == "42501") {
     return Error::bad_input(msg + kRolesHint);
   }

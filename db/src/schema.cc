@@ -284,17 +284,12 @@ std::string open_run(const std::string& run) {
 std::string month_partition_body() {
   // A bench role may not create a partition of a table it does not own; the
   // function runs as its owner, and only for a stream of a run the login has
-  // open (a login cannot make partitions for months it has no samples of).
-  // A month after next is a bench clock's error, not a month to make: its
-  // chunks go to the default partition. Two benches creating a month take
-  // turns on a lock of chunks that only the owner may take.
-  std::string storage;
-  for (const TableDef& t : tables())
-    if (t.month == TableDef::Month::partitioned)
-      for (const ColumnDef& c : t.columns)
-        if (c.incompressible)
-          storage += "      EXECUTE pg_catalog.format('ALTER TABLE %I ALTER COLUMN " + std::string(c.name) +
-                     " SET STORAGE EXTERNAL', part);\n";
+  // open (a login cannot make partitions for months it has no samples of),
+  // of a month from 1970 to next month (a later one is a bench clock's
+  // error: bad input, and the run waits in the bench's store). The month is
+  // made on its own and attached, which locks chunks only against another
+  // attach (SHARE UPDATE EXCLUSIVE), never against reading or inserting;
+  // two benches making one month take turns on that lock.
   return std::string("RETURNS void LANGUAGE plpgsql SECURITY DEFINER ") + kPath +
          " AS $f$\n"
          "DECLARE first_day date; part text;\n"
@@ -306,20 +301,22 @@ std::string month_partition_body() {
          "    RAISE EXCEPTION 'stream % is not of a run this login has open', stream USING ERRCODE = "
          "'insufficient_privilege';\n"
          "  END IF;\n"
-         "  IF first_day <> pg_catalog.date_trunc('month', first_day::timestamp)::date THEN\n"
-         "    RAISE EXCEPTION 'not the first day of a month: %', first_day;\n"
-         "  END IF;\n"
-         "  IF first_day > (pg_catalog.date_trunc('month', pg_catalog.now()) + interval '1 month')::date THEN\n"
-         "    RETURN;\n"
+         "  IF first_day <> pg_catalog.date_trunc('month', first_day::timestamp)::date OR first_day < '1970-01-01' OR "
+         "first_day > (pg_catalog.date_trunc('month', pg_catalog.now()) + interval '1 month')::date THEN\n"
+         "    RAISE EXCEPTION 'a trial of power-on month % (the lab store takes 1970 to next month: is the bench''s "
+         "clock right?)', pg_catalog.to_char(first_day::timestamp, 'YYYY-MM') USING ERRCODE = '" +
+         std::string(kPgBadDataState) +
+         "';\n"
          "  END IF;\n"
          "  part := 'chunks_y' || pg_catalog.to_char(first_day::timestamp, 'YYYY') || 'm' || "
          "pg_catalog.to_char(first_day::timestamp, 'MM');\n"
          "  IF pg_catalog.to_regclass(part) IS NULL THEN\n"
          "    LOCK TABLE chunks IN SHARE UPDATE EXCLUSIVE MODE;\n"
          "    IF pg_catalog.to_regclass(part) IS NULL THEN\n"
-         "      EXECUTE pg_catalog.format('CREATE TABLE %I PARTITION OF chunks FOR VALUES FROM (%L) TO (%L)', part, "
-         "first_day, (first_day + interval '1 month')::date);\n" +
-         storage +
+         "      EXECUTE pg_catalog.format('CREATE TABLE %I (LIKE chunks INCLUDING DEFAULTS INCLUDING STORAGE)', "
+         "part);\n"
+         "      EXECUTE pg_catalog.format('ALTER TABLE chunks ATTACH PARTITION %I FOR VALUES FROM (%L) TO (%L)', part, "
+         "first_day, (first_day + interval '1 month')::date);\n"
          "    END IF;\n"
          "  END IF;\n"
          "END $f$";
@@ -346,13 +343,20 @@ std::string check_open_body() {
          "  IF TG_ARGV[0] = 'bench' THEN\n"
          "    IF NEW.bench_id IS NOT NULL AND NOT EXISTS (SELECT 1 FROM benches b WHERE b.id = NEW.bench_id AND "
          "b.lab_login = session_user) THEN\n"
-         "      RAISE EXCEPTION 'a run of bench % refused: a bench''s runs come from the login that first delivered "
-         "it', NEW.bench_id USING ERRCODE = 'insufficient_privilege';\n"
+         "      RAISE EXCEPTION 'a run of bench % refused: a bench row is its login''s alone', NEW.bench_id USING "
+         "ERRCODE = 'insufficient_privilege';\n"
          "    END IF;\n"
          "    RETURN NEW;\n"
          "  END IF;\n"
          "  IF TG_ARGV[0] = 'trial' THEN\n"
          "    SELECT t.run_id INTO run FROM trials t WHERE t.id = NEW.trial_id;\n"
+         "    IF TG_TABLE_NAME = 'measurements' THEN\n"
+         "      IF NEW.step_id IS NOT NULL AND NOT EXISTS (SELECT 1 FROM steps x WHERE x.id = NEW.step_id AND "
+         "x.run_id = run) THEN\n"
+         "        RAISE EXCEPTION 'a measurement refused: its step is not of its trial''s run' USING ERRCODE = "
+         "'insufficient_privilege';\n"
+         "      END IF;\n"
+         "    END IF;\n"
          "  ELSIF TG_ARGV[0] = 'stream' THEN\n"
          "    SELECT t.run_id, s.month INTO run, stream_month FROM streams s JOIN trials t ON t.id = s.trial_id "
          "WHERE s.id = NEW.stream_id;\n"
@@ -364,6 +368,19 @@ std::string check_open_body() {
          "    END IF;\n"
          "  ELSE\n"
          "    run := NEW.run_id;\n"
+         "    -- what a row of a run points at is of the same run (or this login's bench)\n"
+         "    IF TG_TABLE_NAME IN ('steps', 'events') THEN\n"
+         "      IF NEW.trial_id IS NOT NULL AND NOT EXISTS (SELECT 1 FROM trials x WHERE x.id = NEW.trial_id AND "
+         "x.run_id = run) THEN\n"
+         "        RAISE EXCEPTION 'a row of % refused: its trial is not of its run', TG_TABLE_NAME USING ERRCODE = "
+         "'insufficient_privilege';\n"
+         "      END IF;\n"
+         "    ELSIF TG_TABLE_NAME = 'instruments' THEN\n"
+         "      IF NOT EXISTS (SELECT 1 FROM benches b WHERE b.id = NEW.bench_id AND b.lab_login = session_user) THEN\n"
+         "        RAISE EXCEPTION 'an instrument refused: its bench is not this login''s' USING ERRCODE = "
+         "'insufficient_privilege';\n"
+         "      END IF;\n"
+         "    END IF;\n"
          "  END IF;\n"
          "  IF run IS NULL OR NOT (CASE WHEN TG_ARGV[1] = 'finished too' THEN " +
          own_run("run") + " ELSE " + open_run("run") +
@@ -399,15 +416,14 @@ const std::vector<PgFunction>& pg_owner_functions() {
       {"ratebench_identify_instrument", "bigint, text, text, text", "bigint, text, text, text",
        forward_only(in_open_run("UPDATE instruments SET model = $2, serial = $3, firmware = $4, source = 'device' "
                                 "WHERE id = $1 AND source = 'bench file'"))},
-      // A run the lab store had before it recorded logins is the first
-      // login's to sync it, open again: the release before ended a run on
-      // its first sync, and a cut one left its samples short.
+      // A run the lab store had before it recorded logins becomes its
+      // bench's login's (the bench's login as the upgrade found it from its
+      // runs, or as the owner set it), open again: the release before ended
+      // a run on its first sync, and a cut one left its samples short.
       {"ratebench_claim_run", "bigint", "bigint",
        forward_only("UPDATE runs SET lab_login = session_user, outcome = 'running', ended_utc = NULL, "
-                    "abort_reason = '' WHERE id = $1 AND lab_login IS NULL")},
-      // Likewise a bench the lab store had before it recorded logins.
-      {"ratebench_claim_bench", "bigint", "bigint",
-       forward_only("UPDATE benches SET lab_login = session_user WHERE id = $1 AND lab_login IS NULL")},
+                    "abort_reason = '' WHERE id = $1 AND lab_login IS NULL AND EXISTS (SELECT 1 FROM benches b "
+                    "WHERE b.id = runs.bench_id AND b.lab_login = session_user)")},
       // An IMU first seen without a model takes the first model given.
       {"ratebench_name_imu", "bigint, text", "bigint, text",
        forward_only("UPDATE imus SET model = $2 WHERE id = $1 AND model = '' AND $2 <> ''")},
@@ -448,8 +464,42 @@ std::string owner_functions_sql(const std::string& schema_ident) {
   for (const char* table : {"runs", "benches"})
     out += std::string("ALTER TABLE ") + table + " ADD COLUMN IF NOT EXISTS lab_login text;\nALTER TABLE " + table +
            " ALTER COLUMN lab_login SET DEFAULT session_user;\n";
-  // The month partition of the release before took a date.
-  out += "DROP FUNCTION IF EXISTS ratebench_month_partition(date);\n";
+  // The month partition of the release before took a date; a bench claimed
+  // a bench row first come (now the upgrade gives a bench row the one login
+  // its runs were delivered by, if they name one).
+  out +=
+      "DROP FUNCTION IF EXISTS ratebench_month_partition(date);\n"
+      "DROP FUNCTION IF EXISTS ratebench_claim_bench(bigint);\n"
+      "UPDATE benches b SET lab_login = x.login FROM (SELECT bench_id, min(lab_login) AS login FROM runs WHERE "
+      "bench_id IS NOT NULL GROUP BY bench_id HAVING count(DISTINCT lab_login) = 1) x "
+      "WHERE b.id = x.bench_id AND b.lab_login IS NULL AND NOT EXISTS (SELECT 1 FROM benches o WHERE o.name = b.name "
+      "AND o.lab_login = x.login);\n";
+  // A bench's name is its login's: two logins' benches of one name are two
+  // rows, so no login can take a name ahead of another.
+  out +=
+      "ALTER TABLE benches DROP CONSTRAINT IF EXISTS benches_name_key;\n"
+      "CREATE UNIQUE INDEX IF NOT EXISTS benches_name_login ON benches (name, lab_login);\n";
+  // No default partition: a row in it would stop its month's partition from
+  // ever being attached. What one holds (a store of the release before)
+  // moves to its months' partitions.
+  out +=
+      "DO $d$ DECLARE m date; part text; BEGIN\n"
+      "  IF pg_catalog.to_regclass('chunks_default') IS NULL THEN RETURN; END IF;\n"
+      "  ALTER TABLE chunks DETACH PARTITION chunks_default;\n"
+      "  FOR m IN SELECT DISTINCT month FROM chunks_default LOOP\n"
+      "    part := 'chunks_y' || pg_catalog.to_char(m::timestamp, 'YYYY') || 'm' || pg_catalog.to_char(m::timestamp, "
+      "'MM');\n"
+      "    IF pg_catalog.to_regclass(part) IS NULL THEN\n"
+      "      EXECUTE pg_catalog.format('CREATE TABLE %I (LIKE chunks INCLUDING DEFAULTS INCLUDING STORAGE)', part);\n"
+      "      EXECUTE pg_catalog.format('ALTER TABLE chunks ATTACH PARTITION %I FOR VALUES FROM (%L) TO (%L)', part, m, "
+      "(m + interval '1 month')::date);\n"
+      "    END IF;\n"
+      "  END LOOP;\n"
+      "  ALTER TABLE chunks DISABLE TRIGGER USER;\n"
+      "  INSERT INTO chunks SELECT * FROM chunks_default;\n"
+      "  ALTER TABLE chunks ENABLE TRIGGER USER;\n"
+      "  DROP TABLE chunks_default;\n"
+      "END $d$;\n";
   // Only the owner writes the schema's version or creates in its schema,
   // whatever a lab granted before (a bench's function of a built-in's name,
   // taking the exact types, would run inside the owner's functions).

@@ -104,6 +104,9 @@ std::string month_partition_name(const std::string& month);
 // login's, and a row under runs unless its run is running and this login's.
 std::string owner_functions_sql(const std::string& schema_ident);
 
+// The SQLSTATE of a row the lab store cannot take as it is (bad input, exit
+// 2): ratebench's own code, raised by the owner's functions.
+inline constexpr const char* kPgBadDataState = "RB001";
 // The pg_advisory_lock key of migrations.
 inline constexpr long long kPgMigrationLock = 0x7261746562656e31LL;  // "ratebenc" "1"
 

@@ -132,14 +132,16 @@ bool is_lab_uri(const std::string& where) {
 
 std::string redact_secrets(std::string s) {
   constexpr const char* kMask = "***";
-  // scheme://user:PASSWORD@host: the authority ends at / ? # or a space; its last @ ends the user's part.
+  // scheme://user:PASSWORD@host: a password follows the first : when it
+  // comes before the first @, and runs to the last @ before the line or the
+  // next URI ends (libpq takes a password with an unencoded / @ space or
+  // quote: masking too much is safe, too little is not).
   for (size_t at = s.find("://"); at != std::string::npos; at = s.find("://", at + 3)) {
-    // To the last @ before a space or quote: a password with an unencoded / or @ is masked whole.
-    const size_t start = at + 3, end = std::min(s.find_first_of(" \t\n'\"", start), s.size());
-    const size_t user_end = s.rfind('@', end == 0 ? 0 : end - 1);
-    if (user_end == std::string::npos || user_end < start) continue;
-    const size_t colon = s.find(':', start);
-    if (colon != std::string::npos && colon < user_end) s.replace(colon + 1, user_end - colon - 1, kMask);
+    const size_t start = at + 3, end = std::min({s.find('\n', start), s.find("://", start), s.size()});
+    const size_t first_at = s.find('@', start), colon = s.find(':', start);
+    if (first_at >= end || colon > first_at) continue;  // no @, or a user without a password
+    const size_t user_end = s.rfind('@', end - 1);
+    s.replace(colon + 1, user_end - colon - 1, kMask);
   }
   // password=VALUE, PASSWORD = 'quoted value' (libpq keywords; a URI's
   // query, whose keys libpq percent-decodes: pass%77ord= is one too). The
@@ -172,8 +174,10 @@ std::string redact_secrets(std::string s) {
       for (end = v + 1; end < s.size() && s[end] != q; ++end)
         if (s[end] == '\\') ++end;
       end = std::min(end + 1, s.size());
-    } else {
-      end = std::min(s.find_first_of(" &\t\n", v), s.size());
+    } else {  // to a space (libpq's \ escapes one) or the next URI parameter
+      for (end = v; end < s.size() && std::string_view(" &\t\n").find(s[end]) == std::string_view::npos; ++end)
+        if (s[end] == '\\') ++end;
+      end = std::min(end, s.size());
     }
     s.replace(v, end - v, kMask);
   }

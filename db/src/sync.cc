@@ -102,34 +102,19 @@ class Syncer {
   // there (only new results to send), or another login's.
   enum class LabRun { open, ended, refused };
 
-  // A bench's lab id, and whose it is: the login that first delivered it
-  // (empty: this one's), which alone files runs under its name.
-  struct LabBench {
-    int64_t id = 0;
-    std::string other_login;
-  };
-  Result<std::optional<LabBench>> bench_id(const Stmt& s, int name_col) {
-    if (s.null(name_col)) return std::optional<LabBench>();
+  // A bench's lab id: the row of this name and this login (another login's
+  // bench of the same name is another row).
+  Result<std::optional<int64_t>> bench_id(const Stmt& s, int name_col) {
+    if (s.null(name_col)) return std::optional<int64_t>();
     const std::string name = s.text(name_col);
-    if (auto it = benches_.find(name); it != benches_.end()) return std::optional<LabBench>(it->second);
+    if (auto it = benches_.find(name); it != benches_.end()) return std::optional<int64_t>(it->second);
     // The lab keeps a bench's first bench file; every run carries its own.
     Result<int64_t> id = insert_or_find("INSERT INTO benches(name, bench_file, created_utc) VALUES ($1, $2, $3)",
-                                        "name", {name, s.text(name_col + 1), s.text(name_col + 2)},
-                                        "SELECT id FROM benches WHERE name = $1", {name});
+                                        "name, lab_login", {name, s.text(name_col + 1), s.text(name_col + 2)},
+                                        "SELECT id FROM benches WHERE name = $1 AND lab_login = session_user", {name});
     if (!id) return id.error();
-    Result<pg::Res> login = lab_.query(
-        "SELECT lab_login IS NULL, COALESCE(lab_login = session_user, false), COALESCE(lab_login, '') "
-        "FROM benches WHERE id = $1",
-        {p(*id)});
-    if (!login) return login.error();
-    LabBench b{*id, {}};
-    if (std::string(PQgetvalue(login->get(), 0, 0)) == "t") {  // from before logins were recorded
-      if (Status st = complete("ratebench_claim_bench", {p(*id)}); !st) return st.error();
-    } else if (std::string(PQgetvalue(login->get(), 0, 1)) != "t") {
-      b.other_login = PQgetvalue(login->get(), 0, 2);
-    }
-    benches_[name] = b;
-    return std::optional<LabBench>(b);
+    benches_[name] = *id;
+    return std::optional<int64_t>(*id);
   }
 
   Result<int64_t> imu_id(const std::string& serial, const std::string& model) {
@@ -197,15 +182,8 @@ class Syncer {
            "LEFT JOIN benches b ON r.bench_id = b.id WHERE r.id = ?1");
     r.bind(1, local_run);
     if (r.step() != SQLITE_ROW) return local_error("reading run " + std::to_string(local_run));
-    Result<std::optional<LabBench>> bench = bench_id(r, 15);
+    Result<std::optional<int64_t>> bench = bench_id(r, 15);
     if (!bench) return bench.error();
-    if (*bench && !(*bench)->other_login.empty()) {
-      refused_ = "run " + r.text(0) + " is of bench " + r.text(15) +
-                 ", which the lab store has as delivered by login " + (*bench)->other_login +
-                 ", which alone files runs under its name";
-      *lab_state = LabRun::refused;
-      return Status::success();
-    }
     std::optional<int64_t> imu;
     if (!r.null(13)) {
       Result<int64_t> id = imu_id(r.text(13), r.text(14));
@@ -217,9 +195,8 @@ class Syncer {
         "bench_file, software_version, operator, started_utc, ended_utc, outcome, abort_reason, writer_pid, "
         "writer_host) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16)",
         "uuid",
-        {r.text(0), p(local_run), p(*bench ? std::optional<int64_t>((*bench)->id) : std::nullopt), p(imu), r.text(1),
-         r.text(2), r.text(3), r.text(4), r.text(5), r.text(6), r.text(7), std::nullopt, std::string("running"),
-         std::string(), p(r.i64(11)), r.text(12)},
+        {r.text(0), p(local_run), p(*bench), p(imu), r.text(1), r.text(2), r.text(3), r.text(4), r.text(5), r.text(6),
+         r.text(7), std::nullopt, std::string("running"), std::string(), p(r.i64(11)), r.text(12)},
         "SELECT id FROM runs WHERE uuid = $1", {r.text(0)});
     if (!run) return run.error();
     run_ = *run;
@@ -230,11 +207,20 @@ class Syncer {
         "SELECT outcome, lab_login, lab_login = session_user, lab_login IS NULL FROM runs WHERE id = $1", {p(run_)});
     if (!lab_run) return lab_run.error();
     const bool claimed = std::string(PQgetvalue(lab_run->get(), 0, 3)) == "t";
-    if (claimed) {  // from before logins were recorded: this login's now, and open again
+    if (claimed) {  // from before logins were recorded: its bench's login's, and open again
       if (Status s = complete("ratebench_claim_run", {p(run_)}); !s) return s;
+      Result<pg::Res> now = lab_.query("SELECT lab_login IS NOT NULL FROM runs WHERE id = $1", {p(run_)});
+      if (!now) return now.error();
+      if (std::string(PQgetvalue(now->get(), 0, 0)) != "t") {
+        refused_ = "run " + r.text(0) +
+                   " is from before the lab store recorded logins, and its bench's login is not known: the store's "
+                   "owner hands it to one (docs/schema.md, Upgrading)";
+        *lab_state = LabRun::refused;
+        return Status::success();
+      }
     } else if (std::string(PQgetvalue(lab_run->get(), 0, 2)) != "t") {
       refused_ = "run " + r.text(0) + " is the lab store's as delivered by login " + PQgetvalue(lab_run->get(), 0, 1) +
-                 ", which alone adds to it";
+                 ", which alone adds to it (sync it as that login)";
       *lab_state = LabRun::refused;
       return Status::success();
     }
@@ -254,13 +240,13 @@ class Syncer {
               "FROM instruments n JOIN benches b ON n.bench_id = b.id WHERE n.run_id = ?1 ORDER BY n.id");
       in.bind(1, local_run);
       while (in.step() == SQLITE_ROW) {
-        Result<std::optional<LabBench>> b = bench_id(in, 6);
+        Result<std::optional<int64_t>> b = bench_id(in, 6);
         if (!b) return b.error();
         Result<int64_t> x = insert_or_find(
             "INSERT INTO instruments(run_id, local_id, bench_id, role, model, serial, firmware, source) "
             "VALUES ($1, $2, $3, $4, $5, $6, $7, $8)",
             "run_id, local_id",
-            {p(run_), p(in.i64(0)), p((*b)->id), in.text(1), in.text(2), in.text(3), in.text(4), in.text(5)},
+            {p(run_), p(in.i64(0)), p(*b), in.text(1), in.text(2), in.text(3), in.text(4), in.text(5)},
             "SELECT id FROM instruments WHERE run_id = $1 AND local_id = $2", {p(run_), p(in.i64(0))});
         if (!x) return x.error();
         if (in.text(5) == "device") {  // the unit said who it is after the lab store first had its row
@@ -445,8 +431,7 @@ class Syncer {
     std::optional<std::string> ended_utc;
     std::string outcome, reason;
   } run_end_;
-  std::map<std::string, LabBench> benches_;
-  std::map<std::string, int64_t> imus_;
+  std::map<std::string, int64_t> benches_, imus_;
 };
 
 }  // namespace
@@ -482,14 +467,24 @@ Result<SyncResult> sync_over(sqlite3* local, pg::Conn& c, const std::string& loc
   Syncer syncer(local, c, local_path, o);
   SyncResult out;
   for (int64_t run : runs) {
-    if (Status s = syncer.run(run, &out); !s) return s.error();
+    Status s = syncer.run(run, &out);
+    if (s) continue;
+    // A run the lab store cannot take as it is (bad input: a power-on month
+    // it does not take, a refusal by the roles) waits in the bench's store,
+    // and the others go on; a fault (the server, the network) ends the pass.
+    const PGTransactionStatusType tx = PQtransactionStatus(c.raw());
+    if (s.error().kind != ErrorKind::kBadInput ||
+        (tx != PQTRANS_IDLE && tx != PQTRANS_INTRANS && tx != PQTRANS_INERROR))
+      return s.error();
+    if (tx != PQTRANS_IDLE) (void)c.exec("ROLLBACK");
+    out.runs_refused.push_back(s.error().message);
   }
-  // Another login's runs are left; every other run went on.
+  // Those runs are left; every other run went on.
   if (!out.runs_refused.empty()) {
     std::string why = local_path + ": " + std::to_string(out.runs_refused.size()) +
                       " run(s) not synced (every other run was): " + out.runs_refused.front();
     if (out.runs_refused.size() > 1) why += "; and " + std::to_string(out.runs_refused.size() - 1) + " more";
-    return Error::bad_input(why + " (sync those as that login)");
+    return Error::bad_input(why);
   }
   return out;
 }
