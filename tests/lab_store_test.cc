@@ -646,6 +646,8 @@ TEST(LabStore, BadUrisAndRefusedLoginsExitWithAClearMessageAndNoPassword) {
       {"user=bench password=" + secret + " host=127.0.0.1 port=1 dbname=x", 3, "cannot connect"},
       {"PostgreSQL://bench:" + secret + "@127.0.0.1:1/x", 2, "not a PostgreSQL connection"},  // libpq: lowercase
       {"postgresql:/bench:" + secret + "@127.0.0.1/x", 2, "not a PostgreSQL connection"},
+      // An unencoded / in the password: libpq would take what follows it for the port and the database.
+      {"postgresql://bench:31337/" + secret + "@127.0.0.1:" + port + "/postgres", 2, "percent-encode"},
   };
   for (size_t i = 0; i < cases.size(); ++i) {
     const std::string out = dir.file("out" + std::to_string(i));
@@ -655,6 +657,7 @@ TEST(LabStore, BadUrisAndRefusedLoginsExitWithAClearMessageAndNoPassword) {
     EXPECT_EQ(code, cases[i].exit) << uri << ": " << text;
     EXPECT_NE(text.find(cases[i].says), std::string::npos) << text;
     EXPECT_EQ(text.find(secret), std::string::npos) << "the password was printed: " << text;
+    EXPECT_EQ(text.find("31337"), std::string::npos) << "a part of the password was printed: " << text;
   }
   // Locations that are not taken for the lab store (a SQLite path, then),
   // on every command that takes one: whatever the error, no password.
@@ -666,6 +669,8 @@ TEST(LabStore, BadUrisAndRefusedLoginsExitWithAClearMessageAndNoPassword) {
       {"db", "list", "trials", "--db", " postgresql://" + url},
       {"db", "export", "--db", "pgsql://" + url, "--trial", "1", "-o", dir.file("x.csv")},
       {"analyze", "allan", "--db", "pgsql://" + url, "--trial", "1"},
+      // A URI CLI11 refuses (an extra argument), its password holding a space.
+      {"db", "list", "runs", "--db", dir.file("b.sqlite"), "postgresql://bench:Zebra " + secret + "@h/p"},
   };
   for (size_t i = 0; i < misplaced.size(); ++i) {
     const std::string out = dir.file("misplaced" + std::to_string(i));
@@ -688,6 +693,13 @@ TEST(LabStore, BadUrisAndRefusedLoginsExitWithAClearMessageAndNoPassword) {
             "postgresql://h/d?pass%77ord=***&sslmode=require");
   EXPECT_EQ(db::redact_secrets("postgresql://h/d?%70%41SSWORD=SeCrEt"), "postgresql://h/d?%70%41SSWORD=***");
   EXPECT_EQ(db::redact_secrets("postgresql://h/d?password=a&password=b"), "postgresql://h/d?password=***&password=***");
+  // libpq takes a URI password with a space, a quote or an unencoded / or @, and a
+  // keyword value with \ escapes: all masked whole.
+  EXPECT_EQ(db::redact_secrets("not expected: postgresql://bench:Zebra 99@h/p"),
+            "not expected: postgresql://bench:***@h/p");
+  EXPECT_EQ(db::redact_secrets("postgresql://bench:Ze'b\"ra@h/p x"), "postgresql://bench:***@h/p x");
+  EXPECT_EQ(db::redact_secrets("postgresql://bench:Zebra99/q9x@127.0.0.1:5/d"), "postgresql://bench:***@127.0.0.1:5/d");
+  EXPECT_EQ(db::redact_secrets("host=h password=Zebra\\ 99 dbname=d"), "host=h password=*** dbname=d");
   // The right password, from PGPASSFILE, logs in: the role bench syncs
   // into a database of its own.
   scalar(server, "DROP DATABASE IF EXISTS lab_auth WITH (FORCE)");
