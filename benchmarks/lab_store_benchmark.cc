@@ -150,6 +150,7 @@ void BM_LabListTrials100k(benchmark::State& state) {
                       "100000) r;"
                       "INSERT INTO streams(trial_id, local_id, kind, columns, rate_hz, month) "
                       "SELECT id, 1, 'imu', 't', 1, '2026-01-01' FROM trials;"
+                      "SELECT ratebench_month_partition(min(id)) FROM streams;"
                       "INSERT INTO chunks(stream_id, seq, month, t0_s, t1_s, n, data, sums) "
                       "SELECT s.id, k, '2026-01-01', k, k + 0.999, 1, '\\x0000000000000000', "
                       "'\\x00000000000000000000000000000000' FROM streams s, generate_series(0, 59) k;"

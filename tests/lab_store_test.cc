@@ -1177,6 +1177,9 @@ TEST(LabStore, TheDocumentedRolesLetABenchOpenNewMonthsAndAReaderReport) {
                       "FROM generate_series(1, 50) g"),
           std::string("INSERT INTO benches(name, created_utc) VALUES ('bench-10', 'x')")})
       EXPECT_EQ(on_08(sql), PGRES_COMMAND_OK) << sql << ": " << PQerrorMessage(other);
+    // The months' partitions are the owner's alone: rows reach them through chunks and its triggers.
+    EXPECT_EQ(on_08("INSERT INTO chunks_y2026m12 SELECT * FROM chunks_y2026m12 LIMIT 1"), PGRES_FATAL_ERROR);
+    EXPECT_NE(std::string(PQerrorMessage(other)).find("permission denied"), std::string::npos) << PQerrorMessage(other);
     EXPECT_EQ(on_08("SELECT ratebench_month_partition(min(id)) FROM streams"), PGRES_FATAL_ERROR);
     EXPECT_NE(std::string(PQerrorMessage(other)).find("not of a run this login has open"), std::string::npos)
         << PQerrorMessage(other);
@@ -1201,6 +1204,18 @@ TEST(LabStore, TheDocumentedRolesLetABenchOpenNewMonthsAndAReaderReport) {
     make_bench_store(more, m);
     ASSERT_EQ(run_ratebench({"db", "sync", "--from", more, "--to", as("bench_07")}, dir.file("m1")), 0)
         << read_file(dir.file("m1"));
+    // A month the owner detached (to archive it) takes no trial until it is attached again.
+    scalar(lab_db, "ALTER TABLE chunks DETACH PARTITION chunks_y2026m11");
+    const std::string late = dir.file("late.sqlite");
+    m.serial = "SN-LATE";
+    make_bench_store(late, m);  // its trial in 2026-11
+    EXPECT_EQ(run_ratebench({"db", "sync", "--from", late, "--to", as("bench_07")}, dir.file("m2")), 2);
+    EXPECT_NE(read_file(dir.file("m2")).find("month 2026-11 of the lab store is detached"), std::string::npos)
+        << read_file(dir.file("m2"));
+    scalar(lab_db,
+           "ALTER TABLE chunks ATTACH PARTITION chunks_y2026m11 FOR VALUES FROM ('2026-11-01') TO ('2026-12-01')");
+    ASSERT_EQ(run_ratebench({"db", "sync", "--from", late, "--to", as("bench_07")}, dir.file("m3")), 0)
+        << read_file(dir.file("m3"));
     // bench_08's store: a run it names bench-A (bench_07's name) and one of
     // bench-8 whose first trial's clock said 2099. The first arrives under
     // bench_08's own bench-A; the second waits, with a clear refusal.
@@ -1216,8 +1231,16 @@ TEST(LabStore, TheDocumentedRolesLetABenchOpenNewMonthsAndAReaderReport) {
     b.first_month = "2099-01";
     make_bench_store(mixed, a);
     make_bench_store(mixed, b);
+    b.first_month = "2010-01";  // more than ten years back: the owner's to make
+    b.serial = "SN-8C";
+    make_bench_store(mixed, b);
     EXPECT_EQ(run_ratebench({"db", "sync", "--from", mixed, "--to", as("bench_08")}, dir.file("x1")), 2);
+    EXPECT_NE(read_file(dir.file("x1")).find("2 run(s) not synced"), std::string::npos) << read_file(dir.file("x1"));
     EXPECT_NE(read_file(dir.file("x1")).find("power-on month 2099-01"), std::string::npos) << read_file(dir.file("x1"));
+    EXPECT_EQ(scalar(lab_db,
+                     "SELECT count(*) FROM pg_inherits WHERE inhrelid::regclass::text LIKE 'chunks_y2010%' OR "
+                     "inhrelid::regclass::text LIKE 'chunks_y2099%'"),
+              "0");
     EXPECT_EQ(scalar(lab_db,
                      "SELECT count(*) || ' ' || min(r.lab_login) || ' ' || min(r.outcome) || ' ' || "
                      "min(b.lab_login) FROM trials t JOIN imus i ON i.id = t.imu_id JOIN runs r ON r.id = "

@@ -1,7 +1,9 @@
+#include <cctype>
 #include <cstdio>
 #include <exception>
 #include <iostream>
 #include <memory>
+#include <string>
 
 #include "commands.h"
 #include "ratebench/db/store.h"
@@ -21,8 +23,21 @@ int main(int argc, char** argv) {
   Action action;
   const std::unique_ptr<CLI::App> app_owner = make_app(action);
   CLI::App& app = *app_owner;
-  // A parse error quotes the value it refused: a store location's password never.
-  app.failure_message([](const CLI::App* a, const CLI::Error& e) {
+  // A parse error quotes the value it refused: a store location's password
+  // never. A password with a space the shell split is two arguments, the
+  // second not recognisable as a password: a command line that holds one
+  // anywhere is not repeated at all.
+  bool holds_secret = false;
+  for (int i = 1; i < argc; ++i) {
+    std::string arg = argv[i];
+    for (char& c : arg) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    holds_secret = holds_secret || arg.find("password") != std::string::npos ||
+                   arg.find("pass%") != std::string::npos || ratebench::db::redact_secrets(argv[i]) != argv[i];
+  }
+  app.failure_message([holds_secret](const CLI::App* a, const CLI::Error& e) {
+    if (holds_secret)
+      return std::string("the command line of ") + a->get_name() +
+             " could not be parsed (not repeated here: it holds a password); see --help\n";
     return ratebench::db::redact_secrets(CLI::FailureMessage::simple(a, e));
   });
   try {

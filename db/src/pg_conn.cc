@@ -105,10 +105,10 @@ Status check_location(const std::string& conninfo) {
     const size_t colon = conninfo.find(':', at + 3), first_at = conninfo.find('@', at + 3);
     const size_t last_at = conninfo.rfind('@');
     if (first_at != std::string::npos && colon < first_at &&
-        conninfo.substr(colon, last_at - colon).find_first_of("/?#") != std::string::npos)
+        (last_at != first_at || conninfo.substr(colon, last_at - colon).find_first_of("/?#") != std::string::npos))
       return Error::bad_input(
-          "a PostgreSQL URI whose password holds an unencoded / ? or # (not repeated here): percent-encode it "
-          "(%2F %3F %23), or give the password through ~/.pgpass or PGPASSFILE");
+          "a PostgreSQL URI whose password holds an unencoded @ / ? or # (not repeated here): percent-encode it "
+          "(%40 %2F %3F %23), or give the password through ~/.pgpass or PGPASSFILE");
   }
   return Status::success();
 }
@@ -297,7 +297,11 @@ std::string month_of(const std::string& utc) {
 }
 
 Status ensure_month_partition(Conn& c, int64_t stream_id, const std::string& month) {
-  Result<Res> have = c.query("SELECT 1 FROM pg_class WHERE relname = $1", {month_partition_name(month)});
+  // Attached (a month the owner detached to archive is the function's to report).
+  Result<Res> have = c.query(
+      "SELECT 1 FROM pg_inherits i JOIN pg_class c ON c.oid = i.inhrelid WHERE c.relname = $1 AND i.inhparent = "
+      "'chunks'::regclass",
+      {month_partition_name(month)});
   if (!have) return have.error();
   if (PQntuples(have->get()) > 0) return Status::success();
   Result<Res> made = c.query("SELECT " + std::string(kPgMonthPartitionFunction) + "($1::bigint)", {p(stream_id)});

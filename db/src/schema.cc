@@ -285,11 +285,15 @@ std::string month_partition_body() {
   // A bench role may not create a partition of a table it does not own; the
   // function runs as its owner, and only for a stream of a run the login has
   // open (a login cannot make partitions for months it has no samples of),
-  // of a month from 1970 to next month (a later one is a bench clock's
-  // error: bad input, and the run waits in the bench's store). The month is
+  // of a month from ten years back to next month (a later one is a bench
+  // clock's error, an earlier one the owner's to make: bad input, and the run
+  // waits in the bench's store; a login cannot make hundreds). The month is
   // made on its own and attached, which locks chunks only against another
-  // attach (SHARE UPDATE EXCLUSIVE), never against reading or inserting;
-  // two benches making one month take turns on that lock.
+  // attach (SHARE UPDATE EXCLUSIVE), never against reading or inserting
+  // (chunks has no foreign key, whose check would lock streams); two benches
+  // making one month take turns on that lock. Only the owner has rights on
+  // the partition itself: rows reach it through chunks and its triggers,
+  // also once the owner has detached it to archive.
   return std::string("RETURNS void LANGUAGE plpgsql SECURITY DEFINER ") + kPath +
          " AS $f$\n"
          "DECLARE first_day date; part text;\n"
@@ -301,10 +305,12 @@ std::string month_partition_body() {
          "    RAISE EXCEPTION 'stream % is not of a run this login has open', stream USING ERRCODE = "
          "'insufficient_privilege';\n"
          "  END IF;\n"
-         "  IF first_day <> pg_catalog.date_trunc('month', first_day::timestamp)::date OR first_day < '1970-01-01' OR "
-         "first_day > (pg_catalog.date_trunc('month', pg_catalog.now()) + interval '1 month')::date THEN\n"
-         "    RAISE EXCEPTION 'a trial of power-on month % (the lab store takes 1970 to next month: is the bench''s "
-         "clock right?)', pg_catalog.to_char(first_day::timestamp, 'YYYY-MM') USING ERRCODE = '" +
+         "  IF first_day <> pg_catalog.date_trunc('month', first_day::timestamp)::date OR first_day < "
+         "(pg_catalog.date_trunc('month', pg_catalog.now()) - interval '10 years')::date OR first_day > "
+         "(pg_catalog.date_trunc('month', pg_catalog.now()) + interval '1 month')::date THEN\n"
+         "    RAISE EXCEPTION 'a trial of power-on month % (a bench makes the months of the last ten years to next "
+         "month; is the bench''s clock right? an older month''s partition is the owner''s to make, docs/schema.md)', "
+         "pg_catalog.to_char(first_day::timestamp, 'YYYY-MM') USING ERRCODE = '" +
          std::string(kPgBadDataState) +
          "';\n"
          "  END IF;\n"
@@ -315,9 +321,17 @@ std::string month_partition_body() {
          "    IF pg_catalog.to_regclass(part) IS NULL THEN\n"
          "      EXECUTE pg_catalog.format('CREATE TABLE %I (LIKE chunks INCLUDING DEFAULTS INCLUDING STORAGE)', "
          "part);\n"
+         "      PERFORM ratebench_owner_only(part);\n"
          "      EXECUTE pg_catalog.format('ALTER TABLE chunks ATTACH PARTITION %I FOR VALUES FROM (%L) TO (%L)', part, "
          "first_day, (first_day + interval '1 month')::date);\n"
          "    END IF;\n"
+         "  END IF;\n"
+         "  IF NOT EXISTS (SELECT 1 FROM pg_catalog.pg_inherits i WHERE i.inhrelid = pg_catalog.to_regclass(part) AND "
+         "i.inhparent = 'chunks'::regclass) THEN\n"
+         "    RAISE EXCEPTION 'month % of the lab store is detached (archived): its owner attaches it again to take "
+         "this trial', pg_catalog.to_char(first_day::timestamp, 'YYYY-MM') USING ERRCODE = '" +
+         std::string(kPgBadDataState) +
+         "';\n"
          "  END IF;\n"
          "END $f$";
 }
@@ -434,6 +448,18 @@ const std::vector<PgFunction>& pg_owner_functions() {
            " AS $f$ BEGIN NEW.lab_login := session_user; RETURN NEW; END $f$",
        false},
       {"ratebench_check_open", "", "", check_open_body(), false},
+      // Every right on a table taken from all but the owner (a partition:
+      // rows reach it through chunks, whose rights and triggers hold).
+      {"ratebench_owner_only", "text", "part text",
+       std::string("RETURNS void LANGUAGE plpgsql SECURITY DEFINER ") + kPath +
+           " AS $f$ DECLARE g record; BEGIN\n"
+           "  EXECUTE pg_catalog.format('REVOKE ALL ON %I FROM PUBLIC', part);\n"
+           "  FOR g IN SELECT DISTINCT grantee FROM information_schema.role_table_grants WHERE table_name = part AND "
+           "grantee <> current_user AND grantee <> 'PUBLIC' LOOP\n"
+           "    EXECUTE pg_catalog.format('REVOKE ALL ON %I FROM %I', part, g.grantee);\n"
+           "  END LOOP;\n"
+           "END $f$",
+       false},
       // Every row takes an id its table's sequence gave this session: the
       // default's (the sequence's last value here), or else the next one,
       // whatever id it came with. An id chosen ahead by one login would make
@@ -479,6 +505,10 @@ std::string owner_functions_sql(const std::string& schema_ident) {
   out +=
       "ALTER TABLE benches DROP CONSTRAINT IF EXISTS benches_name_key;\n"
       "CREATE UNIQUE INDEX IF NOT EXISTS benches_name_login ON benches (name, lab_login);\n";
+  // No foreign key from chunks to streams: attaching a month would check it
+  // and lock streams against every bench's insert until the attach ends; the
+  // check trigger refuses a chunk of no stream (or of another login's).
+  out += "ALTER TABLE chunks DROP CONSTRAINT IF EXISTS chunks_stream_id_fkey;\n";
   // No default partition: a row in it would stop its month's partition from
   // ever being attached. What one holds (a store of the release before)
   // moves to its months' partitions.
@@ -493,6 +523,14 @@ std::string owner_functions_sql(const std::string& schema_ident) {
       "      EXECUTE pg_catalog.format('CREATE TABLE %I (LIKE chunks INCLUDING DEFAULTS INCLUDING STORAGE)', part);\n"
       "      EXECUTE pg_catalog.format('ALTER TABLE chunks ATTACH PARTITION %I FOR VALUES FROM (%L) TO (%L)', part, m, "
       "(m + interval '1 month')::date);\n"
+      "    END IF;\n"
+      "  END LOOP;\n"
+      "  FOR m IN SELECT DISTINCT month FROM chunks_default LOOP\n"
+      "    IF NOT EXISTS (SELECT 1 FROM pg_catalog.pg_inherits i JOIN pg_catalog.pg_class c ON c.oid = i.inhrelid "
+      "WHERE c.relname = 'chunks_y' || pg_catalog.to_char(m::timestamp, 'YYYY') || 'm' || pg_catalog.to_char("
+      "m::timestamp, 'MM') AND i.inhparent = 'chunks'::regclass) THEN\n"
+      "      RAISE EXCEPTION 'ratebench: chunks_default holds rows of %, whose partition is detached: attach it, then "
+      "run a ratebench command as the owner again', m;\n"
       "    END IF;\n"
       "  END LOOP;\n"
       "  ALTER TABLE chunks DISABLE TRIGGER USER;\n"
@@ -521,6 +559,12 @@ std::string owner_functions_sql(const std::string& schema_ident) {
     out += "CREATE OR REPLACE FUNCTION " + std::string(f.name) + "(" + f.params + ") " + body +
            ";\nREVOKE ALL ON FUNCTION " + f.name + "(" + f.args + ") FROM PUBLIC;\n";
   }
+  // Every month's partition the owner's alone (a store of the release before
+  // granted benches INSERT on them by default privileges).
+  out +=
+      "DO $d$ DECLARE p record; BEGIN FOR p IN SELECT c.relname FROM pg_catalog.pg_inherits i JOIN pg_catalog.pg_class "
+      "c ON c.oid = i.inhrelid WHERE i.inhparent = 'chunks'::regclass LOOP PERFORM ratebench_owner_only(p.relname); "
+      "END LOOP; END $d$;\n";
   for (const char* table : {"runs", "benches"})
     out += std::string("CREATE OR REPLACE TRIGGER ratebench_stamp_login BEFORE INSERT ON ") + table +
            " FOR EACH ROW EXECUTE FUNCTION ratebench_stamp_login();\n";
