@@ -718,9 +718,18 @@ TEST(OrientationFreeDegreesOfFreedom, TenIntervalsLeaveTheRightCountAndTheSigmas
   }
   const Eigen::MatrixXd Hinv = (Jg.transpose() * Jg).inverse();
   const Eigen::MatrixXd dxda = -(Hinv * (Jg.transpose() * Ja));
-  const Eigen::MatrixXd Cg =
-      Hinv * std::max(1.0, chi2 / 26.0) + dxda * (JtJa_inv * std::max(ss / 1.0, s2a_noise)) * dxda.transpose();
-  std::printf("10 intervals: chi^2 %.4g over 26 degrees of freedom\n", chi2);
+  const Eigen::MatrixXd Ca_full = JtJa_inv * std::max(ss / 1.0, s2a_noise);
+  // The accelerometers' errors leave (I - P) Ja da in the weighted residuals
+  // (P = Jg Hinv Jg^T): their expected share of chi^2 is tr(Mr Ca_full Mr^T),
+  // carried by the second term, so the variance factor is what is left.
+  const Eigen::MatrixXd Mr = Ja - Jg * (Hinv * (Jg.transpose() * Ja));
+  const double chi2_accel = (Mr * Ca_full * Mr.transpose()).trace();
+  EXPECT_NEAR(r->gyro_chi2_accel, chi2_accel, 1e-3 * chi2_accel);
+  const double s2 = std::max(1.0, (chi2 - chi2_accel) / 26.0);
+  EXPECT_NEAR(r->gyro_variance_factor, s2, 1e-3 * s2);
+  const Eigen::MatrixXd Cg = Hinv * s2 + dxda * Ca_full * dxda.transpose();
+  std::printf("10 intervals: chi^2 %.4g over 26 degrees of freedom, %.4g of it the accelerometers' (factor %.4g)\n",
+              chi2, chi2_accel, s2);
   for (int k = 0; k < 12; ++k) {
     const double want = std::sqrt(Cg(k, k));
     EXPECT_NEAR(sigma_of(r->gyro, k), want, 2e-3 * want) << k;
@@ -733,9 +742,14 @@ TEST(OrientationFreeDegreesOfFreedom, TenIntervalsLeaveTheRightCountAndTheSigmas
 // into the accelerometers' frame (the norm calibration fixes it), so the
 // truth is taken in the estimated one: G_true' = (L_hat L_true^-1) G_true.
 struct McStats {
-  double se2 = 0.0, ssig = 0.0, in1 = 0.0, in2 = 0.0, n = 0.0;
+  // Also printed (not held): the RMS of each run's error over its own sigma.
+  // Each run draws its own geometry, so the sigmas spread over the runs and
+  // RMS error / mean sigma exceeds 1 by about sqrt(1 + CV^2) of that spread
+  // even where every run's sigma is right; RMS z is free of it.
+  double se2 = 0.0, ssig = 0.0, in1 = 0.0, in2 = 0.0, n = 0.0, sz2 = 0.0;
   void add(double e, double s) {
     se2 += e * e;
+    sz2 += e * e / (s * s);
     ssig += s;
     in1 += std::abs(e) < s ? 1.0 : 0.0;
     in2 += std::abs(e) < 2.0 * s ? 1.0 : 0.0;
@@ -743,6 +757,7 @@ struct McStats {
   }
   double rms() const { return std::sqrt(se2 / n); }
   double mean_sigma() const { return ssig / n; }
+  double rms_z() const { return std::sqrt(sz2 / n); }
 };
 
 // A unit's grade at realistic values (1-sigma over units; turn-on biases
@@ -792,7 +807,7 @@ struct McConfig {
 
 std::array<McStats, 12> monte_carlo(const McConfig& c) {
   std::array<McStats, 12> st{};
-  double chi2_per_dof = 0.0;
+  double chi2_per_dof = 0.0, chi2_accel_per_dof = 0.0, factor = 0.0;
   for (int run = 0; run < c.runs; ++run) {
     const uint64_t seed = c.seed + static_cast<uint64_t>(run);
     std::mt19937_64 rng(seed);
@@ -809,6 +824,8 @@ std::array<McStats, 12> monte_carlo(const McConfig& c) {
     if (!r) continue;
     EXPECT_TRUE(r->gyro.fitted) << run;
     chi2_per_dof += r->gyro_chi2 / r->gyro_dof / c.runs;
+    chi2_accel_per_dof += r->gyro_chi2_accel / r->gyro_dof / c.runs;
+    factor += r->gyro_variance_factor / c.runs;
     // The truth in the body frame of the accelerometer convention (L lower
     // triangular): the sigmas carry the accelerometer calibration's errors.
     const Eigen::Matrix3d& Gt = sc.unit.G;
@@ -819,14 +836,15 @@ std::array<McStats, 12> monte_carlo(const McConfig& c) {
       if (std::isfinite(s) && s > 0.0) st[static_cast<size_t>(k)].add(e, s);
     }
   }
-  std::printf("mean gyro chi^2 / dof %.3f\n", chi2_per_dof);
+  std::printf("mean gyro chi^2 / dof %.3f, of it the accelerometers' %.3f; mean variance factor %.3f\n", chi2_per_dof,
+              chi2_accel_per_dof, factor);
   const char* names[12] = {"G00", "G01", "G02", "G10", "G11", "G12", "G20", "G21", "G22", "b_x", "b_y", "b_z"};
-  std::printf("%-4s %11s %11s %6s %6s %6s\n", "", "RMS error", "mean sigma", "ratio", "1-sig", "2-sig");
+  std::printf("%-4s %11s %11s %6s %6s %6s %6s\n", "", "RMS error", "mean sigma", "ratio", "1-sig", "2-sig", "RMS z");
   for (int k = 0; k < 12; ++k) {
     const McStats& s = st[static_cast<size_t>(k)];
     const double f = k < 9 ? 1.0 : 1.0 / kDegPerHour;  // bias in deg/h
-    std::printf("%-4s %11.4g %11.4g %6.3f %5.0f%% %5.0f%%\n", names[k], f * s.rms(), f * s.mean_sigma(),
-                s.rms() / s.mean_sigma(), 100.0 * s.in1 / s.n, 100.0 * s.in2 / s.n);
+    std::printf("%-4s %11.4g %11.4g %6.3f %5.0f%% %5.0f%% %6.3f\n", names[k], f * s.rms(), f * s.mean_sigma(),
+                s.rms() / s.mean_sigma(), 100.0 * s.in1 / s.n, 100.0 * s.in2 / s.n, s.rms_z());
   }
   return st;
 }

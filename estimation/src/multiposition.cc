@@ -488,17 +488,29 @@ Result<MultiposResult> multipos_orientation_free(std::span<const ImuSample> s, c
       const Eigen::MatrixXd Hinv =
           scale.asDiagonal() *
           (es.eigenvectors() * lambda.cwiseInverse().asDiagonal() * es.eigenvectors().transpose()) * scale.asDiagonal();
-      // The weights are the noise's own: the scatter only ever widens them.
-      const double rv = dof > 0.0 ? ss / dof : std::numeric_limits<double>::quiet_NaN();
-      const double s2 = std::isfinite(rv) ? std::max(1.0, rv) : 1.0;
-      // The accelerometers' covariance on the same rule: their noise (a norm
-      // residual's, sigma_f^2 / count) unless the scatter is wider.
+      // The accelerometers' covariance: their noise (a norm residual's,
+      // sigma_f^2 / count) unless the scatter is wider.
       double s2a_noise = 0.0;
       for (size_t i = 0; i < n; ++i) s2a_noise += sigma_f * sigma_f / static_cast<double>((*statics)[i].size());
       s2a_noise /= static_cast<double>(n);
       const double s2a = std::isfinite(accel_s2) ? std::max(accel_s2, s2a_noise) : s2a_noise;
+      const Eigen::MatrixXd Ca = s2a * accel_cov;
+      // The accelerometer calibration's errors da (held constant here) move
+      // the up directions of every interval together, so they leave part of
+      // chi^2 as well: at the optimum the weighted residual is
+      // (I - P)(e + Ja da), P = Jx H^-1 Jx^T, whose expected square is
+      // dof + tr(Mr Ca Mr^T), Mr = (I - P) Ja. That part is the second
+      // covariance term below; widening s2 H^-1 by it too counted the same
+      // errors twice (the tactical unit's bias sigmas were 20 % wide).
+      const Eigen::MatrixXd Mr = Ja - Jx * (Hinv * (Jx.transpose() * Ja));
+      out.gyro_chi2_accel = (Mr * Ca).cwiseProduct(Mr).sum();
+      // The weights are the gyro noise's own: only scatter beyond both that
+      // noise and the accelerometers' share widens them.
+      const double rv = dof > 0.0 ? (ss - out.gyro_chi2_accel) / dof : std::numeric_limits<double>::quiet_NaN();
+      const double s2 = std::isfinite(rv) ? std::max(1.0, rv) : 1.0;
+      out.gyro_variance_factor = s2;
       const Eigen::MatrixXd dxda = -(Hinv.topRows(ng) * (Jx.transpose() * Ja));
-      const Eigen::MatrixXd C = s2 * Hinv.topLeftCorner(ng, ng) + dxda * (s2a * accel_cov) * dxda.transpose();
+      const Eigen::MatrixXd C = s2 * Hinv.topLeftCorner(ng, ng) + dxda * Ca * dxda.transpose();
       for (int k = 0; k < 9; ++k) G.sigma_matrix(k / 3, k % 3) = std::sqrt(C(k, k));
       if (o.lat_rad)
         for (int i = 0; i < 3; ++i) G.sigma_bias[i] = std::sqrt(C(9 + i, 9 + i));

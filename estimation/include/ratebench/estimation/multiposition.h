@@ -121,6 +121,12 @@ struct MultiposResult {
   int accel_dof = 0;
   int gyro_dof = 0;
   double gyro_chi2 = std::numeric_limits<double>::quiet_NaN();
+  // The part of gyro_chi2 the accelerometer calibration's errors are expected
+  // to leave (they move every interval's up together; the gyro covariance
+  // carries them in its own term), and the variance factor applied to the
+  // gyro noise's covariance: max(1, (gyro_chi2 - gyro_chi2_accel) / dof).
+  double gyro_chi2_accel = std::numeric_limits<double>::quiet_NaN();
+  double gyro_variance_factor = std::numeric_limits<double>::quiet_NaN();
   double gyro_noise_radpsqrts = std::numeric_limits<double>::quiet_NaN();  // white noise N
   double accel_noise_mps2 = std::numeric_limits<double>::quiet_NaN();      // per-sample std, corrected
 };
