@@ -28,7 +28,9 @@
 //     of freedom 2 motions + 2 intervals - 12. The gyro covariance carries
 //     the accelerometer calibration's errors through the up directions
 //     (first order), so its frame is that of the accelerometer convention,
-//     errors included. Without a latitude the earth
+//     errors included; those errors also leave their share of chi^2, which
+//     the variance factor on the gyro noise leaves out (else they counted
+//     twice). Without a latitude the earth
 //     rate is unknown: the bias is the statics' mean (sigma undetermined,
 //     NaN), the attitudes have no heading, the earth's turn is an error
 //     budget of the motions (Omega T), 2 motions - 9 degrees of freedom.
