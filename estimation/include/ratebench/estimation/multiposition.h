@@ -28,7 +28,9 @@
 //     of freedom 2 motions + 2 intervals - 12. The gyro covariance carries
 //     the accelerometer calibration's errors through the up directions
 //     (first order), so its frame is that of the accelerometer convention,
-//     errors included. Without a latitude the earth
+//     errors included; those errors also leave their share of chi^2, which
+//     the variance factor on the gyro noise leaves out (else they counted
+//     twice). Without a latitude the earth
 //     rate is unknown: the bias is the statics' mean (sigma undetermined,
 //     NaN), the attitudes have no heading, the earth's turn is an error
 //     budget of the motions (Omega T), 2 motions - 9 degrees of freedom.
@@ -121,6 +123,12 @@ struct MultiposResult {
   int accel_dof = 0;
   int gyro_dof = 0;
   double gyro_chi2 = std::numeric_limits<double>::quiet_NaN();
+  // The part of gyro_chi2 the accelerometer calibration's errors are expected
+  // to leave (they move every interval's up together; the gyro covariance
+  // carries them in its own term), and the variance factor applied to the
+  // gyro noise's covariance: max(1, (gyro_chi2 - gyro_chi2_accel) / dof).
+  double gyro_chi2_accel = std::numeric_limits<double>::quiet_NaN();
+  double gyro_variance_factor = std::numeric_limits<double>::quiet_NaN();
   double gyro_noise_radpsqrts = std::numeric_limits<double>::quiet_NaN();  // white noise N
   double accel_noise_mps2 = std::numeric_limits<double>::quiet_NaN();      // per-sample std, corrected
 };
