@@ -648,6 +648,7 @@ TEST(LabStore, BadUrisAndRefusedLoginsExitWithAClearMessageAndNoPassword) {
       {"postgresql:/bench:" + secret + "@127.0.0.1/x", 2, "not a PostgreSQL connection"},
       // An unencoded / in the password: libpq would take what follows it for the port and the database.
       {"postgresql://bench:31337/" + secret + "@127.0.0.1:" + port + "/postgres", 2, "percent-encode"},
+      {"postgresql://bench:31337@" + secret + "@127.0.0.1:" + port + "/postgres", 2, "percent-encode"},
   };
   for (size_t i = 0; i < cases.size(); ++i) {
     const std::string out = dir.file("out" + std::to_string(i));
@@ -671,6 +672,9 @@ TEST(LabStore, BadUrisAndRefusedLoginsExitWithAClearMessageAndNoPassword) {
       {"analyze", "allan", "--db", "pgsql://" + url, "--trial", "1"},
       // A URI CLI11 refuses (an extra argument), its password holding a space.
       {"db", "list", "runs", "--db", dir.file("b.sqlite"), "postgresql://bench:Zebra " + secret + "@h/p"},
+      // The same password split by the shell: the second half alone says nothing of a password.
+      {"db", "list", "runs", "--db", "postgresql://bench:Zebra", secret + "@127.0.0.1/postgres"},
+      {"db", "list", "runs", "--db", "host=h", "password=Zebra", secret},
   };
   for (size_t i = 0; i < misplaced.size(); ++i) {
     const std::string out = dir.file("misplaced" + std::to_string(i));
@@ -1194,16 +1198,33 @@ TEST(LabStore, TheDocumentedRolesLetABenchOpenNewMonthsAndAReaderReport) {
       EXPECT_EQ(on_08(sql), PGRES_FATAL_ERROR) << sql;
       EXPECT_NE(std::string(PQerrorMessage(other)).find("refused"), std::string::npos) << PQerrorMessage(other);
     }
-    PQfinish(other);
-    // bench_07's next runs are not held up by the ids bench_08 picked.
+    // bench_08 makes a new month's partition in a transaction it leaves open (its locks held).
+    EXPECT_EQ(on_08("INSERT INTO trials(uuid, local_id, run_id, imu_id, seq, power_on_utc) SELECT gen_random_uuid(), "
+                    "1, " +
+                    squat + ", min(id), 1, '2026-08-01T00:00:00Z' FROM imus"),
+              PGRES_COMMAND_OK)
+        << PQerrorMessage(other);
+    EXPECT_EQ(on_08("INSERT INTO streams(trial_id, local_id, kind, columns, rate_hz, month) SELECT max(id), 1, 'imu', "
+                    "'t', 1, '2026-08-01' FROM trials"),
+              PGRES_COMMAND_OK)
+        << PQerrorMessage(other);
+    EXPECT_EQ(on_08("BEGIN"), PGRES_COMMAND_OK);
+    EXPECT_EQ(on_08("SELECT ratebench_month_partition(max(id)) FROM streams"), PGRES_TUPLES_OK)
+        << PQerrorMessage(other);
+    // bench_07's next runs are held up neither by the ids bench_08 picked
+    // nor by that open transaction (a trial of a month that has its partition).
     const std::string more = dir.file("more2.sqlite");
     BenchStoreOptions m;
     m.serial = "SN-MORE2";
     m.trials = 1;
     m.seconds = 1.0;
+    m.first_month = "2026-12";
     make_bench_store(more, m);
     ASSERT_EQ(run_ratebench({"db", "sync", "--from", more, "--to", as("bench_07")}, dir.file("m1")), 0)
         << read_file(dir.file("m1"));
+    EXPECT_EQ(on_08("COMMIT"), PGRES_COMMAND_OK);
+    PQfinish(other);
+    m.first_month = "2026-11";
     // A month the owner detached (to archive it) takes no trial until it is attached again.
     scalar(lab_db, "ALTER TABLE chunks DETACH PARTITION chunks_y2026m11");
     const std::string late = dir.file("late.sqlite");

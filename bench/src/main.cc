@@ -33,6 +33,13 @@ int main(int argc, char** argv) {
     for (char& c : arg) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
     holds_secret = holds_secret || arg.find("password") != std::string::npos ||
                    arg.find("pass%") != std::string::npos || ratebench::db::redact_secrets(argv[i]) != argv[i];
+    // scheme://user:SECRET with the rest split off: what follows the colon is not a port.
+    if (const size_t at = arg.find("://"); at != std::string::npos) {
+      const std::string authority = arg.substr(at + 3, arg.find('/', at + 3) - (at + 3));
+      const size_t colon = authority.find(':');
+      holds_secret = holds_secret || (colon != std::string::npos &&
+                                      authority.find_first_not_of("0123456789", colon + 1) != std::string::npos);
+    }
   }
   app.failure_message([holds_secret](const CLI::App* a, const CLI::Error& e) {
     if (holds_secret)
