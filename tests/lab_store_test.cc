@@ -684,26 +684,28 @@ TEST(LabStore, BadUrisAndRefusedLoginsExitWithAClearMessageAndNoPassword) {
     EXPECT_EQ(text.find(secret), std::string::npos) << "the password was printed: " << text;
     EXPECT_TRUE(text.find("***") != std::string::npos || text.find("not repeated") != std::string::npos) << text;
   }
-  EXPECT_EQ(db::redact_secrets("host=h password = 'a b c' dbname=d"), "host=h password = *** dbname=d");
-  EXPECT_EQ(db::redact_secrets("x: postgresql://u:p@h:5/d?PassWord=q&sslmode=require y"),
-            "x: postgresql://u:***@h:5/d?PassWord=***&sslmode=require y");
-  EXPECT_EQ(db::redact_secrets("postgresql://u@h/d and /tmp/a:b@c"), "postgresql://u@h/d and /tmp/a:b@c");
-  EXPECT_EQ(db::redact_secrets("jdbc:postgresql://u:pa/SeCrEt@h/db"), "jdbc:postgresql://u:***@h/db");
-  EXPECT_EQ(db::redact_secrets("Password=\"SeCrEt\" host=h"), "Password=*** host=h");
-  EXPECT_EQ(db::redact_secrets("Password='it\\'s SeCrEt' host=h"), "Password=*** host=h");
-  EXPECT_EQ(db::redact_secrets("password=\tSeCrEt host=h"), "password=\t*** host=h");
-  // libpq percent-decodes a URI query's keys: an encoded one is a password too.
-  EXPECT_EQ(db::redact_secrets("postgresql://h/d?pass%77ord=SeCrEt&sslmode=require"),
-            "postgresql://h/d?pass%77ord=***&sslmode=require");
-  EXPECT_EQ(db::redact_secrets("postgresql://h/d?%70%41SSWORD=SeCrEt"), "postgresql://h/d?%70%41SSWORD=***");
-  EXPECT_EQ(db::redact_secrets("postgresql://h/d?password=a&password=b"), "postgresql://h/d?password=***&password=***");
-  // libpq takes a URI password with a space, a quote or an unencoded / or @, and a
-  // keyword value with \ escapes: all masked whole.
-  EXPECT_EQ(db::redact_secrets("not expected: postgresql://bench:Zebra 99@h/p"),
-            "not expected: postgresql://bench:***@h/p");
-  EXPECT_EQ(db::redact_secrets("postgresql://bench:Ze'b\"ra@h/p x"), "postgresql://bench:***@h/p x");
-  EXPECT_EQ(db::redact_secrets("postgresql://bench:Zebra99/q9x@127.0.0.1:5/d"), "postgresql://bench:***@127.0.0.1:5/d");
-  EXPECT_EQ(db::redact_secrets("host=h password=Zebra\\ 99 dbname=d"), "host=h password=*** dbname=d");
+  // Every form of password libpq takes, masked (and a path with a colon and an @ left as it is).
+  const std::vector<std::pair<std::string, std::string>> redacted = {
+      {"host=h password = 'a b c' dbname=d", "host=h password = *** dbname=d"},
+      {"x: postgresql://u:p@h:5/d?PassWord=q&sslmode=require y",
+       "x: postgresql://u:***@h:5/d?PassWord=***&sslmode=require y"},
+      {"postgresql://u@h/d and /tmp/a:b@c", "postgresql://u@h/d and /tmp/a:b@c"},
+      {"jdbc:postgresql://u:pa/SeCrEt@h/db", "jdbc:postgresql://u:***@h/db"},
+      {"Password=\"SeCrEt\" host=h", "Password=*** host=h"},
+      {"Password='it\\'s SeCrEt' host=h", "Password=*** host=h"},
+      {"password=\tSeCrEt host=h", "password=\t*** host=h"},
+      // libpq percent-decodes a URI query's keys: an encoded one is a password too.
+      {"postgresql://h/d?pass%77ord=SeCrEt&sslmode=require", "postgresql://h/d?pass%77ord=***&sslmode=require"},
+      {"postgresql://h/d?%70%41SSWORD=SeCrEt", "postgresql://h/d?%70%41SSWORD=***"},
+      {"postgresql://h/d?password=a&password=b", "postgresql://h/d?password=***&password=***"},
+      // libpq takes a URI password with a space, a quote or an unencoded / or @, and a
+      // keyword value with \ escapes: all masked whole.
+      {"not expected: postgresql://bench:Zebra 99@h/p", "not expected: postgresql://bench:***@h/p"},
+      {"postgresql://bench:Ze'b\"ra@h/p x", "postgresql://bench:***@h/p x"},
+      {"postgresql://bench:Zebra99/q9x@127.0.0.1:5/d", "postgresql://bench:***@127.0.0.1:5/d"},
+      {"host=h password=Zebra\\ 99 dbname=d", "host=h password=*** dbname=d"},
+  };
+  for (const auto& [in, want] : redacted) EXPECT_EQ(db::redact_secrets(in), want);
   // The right password, from PGPASSFILE, logs in: the role bench syncs
   // into a database of its own.
   scalar(server, "DROP DATABASE IF EXISTS lab_auth WITH (FORCE)");
