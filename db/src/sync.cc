@@ -206,8 +206,8 @@ class Syncer {
     Result<pg::Res> lab_run = lab_.query(
         "SELECT outcome, lab_login, lab_login = session_user, lab_login IS NULL FROM runs WHERE id = $1", {p(run_)});
     if (!lab_run) return lab_run.error();
-    const bool claimed = std::string(PQgetvalue(lab_run->get(), 0, 3)) == "t";
-    if (claimed) {  // from before logins were recorded: its bench's login's, and open again
+    const bool legacy = std::string(PQgetvalue(lab_run->get(), 0, 3)) == "t";
+    if (legacy) {  // from before logins were recorded: its bench's login's, and open again
       if (Status s = complete("ratebench_claim_run", {p(run_)}); !s) return s;
       Result<pg::Res> now = lab_.query("SELECT lab_login IS NOT NULL FROM runs WHERE id = $1", {p(run_)});
       if (!now) return now.error();
@@ -224,7 +224,7 @@ class Syncer {
       *lab_state = LabRun::refused;
       return Status::success();
     }
-    if (!claimed && std::string(PQgetvalue(lab_run->get(), 0, 0)) != "running") {
+    if (!legacy && std::string(PQgetvalue(lab_run->get(), 0, 0)) != "running") {
       *lab_state = LabRun::ended;
       for (const auto& [table, ids] : {std::pair{"trials", trials}, std::pair{"steps", steps}}) {
         Result<pg::Res> m =
