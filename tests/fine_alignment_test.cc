@@ -19,6 +19,7 @@
 #include "ratebench/drivers_sim/truth.h"
 #include "ratebench/estimation/correlated_smoother.h"
 #include "ratebench/estimation/fine_alignment.h"
+#include "ratebench/testutil/monte_carlo.h"
 
 namespace ratebench::estimation {
 namespace {
@@ -132,23 +133,10 @@ Triad tactical_accel() {
   return {units::ug_to_mps2(300.0), units::ug_to_mps2(20.0), 300.0, units::ug_to_mps2(50.0), 5e-5};
 }
 
-struct Ratio {
-  double se = 0, sv = 0;
-  int n = 0;
-  void add(double err, double sigma) {
-    se += err * err;
-    sv += sigma * sigma;
-    ++n;
-  }
-  double rms() const { return std::sqrt(se / n); }
-  double sigma() const { return std::sqrt(sv / n); }
-  double ratio() const { return rms() / sigma(); }
-};
-void expect_calibrated(const char* what, const Ratio& r, double hi = 1.25) {
-  std::printf("  %-44s rms %.6g deg, sigma %.6g deg, ratio %.3f (%d runs)\n", what, rad_to_deg(r.rms()),
-              rad_to_deg(r.sigma()), r.ratio(), r.n);
-  EXPECT_GT(r.ratio(), 0.8) << what;
-  EXPECT_LT(r.ratio(), hi) << what;
+using testutil::SigmaTally;
+void expect_calibrated(const char* what, const SigmaTally& r, double hi = 1.25) {
+  testutil::print_tally(std::string("  ") + what, r, deg_to_rad(1.0), "deg");
+  testutil::expect_ratio_in_band(what, r, 0.8, hi);
 }
 
 struct McCase {
@@ -163,7 +151,7 @@ struct McCase {
 };
 
 struct McResult {
-  Ratio roll_data, pitch_data, roll_body, pitch_body, yaw;
+  SigmaTally roll_data, pitch_data, roll_body, pitch_body, yaw;
   double floor_tilt = 0, floor_yaw = 0;
   std::string limited_by;
 };
@@ -171,14 +159,14 @@ struct McResult {
 McResult monte_carlo(const McCase& c, int runs, uint64_t seed0) {
   McResult r;
   const double lat = deg_to_rad(c.lat_deg);
-  std::mt19937_64 hrng(seed0);
+  std::mt19937_64 hrng(testutil::mc_seed(seed0));
   std::uniform_real_distribution<double> head(0.0, 2 * kPi), tilt(-0.01, 0.01);
   std::normal_distribution<double> n01(0.0, 1.0);
   for (int k = 0; k < runs; ++k) {
     const EulerZyx e0{tilt(hrng), tilt(hrng), head(hrng)};
     Truth tr;
     const auto s = simulate(dcm_from_euler(e0), lat, c.T_s, c.rate_hz, c.gyro, c.accel, c.motion,
-                            seed0 * 1000 + static_cast<uint64_t>(k), &tr);
+                            testutil::mc_seed(seed0) * 1000 + static_cast<uint64_t>(k), &tr);
     FineAlignmentOptions o;  // the defaults: noise from the data, adaptive, default priors
     o.lat_rad = lat;
     o.g_mps2 = gravity(lat);
@@ -236,8 +224,8 @@ TEST(FineAlignment, MonteCarloDefaultPathTactical) {
   expect_calibrated("yaw (gyro-bias-limited)", r.yaw);
   EXPECT_EQ(r.limited_by, "gyro_bias_prior");
   // Data-limited tilt at its floor VRW / (g sqrt(T)).
-  EXPECT_LT(r.roll_data.rms(), 1.25 * r.floor_tilt);
-  EXPECT_LT(r.pitch_data.rms(), 1.25 * r.floor_tilt);
+  EXPECT_LT(r.roll_data.rms_error(), 1.25 * r.floor_tilt);
+  EXPECT_LT(r.pitch_data.rms_error(), 1.25 * r.floor_tilt);
 }
 
 TEST(FineAlignment, MonteCarloWithAccelDriftBodyTiltStillCalibrated) {
@@ -262,7 +250,7 @@ TEST(FineAlignment, MonteCarloGivenRotationBiasesReachTheWhiteNoiseFloor) {
   EXPECT_EQ(r.limited_by, "data");
   // At the floor with the given biases' share: sqrt(floor^2 + (0.05 deg/h / W)^2) and the drift.
   const double bias_part = degph_to_radps(0.05) / (kOmegaIe * std::cos(lat));
-  EXPECT_LT(r.yaw.rms(), 1.25 * std::hypot(floor, bias_part));
+  EXPECT_LT(r.yaw.rms_error(), 1.25 * std::hypot(floor, bias_part));
 }
 
 TEST(FineAlignment, MonteCarloSwayingBase) {
@@ -297,7 +285,7 @@ TEST(FineAlignment, MonteCarloSwayingBaseNavGradeWithGivenBiases) {
   const McResult r = monte_carlo(c, 100, 15);
   std::printf("fine alignment MC, swaying base, navigation grade, biases given to 0.003 deg/h, 240 s:\n");
   expect_calibrated("yaw", r.yaw);
-  EXPECT_LT(rad_to_deg(r.yaw.rms()), 0.5);
+  EXPECT_LT(rad_to_deg(r.yaw.rms_error()), 0.5);
 }
 
 TEST(FineAlignment, TiltIsTheGravityDirectionNotMovedByTheBiasPrior) {
@@ -375,7 +363,7 @@ TEST(CorrelatedSmoother, OneAxisAnalogueRmsMatchesSigma) {
   S(0, 1) = Ng * Ng;  // cov(theta's step noise, z2's noise)
   std::mt19937_64 rng(99);
   std::normal_distribution<double> n01(0.0, 1.0);
-  Ratio first, mid, bias, plain_first;
+  SigmaTally first, mid, bias, plain_first;
   for (int run = 0; run < runs; ++run) {
     V2 xt(3.0 * n01(rng), sb * n01(rng));
     V2 x(0.0, 0.0);
@@ -423,14 +411,12 @@ TEST(CorrelatedSmoother, OneAxisAnalogueRmsMatchesSigma) {
     plain_first.add(xp[0] - truth[0][0], std::sqrt(Pq(0, 0)));
   }
   std::printf("one-axis analogue, %d runs of %d steps:\n", runs, steps);
-  const auto show = [](const char* w, const Ratio& r) {
-    std::printf("  %-36s rms %.4f, sigma %.4f, ratio %.3f\n", w, r.rms(), r.sigma(), r.ratio());
-  };
+  const auto show = [](const char* w, const SigmaTally& r) { testutil::print_tally(std::string("  ") + w, r); };
   show("correlated RTS, angle at the first step", first);
   show("correlated RTS, angle mid-record", mid);
   show("correlated RTS, bias", bias);
   show("plain RTS (ignores S), first step", plain_first);
-  for (const Ratio* r : {&first, &mid, &bias}) {
+  for (const SigmaTally* r : {&first, &mid, &bias}) {
     EXPECT_GT(r->ratio(), 0.8);
     EXPECT_LT(r->ratio(), 1.25);
   }

@@ -24,6 +24,7 @@
 #include "ratebench/drivers_sim/scenarios.h"
 #include "ratebench/drivers_sim/truth.h"
 #include "ratebench/estimation/multiposition.h"
+#include "ratebench/testutil/monte_carlo.h"
 
 namespace ratebench::estimation {
 namespace {
@@ -741,24 +742,6 @@ TEST(OrientationFreeDegreesOfFreedom, TenIntervalsLeaveTheRightCountAndTheSigmas
 // and the coverage of the 1- and 2-sigma intervals. The gyros are calibrated
 // into the accelerometers' frame (the norm calibration fixes it), so the
 // truth is taken in the estimated one: G_true' = (L_hat L_true^-1) G_true.
-struct McStats {
-  // Also printed (not held): the RMS of each run's error over its own sigma.
-  // Each run draws its own geometry, so the sigmas spread over the runs and
-  // RMS error / mean sigma exceeds 1 by about sqrt(1 + CV^2) of that spread
-  // even where every run's sigma is right; RMS z is free of it.
-  double se2 = 0.0, ssig = 0.0, in1 = 0.0, in2 = 0.0, n = 0.0, sz2 = 0.0;
-  void add(double e, double s) {
-    se2 += e * e;
-    sz2 += e * e / (s * s);
-    ssig += s;
-    in1 += std::abs(e) < s ? 1.0 : 0.0;
-    in2 += std::abs(e) < 2.0 * s ? 1.0 : 0.0;
-    n += 1.0;
-  }
-  double rms() const { return std::sqrt(se2 / n); }
-  double mean_sigma() const { return ssig / n; }
-  double rms_z() const { return std::sqrt(sz2 / n); }
-};
 
 // A unit's grade at realistic values (1-sigma over units; turn-on biases
 // and drift as the data sheets state them).
@@ -805,11 +788,11 @@ struct McConfig {
   uint64_t seed = 5000;
 };
 
-std::array<McStats, 12> monte_carlo(const McConfig& c) {
-  std::array<McStats, 12> st{};
+std::array<testutil::SigmaTally, 12> monte_carlo(const McConfig& c) {
+  std::array<testutil::SigmaTally, 12> st{};
   double chi2_per_dof = 0.0, chi2_accel_per_dof = 0.0, factor = 0.0;
   for (int run = 0; run < c.runs; ++run) {
-    const uint64_t seed = c.seed + static_cast<uint64_t>(run);
+    const uint64_t seed = testutil::mc_seed(c.seed) + static_cast<uint64_t>(run);
     std::mt19937_64 rng(seed);
     Scene sc;
     sc.lat = 48.0 * kPi / 180.0;
@@ -839,29 +822,28 @@ std::array<McStats, 12> monte_carlo(const McConfig& c) {
   std::printf("mean gyro chi^2 / dof %.3f, of it the accelerometers' %.3f; mean variance factor %.3f\n", chi2_per_dof,
               chi2_accel_per_dof, factor);
   const char* names[12] = {"G00", "G01", "G02", "G10", "G11", "G12", "G20", "G21", "G22", "b_x", "b_y", "b_z"};
-  std::printf("%-4s %11s %11s %6s %6s %6s %6s\n", "", "RMS error", "mean sigma", "ratio", "1-sig", "2-sig", "RMS z");
   for (int k = 0; k < 12; ++k) {
-    const McStats& s = st[static_cast<size_t>(k)];
-    const double f = k < 9 ? 1.0 : 1.0 / kDegPerHour;  // bias in deg/h
-    std::printf("%-4s %11.4g %11.4g %6.3f %5.0f%% %5.0f%% %6.3f\n", names[k], f * s.rms(), f * s.mean_sigma(),
-                s.rms() / s.mean_sigma(), 100.0 * s.in1 / s.n, 100.0 * s.in2 / s.n, s.rms_z());
+    // Biases in deg/h, the matrix dimensionless.
+    testutil::print_tally(names[k], st[static_cast<size_t>(k)], k < 9 ? 1.0 : kDegPerHour, k < 9 ? "" : "deg/h");
   }
   return st;
 }
 
 // Per parameter: RMS error over mean sigma within 0.8-1.25, and the
 // coverage of the 1- and 2-sigma intervals within 3 binomial sigmas of
-// 68.3 % and 95.4 % over 100 runs (54-82 %, at least 89 %).
-void expect_calibrated(const std::array<McStats, 12>& st) {
+// 68.3 % and 95.4 % over 100 runs (54-82 %, at least 89 %). Not the ratio
+// to RMS sigma, nor RMS z: on this unit's spread of sigmas over the runs no
+// one of the three holds the band on every draw (docs/estimation.md has
+// three draws of each; the tactical matrix sigmas are a few per cent
+// conservative on average, RMS z 0.77-1.05). All three are printed.
+void expect_calibrated(const std::array<testutil::SigmaTally, 12>& st) {
   for (int k = 0; k < 12; ++k) {
-    const McStats& s = st[static_cast<size_t>(k)];
-    ASSERT_GT(s.n, 0.0) << k;
-    const double ratio = s.rms() / s.mean_sigma(), p1 = s.in1 / s.n, p2 = s.in2 / s.n;
-    EXPECT_GT(ratio, 0.8) << "parameter " << k;
-    EXPECT_LT(ratio, 1.25) << "parameter " << k;
-    const double b1 = 3.0 * std::sqrt(0.683 * 0.317 / s.n), b2 = 3.0 * std::sqrt(0.954 * 0.046 / s.n);
-    EXPECT_NEAR(p1, 0.683, b1) << "parameter " << k;
-    EXPECT_GT(p2, 0.954 - b2) << "parameter " << k;
+    const std::string what = "parameter " + std::to_string(k);
+    const testutil::SigmaTally& t = st[static_cast<size_t>(k)];
+    ASSERT_GT(t.n(), 0) << what;
+    EXPECT_GT(t.ratio_to_mean_sigma(), 0.8) << what;
+    EXPECT_LT(t.ratio_to_mean_sigma(), 1.25) << what;
+    testutil::expect_gaussian_coverage(what, t);
   }
 }
 

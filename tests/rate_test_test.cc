@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "ratebench/estimation/rate_test.h"
+#include "ratebench/testutil/monte_carlo.h"
 
 namespace ratebench::estimation {
 namespace {
@@ -48,7 +49,7 @@ struct Presented {
 };
 
 TEST(RateTest, PerAxisSigmasMatchTheMonteCarloErrors) {
-  std::mt19937_64 rng(14062026);
+  std::mt19937_64 rng(testutil::mc_seed(14062026));
   std::normal_distribution<double> n01(0.0, 1.0);
   std::uniform_real_distribution<double> u01(0.0, 1.0);
   const double lat = 48.1 * kDeg;
@@ -61,8 +62,7 @@ TEST(RateTest, PerAxisSigmasMatchTheMonteCarloErrors) {
   const Presented axes[3] = {{0, 1, 0.0, 0.0, 1.0}, {1, 1, -90.0, 0.0, 1.0}, {2, 0, 0.0, 0.0, 1.0}};
   const int runs = 200;
   const char* names[4] = {"scale factor", "asymmetry", "nonlinearity", "bias"};
-  double sum_e2[3][4] = {}, sum_s[3][4] = {};
-  int cover[3][4] = {};
+  testutil::SigmaTally tally[3][4];
   for (int run = 0; run < runs; ++run) {
     const double heading = 2.0 * kPi * u01(rng);
     for (const Presented& p : axes) {
@@ -129,21 +129,15 @@ TEST(RateTest, PerAxisSigmasMatchTheMonteCarloErrors) {
       const double sig[4] = {f->sigma_scale_factor, f->sigma_asymmetry, f->sigma_nonlinearity, f->sigma_bias_radps};
       for (int q = 0; q < 4; ++q) {
         ASSERT_TRUE(std::isfinite(sig[q]) && sig[q] > 0.0) << names[q];
-        const double e = est[q] - truth[q];
-        sum_e2[p.body_axis][q] += e * e;
-        sum_s[p.body_axis][q] += sig[q];
-        cover[p.body_axis][q] += std::abs(e) <= sig[q];
+        tally[p.body_axis][q].add(est[q] - truth[q], sig[q]);
       }
     }
   }
   for (int a = 0; a < 3; ++a) {
     for (int q = 0; q < 4; ++q) {
-      const double rms = std::sqrt(sum_e2[a][q] / runs), mean_sigma = sum_s[a][q] / runs;
-      const double ratio = rms / mean_sigma;
-      std::printf("axis %c %-13s rms error %.4g  mean sigma %.4g  ratio %.3f  1-sigma coverage %.2f\n", "xyz"[a],
-                  names[q], rms, mean_sigma, ratio, cover[a][q] / double(runs));
-      EXPECT_GT(ratio, 0.8) << "xyz"[a] << " " << names[q];
-      EXPECT_LT(ratio, 1.25) << "xyz"[a] << " " << names[q];
+      const std::string what = std::string("axis ") + "xyz"[a] + " " + names[q];
+      testutil::print_tally(what, tally[a][q]);
+      testutil::expect_ratio_in_band(what, tally[a][q]);
     }
   }
 }

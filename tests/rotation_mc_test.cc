@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "ratebench/estimation/rotation_method.h"
+#include "ratebench/testutil/monte_carlo.h"
 
 namespace ratebench::estimation {
 namespace {
@@ -222,8 +223,7 @@ LogSpec random_spec(std::mt19937_64& rng, bool four_position) {
 
 struct Tally {
   int runs = 0, false_alarms = 0;
-  double z2[5] = {0, 0, 0, 0, 0};  // bias x, y, z, azimuth, turn
-  double e2[5] = {0, 0, 0, 0, 0}, s[5] = {0, 0, 0, 0, 0};
+  testutil::SigmaTally est[5];  // bias x, y, z, azimuth, turn
 };
 
 // One run: the estimate against the truth, normalised by its sigma.
@@ -245,17 +245,13 @@ void score(const Log& log, const RotationResult& r, Tally& t) {
   for (int i = 0; i < 3; ++i) err[i] = e.gyro_bias_radps[i] - b[i], sig[i] = e.sigma_gyro_bias_radps[i];
   err[3] = std::remainder(e.azimuth_rad - log.yaw0, 2.0 * kPi), sig[3] = e.sigma_azimuth_rad;
   err[4] = e.rotation_rad - log.turn0, sig[4] = e.sigma_rotation_rad;
-  for (int i = 0; i < 5; ++i) {
-    t.z2[i] += err[i] * err[i] / (sig[i] * sig[i]);
-    t.e2[i] += err[i] * err[i];
-    t.s[i] += sig[i];
-  }
+  for (int i = 0; i < 5; ++i) t.est[i].add(err[i], sig[i]);
   t.runs++;
   t.false_alarms += r.test.usable ? 0 : 1;
 }
 
 Tally run_grade(const Grade& g, int runs, uint64_t seed) {
-  std::mt19937_64 rng(seed);
+  std::mt19937_64 rng(testutil::mc_seed(seed));
   Tally t;
   for (int k = 0; k < runs; ++k) {
     const bool four = k % 4 == 3;  // a quarter four-position logs
@@ -283,13 +279,12 @@ void expect_calibrated(const Grade& g, const Tally& t) {
   const double unit[] = {kDegph, kDegph, kDegph, kDeg, kDeg};
   const char* uname[] = {"deg/h", "deg/h", "deg/h", "deg", "deg"};
   for (int i = 0; i < 5; ++i) {
-    const double rms_z = std::sqrt(t.z2[i] / t.runs);
-    const double rms = std::sqrt(t.e2[i] / t.runs), mean_sigma = t.s[i] / t.runs;
-    std::printf(
-        "rotation MC %-11s %-8s rms error %10.4g %-5s mean sigma %10.4g  rms/mean sigma %.3f  rms(err/sigma) %.3f\n",
-        g.name, what[i], rms / unit[i], uname[i], mean_sigma / unit[i], rms / mean_sigma, rms_z);
-    EXPECT_GT(rms_z, 0.8) << g.name << " " << what[i];
-    EXPECT_LT(rms_z, 1.25) << g.name << " " << what[i];
+    const std::string name = std::string("rotation MC ") + g.name + " " + what[i];
+    testutil::print_tally(name, t.est[i], unit[i], uname[i]);
+    testutil::expect_ratio_in_band(name, t.est[i]);
+    // Each run's error over its own sigma too: the sigmas spread with the heading and the turn.
+    EXPECT_GT(t.est[i].rms_z(), 0.8) << name;
+    EXPECT_LT(t.est[i].rms_z(), 1.25) << name;
   }
   const auto [lo, hi] = binomial_band(t.runs, 0.01, 0.001);
   std::printf("rotation MC %-11s false alarms %d of %d (band %d..%d at 1 %%)\n", g.name, t.false_alarms, t.runs, lo,

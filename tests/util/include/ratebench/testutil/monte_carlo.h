@@ -36,6 +36,7 @@ class SigmaTally {
   double rms_sigma() const { return std::sqrt(s2_ / n_); }
   double mean_sigma() const { return s_ / n_; }
   double ratio() const { return rms_error() / rms_sigma(); }
+  double ratio_to_mean_sigma() const { return rms_error() / mean_sigma(); }
   double rms_z() const { return std::sqrt(z2_ / n_); }
   double coverage1() const { return static_cast<double>(in1_) / n_; }
   double coverage2() const { return static_cast<double>(in2_) / n_; }
@@ -46,12 +47,14 @@ class SigmaTally {
 };
 
 // One line: RMS error, RMS and mean sigma (in `unit`, a divisor named
-// unit_name), the held ratio, RMS z and the 1- and 2-sigma coverage.
+// unit_name), the ratio to RMS sigma and to mean sigma, RMS z and the 1-
+// and 2-sigma coverage.
 inline void print_tally(const std::string& what, const SigmaTally& t, double unit = 1.0, const char* unit_name = "") {
   std::printf(
-      "%-34s rms error %10.4g %-6s rms sigma %10.4g mean sigma %10.4g ratio %.3f rms z %.3f cover %3.0f%% %3.0f%%\n",
-      what.c_str(), t.rms_error() / unit, unit_name, t.rms_sigma() / unit, t.mean_sigma() / unit, t.ratio(), t.rms_z(),
-      100.0 * t.coverage1(), 100.0 * t.coverage2());
+      "%-34s rms error %10.4g %-6s rms sigma %10.4g mean sigma %10.4g ratio %.3f (to mean sigma %.3f) rms z %.3f "
+      "cover %3.0f%% %3.0f%%\n",
+      what.c_str(), t.rms_error() / unit, unit_name, t.rms_sigma() / unit, t.mean_sigma() / unit, t.ratio(),
+      t.ratio_to_mean_sigma(), t.rms_z(), 100.0 * t.coverage1(), 100.0 * t.coverage2());
 }
 
 // The band: RMS error / RMS sigma within [lo, hi] (0.8-1.25).
