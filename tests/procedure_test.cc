@@ -808,6 +808,125 @@ steps:
   EXPECT_LT(partial, 1.0);
 }
 
+// align's gyro_bias: rotation runs the paper's chain (rotation method, then
+// the filter with its biases): the biases reach the filter and narrow its
+// yaw below the bias prior's 5.7 deg; a rotation whose calibrated test
+// rejects the record (here: the step states a gyro 100 times quieter than
+// the unit, so chi^2 is far past its limit) hands nothing on, and the
+// filter keeps its prior, saying why.
+TEST(Runner, TheRotationsBiasesReachTheAlignStepOnlyWhenItsTestPassesThem) {
+  Rig r;
+  const auto chain = [](const std::string& step_noise) {
+    return parse_procedure(R"(procedure: rotation-then-align
+version: 1
+roles: [table, imu, power]
+steps:
+  - home: {axis: 1}
+  - power: {action: on}
+  - record: {duration: 60 s, label: before}
+  - move: {axis: 1, by: 90 deg, rate: 10 deg/s, accel: 10 deg/s^2}
+  - settle: {time: 2 s, until: in-position}
+  - record: {duration: 60 s, label: after}
+  - estimate:
+      method: rotation)" + step_noise +
+                               R"(
+      outputs:
+        - {key: usable}
+  - record: {duration: 60 s, label: align}
+  - estimate:
+      method: align
+      base: static
+      gyro_bias: rotation
+      outputs:
+        - {key: yaw}
+  - power: {action: off}
+)",
+                           "chain.yaml")
+        .value();
+  };
+  const auto run = [&r](const Procedure& p, std::string* said, double* usable) {
+    RunOptions o;
+    const double sigma = stored_sigma_of_run(r, p, o, "gyro biases", said, "yaw");
+    *usable = std::numeric_limits<double>::quiet_NaN();
+    auto trials = r.store->trials("SN-T");
+    if (trials && !trials->empty())
+      if (auto ms = r.store->measurements(trials->back().id))
+        for (const db::Measurement& m : *ms)
+          if (m.name.ends_with("usable")) *usable = m.value;
+    return sigma;
+  };
+  std::string good_said, rejected_said;
+  double good_usable = 0.0, rejected_usable = 0.0;
+  const double good = run(chain(""), &good_said, &good_usable);
+  const double rejected = run(chain("\n      gyro_noise: {arw: 0.0005 deg/sqrt(h)}"), &rejected_said, &rejected_usable);
+  std::printf("align yaw sigma: with the rotation's biases %.3g deg, after a rejected rotation %.3g deg\n", good,
+              rejected);
+  EXPECT_EQ(good_usable, 1.0);
+  EXPECT_THAT(good_said, HasSubstr("gyro biases from the rotation estimate earlier in this trial"));
+  EXPECT_EQ(rejected_usable, 0.0);
+  EXPECT_THAT(rejected_said, HasSubstr("gyro biases not taken from the rotation estimate (its test found the record "
+                                       "not usable"));
+  EXPECT_THAT(rejected_said, HasSubstr("the filter uses its prior"));
+  // The simulated tactical unit: 0.05 deg/sqrt(h) over 60 s periods gives
+  // biases to about 0.3 deg/h, against the 1 deg/h prior; the yaw sigma
+  // scales with the east bias sigma (plus the 60 s record's own white noise).
+  EXPECT_LT(good, 0.75 * rejected);
+  EXPECT_GT(rejected, 5.0);
+}
+
+// An output the record cannot determine (the rate test's asymmetry from one
+// direction of turn) has no value to store: the trial's event gives the
+// reason, and a band on it is counted UNRESOLVED (no failure, exit 0),
+// never passed or forgotten.
+TEST(Runner, AnOutputTheRecordCannotDetermineIsCountedUnresolvedWithItsReason) {
+  Rig r;
+  const Procedure p = parse_procedure(R"(procedure: rate-one-way
+version: 1
+roles: [table, imu, power]
+steps:
+  - home: {axis: 1}
+  - power: {action: on}
+  - for-each:
+      as: r
+      values: [10, 30, 50]
+      steps:
+        - rate: {axis: 1, rate: "$r deg/s", accel: 50 deg/s^2}
+        - settle: {time: 2 s}
+        - record: {duration: 5 s, label: "rate:z:$r"}
+  - stop: {axis: 1}
+  - estimate:
+      method: rate
+      outputs:
+        - {key: scale_factor_z, pass: [-1000 ppm, 1000 ppm]}
+        - {key: asymmetry_z, pass: [-500 ppm, 500 ppm]}
+        - {key: bias_z}
+  - power: {action: off}
+)",
+                                      "rate.yaml")
+                          .value();
+  std::string said;
+  RunOptions o;
+  o.on_line = [&said](const std::string& l) {
+    if (l.find("not determined") != std::string::npos) said += l;
+  };
+  const RunResult res = r.run(p, o);
+  EXPECT_EQ(res.exit_code, 0) << res.reason;
+  EXPECT_EQ(res.unresolved, 1);
+  EXPECT_EQ(res.passed, 1);
+  EXPECT_THAT(said, HasSubstr("asymmetry_z not determined by this record ("));
+  EXPECT_THAT(said, HasSubstr("its limit is UNRESOLVED"));
+  auto trials = r.store->trials("SN-T");
+  ASSERT_TRUE(trials && !trials->empty());
+  auto ms = r.store->measurements(trials->back().id);
+  ASSERT_TRUE(ms);
+  std::set<std::string> names;
+  for (const db::Measurement& m : *ms) names.insert(m.name.substr(m.name.rfind('.') + 1));
+  EXPECT_EQ(names.count("scale_factor_z"), 1u);
+  EXPECT_EQ(names.count("asymmetry_z"), 0u);
+  // bias_z: the inner axis is vertical, so the earth's rate along it is known without a heading.
+  EXPECT_EQ(names.count("bias_z"), 1u);
+}
+
 TEST(Runner, AFailedLimitIsExitOne) {
   Rig r;
   auto p = parse_procedure(with("pass: [-100 deg/h, 100 deg/h]", "pass: [-0.001 deg/h, 0.001 deg/h]"), "p.yaml",

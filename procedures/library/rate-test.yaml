@@ -17,7 +17,8 @@ parameters:
     default: unknown
     description: >
       heading of the tilt axis (the plate's x at table zero), e.g. 30 deg, for
-      the earth's rate along x and y; unknown leaves bias_x and bias_y out
+      the earth's rate along x and y; unknown stores bias_x and bias_y as
+      undetermined, with the reason
 steps:
   - home: {axis: 1}
   - home: {axis: 2}

@@ -151,8 +151,10 @@ class Runner {
   Progress progress_;
   RunResult result_;
   double lat_rad_ = 0.0, g_mps2_ = 9.80665;
-  // The last rotation estimate's gyro biases and sigmas, and its trial (for align's gyro_bias: rotation).
+  // The last rotation estimate's gyro biases and sigmas, and its trial (for
+  // align's gyro_bias: rotation); none when its test found it not usable.
   std::optional<std::pair<Eigen::Vector3d, Eigen::Vector3d>> rotation_bias_;
+  std::string rotation_bias_refused_;  // why the last rotation estimate's biases are not handed on
   int64_t rotation_bias_trial_ = -1;
   bool has_power_role_ = false;
   int64_t bench_id_ = 0;
@@ -859,6 +861,7 @@ Status Runner::perform(const Step& s, const EstimateStep& est) {
   // key -> value, sigma in the estimator's SI unit (method_outputs.h converts to the stored unit)
   std::map<std::string, std::pair<double, std::optional<double>>> r;
   std::map<std::string, double> bound;  // key -> upper bound (SI) of a value the record does not resolve (NaN in r)
+  std::map<std::string, std::string> undetermined;  // key -> why the record cannot determine it (absent from r)
   const auto triad = [&r](const std::string& prefix, const Eigen::Vector3d& v, const Eigen::Vector3d& sigma) {
     for (int i = 0; i < 3; ++i) r[prefix + "xyz"[i]] = {v[i], sigma[i]};
   };
@@ -886,11 +889,19 @@ Status Runner::perform(const Step& s, const EstimateStep& est) {
               : est.base == "disturbed" ? estimation::AlignBase::kDisturbed
                                         : estimation::AlignBase::kAuto;
     if (est.gyro_bias == "rotation") {
-      if (!rotation_bias_ || rotation_bias_trial_ != trial_id_) {
+      if (rotation_bias_trial_ != trial_id_) {
         return Error::bad_input(s.where + ": gyro_bias: rotation needs a rotation estimate earlier in the same trial");
       }
-      fo.gyro_bias_given_radps = rotation_bias_->first;
-      fo.gyro_bias_given_sigma_radps = rotation_bias_->second;
+      if (rotation_bias_) {
+        fo.gyro_bias_given_radps = rotation_bias_->first;
+        fo.gyro_bias_given_sigma_radps = rotation_bias_->second;
+        event("estimate", s.where + ": gyro biases from the rotation estimate earlier in this trial");
+      } else {
+        // A rejected rotation's biases would pull the azimuth by their error
+        // unseen: the filter keeps its prior (and its wide yaw sigma) instead.
+        event("estimate", s.where + ": gyro biases not taken from the rotation estimate (" + rotation_bias_refused_ +
+                              "); the filter uses its prior");
+      }
     }
     // The bench file's drift figures for the filter's Gauss-Markov states
     // (the record cannot resolve them; white noise it measures itself),
@@ -942,9 +953,16 @@ Status Runner::perform(const Step& s, const EstimateStep& est) {
         in_.table ? std::span<const double>(window_table_deg_.data(), record_end_) : std::span<const double>();
     RB_TRY(a, estimation::rotation_method(all, ro, table));
     const estimation::RotationEstimate& e = a.least_squares;
-    if (e.sigma_gyro_bias_radps.allFinite() && e.sigma_gyro_bias_radps.minCoeff() > 0.0) {
+    rotation_bias_.reset();
+    rotation_bias_trial_ = trial_id_;
+    if (!a.test.usable) {
+      rotation_bias_refused_ = "its test found the record not usable (chi^2 " + fmt(a.test.chi2, 4) + " on " +
+                               std::to_string(a.test.dof) + " dof, p = " + fmt(a.test.p_value, 3) + ")";
+    } else if (!(e.sigma_gyro_bias_radps.allFinite() && e.sigma_gyro_bias_radps.minCoeff() > 0.0)) {
+      rotation_bias_refused_ = "its bias sigmas are undetermined";
+    } else {
       rotation_bias_.emplace(e.gyro_bias_radps, e.sigma_gyro_bias_radps);
-      rotation_bias_trial_ = trial_id_;
+      rotation_bias_refused_.clear();
     }
     r["azimuth"] = {e.azimuth_rad, e.sigma_azimuth_rad};
     r["sigma_azimuth"] = {e.sigma_azimuth_rad, {}};
@@ -1078,12 +1096,22 @@ Status Runner::perform(const Step& s, const EstimateStep& est) {
       if (!fit) return Error::bad_input(s.where + ": axis " + ax + ": " + fit.error().message);
       ++fitted;
       r["scale_factor_" + ax] = {fit->scale_factor, fit->sigma_scale_factor};
-      if (std::isfinite(fit->asymmetry)) r["asymmetry_" + ax] = {fit->asymmetry, fit->sigma_asymmetry};
+      const std::string why = fit->undetermined.empty() ? "too few rates" : fit->undetermined;
+      if (std::isfinite(fit->asymmetry))
+        r["asymmetry_" + ax] = {fit->asymmetry, fit->sigma_asymmetry};
+      else
+        undetermined["asymmetry_" + ax] = why;
       if (std::isfinite(fit->nonlinearity)) {
         r["nonlinearity_" + ax] = {fit->nonlinearity, fit->sigma_nonlinearity};
         if (a == 2) r["linearity_z"] = {fit->nonlinearity, {}};  // the first version's key
+      } else {
+        undetermined["nonlinearity_" + ax] = why;
+        if (a == 2) undetermined["linearity_z"] = why;
       }
-      if (fit->earth_removed) r["bias_" + ax] = {fit->bias_radps, fit->sigma_bias_radps};
+      if (fit->earth_removed)
+        r["bias_" + ax] = {fit->bias_radps, fit->sigma_bias_radps};
+      else
+        undetermined["bias_" + ax] = "the earth's rate along the axis is unknown (give the step a heading)";
       if (!fit->undetermined.empty()) event("estimate", s.where + ": rate, axis " + ax + ": " + fit->undetermined);
     }
     if (fitted == 0)
@@ -1115,8 +1143,20 @@ Status Runner::perform(const Step& s, const EstimateStep& est) {
   for (const Output& o : est.outputs) {
     const auto v = r.find(o.key);
     const MethodOutput* mo = find_method_output(est.method, o.key);
-    if (v == r.end() || !mo) {
-      event("estimate", s.where + ": " + o.key + " not available from this record");
+    if (!mo) {
+      event("estimate", s.where + ": " + o.key + " is not an output of " + est.method);
+      continue;
+    }
+    if (v == r.end()) {
+      // No value to store (the store keeps a NULL value only for a FAIL or
+      // under a bound): the reason is the trial's event, and a band on it
+      // is counted undecided (UNRESOLVED), never passed or forgotten.
+      const auto u = undetermined.find(o.key);
+      const bool limited = o.pass.has_value();
+      if (limited) ++result_.unresolved;
+      event("estimate", s.where + ": " + o.name + " not determined by this record (" +
+                            (u != undetermined.end() ? u->second : "the estimate has no " + o.key) + ")" +
+                            (limited ? ": its limit is UNRESOLVED" : ""));
       continue;
     }
     const double value = mo->circular ? wrap_two_pi(v->second.first) : v->second.first;
