@@ -10,11 +10,13 @@
 #include <Eigen/Dense>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <random>
 #include <string>
 #include <vector>
 
 #include "ratebench/estimation/multiposition.h"
+#include "ratebench/testutil/monte_carlo.h"
 
 namespace ratebench::estimation {
 namespace {
@@ -202,24 +204,31 @@ std::vector<Step> tumble_plan(double rate_hz) {
   return plan;
 }
 
-struct Stats {
-  double ss = 0.0, sigma = 0.0;
-  int n = 0;
-  void add(double err, double sig) {
-    ss += err * err;
-    sigma += sig;
-    ++n;
-  }
-  double ratio() const { return std::sqrt(ss / n) / (sigma / n); }
-};
+using testutil::SigmaTally;
+
+// A quantity whose reference needs the reported degrees of freedom nu: the
+// mean of t_nu^2 (one parameter's z^2) is nu / (nu - 2), that of 12 F(12,
+// nu) (the twelve's Mahalanobis^2) 12 nu / (nu - 2) with variance 24 nu^2
+// (nu + 10) / ((nu - 2)^2 (nu - 4)); chi-square's 1, 12 and 24 for nu
+// infinite (nothing estimated enters the covariance).
+double t2_mean(double nu) {
+  return std::isinf(nu) ? 1.0 : nu > 2.0 ? nu / (nu - 2.0) : std::numeric_limits<double>::infinity();
+}
+double f12_var(double nu) {
+  return std::isinf(nu) ? 24.0
+         : nu > 4.0     ? 24.0 * nu * nu * (nu + 10.0) / ((nu - 2.0) * (nu - 2.0) * (nu - 4.0))
+                        : std::numeric_limits<double>::infinity();
+}
 
 // Every parameter of one triad over the runs: bias and K = matrix^-1 - I
 // against the truth, and the Mahalanobis^2 of [bias, matrix row-major]
-// under the reported 12 x 12 covariance.
+// under the reported 12 x 12 covariance, beside its reference under the
+// reported degrees of freedom.
 struct TriadStats {
-  Stats bias[3], K[3][3];
-  double chi2 = 0.0;
-  double z2[12] = {};  // each parameter's (error / its sigma)^2: what makes up the Mahalanobis^2
+  SigmaTally bias[3], K[3][3];
+  double chi2 = 0.0, chi2_ref = 0.0, chi2_ref_var = 0.0;
+  double z2[12] = {};      // each parameter's (error / its sigma)^2: what makes up the Mahalanobis^2
+  double z2_ref[12] = {};  // and its reference, t^2's mean
   int runs = 0;
   void add(const TriadCalibration& cal, const Eigen::Vector3d& b_true, const Eigen::Matrix3d& M_true) {
     const Eigen::Matrix3d K_est = cal.error_matrix();  // raw = (I + K) si
@@ -232,40 +241,41 @@ struct TriadStats {
     const Eigen::Matrix3d T_true = (Eigen::Matrix3d::Identity() + M_true).inverse();
     for (int k = 0; k < 9; ++k) e[3 + k] = cal.matrix(k / 3, k % 3) - T_true(k / 3, k % 3);
     chi2 += e.dot(cal.covariance->ldlt().solve(e));
-    for (int k = 0; k < 12; ++k) z2[k] += e[k] * e[k] / (*cal.covariance)(k, k);
+    chi2_ref += 12.0 * t2_mean(cal.dof);
+    chi2_ref_var += f12_var(cal.dof);
+    for (int k = 0; k < 12; ++k) {
+      z2[k] += e[k] * e[k] / (*cal.covariance)(k, k);
+      z2_ref[k] += t2_mean(k < 3 ? cal.dof_bias[k] : cal.dof_matrix((k - 3) / 3, (k - 3) % 3));
+    }
     ++runs;
   }
-  // RMS error / mean reported sigma within 0.8-1.25 for every parameter;
-  // the mean Mahalanobis^2 (chi^2 with 12 degrees of freedom: mean 12, sd
-  // sqrt(24 / runs)) within 4 of its sd.
+  // RMS error / RMS reported sigma within 0.8-1.25 for every parameter
+  // (testutil::SigmaTally: E[e^2] = E[sigma^2] for a right covariance,
+  // whatever the degrees of freedom); the mean Mahalanobis^2 within 4 of its
+  // sd of its reference, the mean of the runs' 12 nu / (nu - 2).
   // only_misalignments: hold the six misalignments alone (the rest printed).
-  // mahalanobis: hold the mean Mahalanobis^2 too (else printed).
-  void check(const char* what, double unit_bias, const char* ub, bool only_misalignments = false,
-             bool mahalanobis = true) const {
+  void check(const char* what, double unit_bias, const char* ub, bool only_misalignments = false) const {
+    const std::string w(what);
     for (int i = 0; i < 3; ++i) {
-      std::printf("%s bias %c: rms %.4g %s, mean sigma %.4g, ratio %.3f\n", what, "xyz"[i],
-                  std::sqrt(bias[i].ss / bias[i].n) / unit_bias, ub, bias[i].sigma / bias[i].n / unit_bias,
-                  bias[i].ratio());
-      if (only_misalignments) continue;
-      EXPECT_GT(bias[i].ratio(), 0.8) << what << " bias " << i;
-      EXPECT_LT(bias[i].ratio(), 1.25) << what << " bias " << i;
+      testutil::print_tally(w + " bias " + "xyz"[i], bias[i], unit_bias, ub);
+      if (!only_misalignments) testutil::expect_ratio_in_band(w + " bias " + "xyz"[i], bias[i]);
     }
     for (int i = 0; i < 3; ++i) {
       for (int j = 0; j < 3; ++j) {
-        std::printf("%s K%d%d: rms %.4g ppm, mean sigma %.4g ppm, ratio %.3f\n", what, i, j,
-                    1e6 * std::sqrt(K[i][j].ss / K[i][j].n), 1e6 * K[i][j].sigma / K[i][j].n, K[i][j].ratio());
-        if (only_misalignments && i == j) continue;
-        EXPECT_GT(K[i][j].ratio(), 0.8) << what << " K " << i << j;
-        EXPECT_LT(K[i][j].ratio(), 1.25) << what << " K " << i << j;
+        const std::string name = w + " K" + std::to_string(i) + std::to_string(j);
+        testutil::print_tally(name, K[i][j], 1e-6, "ppm");
+        if (!(only_misalignments && i == j)) testutil::expect_ratio_in_band(name, K[i][j]);
       }
     }
-    const double sd = std::sqrt(24.0 / runs);
-    std::printf("%s mean Mahalanobis^2: %.2f (12 +- %.2f); mean z^2 of [bias, matrix row-major]:", what, chi2 / runs,
-                sd);
-    for (double z : z2) std::printf(" %.2f", z / runs);
+    const double ref = chi2_ref / runs, sd = std::sqrt(chi2_ref_var) / runs;
+    std::printf(
+        "%s mean Mahalanobis^2: %.2f, reference (12 F(12, dof)) %.2f +- %.2f; mean z^2 (reference) of [bias, matrix "
+        "row-major]:",
+        what, chi2 / runs, ref, sd);
+    for (int k = 0; k < 12; ++k) std::printf(" %.2f (%.2f)", z2[k] / runs, z2_ref[k] / runs);
     std::printf("\n");
-    if (!only_misalignments && mahalanobis) {
-      EXPECT_NEAR(chi2 / runs, 12.0, 4 * sd) << what;
+    if (!only_misalignments) {
+      EXPECT_NEAR(chi2 / runs, ref, 4 * sd) << what;
     }
   }
 };
@@ -279,9 +289,10 @@ struct Case {
 
 class PositionsMonteCarlo : public ::testing::TestWithParam<Case> {};
 
-// RMS error / mean reported sigma within 0.8-1.25 for every bias, scale
+// RMS error / RMS reported sigma within 0.8-1.25 for every bias, scale
 // factor and misalignment of both triads, and the full covariance's
-// Mahalanobis distance has its chi-square mean (12 per triad).
+// Mahalanobis^2 at its mean under the reported degrees of freedom (12 where
+// nothing estimated enters the covariance).
 TEST_P(PositionsMonteCarlo, EverySigmaMatchesItsError) {
   const Case c = GetParam();
   const double lat = 47.92 * kDeg, rate_hz = 50.0;
@@ -292,11 +303,11 @@ TEST_P(PositionsMonteCarlo, EverySigmaMatchesItsError) {
   Mg << 1.5e-3, 1.0e-3, -0.8e-3, -0.6e-3, -1.2e-3, 0.9e-3, 0.7e-3, -1.1e-3, 0.5e-3;
   Ma << 2e-4, -1e-4, 1.5e-4, 0.8e-4, -3e-4, -1.2e-4, -0.6e-4, 1.1e-4, 1e-4;
   const std::vector<Step> plan = tumble_plan(rate_hz);
-  std::mt19937_64 rng(c.heading_known ? 1414 : 2828);
+  std::mt19937_64 rng(testutil::mc_seed(c.heading_known ? 1414 : 2828));
   std::uniform_real_distribution<double> any_heading(0.0, 2 * kPi);
   const int runs = 100;
   TriadStats gyro, accel;
-  Stats heading_stats;
+  SigmaTally heading_stats;
   Eigen::Vector3d g_extra = Eigen::Vector3d::Zero(), a_extra = Eigen::Vector3d::Zero();
   for (int run = 0; run < runs; ++run) {
     const double heading = any_heading(rng);
@@ -334,10 +345,8 @@ TEST_P(PositionsMonteCarlo, EverySigmaMatchesItsError) {
   gyro.check("gyro", kDegPerHour, "deg/h");
   accel.check("accel", kMicroG, "ug");
   if (!c.heading_known) {
-    std::printf("heading: rms %.3g deg, mean sigma %.3g deg, ratio %.3f\n", std::sqrt(heading_stats.ss / runs) / kDeg,
-                heading_stats.sigma / runs / kDeg, heading_stats.ratio());
-    EXPECT_GT(heading_stats.ratio(), 0.8);
-    EXPECT_LT(heading_stats.ratio(), 1.25);
+    testutil::print_tally("heading", heading_stats, kDeg, "deg");
+    testutil::expect_ratio_in_band("heading", heading_stats);
   }
 }
 
@@ -441,7 +450,7 @@ Record simulate_fixture(const Grade& gr, const Eigen::Matrix3d& Mg, const Eigen:
 
 // The 24-position fixture with its faces a few arcmin off and the drift
 // shared by neighbouring positions: every parameter's RMS error against its
-// mean reported sigma, and the Mahalanobis^2 of each triad's 12 parameters,
+// RMS reported sigma, and the Mahalanobis^2 of each triad's 12 parameters,
 // over 100 fixtures and records.
 TEST(PositionsFixtureMonteCarlo, TheFixturesMountingMisfitIsInTheSigmas) {
   // 10 Hz: the estimates depend on the means and the integrated turns, not
@@ -456,7 +465,7 @@ TEST(PositionsFixtureMonteCarlo, TheFixturesMountingMisfitIsInTheSigmas) {
   Eigen::Matrix3d Mg, Ma;
   Mg << 1.5e-3, 1.0e-3, -0.8e-3, -0.6e-3, -1.2e-3, 0.9e-3, 0.7e-3, -1.1e-3, 0.5e-3;
   Ma << 2e-4, -1e-4, 1.5e-4, 0.8e-4, -3e-4, -1.2e-4, -0.6e-4, 1.1e-4, 1e-4;
-  std::mt19937_64 rng(2424);
+  std::mt19937_64 rng(testutil::mc_seed(2424));
   const int runs = 100;
   TriadStats gyro, accel;
   Eigen::Vector3d g_turn_extra = Eigen::Vector3d::Zero(), a_extra = Eigen::Vector3d::Zero();
@@ -490,13 +499,12 @@ TEST(PositionsFixtureMonteCarlo, TheFixturesMountingMisfitIsInTheSigmas) {
   std::printf("mean drift walk: gyro %.3g %.3g %.3g deg/h/sqrt(h), accel %.3g %.3g %.3g ug/sqrt(s)\n",
               g_walk.x() / kDegPerHour * 60.0, g_walk.y() / kDegPerHour * 60.0, g_walk.z() / kDegPerHour * 60.0,
               a_walk.x() / kMicroG, a_walk.y() / kMicroG, a_walk.z() / kMicroG);
-  // Every bias, scale factor and misalignment of both triads. The
-  // Mahalanobis^2 is printed, not held: this seed gives 12.8 and 13.7, but
-  // other seeds put both triads above the band (the misalignments share
-  // each run's misfit variance, estimated from about 7 degrees of freedom:
-  // docs/estimation.md), so passing here would prove nothing.
-  gyro.check("gyro", kDegPerHour, "deg/h", false, false);
-  accel.check("accel", kMicroG, "ug", false, false);
+  // Every bias, scale factor and misalignment of both triads, and the
+  // Mahalanobis^2 against 12 F(12, dof): the misalignments share each run's
+  // misfit variance, estimated from about 6 degrees of freedom, which the
+  // reported dof carries (docs/estimation.md).
+  gyro.check("gyro", kDegPerHour, "deg/h");
+  accel.check("accel", kMicroG, "ug");
 }
 
 // The encoder's angle must agree with the label (within 5 deg): a turn

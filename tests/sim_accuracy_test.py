@@ -621,6 +621,13 @@ def gyro_calibration(c, t, cal, est, static, one_mounting):
     covariance_checks(c, cal, "gyro")
 
 
+def yaml_float(x):
+    """A YAML float, with its spellings of infinity and not-a-number (.inf, -.inf, .nan)."""
+    special = {".inf": math.inf, "-.inf": -math.inf, ".nan": math.nan}
+    x = x.strip().lower()
+    return special[x] if x in special else float(x)
+
+
 def read_calibration(path):
     """The calibration file the positions estimate writes (a fixed, simple YAML layout)."""
     out, triad, key = {}, None, None
@@ -636,11 +643,11 @@ def read_calibration(path):
             mkey = re.match(r"^  (\w+):\s*(.*)$", line)
             if mkey and triad:
                 key, rest = mkey.group(1), mkey.group(2)
-                out[triad][key] = [float(x) for x in rest.strip("[]").split(",")] if rest else []
+                out[triad][key] = [yaml_float(x) for x in rest.strip("[]").split(",")] if rest else []
                 continue
             mrow = re.match(r"^    - \[(.*)\]$", line)
             if mrow and triad and key:
-                out[triad][key].append([float(x) for x in mrow.group(1).split(",")])
+                out[triad][key].append([yaml_float(x) for x in mrow.group(1).split(",")])
     return out
 
 

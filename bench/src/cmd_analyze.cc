@@ -306,6 +306,13 @@ void add_covariance(json& j, const estimation::TriadCalibration& c) {
                        "matrix_12", "matrix_20", "matrix_21", "matrix_22"}},
                      {"units", "those of bias and matrix (SI for an SI log)"},
                      {"matrix", rows}};
+  // How well the covariance is known (docs/estimation.md): effective degrees
+  // of freedom, null where infinite (nothing estimated enters it).
+  const auto dof = [](double v) { return std::isfinite(v) ? json(v) : json(nullptr); };
+  j["covariance"]["dof"] = dof(c.dof);
+  j["covariance"]["dof_params"] = json::array();
+  for (int i = 0; i < 3; ++i) j["covariance"]["dof_params"].push_back(dof(c.dof_bias[i]));
+  for (int i = 0; i < 9; ++i) j["covariance"]["dof_params"].push_back(dof(c.dof_matrix(i / 3, i % 3)));
 }
 
 // Scale factor error (ppm) and misalignment (micro-rad) as a technician reads

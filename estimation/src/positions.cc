@@ -492,6 +492,170 @@ bool calibration_from_rows(const std::array<RowFit, 3>& fits, TriadCalibration& 
   return true;
 }
 
+// How well the covariance is known. The covariance is the plug-in one at
+// the variance components' estimates (the misfit tau2, each row's drift rate
+// where it is not integrated over, the extra variances), which keeps E[e^2]
+// = E[sigma^2]: it is unbiased. What it does not say is that those
+// components come from few degrees of freedom (tau2 from about 6 on the
+// fixture), so that e / sigma is Student t and e' C^-1 e is 12 F(12, nu),
+// whose mean 12 nu / (nu - 2) is above chi-square's 12. Integrating tau2
+// over its posterior instead (as the drift rate is) would restore that mean
+// but inflate every misfit-borne sigma by sqrt(nu / (nu - 2)), 1.22, with
+// E[e^2] / E[sigma^2] then 0.67: a covariance too wide for a user who
+// propagates it. So the covariance is kept and its degrees of freedom are
+// reported (Satterthwaite): the components' log estimates have the
+// covariance S = I^-1 of the restricted likelihood's Fisher information
+// I_ab = tr(P S_a P S_b) / 2 (S_a = theta_a dV / dtheta_a, V the equations'
+// covariance; from every row that informs them, tau2 from the
+// accelerometers'), and a quadratic form u' C u with gradient g_a = u' G_a u
+// (G_a = dC / dlog theta_a) has var 2 (u' C u)^2 / nu, so nu = 2 (u' C
+// u)^2 / g' S g. Per parameter u is its unit vector; for the twelve
+// together (Fai and Cornelius), u runs over the whitened eigenvectors of
+// sum_a sd_a G_a (exact for one component), each with its nu_m, and
+// E[e' C^-1 e] = sum_m nu_m / (nu_m - 2) =: 12 nu / (nu - 2) defines nu.
+constexpr int kComponents = 16;  // [tau2, gyro rows' q (3), gyro rows' extras (3 x 2), accel q (3), accel extras (3)]
+int comp_q(bool gyro, int k) { return (gyro ? 1 : 10) + k; }
+int comp_extra(bool gyro, int k, int g) { return gyro ? 4 + 2 * k + g : 13 + k; }
+using Theta = std::array<double, kComponents>;
+using Cov12 = Eigen::Matrix<double, 12, 12>;
+
+// One row's components [tau2, q, extra 0, extra 1] as shares of V
+// (theta_a dV / dtheta_a), whitened: L^-1 S_a L^-T with V = L L'. Empty
+// for a component at 0.
+std::array<Eigen::MatrixXd, 4> whitened_shares(const std::vector<Row>& rows, const Extra& extra, const Mounting& mt) {
+  const auto n = static_cast<Eigen::Index>(rows.size());
+  const auto row = [&rows](Eigen::Index i) -> const Row& { return rows[static_cast<size_t>(i)]; };
+  std::array<Eigen::MatrixXd, 4> S;
+  if (mt.tau2 > 0.0) {
+    S[0] = Eigen::MatrixXd::Zero(n, n);
+    for (Eigen::Index a = 0; a < n; ++a)
+      for (Eigen::Index b = 0; b < n; ++b)
+        if (row(a).mount >= 0 && row(a).mount == row(b).mount) S[0](a, b) = mt.tau2 * row(a).j.dot(row(b).j);
+  }
+  const Eigen::MatrixXd D = drift_structure(rows);
+  if (mt.q > 0.0) S[1] = mt.q * D;
+  for (size_t g = 0; g < 2; ++g) {
+    if (!(extra[g] > 0.0)) continue;
+    S[2 + g] = Eigen::MatrixXd::Zero(n, n);
+    for (Eigen::Index a = 0; a < n; ++a)
+      if (static_cast<size_t>(row(a).group) == g) S[2 + g](a, a) = extra[g] * row(a).extra_coef;
+  }
+  for (Eigen::MatrixXd& m : S) {
+    if (m.size() == 0) continue;
+    if (!std::isfinite(whiten(rows, extra, mt, m, &D))) return {};
+    m.transposeInPlace();
+    if (!std::isfinite(whiten(rows, extra, mt, m, &D))) return {};
+  }
+  return S;
+}
+
+// The whitened design of one row alone (its parameters' columns).
+Eigen::MatrixXd whitened_design(const std::vector<Row>& rows, const Extra& extra, const Mounting& mt, int np) {
+  Eigen::MatrixXd M(static_cast<Eigen::Index>(rows.size()), np);
+  for (size_t i = 0; i < rows.size(); ++i) M.row(static_cast<Eigen::Index>(i)) = rows[i].a.head(np).transpose();
+  if (!std::isfinite(whiten(rows, extra, mt, M))) return {};
+  return M;
+}
+
+// The restricted likelihood's Fisher information of the log components over
+// independent blocks of rows (V block-diagonal), Aw the whitened design of
+// all of them stacked (block-diagonal for rows fitted alone, joint with the
+// headings): I_ab = tr(X_a X_b) / 2, X_a = (I - Q Q') W_a (I - Q Q'), Q an
+// orthonormal basis of Aw. blocks: each block's whitened shares and the
+// components they are.
+struct ShareBlock {
+  std::array<Eigen::MatrixXd, 4> W;
+  std::array<int, 4> comp;
+  Eigen::Index n = 0;  // its equations
+};
+Eigen::MatrixXd reml_information(const std::vector<ShareBlock>& blocks, const Eigen::MatrixXd& Aw) {
+  Eigen::MatrixXd I = Eigen::MatrixXd::Zero(kComponents, kComponents);
+  const Eigen::Index m = Aw.rows();
+  const Eigen::VectorXd cn = Aw.colwise().norm().transpose().cwiseMax(1e-300);
+  Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(Aw * cn.cwiseInverse().asDiagonal());
+  qr.setThreshold(1e-10);
+  const Eigen::MatrixXd Q = qr.householderQ() * Eigen::MatrixXd::Identity(m, qr.rank());
+  const Eigen::MatrixXd Pp = Eigen::MatrixXd::Identity(m, m) - Q * Q.transpose();
+  std::vector<std::pair<int, Eigen::MatrixXd>> X;  // per component, its projected whitened share
+  Eigen::Index at = 0;
+  for (const ShareBlock& b : blocks) {
+    for (size_t c = 0; c < 4; ++c) {
+      if (b.W[c].size() == 0 || at + b.n > m) continue;
+      auto it = std::find_if(X.begin(), X.end(), [&](const auto& x) { return x.first == b.comp[c]; });
+      if (it == X.end()) {
+        X.emplace_back(b.comp[c], Eigen::MatrixXd::Zero(m, m));
+        it = X.end() - 1;
+      }
+      it->second.block(at, at, b.n, b.n) += b.W[c];
+    }
+    at += b.n;
+  }
+  if (at != m) return I;
+  for (auto& x : X) x.second = Pp * x.second * Pp;
+  for (const auto& [a, Xa] : X)
+    for (const auto& [b, Xb] : X) I(a, b) += 0.5 * Xa.cwiseProduct(Xb).sum();
+  return I;
+}
+
+// The effective degrees of freedom of a triad's covariance C (above): G the
+// derivatives dC / dlog theta_a of the components it takes at their
+// estimates, S the covariance of those components' log estimates.
+void set_dof(TriadCalibration& t, const std::vector<Cov12>& G, const Eigen::MatrixXd& S) {
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  t.dof_bias.setConstant(kInf);
+  t.dof_matrix.setConstant(kInf);
+  t.dof = kInf;
+  if (!t.covariance || G.empty()) return;
+  const Cov12& C = *t.covariance;
+  const auto n = static_cast<Eigen::Index>(G.size());
+  const auto nu_of = [&](const Eigen::VectorXd& g, double var) {
+    const double v = g.dot(S * g);
+    return v > 0.0 ? 2.0 * var * var / v : kInf;
+  };
+  for (int i = 0; i < 12; ++i) {
+    Eigen::VectorXd g(n);
+    for (Eigen::Index a = 0; a < n; ++a) g[a] = G[static_cast<size_t>(a)](i, i);
+    const double nu = nu_of(g, C(i, i));
+    if (i < 3)
+      t.dof_bias[i] = nu;
+    else
+      t.dof_matrix((i - 3) / 3, (i - 3) % 3) = nu;
+  }
+  const Eigen::LLT<Cov12> llt(C);
+  if (llt.info() != Eigen::Success) return;
+  std::vector<Cov12> H(G.size());
+  Cov12 sum = Cov12::Zero();
+  for (size_t a = 0; a < G.size(); ++a) {
+    H[a] = llt.matrixL().solve(Cov12(llt.matrixL().solve(G[a]).transpose()));
+    H[a] = 0.5 * (H[a] + H[a].transpose()).eval();
+    sum += std::sqrt(std::max(0.0, S(static_cast<Eigen::Index>(a), static_cast<Eigen::Index>(a)))) * H[a];
+  }
+  const Eigen::SelfAdjointEigenSolver<Cov12> es(sum);
+  if (es.info() != Eigen::Success) return;
+  double mean = 0.0;  // E[e' C^-1 e]
+  for (int m = 0; m < 12; ++m) {
+    const Eigen::Matrix<double, 12, 1> u = es.eigenvectors().col(m);
+    Eigen::VectorXd g(n);
+    for (Eigen::Index a = 0; a < n; ++a) g[a] = u.dot(H[static_cast<size_t>(a)] * u);
+    const double nu = nu_of(g, 1.0);
+    mean += nu > 2.0 ? (std::isfinite(nu) ? nu / (nu - 2.0) : 1.0) : kInf;
+  }
+  t.dof = !std::isfinite(mean) ? 2.0 : mean > 12.0 * (1.0 + 1e-12) ? 2.0 * mean / (mean - 12.0) : kInf;
+}
+
+// dC / dlog theta_c by central differences (a factor e^0.1 each way).
+template <class F>
+std::optional<Cov12> log_derivative(const F& cov_at, Theta th, int c) {
+  constexpr double h = 0.1;
+  const double v = th[static_cast<size_t>(c)];
+  th[static_cast<size_t>(c)] = v * std::exp(h);
+  const std::optional<Cov12> up = cov_at(th);
+  th[static_cast<size_t>(c)] = v * std::exp(-h);
+  const std::optional<Cov12> down = cov_at(th);
+  if (!up || !down) return std::nullopt;
+  return Cov12((*up - *down) / (2.0 * h));
+}
+
 void set_rms(TriadCalibration& c) {
   double ss = 0.0;
   for (double v : c.residuals) ss += v * v;
@@ -818,8 +982,9 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
       accel_walks();
     }
   }
+  std::array<RowFit, 3> accel_fits;
   const auto fit_accel = [&]() {
-    std::array<RowFit, 3> fa;
+    std::array<RowFit, 3>& fa = accel_fits;
     bool ok = true;
     for (size_t k = 0; k < 3; ++k) {
       fa[k] = fit_row(arows[k], np, 0.0, mount, drift_walk, drift_walk);
@@ -980,6 +1145,10 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
     return rows;
   };
 
+  // The gyros' share of the covariance's degrees of freedom (gyro_uncertainty below).
+  Eigen::MatrixXd gyro_info = Eigen::MatrixXd::Zero(kComponents, kComponents);
+  Theta gyro_theta{};
+  std::vector<std::pair<int, Cov12>> gyro_G;
   size_t turns = 0;
   for (const SegData& d : data) turns += d.seg->kind == PositionSegment::Kind::kTurn;
   if (turns < 3) {
@@ -1020,43 +1189,55 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
         }
         chains[c].psi = best_psi;
       }
+      // The three rows and the headings as one system, linearised at the
+      // rows' parameters and the headings, whitened by the weights (K, the
+      // misfit t2, each row's rate wk and extra variances ex): the design A
+      // (the rows' parameters, then the headings) and the residuals r.
+      const auto joint_system = [&](double t2, const std::array<double, 3>& wk, const std::array<Extra, 3>& ex,
+                                    Eigen::MatrixXd& A, Eigen::VectorXd& r) -> bool {
+        const Eigen::Index n = 3 * np + nu;
+        std::array<std::vector<Row>, 3> rows;
+        Eigen::Index m = 0;
+        for (int k = 0; k < 3; ++k) {
+          rows[static_cast<size_t>(k)] = gyro_rows(k, K);
+          m += static_cast<Eigen::Index>(rows[static_cast<size_t>(k)].size());
+        }
+        if (m <= n) return false;
+        A = Eigen::MatrixXd::Zero(m, n);
+        r.resize(m);
+        Eigen::Index i = 0;
+        for (int k = 0; k < 3; ++k) {
+          const Eigen::VectorXd& p = fg[static_cast<size_t>(k)].p;
+          const std::vector<Row>& rk = rows[static_cast<size_t>(k)];
+          // [this row's parameters, the headings, the residual], whitened together.
+          Eigen::MatrixXd M = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(rk.size()), np + nu + 1);
+          for (size_t q = 0; q < rk.size(); ++q) {
+            const Row& row = rk[q];
+            const auto iq = static_cast<Eigen::Index>(q);
+            M.block(iq, 0, 1, np) = row.a.head(np).transpose();
+            for (Eigen::Index u = 0; u < nu; ++u)
+              if (row.chain == static_cast<int>(est[static_cast<size_t>(u)])) M(iq, np + u) = row.d.dot(p.head<3>());
+            M(iq, np + nu) = row.y - row.a.head(np).dot(p);
+          }
+          const Mounting mk_shared{t2, wk[static_cast<size_t>(k)]};
+          if (!std::isfinite(whiten(rk, ex[static_cast<size_t>(k)], mk_shared, M))) return false;
+          const auto mk = static_cast<Eigen::Index>(rk.size());
+          A.block(i, k * np, mk, np) = M.leftCols(np);
+          A.block(i, 3 * np, mk, nu) = M.middleCols(np, nu);
+          r.segment(i, mk) = M.col(np + nu);
+          i += mk;
+        }
+        return true;
+      };
       // Gauss-Newton on the three rows and the headings together, the
       // weights fixed (K, extra): the covariance of the joint solution
       // carries each heading's uncertainty into every gyro parameter.
       const auto joint = [&]() -> bool {
         const Eigen::Index n = 3 * np + nu;
         for (int it = 0; it < 30; ++it) {
-          std::array<std::vector<Row>, 3> rows;
-          Eigen::Index m = 0;
-          for (int k = 0; k < 3; ++k) {
-            rows[static_cast<size_t>(k)] = gyro_rows(k, K);
-            m += static_cast<Eigen::Index>(rows[static_cast<size_t>(k)].size());
-          }
-          if (m <= n) return false;
-          Eigen::MatrixXd A = Eigen::MatrixXd::Zero(m, n);
-          Eigen::VectorXd r(m);
-          Eigen::Index i = 0;
-          for (int k = 0; k < 3; ++k) {
-            const Eigen::VectorXd& p = fg[static_cast<size_t>(k)].p;
-            const std::vector<Row>& rk = rows[static_cast<size_t>(k)];
-            // [this row's parameters, the headings, the residual], whitened together.
-            Eigen::MatrixXd M = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(rk.size()), np + nu + 1);
-            for (size_t q = 0; q < rk.size(); ++q) {
-              const Row& row = rk[q];
-              const auto iq = static_cast<Eigen::Index>(q);
-              M.block(iq, 0, 1, np) = row.a.head(np).transpose();
-              for (Eigen::Index u = 0; u < nu; ++u)
-                if (row.chain == static_cast<int>(est[static_cast<size_t>(u)])) M(iq, np + u) = row.d.dot(p.head<3>());
-              M(iq, np + nu) = row.y - row.a.head(np).dot(p);
-            }
-            const Mounting mk_shared{misfit_only.tau2, walk[static_cast<size_t>(k)]};
-            if (!std::isfinite(whiten(rk, extra[static_cast<size_t>(k)], mk_shared, M))) return false;
-            const auto mk = static_cast<Eigen::Index>(rk.size());
-            A.block(i, k * np, mk, np) = M.leftCols(np);
-            A.block(i, 3 * np, mk, nu) = M.middleCols(np, nu);
-            r.segment(i, mk) = M.col(np + nu);
-            i += mk;
-          }
+          Eigen::MatrixXd A;
+          Eigen::VectorXd r;
+          if (!joint_system(misfit_only.tau2, walk, extra, A, r)) return false;
           const Eigen::VectorXd cn = A.colwise().norm().transpose().cwiseMax(1e-300);
           const Eigen::MatrixXd As = A * cn.cwiseInverse().asDiagonal();
           Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(As);
@@ -1077,6 +1258,99 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
           }
         }
         return false;
+      };
+      // What the gyros give the covariance's degrees of freedom (set_dof):
+      // their rows' REML information on the components (each row's, and
+      // the misfit's), and dC / dlog theta of the gyro covariance for each
+      // component it takes at its estimate (the drift rate not where it is
+      // integrated over: rows fitted alone).
+      const auto gyro_uncertainty = [&]() {
+        Theta th{};
+        th[0] = misfit_only.tau2;
+        std::vector<ShareBlock> blocks;
+        Eigen::Index m = 0;
+        std::vector<Eigen::MatrixXd> designs;
+        for (int k = 0; k < 3; ++k) {
+          const auto ku = static_cast<size_t>(k);
+          th[static_cast<size_t>(comp_q(true, k))] = walk[ku];
+          for (int gr = 0; gr < 2; ++gr)
+            th[static_cast<size_t>(comp_extra(true, k, gr))] = extra[ku][static_cast<size_t>(gr)];
+          const std::vector<Row> rows = gyro_rows(k, K);
+          const Mounting mt{misfit_only.tau2, walk[ku]};
+          blocks.push_back({whitened_shares(rows, extra[ku], mt),
+                            {0, comp_q(true, k), comp_extra(true, k, 0), comp_extra(true, k, 1)},
+                            static_cast<Eigen::Index>(rows.size())});
+          // The turns see the misfit through the accelerometers' own
+          // functionals (row k: K_k x axis, the axis the face's up, against
+          // g e_k x up): they measure the same few combinations of the
+          // faces' eps again, not new draws of it, so that adding their
+          // information on tau2 to the accelerometers' would count it twice
+          // (the fixture's misalignments then came out at 12 degrees of
+          // freedom, a mean z^2 of 1.20, against 0.9-2.4 over draws).
+          blocks.back().W[0].resize(0, 0);
+          if (nu == 0) designs.push_back(whitened_design(rows, extra[ku], mt, np));
+          m += static_cast<Eigen::Index>(rows.size());
+        }
+        Eigen::MatrixXd Aw;
+        if (nu > 0) {
+          Eigen::VectorXd r;
+          if (!joint_system(misfit_only.tau2, walk, extra, Aw, r)) return;
+        } else {
+          Aw = Eigen::MatrixXd::Zero(m, 3 * np);
+          Eigen::Index i = 0;
+          for (int k = 0; k < 3; ++k) {
+            const Eigen::MatrixXd& d = designs[static_cast<size_t>(k)];
+            if (d.rows() == 0) return;
+            Aw.block(i, k * np, d.rows(), np) = d;
+            i += d.rows();
+          }
+        }
+        gyro_info = reml_information(blocks, Aw);
+        const auto cov_at = [&](const Theta& t) -> std::optional<Cov12> {
+          std::array<double, 3> wk{};
+          std::array<Extra, 3> ex{};
+          for (int k = 0; k < 3; ++k) {
+            wk[static_cast<size_t>(k)] = t[static_cast<size_t>(comp_q(true, k))];
+            for (int gr = 0; gr < 2; ++gr)
+              ex[static_cast<size_t>(k)][static_cast<size_t>(gr)] = t[static_cast<size_t>(comp_extra(true, k, gr))];
+          }
+          std::array<RowFit, 3> fits = fg;
+          std::optional<Eigen::MatrixXd> jc;
+          if (nu == 0) {
+            for (int k = 0; k < 3; ++k) {
+              const auto ku = static_cast<size_t>(k);
+              const std::vector<Row> rows = gyro_rows(k, K);
+              const Mounting mt{t[0], wk[ku]};
+              RowFit f = solve_weighted(rows, ex[ku], np, false, mt);
+              if (!f.ok) return std::nullopt;
+              fits[ku].cov = drift_walk ? drift_predictive_cov(rows, ex[ku], np, mt, fits[ku].p, f.cov) : f.cov;
+            }
+          } else {
+            Eigen::MatrixXd A;
+            Eigen::VectorXd r;
+            if (!joint_system(t[0], wk, ex, A, r)) return std::nullopt;
+            const Eigen::VectorXd cn = A.colwise().norm().transpose().cwiseMax(1e-300);
+            const Eigen::MatrixXd As = A * cn.cwiseInverse().asDiagonal();
+            jc = cn.cwiseInverse().asDiagonal() * (As.transpose() * As).inverse() * cn.cwiseInverse().asDiagonal();
+          }
+          TriadCalibration c;
+          if (!calibration_from_rows(fits, c, jc ? &*jc : nullptr, np) || !c.covariance->allFinite())
+            return std::nullopt;
+          return c.covariance;
+        };
+        std::vector<int> comps = {0};
+        for (int k = 0; k < 3; ++k) {
+          if (nu > 0 || !drift_walk) comps.push_back(comp_q(true, k));
+          comps.push_back(comp_extra(true, k, 0));
+          comps.push_back(comp_extra(true, k, 1));
+        }
+        gyro_theta = th;
+        gyro_G.clear();
+        for (const int c : comps) {
+          if (!(th[static_cast<size_t>(c)] > 0.0)) continue;
+          const std::optional<Cov12> G = log_derivative(cov_at, th, c);
+          if (G && G->allFinite()) gyro_G.emplace_back(c, *G);
+        }
       };
       ok = true;
       joint_cov.reset();
@@ -1112,6 +1386,7 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
           RowFit& f = fg[static_cast<size_t>(k)];
           f.cov = drift_predictive_cov(gyro_rows(k, K), f.extra, np, Mounting{misfit_only.tau2, f.q}, f.p, f.cov);
         }
+        if (ok) gyro_uncertainty();
         break;
       }
       bool again = false;
@@ -1131,7 +1406,10 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
                         "sigmas instead";
         again = true;
       }
-      if (!again) break;
+      if (!again) {
+        if (ok) gyro_uncertainty();
+        break;
+      }
     }
     if (!ok || !calibration_from_rows(fg, out.gyro, joint_cov ? &*joint_cov : nullptr, np)) {
       out.gyro = TriadCalibration{};
@@ -1165,6 +1443,91 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
     if (!fit_accel()) {
       return Error::bad_input(
           "the labelled positions do not determine the accelerometer calibration with the mountings' misfit");
+    }
+  }
+  // The covariance's degrees of freedom (set_dof): the information on every
+  // component from all the rows (the misfit's from both triads), and each
+  // triad's derivatives with respect to the components it takes at their
+  // estimates (the accelerometers' drift rates are integrated over).
+  {
+    Theta th = gyro_theta;
+    th[0] = mount.tau2;
+    std::vector<ShareBlock> blocks;
+    Eigen::MatrixXd Aw = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(3 * arows[0].size()), 3 * np);
+    bool have = true;
+    for (int k = 0; k < 3; ++k) {
+      const auto ku = static_cast<size_t>(k);
+      th[static_cast<size_t>(comp_q(false, k))] = accel_fits[ku].q;
+      th[static_cast<size_t>(comp_extra(false, k, 0))] = accel_fits[ku].extra[0];
+      const Mounting mt{mount.tau2, accel_fits[ku].q};
+      const auto n = static_cast<Eigen::Index>(arows[ku].size());
+      blocks.push_back({whitened_shares(arows[ku], accel_fits[ku].extra, mt),
+                        {0, comp_q(false, k), comp_extra(false, k, 0), -1},
+                        n});
+      const Eigen::MatrixXd d = whitened_design(arows[ku], accel_fits[ku].extra, mt, np);
+      if (d.rows() != n || Aw.rows() != 3 * n) {
+        have = false;
+        break;
+      }
+      Aw.block(k * n, k * np, n, np) = d;
+    }
+    if (have) {
+      const Eigen::MatrixXd info = reml_information(blocks, Aw) + gyro_info;
+      std::vector<int> active;  // components estimated above 0 that the rows inform
+      for (int c = 0; c < kComponents; ++c)
+        if (th[static_cast<size_t>(c)] > 0.0 && info(c, c) > 0.0) active.push_back(c);
+      const auto na = static_cast<Eigen::Index>(active.size());
+      Eigen::MatrixXd Ia(na, na);
+      for (Eigen::Index a = 0; a < na; ++a)
+        for (Eigen::Index b = 0; b < na; ++b)
+          Ia(a, b) = info(active[static_cast<size_t>(a)], active[static_cast<size_t>(b)]);
+      const Eigen::LDLT<Eigen::MatrixXd> ldlt(Ia);
+      const Eigen::MatrixXd Sa = na > 0 && ldlt.info() == Eigen::Success
+                                     ? Eigen::MatrixXd(ldlt.solve(Eigen::MatrixXd::Identity(na, na)))
+                                     : Eigen::MatrixXd();
+      // One triad's dof from the (component, derivative) pairs it takes.
+      const auto triad_dof = [&](TriadCalibration& t, const std::vector<std::pair<int, Cov12>>& cg) {
+        std::vector<Cov12> G;
+        std::vector<Eigen::Index> at;
+        for (const auto& [c, dc] : cg) {
+          const auto it = std::find(active.begin(), active.end(), c);
+          if (it == active.end()) continue;
+          G.push_back(dc);
+          at.push_back(it - active.begin());
+        }
+        Eigen::MatrixXd S(static_cast<Eigen::Index>(at.size()), static_cast<Eigen::Index>(at.size()));
+        for (size_t a = 0; a < at.size(); ++a)
+          for (size_t b = 0; b < at.size(); ++b)
+            S(static_cast<Eigen::Index>(a), static_cast<Eigen::Index>(b)) = Sa.size() ? Sa(at[a], at[b]) : kNaN;
+        if (S.allFinite()) set_dof(t, G, S);
+      };
+      const auto accel_cov_at = [&](const Theta& t) -> std::optional<Cov12> {
+        std::array<RowFit, 3> fa = accel_fits;
+        for (int k = 0; k < 3; ++k) {
+          const auto ku = static_cast<size_t>(k);
+          const Mounting mt{t[0], t[static_cast<size_t>(comp_q(false, k))]};
+          const Extra ex{t[static_cast<size_t>(comp_extra(false, k, 0))], 0.0};
+          const RowFit f = solve_weighted(arows[ku], ex, np, false, mt);
+          if (!f.ok) return std::nullopt;
+          fa[ku].cov = drift_walk ? drift_predictive_cov(arows[ku], ex, np, mt, fa[ku].p, f.cov) : f.cov;
+        }
+        TriadCalibration c;
+        if (!calibration_from_rows(fa, c) || !c.covariance->allFinite()) return std::nullopt;
+        return c.covariance;
+      };
+      std::vector<std::pair<int, Cov12>> accel_G;
+      std::vector<int> comps = {0};
+      for (int k = 0; k < 3; ++k) {
+        if (!drift_walk) comps.push_back(comp_q(false, k));
+        comps.push_back(comp_extra(false, k, 0));
+      }
+      for (const int c : comps) {
+        if (!(th[static_cast<size_t>(c)] > 0.0)) continue;
+        const std::optional<Cov12> G = log_derivative(accel_cov_at, th, c);
+        if (G && G->allFinite()) accel_G.emplace_back(c, *G);
+      }
+      if (out.accel.fitted) triad_dof(out.accel, accel_G);
+      if (out.gyro.fitted) triad_dof(out.gyro, gyro_G);
     }
   }
   for (const Chain& ch : chains) {

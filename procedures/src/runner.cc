@@ -830,6 +830,15 @@ Status Runner::write_calibration(const Step& s, const EstimateStep& est, const e
         for (int k = 0; k < 12; ++k) out << (k ? ", " : "") << num((*c.covariance)(i, k));
         out << "]\n";
       }
+      // How well the covariance is known: e / sigma is Student t with these
+      // degrees of freedom, e' C^-1 e is 12 F(12, dof) (.inf: normal, chi-square).
+      const auto dof = [](double v) { return std::isfinite(v) ? format_g(v, 4) : std::string(".inf"); };
+      out << "  # effective degrees of freedom of the covariance (Satterthwaite): of the twelve together\n"
+             "  covariance_dof: "
+          << dof(c.dof) << "\n  # and of each parameter, in the covariance's order\n  covariance_dof_params: [";
+      for (int k = 0; k < 12; ++k)
+        out << (k ? ", " : "") << dof(k < 3 ? c.dof_bias[k] : c.dof_matrix((k - 3) / 3, (k - 3) % 3));
+      out << "]\n";
     }
   };
   out.precision(12);

@@ -90,6 +90,17 @@ struct TriadCalibration {
   // sigmas above are the square roots of its diagonal. Only where the fit
   // provides it (known orientations); NaN where undetermined.
   std::optional<Eigen::Matrix<double, 12, 12>> covariance;
+  // How well the covariance itself is known, where it scales with variance
+  // components estimated from the same record (known orientations: the
+  // mountings' misfit, the drift's rate, the extra scatter): effective
+  // degrees of freedom (Satterthwaite), infinite where nothing estimated
+  // enters. A parameter's error over its sigma is then Student t with
+  // dof_bias / dof_matrix degrees of freedom (an interval takes t's
+  // quantile, not the normal's), and e' covariance^-1 e of the twelve is
+  // 12 F(12, dof) (mean 12 dof / (dof - 2)), not chi-square(12).
+  Eigen::Vector3d dof_bias = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity());
+  Eigen::Matrix3d dof_matrix = Eigen::Matrix3d::Constant(std::numeric_limits<double>::infinity());
+  double dof = std::numeric_limits<double>::infinity();
 
   Eigen::Vector3d apply(const Eigen::Vector3d& raw) const { return matrix * (raw - bias); }
   // The sensor's errors as a technician reads them, one definition for the
