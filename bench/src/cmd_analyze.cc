@@ -307,8 +307,9 @@ void add_covariance(json& j, const estimation::TriadCalibration& c) {
                      {"units", "those of bias and matrix (SI for an SI log)"},
                      {"matrix", rows}};
   // How well the covariance is known (docs/estimation.md): effective degrees
-  // of freedom, null where infinite (nothing estimated enters it).
-  const auto dof = [](double v) { return std::isfinite(v) ? json(v) : json(nullptr); };
+  // of freedom, at most 1e6, which stands for infinite (nothing estimated
+  // enters: the normal and chi-square references; JSON has no infinity).
+  const auto dof = [](double v) { return std::min(v, 1e6); };
   j["covariance"]["dof"] = dof(c.dof);
   j["covariance"]["dof_params"] = json::array();
   for (int i = 0; i < 3; ++i) j["covariance"]["dof_params"].push_back(dof(c.dof_bias[i]));

@@ -1286,7 +1286,8 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
           // faces' eps again, not new draws of it, so that adding their
           // information on tau2 to the accelerometers' would count it twice
           // (the fixture's misalignments then came out at 12 degrees of
-          // freedom, a mean z^2 of 1.20, against 0.9-2.4 over draws).
+          // freedom, a mean z^2 of 1.20; seen over five draws: 1.47, and
+          // 1.51 with 6).
           blocks.back().W[0].resize(0, 0);
           if (nu == 0) designs.push_back(whitened_design(rows, extra[ku], mt, np));
           m += static_cast<Eigen::Index>(rows.size());

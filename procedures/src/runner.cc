@@ -2,6 +2,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -831,8 +832,9 @@ Status Runner::write_calibration(const Step& s, const EstimateStep& est, const e
         out << "]\n";
       }
       // How well the covariance is known: e / sigma is Student t with these
-      // degrees of freedom, e' C^-1 e is 12 F(12, dof) (.inf: normal, chi-square).
-      const auto dof = [](double v) { return std::isfinite(v) ? format_g(v, 4) : std::string(".inf"); };
+      // degrees of freedom, e' C^-1 e is 12 F(12, dof); at most 1e6, which
+      // stands for infinite (the normal and chi-square), as in the JSON.
+      const auto dof = [](double v) { return format_g(std::min(v, 1e6), 4); };
       out << "  # effective degrees of freedom of the covariance (Satterthwaite): of the twelve together\n"
              "  covariance_dof: "
           << dof(c.dof) << "\n  # and of each parameter, in the covariance's order\n  covariance_dof_params: [";
