@@ -26,17 +26,17 @@ ratebench_test(static_detection_test SOURCES static_detection_test.cc
 ratebench_test(rotation_method_test SOURCES rotation_method_test.cc
   LIBS ratebench::estimation ratebench::drivers_sim LABELS unit)
 # The rotation method's Monte Carlo on its own simulator (no drivers_sim).
-ratebench_test(rotation_mc_test SOURCES rotation_mc_test.cc LIBS ratebench::estimation ratebench::testutil LABELS unit)
+ratebench_test(rotation_mc_test SOURCES rotation_mc_test.cc LIBS ratebench::estimation LABELS unit)
 ratebench_test(fine_alignment_test SOURCES fine_alignment_test.cc
-  LIBS ratebench::estimation ratebench::drivers_sim ratebench::testutil LABELS unit)
+  LIBS ratebench::estimation ratebench::drivers_sim LABELS unit)
 ratebench_test(multiposition_test SOURCES multiposition_test.cc
   LIBS ratebench::estimation ratebench::drivers_sim LABELS unit)
 ratebench_test(multipos_optimum_test SOURCES multipos_optimum_test.cc
-  LIBS ratebench::estimation ratebench::drivers_sim ratebench::testutil LABELS unit)
+  LIBS ratebench::estimation ratebench::drivers_sim LABELS unit)
 ratebench_test(positions_montecarlo_test SOURCES positions_montecarlo_test.cc LIBS ratebench::estimation LABELS unit)
 ratebench_test(statistics_test SOURCES statistics_test.cc LIBS ratebench::estimation LABELS unit)
 ratebench_test(segments_test SOURCES segments_test.cc LIBS ratebench::estimation LABELS unit)
-ratebench_test(rate_test_test SOURCES rate_test_test.cc LIBS ratebench::estimation ratebench::testutil LABELS unit)
+ratebench_test(rate_test_test SOURCES rate_test_test.cc LIBS ratebench::estimation LABELS unit)
 
 # Regenerates fixtures/logs (see the comments in the program).
 add_executable(make_fixtures tools/make_fixtures.cc)
