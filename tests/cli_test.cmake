@@ -63,6 +63,13 @@ run(0 analyze align --csv ${L}/static-tactical.csv --gyro-bias ${WORK}/rotation.
 no_nan()
 expect("${out}" "\"gyro_bias_given\": true")
 expect("${out}" "\"gyro_bias_given_from\"")
+# A rotation whose calibrated test rejected the record hands no biases on
+# (here it is told of a gyro 100 times quieter than the unit: chi^2 far past its limit).
+run(0 analyze rotation --csv ${L}/rotation-tactical.csv --arw 0.0005 --json)
+expect("${out}" "\"usable\": false")
+file(WRITE ${WORK}/rotation-rejected.json "${out}")
+run(2 analyze align --csv ${L}/static-tactical.csv --gyro-bias ${WORK}/rotation-rejected.json)
+expect("${err}" "not usable")
 run(2 analyze align --csv ${L}/static-tactical.csv --gyro-bias ${WORK}/history-missing.json)
 expect("${err}" "cannot open")
 file(WRITE ${WORK}/nobias.json "{\"azimuth_deg\": 1}")
@@ -154,6 +161,10 @@ run(0 analyze align --db ${WORK}/s.sqlite --trial 1 --gyro-bias-trial 2 --json)
 expect("${out}" "\"gyro_bias_given\": true")
 run(2 analyze align --db ${WORK}/s.sqlite --trial 1 --gyro-bias-trial 1)
 expect("${err}" "no rotation-method biases")
+# Stored again, rejected: the last stored decides.
+run(0 analyze rotation --db ${WORK}/s.sqlite --trial 2 --save --arw 0.0005 --json)
+run(2 analyze align --db ${WORK}/s.sqlite --trial 1 --gyro-bias-trial 2)
+expect("${err}" "not usable")
 # Each method's results are stored under its own name.
 run(0 db list measurements --db ${WORK}/s.sqlite --trial 2 --json)
 expect("${out}" "\"name\": \"rotation\\.azimuth_deg\"")

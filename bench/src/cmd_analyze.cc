@@ -101,6 +101,13 @@ Result<GivenBias> given_bias_from_json(const std::string& path) {
   if (j.is_discarded()) return Error::bad_input(path + ": not JSON (give the output of analyze rotation --json)");
   GivenBias g;
   g.source = path;
+  // A record the rotation's calibrated test rejected would pull the azimuth
+  // by its biases' error, unseen by their sigmas.
+  if (j.contains("test") && j["test"].is_object() && j["test"].value("usable", true) == false) {
+    return Error::bad_input(path + ": the rotation method's test found this record not usable (p = " +
+                            (j["test"].contains("p_value") ? j["test"]["p_value"].dump() : std::string("?")) +
+                            "): its biases are not taken; record the rotation again");
+  }
   for (const char* key : {"gyro_bias_radps", "sigma_gyro_bias_radps"}) {
     if (!j.contains(key) || !j[key].is_array() || j[key].size() != 3) {
       return Error::bad_input(path + ": no " + key + " [3] (give the output of analyze rotation --json)");
@@ -122,6 +129,14 @@ Result<GivenBias> given_bias_from_trial(const std::string& db_path, int64_t tria
   if (!ms) return ms.error();
   GivenBias g;
   g.source = db_path + " trial " + std::to_string(trial);
+  bool usable = true;  // the last stored wins, as for the biases
+  for (const db::Measurement& m : *ms)
+    if (m.name == "rotation.test.usable") usable = m.value != 0.0;
+  if (!usable) {
+    return Error::bad_input(g.source +
+                            ": the rotation method's test found this record not usable: its biases are not taken; "
+                            "record the rotation again");
+  }
   int found = 0;
   for (int i = 0; i < 3; ++i) {
     const std::string idx = "[" + std::to_string(i) + "]";
