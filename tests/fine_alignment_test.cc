@@ -481,7 +481,9 @@ TEST(FineAlignment, NonFiniteInputEndsInAClearError) {
   o.base = AlignBase::kStatic;
   const auto r = fine_align(s, o);
   ASSERT_FALSE(r);
-  EXPECT_NE(r.error().message.find("t = "), std::string::npos) << r.error().message;
+  EXPECT_NE(r.error().message.find("sample 2000 (t = "), std::string::npos) << r.error().message;
+  EXPECT_NE(r.error().message.find("non-finite gyro reading"), std::string::npos) << r.error().message;
+  EXPECT_EQ(r.error().kind, ErrorKind::kBadInput);
 }
 
 }  // namespace

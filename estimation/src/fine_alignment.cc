@@ -179,6 +179,18 @@ Result<FineAlignmentResult> fine_align(std::span<const ImuSample> s, const FineA
   std::string why;
   if (!o.IsValid(&why)) return Error::bad_input(why);
   if (s.size() < 10) return Error::bad_input("record too short for fine alignment");
+  // Said here, by the sample, rather than as a covariance gone indefinite later.
+  for (size_t k = 0; k < s.size(); ++k) {
+    const bool gyro = s[k].omega_b_radps.allFinite(), accel = s[k].f_b_mps2.allFinite();
+    if (!gyro || !accel || !std::isfinite(s[k].t_s)) {
+      return Error::bad_input("sample " + std::to_string(k) + " (t = " + std::to_string(s[k].t_s) +
+                              " s) has a non-finite " +
+                              (!gyro    ? "gyro"
+                               : !accel ? "accelerometer"
+                                        : "time") +
+                              " reading: the alignment needs every sample of its record");
+    }
+  }
   const double duration = s.back().t_s - s.front().t_s;
   FineAlignmentResult out;
   out.disturbance_ratio = disturbance_ratio(s);
