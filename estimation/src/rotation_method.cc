@@ -126,8 +126,9 @@ double drift_phase_gcov(double t, const RotationNoise& n, int i) {
 }
 
 // Drift figures from the data: an Allan fit of the static periods pooled,
-// per axis; a term is used only when its variance is resolved to 5 sigma
-// (a spurious one would inflate that axis's sigmas several times).
+// per axis; a term is used only when its variance is resolved to 5 sigma,
+// i.e. its coefficient to 10 (a spurious one would inflate that axis's
+// sigmas several times).
 RotationNoise drift_from_data(std::span<const ImuSample> s, const std::vector<Interval>& periods, double dt,
                               std::string* source) {
   RotationNoise out;

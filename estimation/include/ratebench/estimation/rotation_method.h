@@ -74,7 +74,8 @@
 // the periods cannot be measured within periods a few minutes long (its
 // Allan variance at T/3 scatters more than the white noise's): it comes from
 // the given figures (noise), else from an Allan fit (fit_noise_terms) of the
-// pooled static periods when that resolves K or B to 3 sigma of itself;
+// pooled static periods when that resolves K's or B's variance to 5 sigma
+// (the coefficient to 10 sigma of itself);
 // otherwise it is left out and drift_source says so. Left out, the test is
 // calibrated for units whose drift over the periods is below their white
 // noise over them (navigation and tactical grade over 3-5 min periods); a
