@@ -15,6 +15,7 @@
 #include <ctime>
 #include <filesystem>
 #include <limits>
+#include <map>
 #include <set>
 #include <thread>
 #include <variant>
@@ -839,31 +840,39 @@ steps:
       gyro_bias: rotation
       outputs:
         - {key: yaw}
+        - {key: yaw_limited_by_data}
+        - {key: gyrocompass_feasible}
   - power: {action: off}
 )",
                            "chain.yaml")
         .value();
   };
-  const auto run = [&r](const Procedure& p, std::string* said, double* usable) {
+  // The stored yaw's sigma; `flags` gets usable, yaw_limited_by_data and gyrocompass_feasible.
+  const auto run = [&r](const Procedure& p, std::string* said, std::map<std::string, double>* flags) {
     RunOptions o;
     const double sigma = stored_sigma_of_run(r, p, o, "gyro biases", said, "yaw");
-    *usable = std::numeric_limits<double>::quiet_NaN();
     auto trials = r.store->trials("SN-T");
     if (trials && !trials->empty())
       if (auto ms = r.store->measurements(trials->back().id))
         for (const db::Measurement& m : *ms)
-          if (m.name.ends_with("usable")) *usable = m.value;
+          for (const char* k : {"usable", "yaw_limited_by_data", "gyrocompass_feasible"})
+            if (m.name.ends_with(k)) (*flags)[k] = m.value;
     return sigma;
   };
   std::string good_said, rejected_said;
-  double good_usable = 0.0, rejected_usable = 0.0;
-  const double good = run(chain(""), &good_said, &good_usable);
-  const double rejected = run(chain("\n      gyro_noise: {arw: 0.0005 deg/sqrt(h)}"), &rejected_said, &rejected_usable);
+  std::map<std::string, double> good_flags, rejected_flags;
+  const double good = run(chain(""), &good_said, &good_flags);
+  const double rejected = run(chain("\n      gyro_noise: {arw: 0.0005 deg/sqrt(h)}"), &rejected_said, &rejected_flags);
   std::printf("align yaw sigma: with the rotation's biases %.3g deg, after a rejected rotation %.3g deg\n", good,
               rejected);
-  EXPECT_EQ(good_usable, 1.0);
+  EXPECT_EQ(good_flags["usable"], 1.0);
+  // 60 s of a 0.05 deg/sqrt(h) gyro: the data floor is about 2.2 deg at 48 deg, above what 0.3 deg/h of given bias
+  // leaves.
+  EXPECT_EQ(good_flags["yaw_limited_by_data"], 1.0);
+  EXPECT_EQ(good_flags["gyrocompass_feasible"], 1.0);
+  EXPECT_EQ(rejected_flags["yaw_limited_by_data"], 0.0);  // the 1 deg/h prior limits it
   EXPECT_THAT(good_said, HasSubstr("gyro biases from the rotation estimate earlier in this trial"));
-  EXPECT_EQ(rejected_usable, 0.0);
+  EXPECT_EQ(rejected_flags["usable"], 0.0);
   EXPECT_THAT(rejected_said, HasSubstr("gyro biases not taken from the rotation estimate (its test found the record "
                                        "not usable"));
   EXPECT_THAT(rejected_said, HasSubstr("the filter uses its prior"));

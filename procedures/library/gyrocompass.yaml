@@ -30,5 +30,11 @@ steps:
               - {key: gyro_bias_x}
               - {key: gyro_bias_y}
               - {key: gyro_bias_z}
+              # What limits the azimuth: the data's white-noise floor or the
+              # gyro-bias prior (0), the floor itself, and whether this
+              # record can gyrocompass at all (a MEMS unit cannot: 0).
+              - {key: yaw_floor}
+              - {key: yaw_limited_by_data}
+              - {key: gyrocompass_feasible, pass: [1, 1]}
   - power: {action: off}
   - report: {kind: repeatability}

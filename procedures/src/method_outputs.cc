@@ -42,6 +42,16 @@ constexpr MethodOutput kOutputs[] = {
     angle("align", "pitch"),
     angle("align", "yaw", true),
     angle("align", "sigma_yaw"),
+    // What limits the alignment (docs/estimation.md "Alignment"): the body's
+    // tilt by the accelerometer bias, the yaw by the data or the gyro-bias
+    // prior, and whether the record can gyrocompass at all (1 or 0).
+    angle("align", "sigma_roll_bias_limited"),
+    angle("align", "sigma_pitch_bias_limited"),
+    angle("align", "sigma_yaw_data_limited"),
+    angle("align", "sigma_yaw_bias_limited"),
+    angle("align", "yaw_floor"),
+    {"align", "yaw_limited_by_data", Dimension::kCount, "1", "", 1.0, false},
+    {"align", "gyrocompass_feasible", Dimension::kCount, "1", "", 1.0, false},
     gyro("align", "gyro_bias_x"),
     gyro("align", "gyro_bias_y"),
     gyro("align", "gyro_bias_z"),

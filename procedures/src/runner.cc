@@ -941,6 +941,13 @@ Status Runner::perform(const Step& s, const EstimateStep& est) {
     r["pitch"] = {a.euler.pitch_rad, a.sigma_rad[1]};
     r["yaw"] = {a.euler.yaw_rad, a.sigma_rad[2]};
     r["sigma_yaw"] = {a.sigma_rad[2], {}};
+    r["sigma_roll_bias_limited"] = {a.sigma_tilt_bias_limited_rad[0], {}};
+    r["sigma_pitch_bias_limited"] = {a.sigma_tilt_bias_limited_rad[1], {}};
+    r["sigma_yaw_data_limited"] = {a.sigma_yaw_data_limited_rad, {}};
+    r["sigma_yaw_bias_limited"] = {a.sigma_yaw_bias_limited_rad, {}};
+    r["yaw_floor"] = {a.yaw_floor_rad, {}};
+    r["yaw_limited_by_data"] = {a.yaw_limited_by == "data" ? 1.0 : 0.0, {}};
+    r["gyrocompass_feasible"] = {a.gyrocompass_feasible ? 1.0 : 0.0, {}};
     triad("gyro_bias_", a.gyro_bias_radps, a.sigma_gyro_bias_radps);
   } else if (est.method == "rotation") {
     estimation::RotationOptions ro;
