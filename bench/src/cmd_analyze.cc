@@ -94,6 +94,11 @@ struct GivenBias {
   Eigen::Vector3d b_radps, sigma_radps;
   std::string source;
 };
+Error rejected_rotation(const std::string& source) {
+  return Error::bad_input(source +
+                          ": the rotation method's test found this record not usable: its biases are not "
+                          "taken; record the rotation again");
+}
 Result<GivenBias> given_bias_from_json(const std::string& path) {
   std::ifstream in(path);
   if (!in) return Error::bad_input(path + ": cannot open the rotation result");
@@ -104,9 +109,8 @@ Result<GivenBias> given_bias_from_json(const std::string& path) {
   // A record the rotation's calibrated test rejected would pull the azimuth
   // by its biases' error, unseen by their sigmas.
   if (j.contains("test") && j["test"].is_object() && j["test"].value("usable", true) == false) {
-    return Error::bad_input(path + ": the rotation method's test found this record not usable (p = " +
-                            (j["test"].contains("p_value") ? j["test"]["p_value"].dump() : std::string("?")) +
-                            "): its biases are not taken; record the rotation again");
+    return rejected_rotation(
+        path + " (p = " + (j["test"].contains("p_value") ? j["test"]["p_value"].dump() : std::string("?")) + ")");
   }
   for (const char* key : {"gyro_bias_radps", "sigma_gyro_bias_radps"}) {
     if (!j.contains(key) || !j[key].is_array() || j[key].size() != 3) {
@@ -132,11 +136,7 @@ Result<GivenBias> given_bias_from_trial(const std::string& db_path, int64_t tria
   bool usable = true;  // the last stored wins, as for the biases
   for (const db::Measurement& m : *ms)
     if (m.name == "rotation.test.usable") usable = m.value != 0.0;
-  if (!usable) {
-    return Error::bad_input(g.source +
-                            ": the rotation method's test found this record not usable: its biases are not taken; "
-                            "record the rotation again");
-  }
+  if (!usable) return rejected_rotation(g.source);
   int found = 0;
   for (int i = 0; i < 3; ++i) {
     const std::string idx = "[" + std::to_string(i) + "]";
@@ -321,14 +321,9 @@ void add_covariance(json& j, const estimation::TriadCalibration& c) {
                        "matrix_12", "matrix_20", "matrix_21", "matrix_22"}},
                      {"units", "those of bias and matrix (SI for an SI log)"},
                      {"matrix", rows}};
-  // How well the covariance is known (docs/estimation.md): effective degrees
-  // of freedom, at most 1e6, which stands for infinite (nothing estimated
-  // enters: the normal and chi-square references; JSON has no infinity).
-  const auto dof = [](double v) { return std::min(v, 1e6); };
-  j["covariance"]["dof"] = dof(c.dof);
-  j["covariance"]["dof_params"] = json::array();
-  for (int i = 0; i < 3; ++i) j["covariance"]["dof_params"].push_back(dof(c.dof_bias[i]));
-  for (int i = 0; i < 9; ++i) j["covariance"]["dof_params"].push_back(dof(c.dof_matrix(i / 3, i % 3)));
+  // How well the covariance is known (docs/estimation.md): effective degrees of freedom.
+  j["covariance"]["dof"] = c.dof_written();
+  j["covariance"]["dof_params"] = c.dof_params_written();
 }
 
 // Scale factor error (ppm) and misalignment (micro-rad) as a technician reads

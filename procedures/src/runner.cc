@@ -3,6 +3,7 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -155,7 +156,7 @@ class Runner {
   // The last rotation estimate's gyro biases and sigmas, and its trial (for
   // align's gyro_bias: rotation); none when its test found it not usable.
   std::optional<std::pair<Eigen::Vector3d, Eigen::Vector3d>> rotation_bias_;
-  std::string rotation_bias_refused_;  // why the last rotation estimate's biases are not handed on
+  std::string rotation_bias_refused_;  // why not, when there are none
   int64_t rotation_bias_trial_ = -1;
   bool has_power_role_ = false;
   int64_t bench_id_ = 0;
@@ -836,12 +837,12 @@ Status Runner::write_calibration(const Step& s, const EstimateStep& est, const e
       // How well the covariance is known: e / sigma is Student t with these
       // degrees of freedom, e' C^-1 e is 12 F(12, dof); at most 1e6, which
       // stands for infinite (the normal and chi-square), as in the JSON.
-      const auto dof = [](double v) { return format_g(std::min(v, 1e6), 4); };
       out << "  # effective degrees of freedom of the covariance (Satterthwaite): of the twelve together\n"
              "  covariance_dof: "
-          << dof(c.dof) << "\n  # and of each parameter, in the covariance's order\n  covariance_dof_params: [";
-      for (int k = 0; k < 12; ++k)
-        out << (k ? ", " : "") << dof(k < 3 ? c.dof_bias[k] : c.dof_matrix((k - 3) / 3, (k - 3) % 3));
+          << format_g(c.dof_written(), 4)
+          << "\n  # and of each parameter, in the covariance's order\n  covariance_dof_params: [";
+      const std::array<double, 12> dof = c.dof_params_written();
+      for (int k = 0; k < 12; ++k) out << (k ? ", " : "") << format_g(dof[k], 4);
       out << "]\n";
     }
   };
@@ -980,7 +981,6 @@ Status Runner::perform(const Step& s, const EstimateStep& est) {
       rotation_bias_refused_ = "its bias sigmas are undetermined";
     } else {
       rotation_bias_.emplace(e.gyro_bias_radps, e.sigma_gyro_bias_radps);
-      rotation_bias_refused_.clear();
     }
     r["azimuth"] = {e.azimuth_rad, e.sigma_azimuth_rad};
     r["sigma_azimuth"] = {e.sigma_azimuth_rad, {}};

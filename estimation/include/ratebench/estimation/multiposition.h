@@ -65,6 +65,8 @@
 //     cross-check.
 
 #include <Eigen/Core>
+#include <algorithm>
+#include <array>
 #include <limits>
 #include <optional>
 #include <span>
@@ -101,6 +103,16 @@ struct TriadCalibration {
   Eigen::Vector3d dof_bias = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity());
   Eigen::Matrix3d dof_matrix = Eigen::Matrix3d::Constant(std::numeric_limits<double>::infinity());
   double dof = std::numeric_limits<double>::infinity();
+  // The twelve in the covariance's order (bias, then the matrix row-major),
+  // as written out: at most 1e6, which stands for infinite (the normal and
+  // chi-square references; neither JSON nor the calibration file needs an
+  // infinity then).
+  std::array<double, 12> dof_params_written() const {
+    std::array<double, 12> out{};
+    for (int k = 0; k < 12; ++k) out[k] = std::min(k < 3 ? dof_bias[k] : dof_matrix((k - 3) / 3, (k - 3) % 3), 1e6);
+    return out;
+  }
+  double dof_written() const { return std::min(dof, 1e6); }
 
   Eigen::Vector3d apply(const Eigen::Vector3d& raw) const { return matrix * (raw - bias); }
   // The sensor's errors as a technician reads them, one definition for the
