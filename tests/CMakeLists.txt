@@ -16,7 +16,7 @@ ratebench_test(core_test SOURCES core_test.cc LIBS ratebench::core LABELS unit)
 ratebench_test(csv_log_test SOURCES csv_log_test.cc LIBS ratebench::log LABELS unit)
 ratebench_test(sim_truth_test SOURCES sim_truth_test.cc LIBS ratebench::drivers_sim LABELS unit)
 ratebench_test(coarse_alignment_test SOURCES coarse_alignment_test.cc
-  LIBS ratebench::estimation ratebench::drivers_sim LABELS unit)
+  LIBS ratebench::estimation LABELS unit)
 ratebench_test(allan_test SOURCES allan_test.cc LIBS ratebench::estimation LABELS unit)
 ratebench_test(noise_terms_test SOURCES noise_terms_test.cc LIBS ratebench::estimation LABELS unit)
 ratebench_test(chebyshev_test SOURCES chebyshev_test.cc LIBS ratebench::estimation LABELS unit)

@@ -313,6 +313,39 @@ TEST(RotationMonteCarlo, RateRandomWalkDriftCalibratedWithItsFigure) {
   expect_calibrated(kTacticalRw, t);
 }
 
+// White noise alone (no drift, no scale or misalignment error), two-period
+// logs: the least squares' azimuth is at the white-noise floor of
+// docs/estimation.md, N sqrt(1/T1 + 1/T2) / (2 |sin(a/2)| Omega cos L), each
+// log's floor computed here from the true noise, turn and latitude; its
+// sigma matches its error; the paper's closed form, which spends part of the
+// data on the turn angle (ill-conditioned as the turn nears 180 deg), is
+// less accurate: its figure is printed for docs/estimation.md.
+constexpr Grade kWhiteOnly{"white-only", 0.05, 0.0, 1.0, 0.0, 0.5, 1.0, 1e-6, 0.0, 50.0, 300.0, false};
+
+TEST(RotationMonteCarlo, WhiteNoiseAloneTheAzimuthReachesItsFloor) {
+  std::mt19937_64 rng(testutil::mc_seed(15));
+  testutil::SigmaTally ls_vs_floor, ls_vs_sigma, cf_vs_floor;
+  const double N = kWhiteOnly.white_degpsqrth * kDeg / 60.0;
+  for (int k = 0; k < 200; ++k) {
+    const LogSpec spec = random_spec(rng, false);
+    const Log log = simulate(kWhiteOnly, spec, rng);
+    const auto r = rotation_method(log.samples, options_for(kWhiteOnly, spec.lat));
+    ASSERT_TRUE(r) << "run " << k << ": " << r.error().message;
+    const double floor = N * std::sqrt(1.0 / r->before.duration_s() + 1.0 / r->after.duration_s()) /
+                         (2.0 * std::abs(std::sin(0.5 * log.turn0)) * kOmega * std::cos(spec.lat));
+    const double e_ls = std::remainder(r->least_squares.azimuth_rad - log.yaw0, 2.0 * kPi);
+    ls_vs_floor.add(e_ls, floor);
+    ls_vs_sigma.add(e_ls, r->least_squares.sigma_azimuth_rad);
+    cf_vs_floor.add(std::remainder(r->closed_form.azimuth_rad - log.yaw0, 2.0 * kPi), floor);
+  }
+  testutil::print_tally("azimuth (LS) against the floor", ls_vs_floor, kDeg, "deg");
+  testutil::print_tally("azimuth (LS) against its sigma", ls_vs_sigma, kDeg, "deg");
+  testutil::print_tally("azimuth (closed form) vs floor", cf_vs_floor, kDeg, "deg");
+  testutil::expect_ratio_in_band("LS azimuth at the floor", ls_vs_floor);
+  testutil::expect_ratio_in_band("LS azimuth sigma", ls_vs_sigma);
+  EXPECT_LT(ls_vs_floor.rms_error(), cf_vs_floor.rms_error());
+}
+
 // A 6 deg/h jump of the gyro bias in a random direction between the two
 // periods: caught at least 90 % of the time on navigation and tactical units.
 void expect_power(const Grade& g, int runs, uint64_t seed) {

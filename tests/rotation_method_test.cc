@@ -1,6 +1,7 @@
 // The rotation method: exact recovery on perfect data (with tilt, any
-// heading, turn and latitude), the paper's checks, and Monte Carlo error
-// against the white-noise limit and against the estimator's own sigma.
+// heading, turn and latitude), the paper's checks, the drift model and the
+// logs' structure. Its Monte Carlo against an independent simulator (the
+// white-noise floor, every sigma, the usable test) is rotation_mc_test.cc.
 
 #include <gtest/gtest.h>
 
@@ -152,51 +153,6 @@ TEST(RotationMethod, NoTurnIsBadInputThatSaysWhatToRecord) {
   ASSERT_FALSE(r);
   EXPECT_EQ(r.error().kind, ErrorKind::kBadInput);
   EXPECT_NE(r.error().message.find("no turn found"), std::string::npos);
-}
-
-TEST(RotationMethod, MonteCarloErrorAtTheWhiteNoiseLimitAndConsistentSigma) {
-  const double lat = deg_to_rad(47.92);
-  sim::ImuErrorModel m = sim::ImuErrorModel::tactical();
-  m.gyro.gm_sigma.setZero();  // white noise only: the limit is defined for it
-  m.accel.gm_sigma.setZero();
-  m.gyro.M.setZero();
-  const double N = m.gyro.white.x();
-  const auto sc = rotation_scenario(deg_to_rad(0.2), deg_to_rad(0.1), deg_to_rad(123.0), deg_to_rad(90.0));
-  const double yaw0 = euler_from_dcm(sc.C_n_b(0.0)).yaw_rad;
-  const int runs = 50;
-  double se_ls = 0, se_cf = 0, s2_ls = 0, se_bx = 0, s2_bx = 0;
-  double T1 = 0, T2 = 0;
-  for (int k = 0; k < runs; ++k) {
-    sim::ImuSimulator imu(sim::Site{lat}, sc, m, 50.0, 1000 + static_cast<uint64_t>(k));
-    const Eigen::Vector3d bias = imu.gyro_turn_on_bias();
-    const auto s = imu.all();
-    RotationOptions o;
-    o.lat_rad = lat;
-    const auto r = rotation_method(s, o);
-    ASSERT_TRUE(r) << r.error().message;
-    se_ls += std::pow(wrap_pi(r->least_squares.azimuth_rad - yaw0), 2);
-    se_cf += std::pow(wrap_pi(r->closed_form.azimuth_rad - yaw0), 2);
-    s2_ls += std::pow(r->least_squares.sigma_azimuth_rad, 2);
-    se_bx += std::pow(r->least_squares.gyro_bias_radps.x() - bias.x(), 2);
-    s2_bx += std::pow(r->least_squares.sigma_gyro_bias_radps.x(), 2);
-    T1 = r->before.duration_s();
-    T2 = r->after.duration_s();
-  }
-  const double rms_ls = std::sqrt(se_ls / runs), rms_cf = std::sqrt(se_cf / runs);
-  const double sigma_ls = std::sqrt(s2_ls / runs);
-  const double W = earth::kRate_radps * std::cos(lat);
-  const double limit = N * std::sqrt(1 / T1 + 1 / T2) / (2 * std::sin(deg_to_rad(45.0)) * W);
-  std::printf("rotation MC: LS rms %.4f deg, sigma %.4f deg, closed form rms %.4f deg, limit %.4f deg\n",
-              units::rad_to_deg(rms_ls), units::rad_to_deg(sigma_ls), units::rad_to_deg(rms_cf),
-              units::rad_to_deg(limit));
-  EXPECT_LT(rms_ls, 1.3 * limit) << "rms " << units::rad_to_deg(rms_ls) << " deg, limit " << units::rad_to_deg(limit);
-  EXPECT_LT(rms_ls / sigma_ls, 1.5);
-  EXPECT_GT(rms_ls / sigma_ls, 1 / 1.5);
-  EXPECT_LT(std::sqrt(se_bx / s2_bx), 1.5);
-  EXPECT_GT(std::sqrt(se_bx / s2_bx), 1 / 1.5);
-  // The closed form spends part of the data on the turn angle, which the
-  // least squares takes from the gyros: it is less accurate, but not by much.
-  EXPECT_LT(rms_cf, 2.0 * limit) << "closed form rms " << units::rad_to_deg(rms_cf) << " deg";
 }
 
 // The table's angle at each sample of a scenario: the turns about body z so far.
