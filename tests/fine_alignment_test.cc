@@ -56,7 +56,8 @@ struct Truth {
   Eigen::Vector3d b_g, b_a;            // turn-on biases drawn
   Eigen::Matrix3d M_g, M_a;            // scale and misalignment drawn
   Eigen::Vector3d mean_f_b_noiseless;  // the accelerometer mean without white noise
-  Eigen::Matrix3d C_n_b_end;
+  Eigen::Matrix3d C_n_b_start, C_n_b_end;
+  Eigen::Vector3d m_g_end;  // the gyros' Gauss-Markov drift at the last sample
 };
 
 // Sway: each body axis turns by a_i sin(2 pi f_i t + p_i); vibration: a
@@ -116,7 +117,9 @@ std::vector<ImuSample> simulate(const Eigen::Matrix3d& C0, double lat, double T,
         (Eigen::Matrix3d::Identity() + truth->M_g) * w_b + truth->b_g + m_g + draw3(gyro.white / std::sqrt(dt));
     out[k].f_b_mps2 = f_clean + draw3(accel.white / std::sqrt(dt));
   }
+  truth->C_n_b_start = C_n_b(0.0);
   truth->C_n_b_end = C_n_b(static_cast<double>(n - 1) * dt);
+  truth->m_g_end = m_g;
   return out;
 }
 
@@ -152,9 +155,29 @@ struct McCase {
 
 struct McResult {
   SigmaTally roll_data, pitch_data, roll_body, pitch_body, yaw;
+  // The gyro bias the filter ends with (turn-on + drift at the last sample,
+  // body axes), and the smoother's attitude at its first step.
+  SigmaTally bias[3], roll_start, pitch_start, yaw_start;
   double floor_tilt = 0, floor_yaw = 0;
   std::string limited_by;
 };
+
+// On a still base: the gyro biases the filter ends with and the smoother's
+// azimuth at its first step (the first after leveling), each against its
+// sigma; with tilt_too (no accelerometer drift, so one gravity direction
+// over the record) the smoothed tilt there against the gravity direction.
+void expect_bias_and_start_calibrated(const McResult& r, bool tilt_too) {
+  for (int i = 0; i < 3; ++i) {
+    const std::string what = std::string("  gyro bias ") + "xyz"[i];
+    testutil::print_tally(what, r.bias[i], degph_to_radps(1.0), "deg/h");
+    testutil::expect_ratio_in_band(what, r.bias[i]);
+  }
+  expect_calibrated("smoothed yaw at the start", r.yaw_start);
+  if (tilt_too) {
+    expect_calibrated("smoothed roll at the start (gravity direction)", r.roll_start);
+    expect_calibrated("smoothed pitch at the start (gravity direction)", r.pitch_start);
+  }
+}
 
 McResult monte_carlo(const McCase& c, int runs, uint64_t seed0) {
   McResult r;
@@ -199,6 +222,17 @@ McResult monte_carlo(const McCase& c, int runs, uint64_t seed0) {
     r.roll_body.add(a->euler.roll_rad - et.roll_rad, a->sigma_tilt_bias_limited_rad.x());
     r.pitch_body.add(a->euler.pitch_rad - et.pitch_rad, a->sigma_tilt_bias_limited_rad.y());
     r.yaw.add(wrap_pi(a->euler.yaw_rad - et.yaw_rad), a->sigma_rad.z());
+    for (int i = 0; i < 3; ++i) {
+      // The misalignment's share of the earth rate reads as bias too (M_g C_b_n w_ie).
+      const Eigen::Vector3d w_b = tr.C_n_b_end.transpose() * earth_rate_ned(lat);
+      const double b_true = tr.b_g[i] + tr.m_g_end[i] + (tr.M_g * w_b)[i];
+      r.bias[i].add(a->gyro_bias_radps[i] - b_true, a->sigma_gyro_bias_radps[i]);
+    }
+    const EulerZyx es = euler_from_dcm(tr.C_n_b_start);
+    // The smoothed tilt's sigma is the gravity direction's, as the final one's.
+    r.roll_start.add(a->initial_smoothed.roll_rad - es.roll_rad - (ar - br), a->sigma_initial_smoothed_rad.x());
+    r.pitch_start.add(a->initial_smoothed.pitch_rad - es.pitch_rad - (ap - bp), a->sigma_initial_smoothed_rad.y());
+    r.yaw_start.add(wrap_pi(a->initial_smoothed.yaw_rad - es.yaw_rad), a->sigma_initial_smoothed_rad.z());
     r.floor_tilt = a->tilt_floor_rad;
     r.floor_yaw = a->yaw_floor_rad;
     r.limited_by = a->yaw_limited_by;
@@ -223,6 +257,7 @@ TEST(FineAlignment, MonteCarloDefaultPathTactical) {
   expect_calibrated("pitch of the body (bias-limited)", r.pitch_body);
   expect_calibrated("yaw (gyro-bias-limited)", r.yaw);
   EXPECT_EQ(r.limited_by, "gyro_bias_prior");
+  expect_bias_and_start_calibrated(r, true);
   // Data-limited tilt at its floor VRW / (g sqrt(T)).
   EXPECT_LT(r.roll_data.rms_error(), 1.25 * r.floor_tilt);
   EXPECT_LT(r.pitch_data.rms_error(), 1.25 * r.floor_tilt);
@@ -232,6 +267,7 @@ TEST(FineAlignment, MonteCarloWithAccelDriftBodyTiltStillCalibrated) {
   McCase c{-33.0, 150.0, 50.0, tactical_gyro(), tactical_accel(), {}};
   const McResult r = monte_carlo(c, 100, 12);
   std::printf("fine alignment MC, tactical with accelerometer drift, 150 s at -33 deg:\n");
+  expect_bias_and_start_calibrated(r, false);
   expect_calibrated("roll of the body (bias-limited)", r.roll_body);
   expect_calibrated("pitch of the body (bias-limited)", r.pitch_body);
   expect_calibrated("yaw (gyro-bias-limited)", r.yaw);
@@ -247,6 +283,7 @@ TEST(FineAlignment, MonteCarloGivenRotationBiasesReachTheWhiteNoiseFloor) {
   std::printf("fine alignment MC, rotation-method biases (0.05 deg/h) given, 300 s: white-noise floor %.3f deg\n",
               rad_to_deg(floor));
   expect_calibrated("yaw (data-limited)", r.yaw);
+  expect_bias_and_start_calibrated(r, false);
   EXPECT_EQ(r.limited_by, "data");
   // At the floor with the given biases' share: sqrt(floor^2 + (0.05 deg/h / W)^2) and the drift.
   const double bias_part = degph_to_radps(0.05) / (kOmegaIe * std::cos(lat));

@@ -228,7 +228,8 @@ int run_align(const AnalysisArgs& args, const AlignArgs& a) {
     j["gyrocompass_feasible"] = r->gyrocompass_feasible;
     j["gyro_bias_radps"] = vec(r->gyro_bias_radps);
     j["sigma_gyro_bias_radps"] = vec(r->sigma_gyro_bias_radps);
-    j["initial_smoothed"] = {{"roll_deg", rad_to_deg(r->initial_smoothed.roll_rad)},
+    j["initial_smoothed"] = {{"t_s", r->initial_smoothed_t_s},
+                             {"roll_deg", rad_to_deg(r->initial_smoothed.roll_rad)},
                              {"pitch_deg", rad_to_deg(r->initial_smoothed.pitch_rad)},
                              {"yaw_deg", rad_to_deg(wrap_two_pi(r->initial_smoothed.yaw_rad))},
                              {"sigma_deg", vec(r->sigma_initial_smoothed_rad * rad_to_deg(1.0))}};

@@ -459,10 +459,17 @@ Result<FineAlignmentResult> fine_align(std::span<const ImuSample> s, const FineA
   }
 
   // Smoother (x relative to each step's post-reset nominal).
+  // The leveling steps hold part of the gain, which the smoother cannot take
+  // (correlated_smoother.h): it smooths from the first step after them, and
+  // the leveling steps keep their filtered estimate.
   std::vector<AlignVector> xs;
   std::vector<AlignMatrix> Ps;
+  size_t first_smoothed = 0;
+  while (first_smoothed < steps.size() && nominal[first_smoothed].first - t_start < o.leveling_s) ++first_smoothed;
+  if (first_smoothed == steps.size()) first_smoothed = steps.size() - 1;  // all leveling: the last step only
   if (o.smooth) {
-    if (Status st = smooth_correlated(steps, &xs, &Ps); !st) return st.error();
+    const std::vector<Step> optimal(steps.begin() + static_cast<std::ptrdiff_t>(first_smoothed), steps.end());
+    if (Status st = smooth_correlated(optimal, &xs, &Ps); !st) return st.error();
   }
   out.history.reserve(steps.size());
   for (size_t i = 0; i < steps.size(); ++i) {
@@ -472,15 +479,17 @@ Result<FineAlignmentResult> fine_align(std::span<const ImuSample> s, const FineA
     p.t_s = nominal[i].first;
     p.filtered = euler_from_dcm(Ci);
     p.sigma_filtered_rad = sqrt_diag(euler_covariance(Ci, st.P_post.block<3, 3>(E, E)));
-    const AlignVector& xsm = o.smooth ? xs[i] : st.x_post;
-    const AlignMatrix& Psm = o.smooth ? Ps[i] : st.P_post;
+    const bool sm = o.smooth && i >= first_smoothed;
+    const AlignVector& xsm = sm ? xs[i - first_smoothed] : st.x_post;
+    const AlignMatrix& Psm = sm ? Ps[i - first_smoothed] : st.P_post;
     p.smoothed = corrected(Ci, xsm.segment<3>(E));
     p.sigma_smoothed_rad = sqrt_diag(euler_covariance(Ci, Psm.block<3, 3>(E, E)));
     p.gyro_bias_radps = b_given + st.x_post.segment<3>(BG) + st.x_post.segment<3>(MG);
     out.history.push_back(p);
   }
-  out.initial_smoothed = out.history.front().smoothed;
-  out.sigma_initial_smoothed_rad = out.history.front().sigma_smoothed_rad;
+  out.initial_smoothed = out.history[first_smoothed].smoothed;
+  out.sigma_initial_smoothed_rad = out.history[first_smoothed].sigma_smoothed_rad;
+  out.initial_smoothed_t_s = out.history[first_smoothed].t_s;
   return out;
 }
 

@@ -1,32 +1,41 @@
 #pragma once
-// Rauch-Tung-Striebel smoothing when the process noise of a step and the
+// Fixed-interval smoothing when the process noise of a step and the
 // measurement at its end are correlated.
 //
 // Model: x_k = Phi_k x_{k-1} + w_k, z_k = H_k x_k + v_k, with
 // E[w_k v_k^T] = S_k (the same sensor noise drives the state over the step and
 // is in the measurement at its end). The forward filter uses the exact
-// correlated gain K = (P- H^T + S) Sinn^-1, Sinn = H P- H^T + R + H S + S^T H^T.
+// correlated gain K = C Sinn^-1, C = P- H^T + S, Sinn = H P- H^T + R + H S +
+// S^T H^T, and P+ = P- - C K^T.
 //
-// Derivation. Given x_k and the data to k, x_{k-1} is independent of the data
-// after k (w_{k+1}, v_{k+1}, ... are independent of it), but NOT of z_k given
-// x_k alone (v_k is correlated with w_k = x_k - Phi x_{k-1}); the plain RTS
-// recursion, which conditions on x_k and the data to k-1, drops that. So
-//   x_{k-1|N} = x_{k-1|k} + G (x_{k|N} - x_{k|k})
-//   P_{k-1|N} = P_{k-1|k} + G (P_{k|N} - P_{k|k}) G^T
-// with the one-step lag estimate (x_{k-1} given the data to k)
-//   x_{k-1|k} = x_{k-1} + P_{k-1} Phi^T H^T Sinn^-1 nu
-//   P_{k-1|k} = P_{k-1} - P_{k-1} Phi^T H^T Sinn^-1 H Phi P_{k-1}
-// and G = Cov(x_{k-1}, x_k | data to k) P_{k|k}^-1 = P_{k-1} Phi^T (I - K H)^T P_{k|k}^-1.
-// With S = 0, (I - K H)^T P_{k|k}^-1 = (P-)^-1 and this is the plain RTS.
+// Derivation (the modified Bryson-Frazier form, which needs no inverse of a
+// state covariance). The innovations are white, so the smoothed estimate is
+// the filtered one plus its projection on every later innovation:
+//   x_{k|N} = x_k+ + sum_{j>k} Cov(e_k+, nu_j) Sinn_j^-1 nu_j,  e = x - x_hat.
+// e_{k+1}- = Phi_{k+1} e_k+ + w_{k+1}, and e_j+ = (I - K_j H_j) e_j- - K_j v_j,
+// where w_{k+1}, v_j (j > k) are independent of e_k+ (the correlation S sits
+// inside one step), so Cov(e_k+, e_j-) = P_k+ Phi_{k+1}^T (I - K_{k+1}
+// H_{k+1})^T Phi_{k+2}^T ... and nu_j = H_j e_j- + v_j gives
+//   x_{k|N} = x_k+ + P_k+ Phi_{k+1}^T mu_{k+1},
+//   P_{k|N} = P_k+ - P_k+ Phi_{k+1}^T M_{k+1} Phi_{k+1} P_k+,
+//   mu_j = H_j^T Sinn_j^-1 nu_j + (I - K_j H_j)^T Phi_{j+1}^T mu_{j+1},
+//   M_j  = H_j^T Sinn_j^-1 H_j + (I - K_j H_j)^T Phi_{j+1}^T M_{j+1} Phi_{j+1} (I - K_j H_j),
+// mu_{N+1} = 0, M_{N+1} = 0 (M_j is the covariance of mu_j: the innovations
+// are independent). S enters through K and Sinn only, and no state
+// covariance is inverted (the RTS form's P_{k|k}^-1 is nearly singular in a
+// static alignment, where the azimuth and the east gyro bias are seen as one
+// combination). Both forms need every step's gain to be the optimal one: a
+// held gain leaves the estimate off the conditional mean and the later
+// innovations correlated, so such steps are not handed to the smoother.
 //
 // Resets (an error-state filter moves its estimate into the nominal after each
-// update): `reset` is what step k moved, so the stored x_post is relative to
-// the new nominal; the recursion works in each step's own coordinates.
+// update): the stored x_post is relative to the new nominal, and the
+// innovations were formed from it; the recursion works in each step's own
+// coordinates.
 //
-// Solves, never inverts (Cholesky-type LDLT on the diagonally scaled matrix,
-// checked), and symmetrises every covariance. A failed factorisation or a
-// non-finite result is an error, not a NaN.
-
+// Solves Sinn (the innovation covariance, diagonally scaled LDLT, checked),
+// and symmetrises every covariance. A failed factorisation or a non-finite
+// result is an error, not a NaN.
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <string>
@@ -73,35 +82,34 @@ Status smooth_correlated(const std::vector<CorrelatedStep<N, M>>& steps, std::ve
   using Mat = Eigen::Matrix<double, N, N>;
   xs->assign(steps.size(), Vec::Zero());
   Ps->assign(steps.size(), Mat::Zero());
-  if (steps.empty()) return Status::success();
-  xs->back() = steps.back().x_post;
-  Ps->back() = steps.back().P_post;
-  for (size_t i = steps.size() - 1; i-- > 0;) {
+  Vec mu = Vec::Zero();  // mu_{i+1}, M_{i+1} as the loop reaches step i
+  Mat Mi = Mat::Zero();
+  for (size_t i = steps.size(); i-- > 0;) {
     const CorrelatedStep<N, M>& cur = steps[i];
-    const CorrelatedStep<N, M>& nxt = steps[i + 1];
-    const Mat PhiP = nxt.Phi * cur.P_post;  // Phi P_{k-1}
-    Eigen::Matrix<double, M, 1> y;
-    Eigen::Matrix<double, M, N> HPhiP_solved;
-    const Eigen::Matrix<double, M, N> HPhiP = nxt.H * PhiP;
-    if (!solve_spd<M, 1>(nxt.Sinn, nxt.nu, &y) || !solve_spd<M, N>(nxt.Sinn, HPhiP, &HPhiP_solved)) {
-      return Error::bad_input("smoother: the innovation covariance of step " + std::to_string(i + 1) +
-                              " is not positive definite (numerical breakdown)");
+    // Phi_{i+1}^T mu_{i+1} and Phi_{i+1}^T M_{i+1} Phi_{i+1} (zero past the last step).
+    Vec a = Vec::Zero();
+    Mat A = Mat::Zero();
+    if (i + 1 < steps.size()) {
+      const Mat& Phi = steps[i + 1].Phi;
+      a = Phi.transpose() * mu;
+      A = Phi.transpose() * Mi * Phi;
     }
-    const Vec x_lag = cur.x_post + HPhiP.transpose() * y;
-    const Mat P_lag = cur.P_post - HPhiP.transpose() * HPhiP_solved;
-    // G^T = P_{k|k}^-1 (I - K H) Phi P_{k-1}
-    const Mat cross_t = (Mat::Identity() - nxt.K * nxt.H) * PhiP;
-    Mat Gt;
-    if (!solve_spd<N, N>(nxt.P_post, cross_t, &Gt)) {
-      return Error::bad_input("smoother: the filtered covariance of step " + std::to_string(i + 1) +
-                              " is not positive definite (numerical breakdown)");
-    }
-    (*xs)[i] = x_lag + Gt.transpose() * ((*xs)[i + 1] - nxt.x_post);
-    const Mat P = P_lag + Gt.transpose() * ((*Ps)[i + 1] - nxt.P_post) * Gt;
+    (*xs)[i] = cur.x_post + cur.P_post * a;
+    const Mat P = cur.P_post - cur.P_post * A * cur.P_post;
     (*Ps)[i] = 0.5 * (P + P.transpose());
     if (!(*xs)[i].allFinite() || !(*Ps)[i].allFinite()) {
       return Error::bad_input("smoother: non-finite estimate at step " + std::to_string(i));
     }
+    Eigen::Matrix<double, M, 1> y;
+    Eigen::Matrix<double, M, N> H_solved;
+    if (!solve_spd<M, 1>(cur.Sinn, cur.nu, &y) || !solve_spd<M, N>(cur.Sinn, cur.H, &H_solved)) {
+      return Error::bad_input("smoother: the innovation covariance of step " + std::to_string(i) +
+                              " is not positive definite (numerical breakdown)");
+    }
+    const Mat IKH = Mat::Identity() - cur.K * cur.H;
+    mu = cur.H.transpose() * y + IKH.transpose() * a;
+    const Mat Mn = cur.H.transpose() * H_solved + IKH.transpose() * A * IKH;
+    Mi = 0.5 * (Mn + Mn.transpose());
   }
   return Status::success();
 }

@@ -154,8 +154,12 @@ struct FineAlignmentResult {
   EulerZyx euler;             // at the last sample
   Eigen::Vector3d sigma_rad;  // roll, pitch (of the gravity direction), yaw: 1-sigma at the last sample
   Eigen::Matrix3d C_n_b;
-  EulerZyx initial_smoothed;  // at the first step, from the smoother
+  // From the smoother, at its first step: the first after leveling (whose
+  // held gain the smoother cannot take; history keeps the filtered estimate
+  // over the leveling steps).
+  EulerZyx initial_smoothed;
   Eigen::Vector3d sigma_initial_smoothed_rad = Eigen::Vector3d::Zero();
+  double initial_smoothed_t_s = 0.0;
   Eigen::Vector3d gyro_bias_radps = Eigen::Vector3d::Zero();  // total: given + estimated
   Eigen::Vector3d sigma_gyro_bias_radps = Eigen::Vector3d::Zero();
   Eigen::Vector2d accel_bias_mps2 = Eigen::Vector2d::Zero();  // not estimable here (see above): 0
