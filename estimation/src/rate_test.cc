@@ -68,12 +68,15 @@ std::optional<double> earth_rate_along_table_axis_radps(int table_axis, double o
   return w_n.dot(a_n);
 }
 
-Result<RateScaleFit> fit_rate_scale(std::span<const RatePoint> points) {
+Result<RateScaleFit> fit_rate_scale(std::span<const RatePoint> points, const Eigen::MatrixXd& drift_cov) {
   const size_t n = points.size();
+  const Eigen::Index ni = static_cast<Eigen::Index>(n);
+  if (drift_cov.size() > 0 && (drift_cov.rows() != ni || drift_cov.cols() != ni || !drift_cov.allFinite()))
+    return Error::bad_input("the rate test's drift covariance is not one finite n x n matrix for its n rates");
   RateScaleFit r;
   r.points = n;
   bool earth_known = n > 0;
-  std::vector<double> x(n), y(n), s(n);
+  std::vector<double> x(n), y(n), s(n), st(n);
   bool weighted = true;
   for (size_t i = 0; i < n; ++i) {
     const RatePoint& p = points[i];
@@ -82,6 +85,7 @@ Result<RateScaleFit> fit_rate_scale(std::span<const RatePoint> points) {
     x[i] = (std::isfinite(p.table_radps) ? p.table_radps : p.commanded_radps) + (has_earth ? p.earth_radps : 0.0);
     y[i] = p.measured_radps;
     s[i] = p.sigma_radps;
+    st[i] = std::isfinite(p.sigma_table_radps) && p.sigma_table_radps > 0.0 ? p.sigma_table_radps : 0.0;
     weighted = weighted && std::isfinite(s[i]) && s[i] > 0.0;
   }
   // Distinct inputs (within a part per billion of full scale) and their signs.
@@ -135,9 +139,18 @@ Result<RateScaleFit> fit_rate_scale(std::span<const RatePoint> points) {
     why(r.undetermined, r.dof > 0 ? "the rates' sigmas are unknown: sigmas from the residuals"
                                   : "the rates' sigmas are unknown and no degree of freedom is left");
   }
-  const Eigen::MatrixXd AXt = A * X.transpose();  // beta = AXt Y
-  const Eigen::MatrixXd C = AXt * var.asDiagonal() * AXt.transpose();
   const double S = beta[1];
+  // The means' covariance: their own sigmas, the table's through the slope,
+  // and the drift between the records (with stated sigmas only: a common
+  // variance from the residuals holds all the scatter already).
+  Eigen::MatrixXd Sigma = var.asDiagonal();
+  if (weighted) {
+    for (Eigen::Index i = 0; i < ni; ++i)
+      Sigma(i, i) += S * S * st[static_cast<size_t>(i)] * st[static_cast<size_t>(i)];
+    if (drift_cov.size() > 0) Sigma += 0.5 * (drift_cov + drift_cov.transpose());
+  }
+  const Eigen::MatrixXd AXt = A * X.transpose();  // beta = AXt Y
+  const Eigen::MatrixXd C = AXt * Sigma * AXt.transpose();
   r.scale_factor = S - 1.0;
   r.sigma_scale_factor = std::sqrt(C(1, 1));
   r.bias_radps = beta[0];
@@ -167,7 +180,7 @@ Result<RateScaleFit> fit_rate_scale(std::span<const RatePoint> points) {
     // r = (I - H) Y with H = X A X^T: Var(r_j) = ((I - H) Sigma (I - H)^T)_jj.
     Eigen::VectorXd e = -X * AXt.col(j);
     e[j] += 1.0;
-    const double var_res = e.cwiseProduct(e).dot(var);
+    const double var_res = e.dot(Sigma * e);
     r.sigma_nonlinearity = var_res > 0.0 ? std::sqrt(var_res) / fs_out : nan;
     if (!(var_res > 0.0)) why(r.undetermined, "nonlinearity: the worst rate's residual is fixed by the fit");
   } else {
@@ -178,15 +191,39 @@ Result<RateScaleFit> fit_rate_scale(std::span<const RatePoint> points) {
   return r;
 }
 
-Result<RateScaleFit> rate_test_axis(std::span<const RateRecord> records) {
+Result<RateScaleFit> rate_test_axis(std::span<const RateRecord> records, const RotationNoise& drift, int axis) {
+  if (axis < 0 || axis > 2) return Error::bad_input("the rate test's drift axis must be 0, 1 or 2");
   std::vector<RatePoint> pts;
   pts.reserve(records.size());
+  std::vector<double> t0, t1;
+  bool spans = true;
   for (const RateRecord& rec : records) {
     if (rec.gyro_radps.empty()) return Error::bad_input("a rate record without gyro samples");
     const SeriesMean m = series_mean(rec.gyro_radps);
-    pts.push_back({rec.commanded_radps, m.mean, m.sigma_mean, rec.table_radps, rec.earth_radps});
+    pts.push_back({rec.commanded_radps, m.mean, m.sigma_mean, rec.table_radps, rec.earth_radps, rec.sigma_table_radps});
+    spans = spans && std::isfinite(rec.t_begin_s) && std::isfinite(rec.t_end_s) && rec.t_end_s > rec.t_begin_s;
+    t0.push_back(rec.t_begin_s);
+    t1.push_back(rec.t_end_s);
   }
-  return fit_rate_scale(pts);
+  const bool figures = std::isfinite(drift.rate_random_walk_radpsps[axis]) ||
+                       std::isfinite(drift.bias_instability_radps[axis]) ||
+                       (std::isfinite(drift.gm_sigma_radps[axis]) && drift.gm_tau_s[axis] > 0.0);
+  if (!figures || !spans) {
+    Result<RateScaleFit> f = fit_rate_scale(pts);
+    if (f) f->drift_source = !figures ? "none: no drift figures" : "none: the records' spans are not known";
+    return f;
+  }
+  // As the rotation method: G of the record means, relative to their mean
+  // weighted by length (the bias is the one averaged over the records).
+  const Eigen::Index n = static_cast<Eigen::Index>(records.size());
+  Eigen::VectorXd w(n);
+  for (Eigen::Index k = 0; k < n; ++k) w[k] = t1[static_cast<size_t>(k)] - t0[static_cast<size_t>(k)];
+  w /= w.sum();
+  const Eigen::MatrixXd P = Eigen::MatrixXd::Identity(n, n) - Eigen::VectorXd::Ones(n) * w.transpose();
+  const Eigen::MatrixXd G = P * drift_mean_covariance(t0, t1, drift, axis) * P.transpose();
+  Result<RateScaleFit> f = fit_rate_scale(pts, G);
+  if (f) f->drift_source = f->weighted ? "given" : "none: the rates' sigmas are from the residuals";
+  return f;
 }
 
 }  // namespace ratebench::estimation

@@ -32,12 +32,33 @@
 // after the fit (three distinct rates with one sign, four with both): what
 // the data cannot determine is NaN with a reason, never 0.
 //
+// Noise of each rate's mean, besides the gyro's white noise (its batch-means
+// sigma):
+//   - the table's measured rate: the mean of its readings has the 1-sigma
+//     sigma_table (their scatter over sqrt(n)); it moves x_i, so y_i's
+//     residual by S sigma_table (first order, S the fitted slope);
+//   - the gyro's drift between the records: given its figures (RotationNoise,
+//     the rotation method's) and each record's span, the drift's covariance
+//     of the record means is drift_mean_covariance (rotation_method.h),
+//     projected as there to the drift relative to its mean over the records
+//     weighted by their length, P G P' with P = I - 1 w'. So b is the bias
+//     averaged over the axis's records; the other outputs only see the
+//     drift's differences. The records are too short (tens of seconds) to
+//     resolve a drift themselves: without figures it is left out and
+//     drift_source says so.
+// The covariance of the means is then Sigma = diag(s_i^2 + S^2 st_i^2) + P G P'.
+//
 // Floor: with white noise N over a dwell T per rate, sigma(S) ~ N / sqrt(T Sxx)
-// (Sxx = sum (x_i - mean)^2), sigma(b) ~ N / sqrt(n T). Limits: the gyro's
-// drift between the records is not in the sigmas (short dwells and
-// alternating signs keep it small); the scale factor multiplying the earth
-// rate is taken as nominal (k * 15 deg/h: 0.015 deg/h at 1000 ppm); table rate
-// ripple averages out only over whole revolutions of its period.
+// (Sxx = sum (x_i - mean)^2), sigma(b) ~ N / sqrt(n T). Limits: the scale
+// factor multiplying the earth rate is taken as nominal (k * 15 deg/h: 0.015
+// deg/h at 1000 ppm); table rate ripple averages out only over whole
+// revolutions of its period.
+//
+// Misalignment: the fit's S is the gyro's sensitivity to a rate about the
+// table's axis, K cos(theta) with K the scale factor along the gyro's input
+// axis (IEEE Std 1293 / 952) and theta the angle between that input axis and
+// the table's (the gyro's own misalignment and its mounting): it falls short
+// of K by K theta^2 / 2 (2 ppm at 2 mrad), which one table axis cannot see.
 
 #include <Eigen/Core>
 #include <limits>
@@ -46,6 +67,7 @@
 #include <string>
 
 #include "ratebench/core/result.h"
+#include "ratebench/estimation/rotation_method.h"
 
 namespace ratebench::estimation {
 
@@ -79,6 +101,8 @@ struct RatePoint {
   double table_radps = std::numeric_limits<double>::quiet_NaN();
   // The earth's rate along the body axis (NaN: unknown; the bias then keeps it, undetermined).
   double earth_radps = std::numeric_limits<double>::quiet_NaN();
+  // 1-sigma of table_radps (NaN: taken as exact).
+  double sigma_table_radps = std::numeric_limits<double>::quiet_NaN();
 };
 
 struct RateScaleFit {
@@ -94,12 +118,16 @@ struct RateScaleFit {
   int dof = 0;                    // points - parameters
   size_t points = 0;
   bool weighted = true;  // false: some sigma unknown, the sigmas from the residuals
+  // "given" (the drift between the records is in the sigmas) or "none: why".
+  std::string drift_source = "none: no drift figures";
   // Why a sigma or value above is NaN (empty when everything is determined).
   std::string undetermined;
 };
 
 // Needs two distinct rates or more; both signs for the asymmetry.
-Result<RateScaleFit> fit_rate_scale(std::span<const RatePoint> points);
+// drift_cov (n x n, or empty: none): the drift's covariance of the means,
+// relative to their mean (P G P' above), added to the points' own sigmas.
+Result<RateScaleFit> fit_rate_scale(std::span<const RatePoint> points, const Eigen::MatrixXd& drift_cov = {});
 
 // One rate record of one axis: the gyro's samples and what the table did.
 struct RateRecord {
@@ -107,9 +135,16 @@ struct RateRecord {
   double commanded_radps = 0.0;                                   // about the body axis
   double table_radps = std::numeric_limits<double>::quiet_NaN();  // measured, about the body axis
   double earth_radps = std::numeric_limits<double>::quiet_NaN();
+  // 1-sigma of table_radps: its readings' scatter over sqrt(n) (NaN: exact).
+  double sigma_table_radps = std::numeric_limits<double>::quiet_NaN();
+  // The record's span, s on one clock (NaN: unknown; the drift is then left out).
+  double t_begin_s = std::numeric_limits<double>::quiet_NaN();
+  double t_end_s = std::numeric_limits<double>::quiet_NaN();
 };
 
-// Each record's mean with its batch-means sigma, then fit_rate_scale.
-Result<RateScaleFit> rate_test_axis(std::span<const RateRecord> records);
+// Each record's mean with its batch-means sigma, then fit_rate_scale; with
+// the gyro's drift figures (entry `axis` of drift, the presented axis) and
+// every record's span, the drift between the records in the sigmas.
+Result<RateScaleFit> rate_test_axis(std::span<const RateRecord> records, const RotationNoise& drift = {}, int axis = 0);
 
 }  // namespace ratebench::estimation
