@@ -278,7 +278,7 @@ INSTANTIATE_TEST_SUITE_P(
             "gyro_bias must be rotation"},
         Bad{"gyro_noise_not_rotation",
             with("method: static", "method: static\n            gyro_noise: {arw: 0.3 deg/sqrt(h)}"),
-            "gyro_noise is an input of the rotation method only"},
+            "gyro_noise is an input of the rotation and rate methods only"},
         Bad{"gyro_noise_gm_alone",
             with("method: static\n            outputs:\n              - {key: gyro_z, pass: [-100 deg/h, 100 deg/h]}",
                  "method: rotation\n            gyro_noise: {gm_sigma: 3 deg/h}\n            outputs:\n"
@@ -742,6 +742,61 @@ steps:
   EXPECT_GT(bench, 5.0 * none);
   EXPECT_LT(step, 2.0 * none);
   EXPECT_LT(none, 2.0);
+}
+
+// The gyro noise figures reach the rate estimate the same way: a large drift
+// stated in the bench file widens the bias's and the asymmetry's sigmas (the
+// drift between the records, whose |rate| ramps with time), and the run's
+// record says where the figures came from and, without them, that the drift
+// is left out.
+TEST(Runner, TheGyroNoiseFiguresReachTheRateEstimate) {
+  Rig r;
+  const Procedure p = parse_procedure(R"(procedure: rate
+version: 1
+roles: [table, imu, power]
+steps:
+  - home: {axis: 1}
+  - power: {action: on}
+  - for-each:
+      as: v
+      values: [10, -10, 30, -30]
+      steps:
+        - rate: {axis: 1, rate: "$v deg/s", accel: 50 deg/s^2}
+        - settle: {time: 1 s}
+        - record: {duration: 3 s, label: "rate:z:$v"}
+  - stop: {axis: 1}
+  - estimate:
+      method: rate
+      outputs:
+        - {key: bias_z}
+        - {key: asymmetry_z}
+  - power: {action: off}
+)",
+                                      "rate.yaml")
+                          .value();
+  const auto sigma = [&r, &p](const drivers::GyroNoise& bench_noise, std::string* said, const std::string& key) {
+    RunOptions o;
+    o.gyro_noise = bench_noise;
+    o.gyro_noise.where = "bench.yaml:9:7";
+    return stored_sigma_of_run(r, p, o, "rate", said, key);
+  };
+  drivers::GyroNoise drifting;  // sigma 30 deg/h, tau 300 s: about 6 deg/h between records 5 s apart
+  drifting.gm_sigma_degph = 30.0;
+  drifting.gm_tau_s = 300.0;
+  std::string none_said, bench_said, unused;
+  const double none = sigma(drivers::GyroNoise{}, &none_said, "bias_z");
+  const double bench = sigma(drifting, &bench_said, "bias_z");
+  const double none_a = sigma(drivers::GyroNoise{}, &unused, "asymmetry_z");
+  const double bench_a = sigma(drifting, &unused, "asymmetry_z");
+  EXPECT_THAT(none_said, HasSubstr("rate: gyro noise figures not given"));
+  EXPECT_THAT(none_said, HasSubstr("the drift between the records is not in the sigmas (none: no drift figures)"));
+  EXPECT_THAT(bench_said, HasSubstr("rate: gyro noise figures from the bench file (bench.yaml:9:7)"));
+  EXPECT_THAT(bench_said, Not(HasSubstr("is not in the sigmas")));
+  // White noise alone: 0.05 deg/sqrt(h) over 3 s is about 1.7 deg/h per record's mean.
+  std::printf("sigma bias_z: none %.3g deg/h, drift %.3g deg/h; asymmetry_z: none %.3g ppm, drift %.3g ppm\n", none,
+              bench, none_a, bench_a);
+  EXPECT_GT(bench, 1.5 * none);
+  EXPECT_GT(bench_a, 1.5 * none_a);
 }
 
 // The bench file's Gauss-Markov drift figures reach the alignment filter's

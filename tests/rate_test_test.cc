@@ -42,6 +42,7 @@
 #include <Eigen/Dense>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <random>
 #include <vector>
 
@@ -287,6 +288,61 @@ TEST(RateTest, TheTablesMeasuredRateSetsTheScaleFactor) {
   EXPECT_NEAR(a->scale_factor, 0.0, 1e-9);
   EXPECT_NEAR(a->bias_radps, 1e-5, 1e-10);  // the earth's rate removed
   EXPECT_NEAR(b->scale_factor, 2e-4, 1e-9);
+}
+
+// The table's sigma enters through the slope, and the drift (given figures
+// and the records' spans) only as the drift relative to its mean: for
+// symmetric rates the slope's column is orthogonal to [1, |x|], so
+// sigma(S)^2 = (s^2 + S^2 st^2) / sum x_i^2 exactly.
+TEST(RateTest, TheTablesSigmaAndTheDriftEnterTheSigmas) {
+  const double s = 1e-6, st = 2e-6;
+  std::vector<RatePoint> pts;
+  double sxx = 0.0;
+  for (double r : {10.0, -10.0, 30.0, -30.0, 50.0, -50.0}) {
+    const double x = r * kDeg;
+    pts.push_back({x, 1e-5 + 1.001 * x + 1e-4 * std::abs(x), s, x, 0.0, st});
+    sxx += x * x;
+  }
+  Result<RateScaleFit> f = fit_rate_scale(pts);
+  ASSERT_TRUE(f);
+  const double S = 1.0 + f->scale_factor;
+  EXPECT_NEAR(f->sigma_scale_factor, std::sqrt((s * s + S * S * st * st) / sxx), 1e-12);
+  EXPECT_EQ(f->drift_source, "none: no drift figures");
+  // A common drift (the same in every mean) moves only the bias, which is
+  // the bias averaged over the records: it is in no sigma.
+  const Eigen::MatrixXd common = Eigen::MatrixXd::Constant(6, 6, 1e-12);
+  Result<RateScaleFit> g = fit_rate_scale(pts, common);
+  ASSERT_TRUE(g);
+  EXPECT_GT(g->sigma_bias_radps, f->sigma_bias_radps);  // unprojected: the bias's sigma takes it
+  EXPECT_NEAR(g->sigma_scale_factor, f->sigma_scale_factor, 1e-15);
+  EXPECT_NEAR(g->sigma_asymmetry, f->sigma_asymmetry, 1e-12);
+  EXPECT_FALSE(fit_rate_scale(pts, Eigen::MatrixXd::Identity(5, 5)));
+  // rate_test_axis: a rate random walk between 20 s records 2 s apart.
+  std::mt19937_64 rng(7);
+  std::normal_distribution<double> n01(0.0, 1.0);
+  std::vector<std::vector<double>> samples;
+  std::vector<RateRecord> recs, no_spans;
+  double t = 0.0;
+  for (double r : {10.0, -10.0, 30.0, -30.0, 50.0, -50.0}) {
+    std::vector<double>& y = samples.emplace_back();
+    for (int k = 0; k < 2000; ++k) y.push_back(r * kDeg + 1e-4 * n01(rng));
+    t += 2.0;
+    recs.push_back({y, r * kDeg, r * kDeg, 0.0, std::numeric_limits<double>::quiet_NaN(), t, t + 20.0});
+    no_spans.push_back({y, r * kDeg, r * kDeg, 0.0});
+    t += 20.0;
+  }
+  RotationNoise rw;
+  rw.rate_random_walk_radpsps.setConstant(1e-6);
+  Result<RateScaleFit> with = rate_test_axis(recs, rw, 2), without = rate_test_axis(recs);
+  Result<RateScaleFit> unknown_spans = rate_test_axis(no_spans, rw, 2);
+  ASSERT_TRUE(with && without && unknown_spans);
+  EXPECT_EQ(with->drift_source, "given");
+  EXPECT_EQ(without->drift_source, "none: no drift figures");
+  EXPECT_EQ(unknown_spans->drift_source, "none: the records' spans are not known");
+  EXPECT_GT(with->sigma_asymmetry, without->sigma_asymmetry);
+  EXPECT_GT(with->sigma_bias_radps, without->sigma_bias_radps);
+  EXPECT_EQ(unknown_spans->sigma_asymmetry, without->sigma_asymmetry);
+  EXPECT_FALSE(rate_test_axis(recs, rw, 3));
 }
 
 TEST(RateTest, WhatTheRatesCannotDetermineIsNaNWithAReason) {

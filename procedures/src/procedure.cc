@@ -412,7 +412,8 @@ Result<Step> Parser::step(const YAML::Node& item) {
       e.base = bs;
     }
     if (const YAML::Node gn = b["gyro_noise"]; gn.IsDefined()) {
-      if (m != "rotation") return error(gn, "gyro_noise is an input of the rotation method only");
+      if (m != "rotation" && m != "rate")
+        return error(gn, "gyro_noise is an input of the rotation and rate methods only");
       // The bench file's reader: the same fields, units and bounds.
       RB_TRY(g, drivers::read_gyro_noise(Fields(f_.file(), gn),
                                          [this](const YAML::Node& n, Dimension d) { return qty(n, d); }));

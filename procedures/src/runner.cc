@@ -82,6 +82,23 @@ class Runner {
   Status begin_trial(std::optional<double> off_before_s);
   Status end_trial(const std::string& state);
   Status write_calibration(const Step& s, const EstimateStep& est, const estimation::PositionsResult& a);
+  // The gyro's noise figures for a rotation or rate estimate: the step's,
+  // else the bench file's, else none; an event says which.
+  estimation::RotationNoise gyro_noise_figures(const Step& s, const EstimateStep& est, const std::string& method) {
+    const bool step_noise = est.gyro_noise.given();
+    const EstimateStep::GyroNoise& gn = step_noise ? est.gyro_noise : o_.gyro_noise;
+    event("estimate", s.where + ": " + method + ": gyro noise figures " +
+                          (step_noise              ? "from the procedure step (" + est.gyro_noise.where + ")"
+                           : o_.gyro_noise.given() ? "from the bench file (" + o_.gyro_noise.where + ")"
+                                                   : std::string("not given (neither the step nor the bench file)")));
+    estimation::RotationNoise n;
+    n.white_radpsqrts.setConstant(units::deg_to_rad(gn.arw_degpsqrth) / 60.0);
+    n.rate_random_walk_radpsps.setConstant(units::degph_to_radps(gn.rrw_degphpsqrth) / 60.0);
+    n.bias_instability_radps.setConstant(units::degph_to_radps(gn.bias_instability_degph));
+    n.gm_sigma_radps.setConstant(units::degph_to_radps(gn.gm_sigma_degph));
+    n.gm_tau_s.setConstant(gn.gm_tau_s);
+    return n;
+  }
   // upper_bound (finite): the value is undetermined (NaN) and at most this (an
   // unresolved noise term): stored UNRESOLVED, or PASS when the bound proves the limit.
   Status measurement(const std::string& name, const std::string& unit, double value, std::optional<double> sigma,
@@ -956,17 +973,7 @@ Status Runner::perform(const Step& s, const EstimateStep& est) {
     // The gyro noise figures put the drift between the periods into the
     // sigmas and the test: the step's, else the bench file's, else none
     // (the estimator then resolves what the periods can).
-    const bool step_noise = est.gyro_noise.given();
-    const EstimateStep::GyroNoise& gn = step_noise ? est.gyro_noise : o_.gyro_noise;
-    event("estimate", s.where + ": rotation: gyro noise figures " +
-                          (step_noise              ? "from the procedure step (" + est.gyro_noise.where + ")"
-                           : o_.gyro_noise.given() ? "from the bench file (" + o_.gyro_noise.where + ")"
-                                                   : std::string("not given (neither the step nor the bench file)")));
-    ro.noise.white_radpsqrts.setConstant(units::deg_to_rad(gn.arw_degpsqrth) / 60.0);
-    ro.noise.rate_random_walk_radpsps.setConstant(units::degph_to_radps(gn.rrw_degphpsqrth) / 60.0);
-    ro.noise.bias_instability_radps.setConstant(units::degph_to_radps(gn.bias_instability_degph));
-    ro.noise.gm_sigma_radps.setConstant(units::degph_to_radps(gn.gm_sigma_degph));
-    ro.noise.gm_tau_s.setConstant(gn.gm_tau_s);
+    ro.noise = gyro_noise_figures(s, est, "rotation");
     // The table's encoder gives each turn independently of the gyros.
     const std::span<const double> table =
         in_.table ? std::span<const double>(window_table_deg_.data(), record_end_) : std::span<const double>();
@@ -1072,20 +1079,35 @@ Status Runner::perform(const Step& s, const EstimateStep& est) {
       if (!l) continue;
       estimation::RateRecord rec;
       rec.commanded_radps = units::deg_to_rad(l->rate_degps);
-      std::vector<double> rate_sum, pos_sum;
+      // The record's span, one sample interval past its last sample (the
+      // mean of n samples covers n intervals), for the drift between records.
+      if (run.end > run.begin + 1) {
+        const double t0 = window_[run.begin].t_s, t_last = window_[run.end - 1].t_s;
+        rec.t_begin_s = t0;
+        rec.t_end_s = t_last + (t_last - t0) / static_cast<double>(run.end - run.begin - 1);
+      }
+      std::vector<double> rate_sum, rate_sum2, pos_sum;
       int readings = 0;
       for (const TableReading& tr : table_readings_) {
         if (tr.at < run.begin || tr.at > run.end) continue;
-        if (rate_sum.empty()) rate_sum.assign(tr.rate_degps.size(), 0.0), pos_sum = rate_sum;
-        for (size_t k = 0; k < tr.rate_degps.size() && k < rate_sum.size(); ++k)
-          rate_sum[k] += tr.rate_degps[k], pos_sum[k] += tr.position_deg[k];
+        if (rate_sum.empty()) rate_sum.assign(tr.rate_degps.size(), 0.0), rate_sum2 = pos_sum = rate_sum;
+        for (size_t k = 0; k < tr.rate_degps.size() && k < rate_sum.size(); ++k) {
+          rate_sum[k] += tr.rate_degps[k], rate_sum2[k] += tr.rate_degps[k] * tr.rate_degps[k];
+          pos_sum[k] += tr.position_deg[k];
+        }
         ++readings;
       }
       if (readings > 0) {
         size_t turning = 0;
         for (size_t k = 1; k < rate_sum.size(); ++k)
           if (std::abs(rate_sum[k]) > std::abs(rate_sum[turning])) turning = k;
-        rec.table_radps = l->sign * units::deg_to_rad(rate_sum[turning] / readings);
+        const double mean_degps = rate_sum[turning] / readings;
+        rec.table_radps = l->sign * units::deg_to_rad(mean_degps);
+        // The mean's sigma from the readings' scatter (none from one reading).
+        if (readings > 1) {
+          const double var = (rate_sum2[turning] - readings * mean_degps * mean_degps) / (readings - 1);
+          rec.sigma_table_radps = units::deg_to_rad(std::sqrt(std::max(var, 0.0) / readings));
+        }
         const double outer_rad = pos_sum.size() > 1 ? units::deg_to_rad(pos_sum[1] / readings) : 0.0;
         const std::optional<double> heading =
             est.heading_deg ? std::optional<double>(units::deg_to_rad(*est.heading_deg)) : std::nullopt;
@@ -1106,12 +1128,18 @@ Status Runner::perform(const Step& s, const EstimateStep& est) {
       spans[i].rec.gyro_radps = samples[i];
       recs[spans[i].axis].push_back(spans[i].rec);
     }
+    // The drift between the records from the unit's figures (the records
+    // are too short to resolve it themselves).
+    const estimation::RotationNoise drift = gyro_noise_figures(s, est, "rate");
     int fitted = 0;
     for (int a = 0; a < 3; ++a) {
       if (recs[a].empty()) continue;
       const std::string ax(1, "xyz"[a]);
-      Result<estimation::RateScaleFit> fit = estimation::rate_test_axis(recs[a]);
+      Result<estimation::RateScaleFit> fit = estimation::rate_test_axis(recs[a], drift, a);
       if (!fit) return Error::bad_input(s.where + ": axis " + ax + ": " + fit.error().message);
+      if (fit->drift_source != "given")
+        event("estimate", s.where + ": rate, axis " + ax + ": the drift between the records is not in the sigmas (" +
+                              fit->drift_source + ")");
       ++fitted;
       r["scale_factor_" + ax] = {fit->scale_factor, fit->sigma_scale_factor};
       const std::string why = fit->undetermined.empty() ? "too few rates" : fit->undetermined;

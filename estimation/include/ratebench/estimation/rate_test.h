@@ -36,7 +36,9 @@
 // sigma):
 //   - the table's measured rate: the mean of its readings has the 1-sigma
 //     sigma_table (their scatter over sqrt(n)); it moves x_i, so y_i's
-//     residual by S sigma_table (first order, S the fitted slope);
+//     residual by S sigma_table (first order, S the fitted slope). Exact for
+//     the readings' readout noise; for a wander of the table's rate faster
+//     than its readings an upper bound (the gyro's mean shares part of it);
 //   - the gyro's drift between the records: given its figures (RotationNoise,
 //     the rotation method's) and each record's span, the drift's covariance
 //     of the record means is drift_mean_covariance (rotation_method.h),
@@ -46,7 +48,8 @@
 //     drift's differences. The records are too short (tens of seconds) to
 //     resolve a drift themselves: without figures it is left out and
 //     drift_source says so.
-// The covariance of the means is then Sigma = diag(s_i^2 + S^2 st_i^2) + P G P'.
+// The covariance of the means is then Sigma = diag(s_i^2 + S^2 st_i^2) + P G P'
+// (with sigmas from the residuals, which hold all the scatter, neither is added).
 //
 // Floor: with white noise N over a dwell T per rate, sigma(S) ~ N / sqrt(T Sxx)
 // (Sxx = sum (x_i - mean)^2), sigma(b) ~ N / sqrt(n T). Limits: the scale

@@ -100,9 +100,10 @@ struct EstimateStep {
   // rotation estimate made earlier in the same trial (the paper's chain).
   std::string gyro_bias;
   std::string base = "auto";  // align: static, disturbed or auto
-  // rotation: the gyro's noise figures (a long static record's Allan or
+  // rotation, rate: the gyro's noise figures (a long static record's Allan or
   // Gauss-Markov fit, or the data sheet), so that the drift between the
-  // static periods is in the sigmas and the chi-square test; NaN: not given
+  // static periods (the rate records) is in the sigmas (and the rotation's
+  // chi-square test); NaN: not given
   // (the bench file's `imu: gyro_noise:` then, if it has one; else the
   // estimator resolves what the periods can). Technician units:
   // deg/sqrt(h), deg/h/sqrt(h), deg/h, s.
