@@ -115,14 +115,14 @@ class Imu {
   Eigen::Vector3d mg_sum_ = Eigen::Vector3d::Zero(), ma_sum_ = Eigen::Vector3d::Zero();
 };
 
-// One record of the plan: body starts with z up and x at `heading`.
+// One record of the plan: body starts with z up (down with z_down) and x at `heading`.
 Record simulate(const std::vector<Step>& plan, const Grade& gr, const Eigen::Matrix3d& Mg, const Eigen::Matrix3d& Ma,
-                double lat, double heading, double rate_hz, std::mt19937_64& rng) {
+                double lat, double heading, double rate_hz, std::mt19937_64& rng, bool z_down = false) {
   const double dt = 1.0 / rate_hz, g = local_gravity(lat);
   const Eigen::Vector3d omega_n(kEarthRate * std::cos(lat), 0.0, -kEarthRate * std::sin(lat));
   Eigen::Matrix3d C;  // C_n_b: columns are the body axes in NED
   C.col(0) = Eigen::Vector3d(std::cos(heading), std::sin(heading), 0.0);
-  C.col(2) = Eigen::Vector3d(0.0, 0.0, -1.0);
+  C.col(2) = Eigen::Vector3d(0.0, 0.0, z_down ? 1.0 : -1.0);
   C.col(1) = C.col(2).cross(C.col(0));
   Record run;
   Imu imu(gr, Mg, Ma, g, dt, rng, run);
@@ -253,8 +253,10 @@ struct TriadStats {
   // (testutil::SigmaTally: E[e^2] = E[sigma^2] for a right covariance,
   // whatever the degrees of freedom); the mean Mahalanobis^2 within 4 of its
   // sd of its reference, the mean of the runs' 12 nu / (nu - 2).
-  // only_misalignments: hold the six misalignments alone (the rest printed).
-  void check(const char* what, double unit_bias, const char* ub, bool only_misalignments = false) const {
+  // only_misalignments: hold the six misalignments alone (the rest printed);
+  // hold_matrix false: the matrix's ratios are printed, not held.
+  void check(const char* what, double unit_bias, const char* ub, bool only_misalignments = false,
+             bool hold_matrix = true) const {
     const std::string w(what);
     for (int i = 0; i < 3; ++i) {
       testutil::print_tally(w + " bias " + "xyz"[i], bias[i], unit_bias, ub);
@@ -264,7 +266,7 @@ struct TriadStats {
       for (int j = 0; j < 3; ++j) {
         const std::string name = w + " K" + std::to_string(i) + std::to_string(j);
         testutil::print_tally(name, K[i][j], 1e-6, "ppm");
-        if (!(only_misalignments && i == j)) testutil::expect_ratio_in_band(name, K[i][j]);
+        if (hold_matrix && !(only_misalignments && i == j)) testutil::expect_ratio_in_band(name, K[i][j]);
       }
     }
     const double ref = chi2_ref / runs, sd = std::sqrt(chi2_ref_var) / runs;
@@ -505,6 +507,133 @@ TEST(PositionsFixtureMonteCarlo, TheFixturesMountingMisfitIsInTheSigmas) {
   // reported dof carries (docs/estimation.md).
   gyro.check("gyro", kDegPerHour, "deg/h");
   accel.check("accel", kMicroG, "ug");
+}
+
+// The library's six-position procedure (procedures/library/six-position.yaml)
+// on a two-axis table: z down, a full turn each way about z and x, z down
+// again, +z, -y, -x, +y, +x, a full turn each way about y, +x; every move
+// between positions recorded as a turn (one orientation chain), each turn
+// as long as the procedure's rate and acceleration make it.
+std::vector<Step> six_position_plan(double static_s, double rate_hz) {
+  const int hold = static_cast<int>(static_s * rate_hz);
+  const auto turn = [rate_hz](int axis, double deg, double rate_dps, double accel_dps2) {
+    return Step{axis, deg, static_cast<int>((std::abs(deg) / rate_dps + rate_dps / accel_dps2) * rate_hz)};
+  };
+  return {{-1, 0, hold},       turn(2, 360, 90, 90), turn(2, -360, 90, 90), turn(0, 360, 60, 30), turn(0, -360, 60, 30),
+          {-1, 0, hold},       turn(0, 180, 30, 30), {-1, 0, hold},         turn(0, -90, 30, 30), {-1, 0, hold},
+          turn(2, 90, 30, 30), {-1, 0, hold},        turn(2, 90, 30, 30),   {-1, 0, hold},        turn(2, 90, 30, 30),
+          {-1, 0, hold},       turn(1, 360, 60, 30), turn(1, -360, 60, 30), {-1, 0, hold}};
+}
+
+// The six-position procedure, each run its own unit (turn-on biases, scale
+// factors and misalignments drawn per run, Gauss-Markov drift), at a random
+// heading the gyros estimate, the noise taken from the data: every bias,
+// scale factor and misalignment of both triads and the heading against
+// their reported sigmas, and the Mahalanobis^2 of each triad.
+TEST(PositionsSixPositionMonteCarlo, EverySigmaMatchesItsError) {
+  const double lat = 47.92 * kDeg, rate_hz = 20.0;
+  const Grade gr{0.15 * kDeg / 60.0, 10 * kDegPerHour, 1.0 * kDegPerHour, 300.0,
+                 50e-6 * 9.80665,    300 * kMicroG,    30 * kMicroG,      300.0,
+                 0.01 * kDeg,        0.001 * kDeg};
+  const std::vector<Step> plan = six_position_plan(60.0, rate_hz);
+  std::mt19937_64 rng(testutil::mc_seed(6666));
+  std::normal_distribution<double> n01(0.0, 1.0);
+  std::uniform_real_distribution<double> any_heading(0.0, 2 * kPi);
+  const int runs = 100;
+  TriadStats gyro, accel;
+  SigmaTally heading_stats;
+  Eigen::Vector3d g_extra = Eigen::Vector3d::Zero(), a_extra = Eigen::Vector3d::Zero();
+  for (int run = 0; run < runs; ++run) {
+    // The unit: scale factors and misalignments of a tactical IMU (1000 ppm
+    // gyro, 200 ppm accelerometer, per term).
+    Eigen::Matrix3d Mg, Ma;
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) Mg(i, j) = 1e-3 * n01(rng), Ma(i, j) = 2e-4 * n01(rng);
+    const double heading = any_heading(rng);
+    const Record r = simulate(plan, gr, Mg, Ma, lat, heading, rate_hz, rng, true);
+    ASSERT_EQ(r.segments.front().label, "-z");
+    ASSERT_EQ(r.segments.back().label, "+x");
+    PositionsOptions o;
+    o.g_mps2 = local_gravity(lat);
+    o.lat_rad = lat;
+    o.label_turn_sigma_rad = gr.table_sigma_rad;
+    o.encoder_sigma_rad = gr.encoder_sigma_rad;
+    const auto res = multipos_known_orientations(r.samples, r.segments, o, r.table_deg);
+    ASSERT_TRUE(res) << res.error().message;
+    ASSERT_TRUE(res->gyro.fitted && res->accel.fitted);
+    ASSERT_TRUE(res->gyro.covariance && res->accel.covariance);
+    EXPECT_EQ(res->turns_from_encoder, 11u);
+    EXPECT_EQ(res->segments_with_orientation, r.segments.size());
+    ASSERT_EQ(res->headings.size(), 1u);
+    const ChainHeading& h = res->headings[0];
+    ASSERT_EQ(h.source, ChainHeading::Source::kEstimated) << h.why;
+    heading_stats.add(std::remainder(h.heading_rad - heading, 2 * kPi), h.sigma_heading_rad);
+    g_extra += res->gyro_extra_sigma_radps / runs;
+    a_extra += res->accel_extra_sigma_mps2 / runs;
+    gyro.add(res->gyro, r.gyro_bias, Mg);
+    accel.add(res->accel, r.accel_bias, Ma);
+  }
+  std::printf("six-position, %d runs; mean extra scatter: gyro %.3g %.3g %.3g deg/h, accel %.3g %.3g %.3g ug\n", runs,
+              g_extra.x() / kDegPerHour, g_extra.y() / kDegPerHour, g_extra.z() / kDegPerHour, a_extra.x() / kMicroG,
+              a_extra.y() / kMicroG, a_extra.z() / kMicroG);
+  gyro.check("gyro", kDegPerHour, "deg/h");
+  // The accelerometer matrix is not held: its ratios are 0.69-0.90 on three
+  // draws (RATEBENCH_MC_SEED unset, 1000, 2000), conservative. Its sigmas
+  // are the covariance over the drift rate's posterior, the rate from the
+  // 8 static means' 4 degrees of freedom a row: on average nu / (nu - 2)
+  // times the plug-in's, while the Mahalanobis^2 (held) is at its 12. With
+  // a pure random walk in the simulator (the fit's own drift model) the
+  // ratios are 0.68-0.83: the posterior's width, not the drift's shape
+  // (docs/estimation.md, known orientations).
+  accel.check("accel", kMicroG, "ug", false, false);
+  testutil::print_tally("heading", heading_stats, kDeg, "deg");
+  testutil::expect_ratio_in_band("heading", heading_stats);
+}
+
+// What the six-position record cannot determine is reported as such: with
+// 8 positions the bias drift's linear trend is not fitted (NaN, with a
+// note), and with one mounting its misfit cannot be told from the
+// misalignments (NaN, with a note), never 0; the drift's random walk is
+// (its density finite), and every parameter the plan determines has a
+// finite, positive sigma.
+TEST(PositionsSixPosition, WhatThePlanCannotDetermineIsUndetermined) {
+  std::mt19937_64 rng(61);
+  const double lat = 47.92 * kDeg, rate_hz = 20.0;
+  const Grade gr{0.15 * kDeg / 60.0, 10 * kDegPerHour, 1.0 * kDegPerHour, 300.0,
+                 50e-6 * 9.80665,    300 * kMicroG,    30 * kMicroG,      300.0,
+                 0.01 * kDeg,        0.001 * kDeg};
+  const Record r = simulate(six_position_plan(60.0, rate_hz), gr, Eigen::Matrix3d::Zero(), Eigen::Matrix3d::Zero(), lat,
+                            0.7, rate_hz, rng, true);
+  PositionsOptions o;
+  o.g_mps2 = local_gravity(lat);
+  o.lat_rad = lat;
+  const auto res = multipos_known_orientations(r.samples, r.segments, o, r.table_deg);
+  ASSERT_TRUE(res) << res.error().message;
+  ASSERT_TRUE(res->gyro.fitted && res->accel.fitted);
+  EXPECT_FALSE(res->drift_fitted);
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_TRUE(std::isnan(res->accel_drift_mps3[k]) && std::isnan(res->gyro_drift_radps2[k])) << k;
+    EXPECT_TRUE(std::isfinite(res->accel_drift_walk_mps2psqrts[k]) && res->accel_drift_walk_mps2psqrts[k] >= 0.0) << k;
+    EXPECT_TRUE(std::isfinite(res->gyro_drift_walk_radpspsqrts[k]) && res->gyro_drift_walk_radpspsqrts[k] >= 0.0) << k;
+  }
+  EXPECT_TRUE(std::isnan(res->mounting_misfit_sigma_rad));
+  const auto noted = [&](const char* what) {
+    for (const std::string& n : res->notes)
+      if (n.find(what) != std::string::npos) return true;
+    return false;
+  };
+  EXPECT_TRUE(noted("bias drift not fitted")) << "a note says why the drift is undetermined";
+  EXPECT_TRUE(noted("misfit")) << "a note says why the mounting misfit is undetermined";
+  for (const TriadCalibration* t : {&res->accel, &res->gyro}) {
+    for (int i = 0; i < 3; ++i) {
+      EXPECT_TRUE(std::isfinite(t->sigma_bias[i]) && t->sigma_bias[i] > 0.0) << i;
+      for (int j = 0; j < 3; ++j)
+        EXPECT_TRUE(std::isfinite(t->sigma_matrix(i, j)) && t->sigma_matrix(i, j) > 0.0) << i << j;
+    }
+  }
+  ASSERT_EQ(res->headings.size(), 1u);
+  EXPECT_EQ(res->headings[0].source, ChainHeading::Source::kEstimated) << res->headings[0].why;
+  EXPECT_GT(res->headings[0].sigma_heading_rad, 0.0);
 }
 
 // The encoder's angle must agree with the label (within 5 deg): a turn

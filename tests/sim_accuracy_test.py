@@ -462,7 +462,8 @@ def multiposition(c, proc, tag, static, positions, args, model_matrix, matrix_kn
         mounting goes into the misalignments). Every estimate, misalignments included, is
         held to it within its stored sigma (drift residual added): that tests the fit.
     The biases and scale factors are also held to the bare error model within their stored
-    sigmas, and so is the whole matrix where one mounting holds for every position (six
+    sigmas (the biases printed as KNOWN where matrix_known says the geometry moves them
+    beyond what the fit can see), and so is the whole matrix where one mounting holds for every position (six
     positions: C_plate_b (I + M)^-1; on the 24-position fixture each face turns the
     mounting); the fit's truth against the bare model is printed (on a tilted base the
     six-position fit cannot be consistent: its misfit, and so its stored sigma, grows).
@@ -507,7 +508,12 @@ def multiposition(c, proc, tag, static, positions, args, model_matrix, matrix_kn
         v, sg = cal["accel"]["bias"][k], cal["accel"]["bias_sigma"][k]
         c.check("accel bias %s (fit truth)" % ax, v, bfit[k], math.hypot(sg, drift_sd[k]), "ug", ug)
         c.bound("accel bias %s" % ax, sg, bias_bound[k], "ug", ug)
-        c.check("accel bias %s (error model)" % ax, v, model_b[k], math.hypot(sg, drift_sd[k]), "ug", ug)
+        if matrix_known is None:
+            c.check("accel bias %s (error model)" % ax, v, model_b[k], math.hypot(sg, drift_sd[k]), "ug", ug)
+        else:  # the tilt the fit cannot see moves the biases too (fit truth above)
+            n_sig = abs(v - model_b[k]) / math.hypot(sg, drift_sd[k])
+            c.known("accel bias %s (error model)" % ax, n_sig < K, "est %+.1f ug, error model %+.1f ug: %.1f sigma; %s"
+                    % (v / ug, model_b[k] / ug, n_sig, matrix_known))
         # The stored measurement is the file's bias.
         c.check("stored accel_bias_%s = file" % ax, est["accel_bias_" + ax][0], v, 1e-3 * ug, "ug", ug)
     for i in range(3):

@@ -814,9 +814,12 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
   }
   t_ref = t_static > 0.0 ? t_ref / t_static : 0.5 * (s.front().t_s + s.back().t_s);
   const int np = statics >= 10 ? 5 : 4;
-  // With the drift's trend fitted, the positions' scatter about it is the
-  // drift's random walk (shared by neighbours in time), not independent.
-  const bool drift_walk = np == 5;
+  // The positions' scatter (about the trend, when fitted) is the drift's
+  // random walk, shared by neighbours in time, not independent: also on the
+  // six-position record (8 positions, no trend), where treating them as
+  // independent made the accelerometer biases' sigmas twice their errors
+  // and the scale factors' 0.75 of theirs.
+  const bool drift_walk = statics >= 6;
   const auto set_walk = [&](Row& r, const SegData& d, double wz) {
     if (!drift_walk) return;
     r.w0_s = d.t_mid_s - 0.5 * d.T_s - t0_s;
@@ -1530,6 +1533,18 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
       if (out.accel.fitted) triad_dof(out.accel, accel_G);
       if (out.gyro.fitted) triad_dof(out.gyro, gyro_G);
     }
+  }
+  // What the record cannot determine is NaN, never 0: with fewer than 6
+  // positions the drift's walk is not fitted, and with one mounting a
+  // misfit is one rotation of every position, which the misalignments take.
+  if (!drift_walk) {
+    out.accel_drift_walk_mps2psqrts.setConstant(kNaN);
+    out.gyro_drift_walk_radpspsqrts.setConstant(kNaN);
+  }
+  if (chains.size() < 2) {
+    out.mounting_misfit_sigma_rad = kNaN;
+    out.notes.push_back(
+        "mounting misfit undetermined: one mounting (orientation chain), whose misfit the misalignments take");
   }
   for (const Chain& ch : chains) {
     out.headings.push_back(ch.h);

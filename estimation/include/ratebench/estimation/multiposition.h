@@ -231,13 +231,15 @@ struct PositionsResult {
   Eigen::Vector3d gyro_turn_extra_sigma_rad = Eigen::Vector3d::Zero();  // the turns' (angle units)
   // The misfit between the mountings (orientation chains: a fixture's faces),
   // 1-sigma per axis of the small rotation that sets each off its labels,
-  // rad; found from the accelerometers with two or more mountings, 0 else.
-  double mounting_misfit_sigma_rad = 0.0;
-  // With the drift's trend fitted (10 or more positions), the scatter of
-  // the static means about it is taken as a random walk of the bias (what a
+  // rad; found from the accelerometers with two or more mountings; NaN with
+  // one (a misfit of every position is a misalignment), with a note.
+  double mounting_misfit_sigma_rad = std::numeric_limits<double>::quiet_NaN();
+  // With 6 or more positions the scatter of the static means (about the
+  // drift's trend, when fitted) is taken as a random walk of the bias (what a
   // Gauss-Markov drift looks like over minutes: positions close in time
   // share it), its density found per row by REML: accel m/s^2/sqrt(s), gyro
-  // rad/s/sqrt(s); 0 when not used or not seen (its REML value: a row fitted
+  // rad/s/sqrt(s); 0 when not seen, NaN when not fitted (fewer than 6
+  // positions; its REML value: a row fitted
   // alone reports the covariance over the rate's posterior, and its static
   // means' extra sigma above is then 0; the gyros with estimated headings
   // keep the covariance at this rate and the extra sigma).
