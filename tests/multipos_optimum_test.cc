@@ -790,6 +790,7 @@ struct McConfig {
 
 std::array<testutil::SigmaTally, 12> monte_carlo(const McConfig& c) {
   std::array<testutil::SigmaTally, 12> st{};
+  std::array<double, 12> s4{};  // sum of sigma^4: the ratio's own scatter below
   double chi2_per_dof = 0.0, chi2_accel_per_dof = 0.0, factor = 0.0;
   for (int run = 0; run < c.runs; ++run) {
     const uint64_t seed = testutil::mc_seed(c.seed) + static_cast<uint64_t>(run);
@@ -816,7 +817,10 @@ std::array<testutil::SigmaTally, 12> monte_carlo(const McConfig& c) {
       const double e = k < 9 ? r->gyro.matrix(k / 3, k % 3) - Gt(k / 3, k % 3) : r->gyro.bias[k - 9] - b_g_mean[k - 9];
       const double s = sigma_of(r->gyro, k);
       EXPECT_TRUE(std::isfinite(s) && s > 0.0) << run << " parameter " << k;
-      if (std::isfinite(s) && s > 0.0) st[static_cast<size_t>(k)].add(e, s);
+      if (std::isfinite(s) && s > 0.0) {
+        st[static_cast<size_t>(k)].add(e, s);
+        s4[static_cast<size_t>(k)] += s * s * s * s;
+      }
     }
   }
   std::printf("mean gyro chi^2 / dof %.3f, of it the accelerometers' %.3f; mean variance factor %.3f\n", chi2_per_dof,
@@ -824,7 +828,15 @@ std::array<testutil::SigmaTally, 12> monte_carlo(const McConfig& c) {
   const char* names[12] = {"G00", "G01", "G02", "G10", "G11", "G12", "G20", "G21", "G22", "b_x", "b_y", "b_z"};
   for (int k = 0; k < 12; ++k) {
     // Biases in deg/h, the matrix dimensionless.
-    testutil::print_tally(names[k], st[static_cast<size_t>(k)], k < 9 ? 1.0 : kDegPerHour, k < 9 ? "" : "deg/h");
+    const testutil::SigmaTally& t = st[static_cast<size_t>(k)];
+    testutil::print_tally(names[k], t, k < 9 ? 1.0 : kDegPerHour, k < 9 ? "" : "deg/h");
+    // Were every sigma right (Gaussian errors of exactly these sigmas), the
+    // ratio to RMS sigma would still scatter from draw to draw by
+    // sqrt(3 E[s^4] - E[s^2]^2) / (2 sqrt(n) E[s^2]): widely where a few
+    // runs of large sigma carry the sum (the plans' geometry varies).
+    const double m2 = t.rms_sigma() * t.rms_sigma(), m4 = s4[static_cast<size_t>(k)] / t.n();
+    std::printf("%-34s ratio's own scatter for right sigmas %.3f\n", "",
+                std::sqrt(std::max(0.0, 3.0 * m4 - m2 * m2)) / (2.0 * std::sqrt(t.n()) * m2));
   }
   return st;
 }
@@ -835,7 +847,10 @@ std::array<testutil::SigmaTally, 12> monte_carlo(const McConfig& c) {
 // to RMS sigma, nor RMS z: on this unit's spread of sigmas over the runs no
 // one of the three holds the band on every draw (docs/estimation.md has
 // three draws of each; the tactical matrix sigmas are a few per cent
-// conservative on average, RMS z 0.77-1.05). All three are printed.
+// conservative on average, RMS z 0.77-1.05). The ratio to RMS sigma
+// scatters by itself, for right sigmas, by 0.1-0.4 on the matrix (printed
+// beside each parameter), so 0.8-1.25 is not a band right sigmas keep.
+// All three are printed.
 void expect_calibrated(const std::array<testutil::SigmaTally, 12>& st) {
   for (int k = 0; k < 12; ++k) {
     const std::string what = "parameter " + std::to_string(k);
