@@ -832,11 +832,12 @@ std::array<testutil::SigmaTally, 12> monte_carlo(const McConfig& c) {
     testutil::print_tally(names[k], t, k < 9 ? 1.0 : kDegPerHour, k < 9 ? "" : "deg/h");
     // Were every sigma right (Gaussian errors of exactly these sigmas), the
     // ratio to RMS sigma would still scatter from draw to draw by
-    // sqrt(3 E[s^4] - E[s^2]^2) / (2 sqrt(n) E[s^2]): widely where a few
+    // sqrt(2 E[s^4]) / (2 sqrt(n) E[s^2]) (sum s_i^2 z_i^2 over sum s_i^2:
+    // the sigmas' own spread moves both sums alike): widely where a few
     // runs of large sigma carry the sum (the plans' geometry varies).
     const double m2 = t.rms_sigma() * t.rms_sigma(), m4 = s4[static_cast<size_t>(k)] / t.n();
     std::printf("%-34s ratio's own scatter for right sigmas %.3f\n", "",
-                std::sqrt(std::max(0.0, 3.0 * m4 - m2 * m2)) / (2.0 * std::sqrt(t.n()) * m2));
+                std::sqrt(2.0 * m4) / (2.0 * std::sqrt(t.n()) * m2));
   }
   return st;
 }

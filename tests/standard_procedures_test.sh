@@ -53,6 +53,16 @@ run rotation-bias 0 --yes --set warmup=5s --set static=360s  # the same checks: 
 # periods into the sigmas and the chi-square test (passes at 1 %).
 run rotation-bias-mems 0 --yes --set warmup=5s --grade mems
 run gyrocompass 0 --yes --set trials=2 --set warmup=5s --set align=120s --set off_time=2s
+# The paper's chain across two runs: the rotation step's stored biases (with
+# their sigmas, and its test's verdict) hand over to analyze align.
+"$RB" analyze align --db gyrocompass.sqlite --trial 1 --gyro-bias-db rotation-bias.sqlite --gyro-bias-trial 1 \
+  --json > chain.json 2> chain.err || fail "align with the rotation step's biases: $(cat chain.err)"
+python3 - chain.json <<'PY' || fail "align chain: $(head -c 600 chain.json)"
+import json, sys
+j = json.load(open(sys.argv[1]))
+assert j["gyro_bias_given"] is True and "rotation-bias.sqlite trial 1" in j["gyro_bias_given_from"], j
+assert all(0 < s < 1e-5 for s in j["sigma_gyro_bias_given_radps"]), j["sigma_gyro_bias_given_radps"]
+PY
 run leveling 0 --yes --set trials=1 --set warmup=5s --set static=10s
 run six-position 0 --yes --set warmup=5s --set static=20s --set calibration="$WORK/cal.yaml"
 grep -q "matrix_sigma" cal.yaml || fail "no calibration file"

@@ -23,6 +23,7 @@
 #include "ratebench/estimation/multiposition.h"
 #include "ratebench/estimation/rotation_method.h"
 #include "ratebench/estimation/segments.h"
+#include "ratebench/procedures/method_outputs.h"
 
 namespace ratebench::cli {
 
@@ -125,6 +126,42 @@ Result<GivenBias> given_bias_from_json(const std::string& path) {
   }
   return g;
 }
+// A procedure's rotation step stores its outputs as "rotation.<key>" in the
+// method table's unit (the defaults; an output renamed in the procedure is
+// not found): the biases with their sigmas, and whether its test passed
+// ("rotation.usable", else the verdict on "rotation.check_p_value").
+Result<GivenBias> given_bias_from_run(const std::vector<db::Measurement>& ms, GivenBias g) {
+  const auto last = [&ms](const std::string& name) -> const db::Measurement* {
+    const db::Measurement* found = nullptr;
+    for (const db::Measurement& m : ms)
+      if (m.name == name) found = &m;  // the last stored wins
+    return found;
+  };
+  const db::Measurement* usable = last("rotation.usable");
+  const db::Measurement* p = last("rotation.check_p_value");
+  if (usable ? usable->value == 0.0 : p && p->lo && p->verdict != "PASS") {
+    return rejected_rotation(g.source + (p ? " (p = " + std::to_string(p->value) + " " + p->unit + ")" : ""));
+  }
+  if (!usable && !(p && p->lo)) {
+    return Error::bad_input(g.source +
+                            ": its rotation step stored neither rotation.usable nor a band on rotation.check_p_value, "
+                            "so whether its test passed is not on record; add one of them to the step's outputs");
+  }
+  for (int i = 0; i < 3; ++i) {
+    const std::string key = std::string("gyro_bias_") + "xyz"[i];
+    const procedures::MethodOutput* mo = procedures::find_method_output("rotation", key);
+    const db::Measurement* m = last("rotation." + key);
+    if (!m || !m->sigma || !std::isfinite(m->value) || m->unit != mo->unit) {
+      return Error::bad_input(g.source + ": rotation." + key +
+                              (m ? " has no sigma or is not in " : " is not stored (in ") + std::string(mo->unit) +
+                              (m ? "" : ")"));
+    }
+    g.b_radps[i] = m->value / mo->from_si;
+    g.sigma_radps[i] = *m->sigma / mo->from_si;
+  }
+  return g;
+}
+
 Result<GivenBias> given_bias_from_trial(const std::string& db_path, int64_t trial) {
   if (db_path.empty()) return Error::bad_input("--gyro-bias-trial needs a store: --db FILE or --gyro-bias-db FILE");
   Result<db::Store> store = db::Store::open(db_path);
@@ -133,6 +170,12 @@ Result<GivenBias> given_bias_from_trial(const std::string& db_path, int64_t tria
   if (!ms) return ms.error();
   GivenBias g;
   g.source = db_path + " trial " + std::to_string(trial);
+  // A procedure's rotation step, when the trial has no analyze rotation --save result.
+  const bool saved = std::any_of(
+      ms->begin(), ms->end(), [](const db::Measurement& m) { return m.name.starts_with("rotation.gyro_bias_radps"); });
+  const bool run = std::any_of(ms->begin(), ms->end(),
+                               [](const db::Measurement& m) { return m.name.starts_with("rotation.gyro_bias_"); });
+  if (!saved && run) return given_bias_from_run(*ms, g);
   bool usable = true;  // the last stored wins, as for the biases
   for (const db::Measurement& m : *ms)
     if (m.name == "rotation.test.usable") usable = m.value != 0.0;
@@ -154,7 +197,8 @@ Result<GivenBias> given_bias_from_trial(const std::string& db_path, int64_t tria
   }
   if (found != 3) {
     return Error::bad_input(g.source +
-                            ": no rotation-method biases with sigmas (store them with analyze rotation --db " +
+                            ": no rotation-method biases with sigmas (run a procedure with a rotation step, or store "
+                            "them with analyze rotation --db " +
                             db_path + " --trial " + std::to_string(trial) + " --save)");
   }
   return g;
@@ -196,6 +240,14 @@ int run_align(const AnalysisArgs& args, const AlignArgs& a) {
     o.gyro_bias_given_radps = gb->b_radps;
     o.gyro_bias_given_sigma_radps = gb->sigma_radps;
     given = *gb;
+    // The rotation method measures one turn-on's bias: from another trial
+    // (another turn-on) its sigmas leave out how much the bias changed.
+    if (a.gyro_bias_trial != 0 && (a.gyro_bias_trial != args.trial || !a.gyro_bias_db.empty())) {
+      std::fprintf(stderr,
+                   "note: the gyro biases are from %s, not the aligned record's trial: their sigmas leave out the "
+                   "change of the turn-on bias between the two\n",
+                   gb->source.c_str());
+    }
   }
   Result<estimation::FineAlignmentResult> r = estimation::fine_align(in->samples, o);
   if (!r) return report(Error::bad_input(in->log.header.source + ": " + r.error().message));
@@ -947,8 +999,8 @@ void add_analyze_command(CLI::App& app, Action& action) {
                     "Gyro biases with their sigmas from a rotation-method result (the JSON of analyze rotation\n"
                     "--json): subtracted from the data, the sigmas replace the prior");
     cmd->add_option("--gyro-bias-trial", a->gyro_bias_trial,
-                    "Or from a stored trial's rotation measurements (analyze rotation --save), in --db or\n"
-                    "--gyro-bias-db");
+                    "Or from a stored trial's rotation measurements (analyze rotation --save, or a\n"
+                    "procedure's rotation step), in --db or --gyro-bias-db");
     cmd->add_option("--gyro-bias-db", a->gyro_bias_db, "The store of --gyro-bias-trial (default: --db)");
     cmd->add_option("--history", a->history_csv,
                     "Write the estimates and 1-sigma bounds per filter step to a CSV file");

@@ -100,6 +100,16 @@ Status smooth_correlated(const std::vector<CorrelatedStep<N, M>>& steps, std::ve
     if (!(*xs)[i].allFinite() || !(*Ps)[i].allFinite()) {
       return Error::bad_input("smoother: non-finite estimate at step " + std::to_string(i));
     }
+    // Smoothing only adds data: a variance below zero or above the filtered
+    // one is a broken recursion (a step whose gain was not optimal), never a
+    // sigma to report.
+    for (int j = 0; j < N; ++j) {
+      const double pf = cur.P_post(j, j), ps = (*Ps)[i](j, j);
+      if (ps < -1e-9 * pf || ps > pf * (1.0 + 1e-6) + 1e-300) {
+        return Error::bad_input("smoother: the smoothed variance of state " + std::to_string(j) + " at step " +
+                                std::to_string(i) + " is outside [0, the filtered one] (numerical breakdown)");
+      }
+    }
     Eigen::Matrix<double, M, 1> y;
     Eigen::Matrix<double, M, N> H_solved;
     if (!solve_spd<M, 1>(cur.Sinn, cur.nu, &y) || !solve_spd<M, N>(cur.Sinn, cur.H, &H_solved)) {
