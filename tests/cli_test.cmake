@@ -94,6 +94,10 @@ foreach(k accel gyro bias matrix)
   expect("${out}" "\"${k}\"")
 endforeach()
 run(0 analyze positions --csv ${L}/positions-tactical.csv --json)
+# Undetermined, so null with its note: the accelerometers' extra scatter,
+# which the drift's random walk takes from six positions on. Nothing else.
+expect("${out}" "accelerometer extra scatter not estimated")
+string(REGEX REPLACE "\"accel_extra_sigma_mps2\": \\[[ \n]*null,[ \n]*null,[ \n]*null[ \n]*\\]" "" out "${out}")
 no_nan()
 foreach(k accel gyro bias matrix residuals accel_six_position gyro_rate_test)
   expect("${out}" "\"${k}\"")

@@ -469,13 +469,16 @@ int run_positions(const AnalysisArgs& args, std::optional<double> heading_deg) {
       j["gyro"] = calibration_json(r->gyro);
       add_covariance(j["gyro"], r->gyro);
     }
-    j["weights"] = {{"gyro_arw_radpsqrts", vec(r->gyro_arw_radpsqrts)},
-                    {"accel_extra_sigma_mps2", vec(r->accel_extra_sigma_mps2)},
-                    {"gyro_extra_sigma_radps", vec(r->gyro_extra_sigma_radps)},
-                    {"gyro_turn_extra_sigma_rad", vec(r->gyro_turn_extra_sigma_rad)},
-                    {"turns_from_encoder", r->turns_from_encoder},
-                    {"segments_with_orientation", r->segments_with_orientation},
-                    {"drift_fitted", r->drift_fitted}};
+    j["weights"] = {
+        {"gyro_arw_radpsqrts", vec(r->gyro_arw_radpsqrts)},
+        // null when the drift's walk takes that scatter (the notes say so)
+        {"accel_extra_sigma_mps2", r->accel_extra_sigma_mps2.allFinite() ? vec(r->accel_extra_sigma_mps2)
+                                                                         : json::array({nullptr, nullptr, nullptr})},
+        {"gyro_extra_sigma_radps", vec(r->gyro_extra_sigma_radps)},
+        {"gyro_turn_extra_sigma_rad", vec(r->gyro_turn_extra_sigma_rad)},
+        {"turns_from_encoder", r->turns_from_encoder},
+        {"segments_with_orientation", r->segments_with_orientation},
+        {"drift_fitted", r->drift_fitted}};
     if (r->drift_fitted) {  // absent, not NaN, when the record cannot spare it
       j["weights"]["accel_drift_mps3"] = vec(r->accel_drift_mps3);
       if (r->gyro.fitted) j["weights"]["gyro_drift_radps2"] = vec(r->gyro_drift_radps2);

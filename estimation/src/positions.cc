@@ -829,6 +829,11 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
   out.drift_fitted = np == 5;
   if (np == 4)
     out.notes.push_back("bias drift not fitted: fewer than 10 positions (its scatter widens the sigmas instead)");
+  if (drift_walk) {
+    out.notes.push_back(
+        "accelerometer extra scatter not estimated: the bias's random walk (accel_drift_walk) takes the static "
+        "means' scatter");
+  }
 
   // The gyro's raw units per rad/s and its rough bias, for the gap test.
   std::vector<double> scales;
@@ -994,7 +999,10 @@ Result<PositionsResult> multipos_known_orientations(std::span<const ImuSample> s
       if (drift_walk && fa[k].ok)
         fa[k].cov = drift_predictive_cov(arows[k], fa[k].extra, np, Mounting{mount.tau2, fa[k].q}, fa[k].p, fa[k].cov);
       ok = ok && fa[k].ok;
-      out.accel_extra_sigma_mps2[static_cast<Eigen::Index>(k)] = std::sqrt(fa[k].extra[0]);
+      // Integrated over the drift's rate, the static means' scatter is the
+      // walk's: no extra sigma is estimated apart from it (NaN, not 0).
+      out.accel_extra_sigma_mps2[static_cast<Eigen::Index>(k)] =
+          drift_walk ? std::numeric_limits<double>::quiet_NaN() : std::sqrt(fa[k].extra[0]);
       out.accel_drift_walk_mps2psqrts[static_cast<Eigen::Index>(k)] = std::sqrt(fa[k].q);
       if (np == 5 && fa[k].ok) out.accel_drift_mps3[static_cast<Eigen::Index>(k)] = fa[k].p[4];
     }

@@ -224,7 +224,9 @@ struct PositionsResult {
   std::vector<std::string> notes;
   // What the weights used, per axis: the gyro's white noise (rad/sqrt(s),
   // from the static segments) and the extra scatter beyond the noise found
-  // per row (accel m/s^2, gyro rad/s; 0 when the noise explains the data).
+  // per row (accel m/s^2, gyro rad/s; 0 when the noise explains the data;
+  // the accelerometers' NaN when the drift's random walk takes that scatter,
+  // below).
   Eigen::Vector3d gyro_arw_radpsqrts = Eigen::Vector3d::Zero();
   Eigen::Vector3d accel_extra_sigma_mps2 = Eigen::Vector3d::Zero();
   Eigen::Vector3d gyro_extra_sigma_radps = Eigen::Vector3d::Zero();     // the static means'
@@ -239,10 +241,11 @@ struct PositionsResult {
   // Gauss-Markov drift looks like over minutes: positions close in time
   // share it), its density found per row by REML: accel m/s^2/sqrt(s), gyro
   // rad/s/sqrt(s); 0 when not seen, NaN when not fitted (fewer than 6
-  // positions; its REML value: a row fitted
-  // alone reports the covariance over the rate's posterior, and its static
-  // means' extra sigma above is then 0; the gyros with estimated headings
-  // keep the covariance at this rate and the extra sigma).
+  // positions). Given here is the REML value. The accelerometer rows report
+  // the covariance averaged over the rate's posterior (their static means'
+  // extra sigma above is then NaN: the walk takes that scatter); the gyros
+  // with estimated headings keep the covariance at this rate and their extra
+  // sigma.
   Eigen::Vector3d accel_drift_walk_mps2psqrts = Eigen::Vector3d::Zero();
   Eigen::Vector3d gyro_drift_walk_radpspsqrts = Eigen::Vector3d::Zero();
   // The biases' linear drift over the record (raw units per second; NaN
