@@ -849,7 +849,7 @@ std::array<testutil::SigmaTally, 12> monte_carlo(const McConfig& c) {
 // one of the three holds the band on every draw (docs/estimation.md has
 // three draws of each; the tactical matrix sigmas are a few per cent
 // conservative on average, RMS z 0.77-1.05). The ratio to RMS sigma
-// scatters by itself, for right sigmas, by 0.1-0.4 on the matrix (printed
+// scatters by itself, for right sigmas, by 0.09-0.33 on the matrix (printed
 // beside each parameter), so 0.8-1.25 is not a band right sigmas keep.
 // All three are printed.
 void expect_calibrated(const std::array<testutil::SigmaTally, 12>& st) {
