@@ -659,17 +659,30 @@ TEST(Runner, StoresEveryStepKindByItsName) {
 // Runs `p` with `o`, keeps the output lines that contain `said_if` in
 // `said`, and returns the stored 1-sigma of the last trial's measurement
 // whose name ends with `name` ("rotation.gyro_bias_x"); NaN if none.
+// The last trial of a run: the store lists trials by power-on time, which
+// two runs of one rig can share, so the last listed need not be this run's.
+int64_t trial_of_run(Rig& r, const RunResult& res) {
+  auto trials = r.store->trials("SN-T");
+  EXPECT_TRUE(trials);
+  int64_t id = 0;
+  if (trials)
+    for (const auto& t : *trials)
+      if (t.run_id == res.run_id) id = std::max(id, t.id);
+  EXPECT_NE(id, 0) << "no trial of run " << res.run_id;
+  return id;
+}
+
 double stored_sigma_of_run(Rig& r, const Procedure& p, RunOptions o, const std::string& said_if, std::string* said,
-                           const std::string& name) {
+                           const std::string& name, int64_t* trial_out = nullptr) {
   o.on_line = [said, said_if](const std::string& l) {
     if (l.find(said_if) != std::string::npos) *said += l;
   };
   const RunResult res = r.run(p, o);
   EXPECT_EQ(res.exit_code, 0) << res.reason;
-  auto trials = r.store->trials("SN-T");
-  EXPECT_TRUE(trials && !trials->empty());
-  if (!trials || trials->empty()) return std::numeric_limits<double>::quiet_NaN();
-  auto ms = r.store->measurements(trials->back().id);
+  const int64_t trial_id = trial_of_run(r, res);
+  if (trial_out) *trial_out = trial_id;
+  if (trial_id == 0) return std::numeric_limits<double>::quiet_NaN();
+  auto ms = r.store->measurements(trial_id);
   EXPECT_TRUE(ms);
   if (!ms) return std::numeric_limits<double>::quiet_NaN();
   for (const db::Measurement& m : *ms)
@@ -909,10 +922,10 @@ steps:
   // The stored yaw's sigma; `flags` gets usable, yaw_limited_by_data and gyrocompass_feasible.
   const auto run = [&r](const Procedure& p, std::string* said, std::map<std::string, double>* flags) {
     RunOptions o;
-    const double sigma = stored_sigma_of_run(r, p, o, "gyro biases", said, "yaw");
-    auto trials = r.store->trials("SN-T");
-    if (trials && !trials->empty())
-      if (auto ms = r.store->measurements(trials->back().id))
+    int64_t trial = 0;
+    const double sigma = stored_sigma_of_run(r, p, o, "gyro biases", said, "yaw", &trial);
+    if (trial != 0)
+      if (auto ms = r.store->measurements(trial))
         for (const db::Measurement& m : *ms)
           for (const char* k : {"usable", "yaw_limited_by_data", "gyrocompass_feasible"})
             if (m.name.ends_with(k)) (*flags)[k] = m.value;
@@ -983,9 +996,7 @@ steps:
   EXPECT_EQ(res.passed, 1);
   EXPECT_THAT(said, HasSubstr("asymmetry_z not determined by this record ("));
   EXPECT_THAT(said, HasSubstr("its limit is UNRESOLVED"));
-  auto trials = r.store->trials("SN-T");
-  ASSERT_TRUE(trials && !trials->empty());
-  auto ms = r.store->measurements(trials->back().id);
+  auto ms = r.store->measurements(trial_of_run(r, res));
   ASSERT_TRUE(ms);
   std::set<std::string> names;
   for (const db::Measurement& m : *ms) names.insert(m.name.substr(m.name.rfind('.') + 1));
