@@ -758,8 +758,8 @@ steps:
 }
 
 // The gyro noise figures reach the rate estimate the same way: a large drift
-// stated in the bench file widens the bias's sigma (the drift between the
-// records, whose |rate| ramps with time), and the run's
+// stated in the bench file widens the bias's and the asymmetry's sigmas (the
+// drift between the records, whose |rate| ramps with time), and the run's
 // record says where the figures came from and, without them, that the drift
 // is left out.
 TEST(Runner, TheGyroNoiseFiguresReachTheRateEstimate) {
@@ -809,11 +809,7 @@ steps:
   std::printf("sigma bias_z: none %.3g deg/h, drift %.3g deg/h; asymmetry_z: none %.3g ppm, drift %.3g ppm\n", none,
               bench, none_a, bench_a);
   EXPECT_GT(bench, 1.5 * none);
-  // The asymmetry's share is printed, not held: on this real-time rig it
-  // depends on the records' spans, and one clean-clone run beside a busy
-  // machine gave it none (46.7 ppm both ways, the bias 8.5 deg/h), not yet
-  // explained. RateTest.TheTablesSigmaAndTheDriftEnterTheSigmas holds it on
-  // fixed spans.
+  EXPECT_GT(bench_a, 1.5 * none_a);
 }
 
 // The bench file's Gauss-Markov drift figures reach the alignment filter's
