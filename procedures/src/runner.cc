@@ -1086,13 +1086,13 @@ Status Runner::perform(const Step& s, const EstimateStep& est) {
         rec.t_begin_s = t0;
         rec.t_end_s = t_last + (t_last - t0) / static_cast<double>(run.end - run.begin - 1);
       }
-      std::vector<double> rate_sum, rate_sum2, pos_sum;
+      std::vector<double> rate_sum, pos_sum;
       int readings = 0;
       for (const TableReading& tr : table_readings_) {
         if (tr.at < run.begin || tr.at > run.end) continue;
-        if (rate_sum.empty()) rate_sum.assign(tr.rate_degps.size(), 0.0), rate_sum2 = pos_sum = rate_sum;
+        if (rate_sum.empty()) rate_sum.assign(tr.rate_degps.size(), 0.0), pos_sum = rate_sum;
         for (size_t k = 0; k < tr.rate_degps.size() && k < rate_sum.size(); ++k) {
-          rate_sum[k] += tr.rate_degps[k], rate_sum2[k] += tr.rate_degps[k] * tr.rate_degps[k];
+          rate_sum[k] += tr.rate_degps[k];
           pos_sum[k] += tr.position_deg[k];
         }
         ++readings;
@@ -1101,13 +1101,14 @@ Status Runner::perform(const Step& s, const EstimateStep& est) {
         size_t turning = 0;
         for (size_t k = 1; k < rate_sum.size(); ++k)
           if (std::abs(rate_sum[k]) > std::abs(rate_sum[turning])) turning = k;
-        const double mean_degps = rate_sum[turning] / readings;
-        rec.table_radps = l->sign * units::deg_to_rad(mean_degps);
+        std::vector<double> turning_degps;
+        for (const TableReading& tr : table_readings_)
+          if (tr.at >= run.begin && tr.at <= run.end && turning < tr.rate_degps.size())
+            turning_degps.push_back(tr.rate_degps[turning]);
+        const estimation::MeanStd m = estimation::mean_std(turning_degps);
+        rec.table_radps = l->sign * units::deg_to_rad(m.mean);
         // The mean's sigma from the readings' scatter (none from one reading).
-        if (readings > 1) {
-          const double var = (rate_sum2[turning] - readings * mean_degps * mean_degps) / (readings - 1);
-          rec.sigma_table_radps = units::deg_to_rad(std::sqrt(std::max(var, 0.0) / readings));
-        }
+        if (m.n > 1) rec.sigma_table_radps = units::deg_to_rad(m.std / std::sqrt(static_cast<double>(m.n)));
         const double outer_rad = pos_sum.size() > 1 ? units::deg_to_rad(pos_sum[1] / readings) : 0.0;
         const std::optional<double> heading =
             est.heading_deg ? std::optional<double>(units::deg_to_rad(*est.heading_deg)) : std::nullopt;
