@@ -433,7 +433,7 @@ TEST(CorrelatedSmoother, OneAxisAnalogueRmsMatchesSigma) {
     }
     std::vector<V2> xs;
     std::vector<M2> Ps;
-    ASSERT_TRUE(smooth_correlated(st, &xs, &Ps));
+    ASSERT_TRUE(smooth_correlated(std::span<const Step2>(st), &xs, &Ps));
     first.add(xs[0][0] - truth[0][0], std::sqrt(Ps[0](0, 0)));
     mid.add(xs[steps / 2][0] - truth[steps / 2][0], std::sqrt(Ps[steps / 2](0, 0)));
     bias.add(xs[0][1] - truth[0][1], std::sqrt(Ps[0](1, 1)));

@@ -468,7 +468,7 @@ Result<FineAlignmentResult> fine_align(std::span<const ImuSample> s, const FineA
   while (first_smoothed < steps.size() && nominal[first_smoothed].first - t_start < o.leveling_s) ++first_smoothed;
   if (first_smoothed == steps.size()) first_smoothed = steps.size() - 1;  // all leveling: the last step only
   if (o.smooth) {
-    const std::vector<Step> optimal(steps.begin() + static_cast<std::ptrdiff_t>(first_smoothed), steps.end());
+    const std::span<const Step> optimal = std::span<const Step>(steps).subspan(first_smoothed);
     if (Status st = smooth_correlated(optimal, &xs, &Ps); !st) return st.error();
   }
   out.history.reserve(steps.size());

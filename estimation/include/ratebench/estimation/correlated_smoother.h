@@ -38,6 +38,7 @@
 // result is an error, not a NaN.
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -76,7 +77,7 @@ bool solve_spd(const Eigen::Matrix<double, N, N>& A, const Eigen::Matrix<double,
 
 // Smoothed x and P at every step (each relative to its step's nominal).
 template <int N, int M>
-Status smooth_correlated(const std::vector<CorrelatedStep<N, M>>& steps, std::vector<Eigen::Matrix<double, N, 1>>* xs,
+Status smooth_correlated(std::span<const CorrelatedStep<N, M>> steps, std::vector<Eigen::Matrix<double, N, 1>>* xs,
                          std::vector<Eigen::Matrix<double, N, N>>* Ps) {
   using Vec = Eigen::Matrix<double, N, 1>;
   using Mat = Eigen::Matrix<double, N, N>;
